@@ -1,0 +1,70 @@
+"""The interface every pixel environment of sb3_drag offers to the agent and to evaluation."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+
+class PixelEnv(gym.Env[np.ndarray, np.ndarray], ABC):
+    """A Gymnasium env whose observation is a uint8 RGB frame (H, W, 3).
+
+    The agent only sees pixels. The true state is exposed for evaluation only:
+
+    - ``info["state"]``: the true state after ``reset`` and every ``step``;
+    - :meth:`sample_valid_states`, :meth:`render_states`, :meth:`set_state`.
+
+    Subclasses set the class attributes below and declare ``observation_space`` as
+    ``Box(0, 255, (H, W, 3), uint8)``.
+    """
+
+    #: distance in state space under which a goal counts as reached (paper's δ)
+    success_threshold: float
+    #: episode length T (the registered ``max_episode_steps``)
+    horizon: int
+    #: dimension of the true state (2 for the mazes, 3 for the arm's hand position)
+    state_dim: int
+
+    @abstractmethod
+    def sample_valid_states(self, n: int, seed: int | None = None) -> np.ndarray:
+        """Draw ``n`` valid goal states, reproducibly for a given seed.
+
+        :param n: number of states
+        :param seed: seed of the draw; the same seed gives the same states
+        :return: float64 array (n, state_dim)
+        """
+
+    @abstractmethod
+    def render_states(self, states: np.ndarray) -> np.ndarray:
+        """Render what the agent would see at each state.
+
+        :param states: array (n, state_dim)
+        :return: uint8 array (n, H, W, 3); ``render_states([s])[0]`` equals the
+            observation the env returns at state ``s``
+        """
+
+    @abstractmethod
+    def set_state(self, state: np.ndarray) -> np.ndarray:
+        """Move the env to ``state`` and return the observation there."""
+
+    def render(self) -> np.ndarray:  # type: ignore[override]
+        """The current frame (``render_mode="rgb_array"``)."""
+        return self._current_frame()
+
+    @abstractmethod
+    def _current_frame(self) -> np.ndarray:
+        """The observation at the current state."""
+
+
+def get_pixel_env(env: Any) -> PixelEnv:
+    """Return the :class:`PixelEnv` under any Gymnasium wrappers, or raise a clear error."""
+    base = env.unwrapped
+    if not isinstance(base, PixelEnv):
+        raise TypeError(
+            f"sb3_drag needs a PixelEnv (an env with sample_valid_states/render_states/set_state), "
+            f"got {type(base).__name__}; use one of the sb3_drag/... env ids or subclass sb3_drag.envs.PixelEnv"
+        )
+    return base
