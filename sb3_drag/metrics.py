@@ -1,0 +1,173 @@
+"""Evaluation metrics of the paper: success coverage, trustworthiness, embedding shift, rliable aggregates.
+
+All functions take plain numpy arrays, so they work on anything a run saved to disk
+(``evaluations.npz``) as well as inside a callback.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from sklearn import manifold
+
+#: the four rliable aggregates of paper Fig. 3 (bottom), in the paper's order
+AGGREGATES: tuple[str, ...] = ("median", "iqm", "mean", "optimality_gap")
+
+
+class Interval(NamedTuple):
+    """A point estimate with its stratified-bootstrap confidence interval."""
+
+    point: float
+    low: float
+    high: float
+
+
+def success_coverage(successes: np.ndarray) -> float:
+    """Success coverage: the mean over test goals of the per-goal success rate.
+
+    Paper: §4 (SC(π) = 1/|Ĝ| Σ_g E_τ[max_t 1[‖s_t − g‖ < δ]]), notes §6.1.
+
+    :param successes: per-goal outcomes in [0, 1], shape (K,) for one episode per goal or
+        (n_episodes, K) for several episodes per goal; the last axis indexes the K goals
+    :return: success coverage in [0, 1]
+    """
+    successes = np.asarray(successes, dtype=np.float64)
+    if successes.ndim not in (1, 2) or successes.shape[-1] == 0:
+        raise ValueError(
+            f"successes must have shape (K,) or (n_episodes, K) with K >= 1 goals, got shape {successes.shape}"
+        )
+    if np.any(~np.isfinite(successes)) or successes.min() < 0.0 or successes.max() > 1.0:
+        raise ValueError(
+            f"successes must lie in [0, 1] (per-goal 0/1 outcomes or rates), got values in "
+            f"[{successes.min()}, {successes.max()}]"
+        )
+    per_goal = successes.reshape(-1, successes.shape[-1]).mean(axis=0)  # E_τ[...] per goal g
+    return float(per_goal.mean())  # 1/|Ĝ| Σ_g
+
+
+def _as_matrix(name: str, array: np.ndarray) -> np.ndarray:
+    """Flatten every axis after the first (states, latents or images) into a float64 matrix."""
+    array = np.asarray(array)
+    if array.ndim < 1 or array.shape[0] == 0:
+        raise ValueError(f"{name} must be a non-empty batch (n, ...), got shape {array.shape}")
+    return array.reshape(array.shape[0], -1).astype(np.float64)
+
+
+def trustworthiness(inputs: np.ndarray, latents: np.ndarray, n_neighbors: int = 5) -> float:
+    """Trustworthiness of the embedding ``inputs -> latents`` (Venna & Kaski 2001).
+
+    Paper: D.2 (k = 5 neighbours on the 1K evaluation states; Table 4). Delegates to
+    :func:`sklearn.manifold.trustworthiness`. The paper's "input space" is ambiguous, so
+    report both the true states and the flattened pixels as ``inputs``.
+
+    :param inputs: the original points, (n, ...): true states (n, state_dim) or frames
+        (n, H, W, 3); every axis after the first is flattened
+    :param latents: their encodings, (n, d)
+    :param n_neighbors: k, the neighbourhood size; must be below n / 2
+    :return: trustworthiness in [0, 1]; 1 when every latent neighbourhood is an input neighbourhood
+    """
+    x = _as_matrix("inputs", inputs)
+    z = _as_matrix("latents", latents)
+    if x.shape[0] != z.shape[0]:
+        raise ValueError(
+            f"inputs and latents must hold the same points, got {x.shape[0]} inputs and {z.shape[0]} latents"
+        )
+    if not isinstance(n_neighbors, (int, np.integer)) or not 1 <= n_neighbors < x.shape[0] / 2:
+        raise ValueError(
+            f"n_neighbors must be an integer in [1, n/2) = [1, {x.shape[0] / 2}) for n={x.shape[0]} points, "
+            f"got {n_neighbors!r}; pass more points or a smaller n_neighbors"
+        )
+    return float(manifold.trustworthiness(x, z, n_neighbors=int(n_neighbors)))
+
+
+def embedding_shift(previous: np.ndarray, current: np.ndarray) -> float:
+    """Mean L2 distance between two encodings of the same inputs.
+
+    Paper: D.1, d = 1/n Σ_i ‖μ_φ_{t+1}(x_i) − μ_φ_t(x_i)‖ (Fig. 11), between consecutive
+    representation phases on the evaluation states.
+
+    :param previous: encodings by the earlier encoder, (n, d)
+    :param current: encodings of the same n inputs by the later encoder, (n, d)
+    :return: d >= 0
+    """
+    mu_t = _as_matrix("previous", previous)
+    mu_t1 = _as_matrix("current", current)
+    if mu_t.shape != mu_t1.shape:
+        raise ValueError(
+            f"previous and current must encode the same inputs in the same latent space, got shapes "
+            f"{mu_t.shape} and {mu_t1.shape}"
+        )
+    return float(np.linalg.norm(mu_t1 - mu_t, axis=1).mean())
+
+
+def _aggregates(scores: np.ndarray) -> np.ndarray:
+    """The :data:`AGGREGATES` of one (n_runs, n_tasks) score matrix, by ``rliable.metrics``."""
+    from rliable import metrics  # rliable is the ``plots`` extra, imported on use
+
+    return np.array(
+        [
+            metrics.aggregate_median(scores),
+            metrics.aggregate_iqm(scores),
+            metrics.aggregate_mean(scores),
+            metrics.aggregate_optimality_gap(scores, gamma=1.0),  # γ = 1: full coverage
+        ]
+    )
+
+
+def aggregate_scores(
+    scores: dict[str, np.ndarray],
+    reps: int = 2000,
+    confidence: float = 0.95,
+    seed: int | None = 0,
+) -> dict[str, dict[str, Interval]]:
+    """rliable's median, IQM, mean and optimality gap with stratified-bootstrap confidence intervals.
+
+    Paper: Fig. 3 bottom (Agarwal et al. 2021, "Deep RL at the Edge of the Statistical Precipice").
+    The aggregates are ``rliable.metrics``' (optimality gap at γ = 1, i.e. full coverage). The
+    intervals are rliable's default: percentile intervals of a stratified bootstrap that resamples
+    runs with replacement within each task. The bootstrap is done here rather than by
+    ``rliable.library.get_interval_estimates`` because that function breaks with the current
+    ``arch`` releases (arch >= 8 rejects its ``random_state`` keyword; arch 7 fails to import under
+    pandas 3) and because it draws from numpy's global RNG, so ``seed`` could not make it reproducible.
+
+    :param scores: method name -> scores of shape (n_runs, n_tasks), e.g. final success coverage
+        per seed (rows) and environment (columns)
+    :param reps: number of bootstrap replications
+    :param confidence: coverage of the confidence intervals, in (0, 1)
+    :param seed: seed of the bootstrap; ``None`` for a fresh draw
+    :return: method -> aggregate name (:data:`AGGREGATES`) -> :class:`Interval`
+    """
+    try:
+        import rliable  # noqa: F401
+    except ImportError as e:
+        raise ImportError("aggregate_scores needs rliable: pip install 'sb3_drag[plots]'") from e
+    if not scores:
+        raise ValueError("scores must map at least one method name to a (n_runs, n_tasks) array, got {}")
+    matrices: dict[str, np.ndarray] = {}
+    for method, value in scores.items():
+        matrix = np.asarray(value, dtype=np.float64)
+        if matrix.ndim != 2 or 0 in matrix.shape:
+            raise ValueError(
+                f"scores[{method!r}] must have shape (n_runs, n_tasks) with both >= 1, got shape {matrix.shape}; "
+                f"use scores[:, None] for a single task"
+            )
+        matrices[method] = matrix
+    if not isinstance(reps, (int, np.integer)) or reps < 1:
+        raise ValueError(f"reps must be a positive integer number of bootstrap replications, got {reps!r}")
+    if not 0.0 < confidence < 1.0:
+        raise ValueError(f"confidence must lie in (0, 1), e.g. 0.95, got {confidence!r}")
+
+    rng = np.random.default_rng(seed)
+    result: dict[str, dict[str, Interval]] = {}
+    for method, matrix in matrices.items():
+        n_runs, n_tasks = matrix.shape
+        # stratified: every (run, task) cell draws a run of the same task
+        runs = rng.integers(0, n_runs, size=(int(reps), n_runs, n_tasks))
+        boot = np.stack([_aggregates(matrix[r, np.arange(n_tasks)]) for r in runs])
+        low, high = np.percentile(boot, [50.0 * (1.0 - confidence), 50.0 * (1.0 + confidence)], axis=0)
+        point = _aggregates(matrix)
+        result[method] = {
+            name: Interval(float(point[i]), float(low[i]), float(high[i])) for i, name in enumerate(AGGREGATES)
+        }
+    return result
