@@ -1,0 +1,136 @@
+"""Every setting of the representation (β-VAE, weighting method, training phase) in one typed config.
+
+The defaults are the *cpu scale*: the paper's algorithm with a smaller network (channels 16-32-64,
+dense 256-128) on 48 px images and 10 epochs per phase instead of 50, so that a DRAG phase runs in
+well under 30 s on 2 CPU cores (see ``benchmarks/representation_speed.py``). The paper scale is
+:meth:`RepresentationConfig.paper`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from sb3_drag.representation.vae import LIKELIHOODS, conv_spatial_sizes
+
+METHODS = ("rig", "skewfit", "drag")
+
+
+@dataclass(frozen=True)
+class RepresentationConfig:
+    """Settings of :class:`sb3_drag.Representation` (paper-notes §2-§4; paper values in brackets).
+
+    Paper: Castanet et al. 2025, Table 1, App. A.2 and Algorithm 1.
+    """
+
+    #: height (= width) of the square RGB frames [82; 128 in App. D.5]
+    image_size: int = 48
+    #: latent dimension d [2 for the mazes, 3 for the arm]
+    latent_dim: int = 2
+    #: conv channels of the VAE encoder and of the DRAG weighter [32, 64, 128, 256]
+    channels: tuple[int, ...] = (16, 32, 64)
+    #: dense layers after the convs, encoder and weighter [512, 128]
+    dense: tuple[int, ...] = (256, 128)
+    #: weight β of the KL term of the VAE loss [2]
+    beta: float = 2.0
+    #: pixel likelihood, "bernoulli" (summed BCE) or "gaussian" [bernoulli]
+    likelihood: str = "bernoulli"
+    #: pixel std of the "gaussian" likelihood (unused for "bernoulli")
+    gaussian_std: float = 0.1
+    #: sample weighting of the VAE loss: "rig" (uniform), "skewfit" (p(x)^α) or "drag" (r_ψ)
+    method: str = "drag"
+    #: DRO temperature λ > 0 of DRAG, for log-likelihoods summed over pixels [100, see paper-notes §3.3]
+    lam: float = 100.0
+    #: Skew-Fit exponent α <= 0 [-1]
+    alpha: float = -1.0
+    #: number M >= 1 of importance samples of the log p(x) estimate L̃ [1]
+    n_importance_samples: int = 1
+    #: Adam learning rate of the VAE [1e-3]
+    vae_lr: float = 1e-3
+    #: Adam learning rate of the DRAG weighter [2e-6]
+    weighter_lr: float = 2e-6
+    #: EMA rate τ of the delayed encoder, Eq. (6); 1 = no smoothing [0.05]
+    tau: float = 0.05
+    #: EMA update after every VAE step instead of once per phase [False, see paper-notes §2.4]
+    ema_per_step: bool = False
+    #: number N of frames drawn from the buffer at every epoch of a phase [1000]
+    train_size: int = 1000
+    #: minibatch size n of the weighter and VAE steps [100]
+    batch_size: int = 100
+    #: epochs per training phase; each epoch draws N fresh frames [50; 10 at the cpu scale]
+    n_epochs: int = 10
+    #: chunk size of ``encode``/``decode`` (bounds memory, no effect on results)
+    encode_batch_size: int = 1024
+
+    def __post_init__(self) -> None:
+        # yaml gives lists; keep tuples so the config stays hashable and immutable
+        object.__setattr__(self, "channels", tuple(int(c) for c in self.channels))
+        object.__setattr__(self, "dense", tuple(int(f) for f in self.dense))
+        self._validate()
+
+    def _validate(self) -> None:
+        if self.method not in METHODS:
+            raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
+        if self.likelihood not in LIKELIHOODS:
+            raise ValueError(f"likelihood must be one of {LIKELIHOODS}, got {self.likelihood!r}")
+        if not self.lam > 0:
+            raise ValueError(f"lam (λ) must be > 0, got {self.lam}; the paper uses lam=100 (λ → inf is RIG)")
+        if self.method == "drag" and math.isinf(self.lam):
+            raise ValueError("lam=inf makes DRAG's weights uniform: use method='rig' instead, or a finite lam")
+        if self.alpha > 0:
+            raise ValueError(f"alpha (α) must be <= 0, got {self.alpha}; the paper uses alpha=-1")
+        if self.n_importance_samples < 1:
+            raise ValueError(f"n_importance_samples (M) must be >= 1, got {self.n_importance_samples}")
+        if not 0 < self.tau <= 1:
+            raise ValueError(f"tau (τ) must be in (0, 1], got {self.tau}; the paper uses tau=0.05")
+        for name in ("latent_dim", "train_size", "batch_size", "n_epochs", "encode_batch_size"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.batch_size > self.train_size:
+            raise ValueError(
+                f"batch_size (n={self.batch_size}) must be <= train_size (N={self.train_size}); "
+                "lower batch_size or raise train_size"
+            )
+        for name in ("vae_lr", "weighter_lr", "beta", "gaussian_std"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        if not self.channels or not self.dense or min(self.channels + self.dense) < 1:
+            raise ValueError(
+                f"channels and dense need at least one positive entry each, got {self.channels} and {self.dense}"
+            )
+        conv_spatial_sizes(self.image_size, len(self.channels))  # raises for unsupported image sizes
+
+    @classmethod
+    def paper(cls, **overrides: Any) -> RepresentationConfig:
+        """The paper's scale: 82 px, channels 32-64-128-256, dense 512-128, 50 epochs (Table 1)."""
+        values: dict[str, Any] = {"image_size": 82, "channels": (32, 64, 128, 256), "dense": (512, 128), "n_epochs": 50}
+        return cls.from_dict({**values, **overrides})
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> RepresentationConfig:
+        """Build a config from a plain dict (e.g. a yml ``representation:`` block).
+
+        :param d: field names to values; missing fields keep their defaults
+        :raises ValueError: for an unknown key, suggesting the closest valid one
+        """
+        names = [f.name for f in dataclasses.fields(cls)]
+        for key in d:
+            if key not in names:
+                close = difflib.get_close_matches(str(key), names, n=1)
+                hint = f" Did you mean {close[0]!r}?" if close else ""
+                raise ValueError(f"unknown representation setting {key!r}.{hint} Valid settings: {', '.join(names)}")
+        return cls(**d)
+
+    def replace(self, **overrides: Any) -> RepresentationConfig:
+        """A copy with some fields changed (unknown names rejected like :meth:`from_dict`)."""
+        return self.from_dict({**self.to_dict(), **overrides})
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain, yaml-safe dict of every field (tuples as lists)."""
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(self).items()}
+
+
+__all__ = ["METHODS", "RepresentationConfig"]

@@ -1,0 +1,361 @@
+"""The representation of a visual GCRL agent: β-VAE, delayed (EMA) encoder, sample weighting and
+the representation phase of Algorithm 1.
+
+Paper: Castanet et al. 2025, Algorithm 1 (App. B), Eq. (5)-(6) and App. A.2 (paper-notes §2-§4).
+"""
+
+from __future__ import annotations
+
+import copy
+import os
+import tempfile
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from sb3_drag.representation.config import RepresentationConfig
+from sb3_drag.representation.vae import ConvBetaVAE, frames_to_tensor, tensor_to_frames
+from sb3_drag.representation.weighting import (
+    DROWeighter,
+    drag_weights,
+    effective_sample_size,
+    estimate_log_px,
+    skewfit_weights,
+    weighted_negative_elbo,
+    weighter_loss,
+)
+
+STATE_FORMAT_VERSION = 1
+#: seed of the (fixed) noise :meth:`Representation.sample_weights` uses, so plots are reproducible
+SAMPLE_WEIGHTS_SEED = 0
+
+
+@torch.no_grad()
+def ema_update(target: nn.Module, source: nn.Module, tau: float) -> None:
+    """φ̂ ← τ·φ + (1 − τ)·φ̂ for every parameter (Eq. 6); τ = 1 copies ``source`` exactly.
+
+    :param target: the delayed module φ̂, updated in place
+    :param source: the current module φ
+    :param tau: EMA rate τ in (0, 1]
+    """
+    for p_hat, p in zip(target.parameters(), source.parameters(), strict=True):
+        p_hat.lerp_(p, tau)  # Eq. (6): p̂ + τ(p − p̂), exact for τ = 1
+
+
+class Representation:
+    """β-VAE, its delayed encoder and the VAE sample weighting of RIG, Skew-Fit or DRAG.
+
+    Paper: Castanet et al. 2025, "Imagine Beyond! Distributionally Robust Auto-Encoding for State
+    Space Coverage in Online Reinforcement Learning", Algorithm 1.
+
+    The agent sees the *delayed* encoder (:meth:`encode`); :meth:`train_phase` trains the current
+    VAE (and DRAG's weighter) and then moves the delayed encoder towards it.
+
+    :param config: all settings; ``None`` uses the defaults (cpu scale)
+    :param device: torch device of the networks
+    :param seed: seed of the network initialisation, of the reparameterisation noise and of
+        :meth:`sample_prior`; ``None`` draws one
+    :param overrides: config fields to change, e.g. ``Representation(method="rig", image_size=64)``
+
+    Example:
+        >>> import numpy as np
+        >>> rep = Representation(method="rig", image_size=32, train_size=20, batch_size=10, n_epochs=1, seed=0)
+        >>> frames = np.zeros((5, 32, 32, 3), dtype=np.uint8)
+        >>> rep.encode(frames).shape
+        (5, 2)
+        >>> stats = rep.train_phase(lambda n: np.zeros((n, 32, 32, 3), dtype=np.uint8))
+        >>> rep.n_phases, sorted(stats)[:3]
+        (1, ['elbo', 'ess', 'kl'])
+    """
+
+    def __init__(
+        self,
+        config: RepresentationConfig | None = None,
+        *,
+        device: str | torch.device = "cpu",
+        seed: int | None = None,
+        **overrides: Any,
+    ) -> None:
+        if config is None:
+            config = RepresentationConfig.from_dict(overrides)
+        elif not isinstance(config, RepresentationConfig):
+            raise TypeError(
+                f"config must be a RepresentationConfig or None, got {type(config).__name__}; "
+                "build one with RepresentationConfig.from_dict(d) or pass the settings as keywords"
+            )
+        elif overrides:
+            config = config.replace(**overrides)
+        self.config = config
+        self.device = torch.device(device)
+        self.seed = int(np.random.SeedSequence().generate_state(1)[0]) if seed is None else int(seed)
+        c = config
+        with torch.random.fork_rng(devices=[]):  # seeded initialisation, global RNG untouched
+            torch.manual_seed(self.seed)
+            self.vae = ConvBetaVAE(c.image_size, c.latent_dim, c.channels, c.dense, c.beta, c.likelihood, c.gaussian_std)
+            self.weighter = DROWeighter(c.image_size, c.channels, c.dense) if c.method == "drag" else None
+        self.vae.to(self.device)
+        self.ema_encoder = copy.deepcopy(self.vae.encoder).requires_grad_(False)
+        self.vae_optimizer = torch.optim.Adam(self.vae.parameters(), lr=c.vae_lr)
+        self.weighter_optimizer: torch.optim.Optimizer | None = None
+        if self.weighter is not None:
+            self.weighter.to(self.device)
+            self.weighter_optimizer = torch.optim.Adam(self.weighter.parameters(), lr=c.weighter_lr)
+        self._generator = torch.Generator(device=self.device)
+        self._generator.manual_seed(self.seed)
+        self._np_rng = np.random.default_rng(self.seed)
+        self.n_phases = 0
+
+    # ----------------------------------------------------------------------------- properties
+    @property
+    def method(self) -> str:
+        """``"rig"``, ``"skewfit"`` or ``"drag"``."""
+        return self.config.method
+
+    @property
+    def latent_dim(self) -> int:
+        """Dimension d of the latent space."""
+        return self.config.latent_dim
+
+    @property
+    def image_shape(self) -> tuple[int, int, int]:
+        """Shape (H, W, 3) of the uint8 frames this representation takes."""
+        return (self.config.image_size, self.config.image_size, 3)
+
+    def __repr__(self) -> str:
+        return f"Representation(method={self.method!r}, image_shape={self.image_shape}, latent_dim={self.latent_dim}, n_phases={self.n_phases})"
+
+    # ----------------------------------------------------------------------------- inference
+    def _to_input(self, frames: np.ndarray) -> torch.Tensor:
+        x = frames_to_tensor(frames, self.device)
+        if tuple(frames.shape[1:]) != self.image_shape:
+            raise ValueError(
+                f"frames must have shape (B, {', '.join(map(str, self.image_shape))}) for this representation "
+                f"(image_size={self.config.image_size}), got {frames.shape}; render the env at that size"
+            )
+        return x
+
+    @torch.no_grad()
+    def _encode_with(self, encoder: nn.Module, frames: np.ndarray) -> np.ndarray:
+        bs = self.config.encode_batch_size
+        chunks = [encoder(self._to_input(frames[i : i + bs]))[0].cpu() for i in range(0, len(frames), bs)]
+        if not chunks:
+            self._to_input(frames)  # validates the shape of an empty batch
+            return np.zeros((0, self.latent_dim), dtype=np.float32)
+        return torch.cat(chunks).numpy().astype(np.float32, copy=False)
+
+    def encode(self, frames: np.ndarray) -> np.ndarray:
+        """Latents of frames under the delayed (EMA) encoder: the posterior mean μ_φ̂(x).
+
+        :param frames: uint8 (B, H, W, 3)
+        :return: float32 (B, d)
+        """
+        return self._encode_with(self.ema_encoder, frames)
+
+    def encode_current(self, frames: np.ndarray) -> np.ndarray:
+        """Like :meth:`encode` with the current (non-delayed) encoder μ_φ (embedding-shift metrics)."""
+        return self._encode_with(self.vae.encoder, frames)
+
+    @torch.no_grad()
+    def decode(self, latents: np.ndarray) -> np.ndarray:
+        """Decoder means (Bernoulli probabilities) of latents as uint8 frames.
+
+        :param latents: (B, d)
+        :return: uint8 (B, H, W, 3)
+        """
+        latents = np.asarray(latents, dtype=np.float32)
+        if latents.ndim != 2 or latents.shape[1] != self.latent_dim:
+            raise ValueError(f"latents must have shape (B, {self.latent_dim}), got {latents.shape}")
+        bs = self.config.encode_batch_size
+        frames = [
+            tensor_to_frames(self.vae.decode(torch.from_numpy(latents[i : i + bs]).to(self.device)))
+            for i in range(0, len(latents), bs)
+        ]
+        return np.concatenate(frames) if frames else np.zeros((0, *self.image_shape), dtype=np.uint8)
+
+    def sample_prior(self, n: int, rng: np.random.Generator | None = None) -> np.ndarray:
+        """Draw n latents from the prior N(0, I) (the paper's training goals).
+
+        :param n: number of samples
+        :param rng: numpy generator; ``None`` uses the representation's own seeded generator
+        :return: float32 (n, d)
+        """
+        rng = self._np_rng if rng is None else rng
+        return rng.standard_normal((n, self.latent_dim)).astype(np.float32)
+
+    def sample_weights(self, frames: np.ndarray) -> np.ndarray:
+        """The weights the method gives these frames taken as one minibatch (mean 1).
+
+        Ones for RIG, the closed-form p(x)^α weights for Skew-Fit, r_ψ for DRAG. The importance
+        samples use a fixed seed, so repeated calls agree and training noise is not consumed.
+
+        :param frames: uint8 (B, H, W, 3)
+        :return: float64 (B,)
+        """
+        generator = torch.Generator(device=self.device)
+        generator.manual_seed(SAMPLE_WEIGHTS_SEED)
+        return self._minibatch_weights(self._to_input(frames), generator).double().cpu().numpy()
+
+    # ----------------------------------------------------------------------------- training
+    @torch.no_grad()
+    def _log_px(self, x: torch.Tensor, generator: torch.Generator) -> torch.Tensor:
+        """L̃(x) under the current VAE, without gradient (paper-notes §9.1 (ii))."""
+        return estimate_log_px(x, self.vae.encode, self.vae.log_likelihood, self.config.n_importance_samples, generator)
+
+    @torch.no_grad()
+    def _minibatch_weights(self, x: torch.Tensor, generator: torch.Generator) -> torch.Tensor:
+        """r_i of Eq. (5) for one minibatch: 1 (RIG), n·softmax(α L̃) (Skew-Fit), r_ψ (DRAG)."""
+        if self.method == "rig":
+            return torch.ones(x.shape[0], device=self.device)
+        if self.method == "skewfit":
+            return skewfit_weights(self._log_px(x, generator), self.config.alpha)
+        assert self.weighter is not None, "method 'drag' builds a weighter"
+        return drag_weights(self.weighter(x))
+
+    def _weighter_step(self, x: torch.Tensor) -> torch.Tensor:
+        """One Adam step of ψ on J_ψ with L̃ from the current VAE (Alg. 1, lines 9-12)."""
+        assert self.weighter is not None and self.weighter_optimizer is not None, "only DRAG has a weighter"
+        log_px = self._log_px(x, self._generator)
+        loss = weighter_loss(self.weighter(x), log_px, self.config.lam)
+        self.weighter_optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        self.weighter_optimizer.step()
+        return loss.detach()
+
+    def _vae_step(self, x: torch.Tensor) -> torch.Tensor:
+        """One Adam step of (φ, θ) on the weighted negative ELBO of Eq. (5); returns its statistics."""
+        r = self._minibatch_weights(x, self._generator)
+        log_likelihood, kl = self.vae(x, self._generator)
+        loss = weighted_negative_elbo(log_likelihood, kl, r, self.config.beta)
+        self.vae_optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        self.vae_optimizer.step()
+        if self.config.ema_per_step:
+            ema_update(self.ema_encoder, self.vae.encoder, self.config.tau)
+        ll, kl = log_likelihood.detach(), kl.detach()
+        return torch.stack(
+            [-ll.mean(), kl.mean(), (ll - kl).mean(), loss.detach(), r.min(), r.max(), r.mean(), effective_sample_size(r)]
+        )
+
+    def train_phase(self, sample_images: Callable[[int], np.ndarray]) -> dict[str, float]:
+        """One representation phase of Algorithm 1.
+
+        ``n_epochs`` times: draw Γ = ``sample_images(N)``; (DRAG) one weighter step per minibatch
+        of n frames of Γ; one weighted-VAE step per minibatch of the same Γ. Then the EMA update of
+        the delayed encoder (after every VAE step instead if ``ema_per_step``).
+
+        :param sample_images: ``sample_images(N)`` returns N uint8 frames (N, H, W, 3), e.g.
+            uniformly from the replay buffer
+        :return: phase statistics: ``recon`` (mean −log p(x|z), summed over pixels), ``kl``,
+            ``elbo`` (mean β = 1 ELBO), ``loss`` (weighted loss of Eq. 5), ``weight_min``,
+            ``weight_max``, ``weight_mean``, ``ess`` (mean Kish effective sample size of a
+            minibatch, out of n), ``phase_time`` (s), ``n_phases``; DRAG adds ``weighter_loss``
+            (mean J_ψ). Means are over the phase's VAE steps; min/max over all its weights.
+        """
+        c = self.config
+        start = time.perf_counter()
+        vae_stats: list[torch.Tensor] = []
+        weighter_losses: list[torch.Tensor] = []
+        for _ in range(c.n_epochs):
+            frames = sample_images(c.train_size)
+            if len(frames) != c.train_size:
+                raise ValueError(f"sample_images({c.train_size}) returned {len(frames)} frames")
+            gamma = self._to_input(frames)
+            minibatches = gamma.split(c.batch_size)
+            if self.weighter is not None:
+                weighter_losses += [self._weighter_step(x) for x in minibatches]
+            vae_stats += [self._vae_step(x) for x in minibatches]
+        if not c.ema_per_step:
+            ema_update(self.ema_encoder, self.vae.encoder, c.tau)  # Eq. (6), once per phase
+        self.n_phases += 1
+        s = torch.stack(vae_stats).cpu()
+        stats = {
+            "recon": s[:, 0].mean(),
+            "kl": s[:, 1].mean(),
+            "elbo": s[:, 2].mean(),
+            "loss": s[:, 3].mean(),
+            "weight_min": s[:, 4].min(),
+            "weight_max": s[:, 5].max(),
+            "weight_mean": s[:, 6].mean(),
+            "ess": s[:, 7].mean(),
+        }
+        if weighter_losses:
+            stats["weighter_loss"] = torch.stack(weighter_losses).mean()
+        out = {k: float(v) for k, v in stats.items()}
+        out["n_phases"] = float(self.n_phases)
+        out["phase_time"] = time.perf_counter() - start
+        return out
+
+    # ----------------------------------------------------------------------------- persistence
+    def state_dict(self) -> dict[str, Any]:
+        """Everything needed to resume: config, networks, optimisers, phase count and RNG states."""
+        return {
+            "format_version": STATE_FORMAT_VERSION,
+            "config": self.config.to_dict(),
+            "seed": self.seed,
+            "n_phases": self.n_phases,
+            "vae": self.vae.state_dict(),
+            "ema_encoder": self.ema_encoder.state_dict(),
+            "vae_optimizer": self.vae_optimizer.state_dict(),
+            "weighter": None if self.weighter is None else self.weighter.state_dict(),
+            "weighter_optimizer": None if self.weighter_optimizer is None else self.weighter_optimizer.state_dict(),
+            "torch_generator": self._generator.get_state(),
+            "numpy_rng": self._np_rng.bit_generator.state,
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore a :meth:`state_dict` taken from a representation with the same config.
+
+        :raises ValueError: when the saved config differs from this one (use :meth:`load` instead)
+        """
+        saved = RepresentationConfig.from_dict(state["config"])
+        if saved != self.config:
+            diff = {k: (v, getattr(self.config, k)) for k, v in saved.to_dict().items() if v != self.config.to_dict()[k]}
+            raise ValueError(
+                f"state was saved with a different config (saved, current): {diff}; "
+                "build the representation from the saved config, e.g. with Representation.load(path)"
+            )
+        self.vae.load_state_dict(state["vae"])
+        self.ema_encoder.load_state_dict(state["ema_encoder"])
+        self.vae_optimizer.load_state_dict(state["vae_optimizer"])
+        if self.weighter is not None and self.weighter_optimizer is not None:
+            self.weighter.load_state_dict(state["weighter"])
+            self.weighter_optimizer.load_state_dict(state["weighter_optimizer"])
+        self.seed = int(state["seed"])
+        self.n_phases = int(state["n_phases"])
+        self._generator.set_state(state["torch_generator"].cpu())
+        self._np_rng.bit_generator.state = state["numpy_rng"]
+
+    def save(self, path: str | os.PathLike[str]) -> None:
+        """Write :meth:`state_dict` to ``path`` atomically (temporary file, then ``os.replace``)."""
+        path = os.fspath(path)
+        directory = os.path.dirname(os.path.abspath(path))
+        fd, tmp = tempfile.mkstemp(dir=directory, prefix=".tmp_representation_", suffix=".pt")
+        try:
+            with os.fdopen(fd, "wb") as f:
+                torch.save(self.state_dict(), f)
+            os.replace(tmp, path)
+        except BaseException:
+            if os.path.exists(tmp):
+                os.remove(tmp)
+            raise
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str], device: str | torch.device = "cpu") -> Representation:
+        """Rebuild a representation saved with :meth:`save` (config, networks, optimisers, RNG states).
+
+        :param path: file written by :meth:`save`
+        :param device: torch device to load onto
+        """
+        state = torch.load(os.fspath(path), map_location=device, weights_only=True)
+        return cls.from_state_dict(state, device=device)
+
+    @classmethod
+    def from_state_dict(cls, state: dict[str, Any], device: str | torch.device = "cpu") -> Representation:
+        """Rebuild a representation from a :meth:`state_dict` (e.g. embedded in a training checkpoint)."""
+        rep = cls(RepresentationConfig.from_dict(state["config"]), device=device, seed=int(state["seed"]))
+        rep.load_state_dict(state)
+        return rep
