@@ -1,0 +1,260 @@
+"""DRAGBuffer: a HerReplayBuffer that stores each frame once and keeps its latents fresh."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.preprocessing import is_image_space
+from stable_baselines3.common.type_aliases import DictReplayBufferSamples
+from stable_baselines3.common.vec_env import VecEnv, VecNormalize
+from stable_baselines3.her.her_replay_buffer import HerReplayBuffer
+
+from sb3_drag.representation import Representation
+from sb3_drag.wrappers import LatentGoalWrapper, find_latent_wrapper
+
+
+class DRAGBuffer(HerReplayBuffer):
+    """Hindsight replay buffer for latent goals learned from pixels.
+
+    Paper: Castanet et al. 2025 (arXiv 2505.17830), Alg. 1 (buffers B and R); HER
+    (Andrychowicz et al. 2017) for the "future" relabelling.
+
+    With a :class:`~sb3_drag.LatentGoalWrapper` in the env stack (pixel mode):
+
+    - each transition stores its observation frame once (uint8); the frame after the last
+      transition of an episode is kept apart, so next frames need no second copy;
+    - the policy trains on the small latent vectors stored beside the frames;
+    - goals are relabelled with the same episode's future achieved goals (``n_sampled_goal=4``
+      gives the paper's 0.8), and optionally a fraction of them with prior samples;
+    - rewards and dones are computed here from the latents for every sampled transition
+      (no ``env_method`` round trip); dones for relabelled goals are recomputed when episodes
+      end on latent success (SB3 issue #627), never set by time limits;
+    - :meth:`refresh_latents` re-encodes every stored frame after a representation phase;
+    - the representation is found at run time through the env (it is not pickled).
+
+    Without a LatentGoalWrapper, on a state-based goal env, it is a plain ``HerReplayBuffer``.
+
+    The constructor arguments are those of ``HerReplayBuffer`` plus:
+
+    :param prior_goal_fraction: fraction of relabelled goals drawn from the prior N(0, I)
+        instead of the episode's future
+    :param refresh_batch_size: frames encoded per chunk by :meth:`refresh_latents` (bounds memory)
+    """
+
+    frames: np.ndarray
+
+    def __init__(
+        self,
+        buffer_size: int,
+        observation_space: spaces.Dict,
+        action_space: spaces.Space,
+        env: VecEnv,
+        device: th.device | str = "auto",
+        n_envs: int = 1,
+        optimize_memory_usage: bool = False,
+        handle_timeout_termination: bool = True,
+        n_sampled_goal: int = 4,
+        goal_selection_strategy: str = "future",
+        copy_info_dict: bool = False,
+        prior_goal_fraction: float = 0.0,
+        refresh_batch_size: int = 1024,
+    ) -> None:
+        if not isinstance(observation_space, spaces.Dict) or any(
+            is_image_space(space, check_channels=False) for space in observation_space.spaces.values()
+        ):
+            raise ValueError(
+                "DRAGBuffer needs goal-conditioned Dict observations of latent vectors, got "
+                f"{observation_space}; wrap your pixel VecEnv first: LatentGoalWrapper(venv, representation)"
+            )
+        if not 0.0 <= prior_goal_fraction <= 1.0:
+            raise ValueError(f"prior_goal_fraction must be in [0, 1], got {prior_goal_fraction}")
+        if refresh_batch_size < 1:
+            raise ValueError(f"refresh_batch_size must be >= 1, got {refresh_batch_size}")
+        super().__init__(
+            buffer_size,
+            observation_space,
+            action_space,
+            env=env,
+            device=device,
+            n_envs=n_envs,
+            optimize_memory_usage=optimize_memory_usage,
+            handle_timeout_termination=handle_timeout_termination,
+            n_sampled_goal=n_sampled_goal,
+            goal_selection_strategy=goal_selection_strategy,
+            copy_info_dict=copy_info_dict,
+        )
+        self.prior_goal_fraction = prior_goal_fraction
+        self.refresh_batch_size = refresh_batch_size
+        self.latent_env = find_latent_wrapper(env)
+        self.pixel_mode = self.latent_env is not None
+        if self.pixel_mode:
+            frame_shape = self.latent_env.representation.image_shape
+            self.frames = np.zeros((self.buffer_size, self.n_envs, *frame_shape), dtype=np.uint8)
+            #: frame after the last transition of an episode, keyed by (position, env index)
+            self.terminal_frames: dict[tuple[int, int], np.ndarray] = {}
+
+    # -- run-time links (never pickled) -----------------------------------------------------
+    def __getstate__(self) -> dict[str, Any]:
+        state = super().__getstate__()
+        state.pop("latent_env", None)
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        super().__setstate__(state)
+        self.latent_env = None
+
+    def set_env(self, env: VecEnv) -> None:
+        """Attach the env after loading; in pixel mode it must contain the LatentGoalWrapper."""
+        super().set_env(env)
+        self.latent_env = find_latent_wrapper(env)
+        if self.pixel_mode and self.latent_env is None:
+            raise ValueError("this DRAGBuffer holds pixel transitions: set_env needs a VecEnv with a LatentGoalWrapper")
+
+    @property
+    def representation(self) -> Representation:
+        """The representation of the env's LatentGoalWrapper (pixel mode only)."""
+        return self._latent_env().representation
+
+    def _latent_env(self) -> LatentGoalWrapper:
+        if self.latent_env is None:
+            raise RuntimeError("DRAGBuffer has no LatentGoalWrapper attached; call set_env(env) after loading")
+        return self.latent_env
+
+    # -- storage ------------------------------------------------------------------------------
+    def add(  # type: ignore[override]
+        self,
+        obs: dict[str, np.ndarray],
+        next_obs: dict[str, np.ndarray],
+        action: np.ndarray,
+        reward: np.ndarray,
+        done: np.ndarray,
+        infos: list[dict[str, Any]],
+    ) -> None:
+        if self.pixel_mode:
+            if "obs_frame" not in infos[0]:
+                raise ValueError(
+                    "DRAGBuffer in pixel mode stores frames from LatentGoalWrapper's info['obs_frame']; "
+                    "collect transitions through a LatentGoalWrapper"
+                )
+            for env_idx, info in enumerate(infos):
+                self.frames[self.pos, env_idx] = info["obs_frame"]
+                self.terminal_frames.pop((self.pos, env_idx), None)
+                if done[env_idx]:
+                    self.terminal_frames[(self.pos, env_idx)] = np.array(info["next_frame"], dtype=np.uint8)
+        super().add(obs, next_obs, action, reward, done, infos)
+
+    def _stored_indices(self) -> tuple[np.ndarray, np.ndarray]:
+        """(position, env) of every stored transition, finished episodes or not."""
+        upper = self.buffer_size if self.full else self.pos
+        positions, envs = np.meshgrid(np.arange(upper), np.arange(self.n_envs), indexing="ij")
+        return positions.ravel(), envs.ravel()
+
+    def sample_images(self, n: int) -> np.ndarray:
+        """``n`` stored frames drawn uniformly with replacement (the representation's data R).
+
+        :return: uint8 (n, H, W, 3)
+        """
+        positions, envs = self._sample_stored(n)
+        return self.frames[positions, envs]
+
+    def sample_latents(self, n: int) -> np.ndarray:
+        """``n`` stored achieved-goal latents, uniformly (for goal strategies' density models)."""
+        positions, envs = self._sample_stored(n)
+        return self.observations["achieved_goal"][positions, envs].astype(np.float32)
+
+    def _sample_stored(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        if self.size() == 0:
+            raise RuntimeError("the replay buffer is empty: collect transitions before sampling frames")
+        flat = np.random.randint(0, self.size() * self.n_envs, size=n)
+        return np.unravel_index(flat, (self.size(), self.n_envs))
+
+    # -- latent refresh ----------------------------------------------------------------------------
+    def refresh_latents(self) -> None:
+        """Re-encode every stored frame with the current (EMA) encoder, in bounded chunks.
+
+        Observation and achieved-goal latents come from the frames; next latents are the
+        following transition's, the episode's terminal frame, or, for the last transition of
+        an unfinished episode, the env's current frame. Desired goals are latent codes with
+        no frame and stay as drawn.
+        """
+        if not self.pixel_mode or self.size() == 0:
+            return
+        representation = self.representation
+        upper = self.size()
+        flat_frames = self.frames[:upper].reshape(upper * self.n_envs, *self.frames.shape[2:])
+        latents = np.concatenate(
+            [
+                representation.encode(flat_frames[start : start + self.refresh_batch_size])
+                for start in range(0, len(flat_frames), self.refresh_batch_size)
+            ]
+        ).reshape(upper, self.n_envs, -1)
+        next_latents = np.roll(latents, -1, axis=0)  # transition t continues at t + 1 (same env)
+        last_written = (self.pos - 1) % self.buffer_size
+        current = representation.encode(self._latent_env().current_frames)
+        next_latents[last_written] = current
+        if self.terminal_frames:
+            keys = list(self.terminal_frames)
+            terminal = representation.encode(np.stack([self.terminal_frames[key] for key in keys]))
+            positions, envs = (np.array(index) for index in zip(*keys))
+            next_latents[positions, envs] = terminal
+        for key in ("observation", "achieved_goal"):
+            self.observations[key][:upper] = latents
+            self.next_observations[key][:upper] = next_latents
+
+    # -- sampling --------------------------------------------------------------------------------
+    def _get_real_samples(  # type: ignore[override]
+        self, batch_indices: np.ndarray, env_indices: np.ndarray, env: VecNormalize | None = None
+    ) -> DictReplayBufferSamples:
+        if not self.pixel_mode:
+            return super()._get_real_samples(batch_indices, env_indices, env)
+        return self._latent_samples(batch_indices, env_indices, env, new_goals=None)
+
+    def _get_virtual_samples(  # type: ignore[override]
+        self, batch_indices: np.ndarray, env_indices: np.ndarray, env: VecNormalize | None = None
+    ) -> DictReplayBufferSamples:
+        if not self.pixel_mode:
+            return super()._get_virtual_samples(batch_indices, env_indices, env)
+        return self._latent_samples(batch_indices, env_indices, env, new_goals=self._sample_goals(batch_indices, env_indices))
+
+    def _sample_goals(self, batch_indices: np.ndarray, env_indices: np.ndarray) -> np.ndarray:
+        """Hindsight goals from the episode's future, a ``prior_goal_fraction`` of them from the prior."""
+        goals = super()._sample_goals(batch_indices, env_indices)
+        if self.prior_goal_fraction > 0:
+            from_prior = np.random.uniform(size=len(goals)) < self.prior_goal_fraction
+            if from_prior.any():
+                prior = np.random.standard_normal((int(from_prior.sum()), goals.shape[-1]))
+                goals[from_prior] = prior.astype(goals.dtype)
+        return goals
+
+    def _latent_samples(
+        self,
+        batch_indices: np.ndarray,
+        env_indices: np.ndarray,
+        env: VecNormalize | None,
+        new_goals: np.ndarray | None,
+    ) -> DictReplayBufferSamples:
+        obs = {key: values[batch_indices, env_indices] for key, values in self.observations.items()}
+        next_obs = {key: values[batch_indices, env_indices] for key, values in self.next_observations.items()}
+        if new_goals is not None:
+            obs["desired_goal"] = new_goals
+            next_obs["desired_goal"] = new_goals
+        latent_env = self._latent_env()
+        # the reward of (s, a, s') for goal g depends on the *next* achieved goal
+        rewards = latent_env.compute_reward(next_obs["achieved_goal"], obs["desired_goal"])
+        if latent_env.terminate_on_success:
+            dones = latent_env.is_success(next_obs["achieved_goal"], obs["desired_goal"]).astype(np.float32)
+        else:  # episodes end only by time limit, which is not terminal
+            stored = self.dones[batch_indices, env_indices] * (1 - self.timeouts[batch_indices, env_indices])
+            dones = stored.astype(np.float32)
+        obs_n = self._normalize_obs(obs, env)  # type: ignore[arg-type]
+        next_obs_n = self._normalize_obs(next_obs, env)  # type: ignore[arg-type]
+        return DictReplayBufferSamples(
+            observations={key: self.to_torch(value) for key, value in obs_n.items()},
+            actions=self.to_torch(self.actions[batch_indices, env_indices]),
+            next_observations={key: self.to_torch(value) for key, value in next_obs_n.items()},
+            dones=self.to_torch(dones).reshape(-1, 1),
+            rewards=self.to_torch(self._normalize_reward(rewards.reshape(-1, 1), env)),
+        )

@@ -1,0 +1,300 @@
+"""Callbacks: the representation phases of Algorithm 1 and success-coverage evaluation."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.vec_env import VecEnv
+
+from sb3_drag import metrics
+from sb3_drag.buffer import DRAGBuffer
+from sb3_drag.representation import Representation
+from sb3_drag.wrappers import LatentGoalWrapper
+
+
+@dataclass(frozen=True)
+class RepresentationSchedule:
+    """When representation phases run, in agent steps (all envs counted).
+
+    Paper (App. A.2.1): every 5k steps for the first 300k, then every 10k.
+
+    :param every: interval until ``until``
+    :param until: step after which ``every_after`` applies
+    :param every_after: interval after ``until``
+    :param first: step of the first phase (default: ``every``)
+    """
+
+    every: int = 5_000
+    until: int = 300_000
+    every_after: int = 10_000
+    first: int | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("every", "every_after"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"RepresentationSchedule.{name} must be >= 1, got {getattr(self, name)}")
+        if self.first is not None and self.first < 1:
+            raise ValueError(f"RepresentationSchedule.first must be >= 1, got {self.first}")
+
+    def next_after(self, step: int) -> int:
+        """The first phase step strictly after ``step``."""
+        first = self.first if self.first is not None else self.every
+        if step < first:
+            return first
+        last_early = first + max(0, (self.until - first) // self.every) * self.every
+        if step < last_early:
+            return first + ((step - first) // self.every + 1) * self.every
+        return last_early + ((step - last_early) // self.every_after + 1) * self.every_after
+
+
+class RepresentationCallback(BaseCallback):
+    """Runs a representation phase (Alg. 1, lines 7-17) on the paper's schedule.
+
+    Paper: Castanet et al. 2025 (arXiv 2505.17830), Alg. 1 and App. A.2.1.
+
+    At the end of a rollout (before the gradient updates) when a phase is due: draws frames
+    from the :class:`~sb3_drag.DRAGBuffer`, calls ``representation.train_phase``, re-encodes
+    the buffer (``refresh_latents``) and the current observations, logs ``representation/*``
+    and the embedding shift of the current encoder on fixed valid states (paper D.1), and
+    saves the representation to ``save_path/representation.pt``.
+
+    :param representation: the representation shared with the LatentGoalWrapper
+    :param schedule: phase schedule (default: the paper's)
+    :param save_path: folder where ``representation.pt`` is written after every phase
+    :param n_shift_states: valid states used for the embedding-shift metric (0 disables it)
+    :param verbose: 1 prints a line per phase
+    """
+
+    def __init__(
+        self,
+        representation: Representation,
+        schedule: RepresentationSchedule | None = None,
+        save_path: str | None = None,
+        n_shift_states: int = 1000,
+        verbose: int = 0,
+    ) -> None:
+        super().__init__(verbose)
+        self.representation = representation
+        self.schedule = schedule if schedule is not None else RepresentationSchedule()
+        self.save_path = save_path
+        self.n_shift_states = n_shift_states
+        self.next_phase = self.schedule.next_after(0)
+        self.last_stats: dict[str, float] = {}
+        self._shift_frames: np.ndarray | None = None
+
+    def _init_callback(self) -> None:
+        buffer = self.model.replay_buffer
+        if not isinstance(buffer, DRAGBuffer) or not buffer.pixel_mode:
+            raise ValueError(
+                "RepresentationCallback needs the model's replay buffer to be a DRAGBuffer on a LatentGoalWrapper env: "
+                "pass replay_buffer_class=DRAGBuffer and env=LatentGoalWrapper(venv, representation)"
+            )
+        if buffer.representation is not self.representation:
+            raise ValueError("RepresentationCallback got a different Representation than the env's LatentGoalWrapper")
+        self.buffer = buffer
+        self.latent_env: LatentGoalWrapper = buffer._latent_env()
+        self.latent_env.goal_strategy.attach_latent_sampler(buffer.sample_latents)
+        self.next_phase = max(self.next_phase, self.schedule.next_after(self.num_timesteps - 1))
+        if self.n_shift_states > 0:
+            states = self.latent_env.venv.env_method("sample_valid_states", self.n_shift_states, 0, indices=[0])[0]
+            self._shift_frames = self.latent_env.venv.env_method("render_states", states, indices=[0])[0]
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _on_rollout_end(self) -> None:
+        for key, value in self.latent_env.goal_stats.items():
+            self.logger.record_mean(key, value)
+        if self.num_timesteps < self.next_phase or self.buffer.size() == 0:
+            return
+        self.run_phase()
+        self.next_phase = self.schedule.next_after(self.num_timesteps)
+
+    def run_phase(self) -> dict[str, float]:
+        """One representation phase, buffer refresh and logging; returns the phase statistics."""
+        before = self.representation.encode_current(self._shift_frames) if self._shift_frames is not None else None
+        stats = dict(self.representation.train_phase(self.buffer.sample_images))
+        self.buffer.refresh_latents()
+        self.model._last_obs = self.latent_env.reencode()  # type: ignore[assignment]
+        if before is not None:
+            stats["embedding_shift"] = metrics.embedding_shift(before, self.representation.encode_current(self._shift_frames))
+        stats["phases"] = float(self.representation.n_phases)
+        for key, value in stats.items():
+            self.logger.record(f"representation/{key}", value)
+        if self.save_path is not None:
+            os.makedirs(self.save_path, exist_ok=True)
+            self.representation.save(os.path.join(self.save_path, "representation.pt"))
+        if self.verbose:
+            print(f"representation phase {self.representation.n_phases} at step {self.num_timesteps}: "
+                  + ", ".join(f"{k}={v:.4g}" for k, v in stats.items()))
+        self.last_stats = stats
+        return stats
+
+    def state_dict(self) -> dict[str, Any]:
+        """Schedule position (the representation itself is checkpointed on its own)."""
+        return {"next_phase": self.next_phase, "schedule": asdict(self.schedule)}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.next_phase = int(state["next_phase"])
+
+
+class CoverageEvalCallback(BaseCallback):
+    """Success coverage on a fixed set of valid goal states (paper §4, metric of SVGG).
+
+    Paper: Castanet et al. 2025 (arXiv 2505.17830), §4: SC(π) = 1/|Ĝ| Σ_g E[max_t 1[||s_t - g|| < δ]].
+
+    Every ``eval_freq`` agent steps, each of the ``n_goals`` goal states is rendered, encoded
+    with the EMA encoder and given as the desired goal; the deterministic policy runs from the
+    start distribution for the env's horizon T; a goal counts as reached when the **true** state
+    comes within the env's ``success_threshold`` at any step. Goals are evaluated in batches of
+    ``eval_env.num_envs``. Logs ``eval/success_coverage`` and the trustworthiness (k = 5) of the
+    goal encodings w.r.t. the true states and the pixels; writes rl-zoo's ``evaluations.npz``
+    (``timesteps``, ``results``, ``ep_lengths``, ``successes`` per goal, plus ``goal_states``).
+
+    :param eval_env: a VecEnv of the *pixel* env (not latent-wrapped); more envs = larger batches
+    :param representation: the representation used by the agent
+    :param n_goals: number K of evaluation goals (paper: 1000)
+    :param eval_freq: evaluate every this many agent steps (<= 0 disables periodic evaluation)
+    :param goal_seed: seed of the goal set and of the evaluation start states
+    :param log_path: folder for ``evaluations.npz``
+    :param best_model_save_path: folder for ``best_model.zip``
+    :param deterministic: deterministic policy (paper: yes)
+    :param verbose: 1 prints a line per evaluation
+    """
+
+    def __init__(
+        self,
+        eval_env: VecEnv,
+        representation: Representation,
+        n_goals: int = 1000,
+        eval_freq: int = 10_000,
+        goal_seed: int = 0,
+        log_path: str | None = None,
+        best_model_save_path: str | None = None,
+        deterministic: bool = True,
+        verbose: int = 1,
+    ) -> None:
+        super().__init__(verbose)
+        if n_goals < 1:
+            raise ValueError(f"n_goals must be >= 1, got {n_goals}")
+        if isinstance(eval_env, LatentGoalWrapper) or tuple(eval_env.observation_space.shape or ()) != tuple(
+            representation.image_shape
+        ):
+            raise ValueError(
+                f"CoverageEvalCallback needs a VecEnv of pixel frames {tuple(representation.image_shape)} "
+                f"(not latent-wrapped), got observation space {eval_env.observation_space}"
+            )
+        self.eval_env = eval_env
+        self.representation = representation
+        self.n_goals = n_goals
+        self.eval_freq = eval_freq
+        self.goal_seed = goal_seed
+        self.log_path = log_path
+        self.best_model_save_path = best_model_save_path
+        self.deterministic = deterministic
+        self.threshold = float(eval_env.get_attr("success_threshold", indices=[0])[0])
+        self.horizon = int(eval_env.get_attr("horizon", indices=[0])[0])
+        self.goal_states = np.asarray(eval_env.env_method("sample_valid_states", n_goals, goal_seed, indices=[0])[0])
+        self.goal_frames = np.asarray(eval_env.env_method("render_states", self.goal_states, indices=[0])[0])
+        self.next_eval = eval_freq
+        self.best_coverage = -np.inf
+        self.timesteps: list[int] = []
+        self.successes: list[np.ndarray] = []
+        self.ep_lengths: list[np.ndarray] = []
+        self.last_coverage = float("nan")
+
+    def _on_step(self) -> bool:
+        if self.eval_freq > 0 and self.num_timesteps >= self.next_eval:
+            self.evaluate()
+            while self.next_eval <= self.num_timesteps:
+                self.next_eval += self.eval_freq
+        return True
+
+    def rollout_goals(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Run the policy once per goal; returns (successes (K,), first-success steps (K,), goal latents)."""
+        goal_latents = self.representation.encode(self.goal_frames)
+        n_envs = self.eval_env.num_envs
+        successes = np.zeros(self.n_goals, bool)
+        lengths = np.full(self.n_goals, self.horizon, np.int64)
+        for batch, start in enumerate(range(0, self.n_goals, n_envs)):
+            index = np.arange(start, start + n_envs) % self.n_goals  # the last batch wraps around
+            goals, targets = goal_latents[index], self.goal_states[index]
+            self.eval_env.seed(self.goal_seed + batch)
+            frames = self.eval_env.reset()
+            reached = np.zeros(n_envs, bool)
+            first = np.full(n_envs, self.horizon, np.int64)
+            for t in range(self.horizon):
+                z = self.representation.encode(frames)
+                obs = {"observation": z, "achieved_goal": z, "desired_goal": goals}
+                actions, _ = self.model.predict(obs, deterministic=self.deterministic)
+                frames, _, _, infos = self.eval_env.step(actions)
+                states = np.stack([info["state"] for info in infos])
+                hit = np.linalg.norm(states - targets, axis=-1) < self.threshold
+                first[hit & ~reached] = t + 1
+                reached |= hit
+            count = min(n_envs, self.n_goals - start)
+            successes[start : start + count] = reached[:count]
+            lengths[start : start + count] = first[:count]
+        return successes, lengths, goal_latents
+
+    def evaluate(self) -> float:
+        """Evaluate now, log, save ``evaluations.npz`` and the best model; returns the coverage."""
+        successes, lengths, goal_latents = self.rollout_goals()
+        coverage = metrics.success_coverage(successes)
+        self.timesteps.append(self.num_timesteps)
+        self.successes.append(successes)
+        self.ep_lengths.append(lengths)
+        self.last_coverage = coverage
+        self.logger.record("eval/success_coverage", coverage)
+        self.logger.record("eval/trustworthiness_states", metrics.trustworthiness(self.goal_states, goal_latents))
+        pixels = self.goal_frames.reshape(self.n_goals, -1).astype(np.float32)
+        self.logger.record("eval/trustworthiness_pixels", metrics.trustworthiness(pixels, goal_latents))
+        if self.log_path is not None:
+            self._save_evaluations()
+        if coverage > self.best_coverage:
+            self.best_coverage = coverage
+            if self.best_model_save_path is not None:
+                self.model.save(os.path.join(self.best_model_save_path, "best_model"))
+        if self.verbose:
+            print(f"Eval num_timesteps={self.num_timesteps}, success coverage={coverage:.3f}")
+        self.logger.dump(self.num_timesteps)
+        return coverage
+
+    def _save_evaluations(self) -> None:
+        os.makedirs(self.log_path, exist_ok=True)
+        successes = np.array(self.successes, dtype=np.float64)
+        path = os.path.join(self.log_path, "evaluations.npz")
+        with tempfile.NamedTemporaryFile(dir=self.log_path, suffix=".npz", delete=False) as tmp:
+            np.savez(
+                tmp,
+                timesteps=np.array(self.timesteps),
+                results=successes,
+                ep_lengths=np.array(self.ep_lengths),
+                successes=successes,
+                goal_states=self.goal_states,
+            )
+        os.replace(tmp.name, path)
+
+    def state_dict(self) -> dict[str, Any]:
+        """Coverage history and schedule position."""
+        return {
+            "next_eval": self.next_eval,
+            "best_coverage": self.best_coverage,
+            "timesteps": list(self.timesteps),
+            "successes": [s.copy() for s in self.successes],
+            "ep_lengths": [s.copy() for s in self.ep_lengths],
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.next_eval = int(state["next_eval"])
+        self.best_coverage = float(state["best_coverage"])
+        self.timesteps = list(state["timesteps"])
+        self.successes = [np.asarray(s) for s in state["successes"]]
+        self.ep_lengths = [np.asarray(s) for s in state["ep_lengths"]]
+        if self.successes:
+            self.last_coverage = metrics.success_coverage(self.successes[-1])

@@ -1,0 +1,253 @@
+"""LatentGoalWrapper: pixels -> goal-conditioned latent observations (paper §1.2, Alg. 1 l. 2-4)."""
+
+from __future__ import annotations
+
+import pickle
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
+from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs, VecEnvStepReturn
+
+from sb3_drag.goals import GoalStrategy, PriorGoalStrategy
+from sb3_drag.representation import Representation
+
+REWARD_TYPES = ("sparse", "dense")
+
+
+class LatentGoalWrapper(VecEnvWrapper):
+    """Turns a VecEnv of pixel envs into a goal-conditioned VecEnv of latent vectors.
+
+    Paper: Castanet et al. 2025, "Imagine Beyond!" (arXiv 2505.17830), §1.2 and Alg. 1.
+
+    Observations are ``Dict(observation=z, achieved_goal=z, desired_goal=z_g)`` where
+    ``z = q_phî(x)`` is the EMA encoder's posterior mean of the current frame (encoded in
+    one batch for all envs) and ``z_g`` is drawn once per episode by the goal strategy
+    (default: the prior N(0, I)). No image enters the policy's observation.
+
+    The reward is latent: sparse ``1[||z' - z_g|| < δ]`` (paper, App. E) or dense
+    ``-||z' - z_g||``. Side data in ``info`` (documented keys):
+
+    - ``"obs_frame"``: the uint8 frame of the observation the action was taken in;
+    - ``"next_frame"``: the frame after the step (the terminal frame when the episode ends);
+    - ``"is_success"``: **latent** success — whether ``z`` came within ``δ`` of ``z_g`` at any
+      step of the episode so far. Training goals are latent codes with no true state, so this
+      is not the paper's success coverage (see ``CoverageEvalCallback``);
+    - ``"latent_distance"``: ``||z' - z_g||``;
+    - ``"terminal_observation"`` (on episode end): the latent Dict observation of the last frame.
+
+    Example::
+
+        >>> import sb3_drag
+        >>> from stable_baselines3.common.env_util import make_vec_env
+        >>> rep = sb3_drag.Representation(image_size=32, channels=(8, 16), dense=(32,))
+        >>> venv = make_vec_env("sb3_drag/PixelMaze1-v0", n_envs=2, env_kwargs={"image_size": 32})
+        >>> env = sb3_drag.LatentGoalWrapper(venv, rep, seed=0)
+        >>> env.reset()["desired_goal"].shape
+        (2, 2)
+
+    :param venv: a VecEnv whose observations are uint8 frames (H, W, 3) of the representation's size
+    :param representation: the :class:`~sb3_drag.Representation` whose EMA encoder gives the latents
+    :param goal_strategy: picks each episode's goal; ``None`` samples the prior (paper default)
+    :param distance_threshold: latent success threshold δ (paper precursor: 0.15)
+    :param reward_type: ``"sparse"`` (paper) or ``"dense"``
+    :param terminate_on_success: end the episode at the first latent success
+    :param seed: seed of the goal-sampling random generator
+    """
+
+    def __init__(
+        self,
+        venv: VecEnv,
+        representation: Representation,
+        goal_strategy: GoalStrategy | None = None,
+        distance_threshold: float = 0.15,
+        reward_type: str = "sparse",
+        terminate_on_success: bool = False,
+        seed: int | None = None,
+    ) -> None:
+        frame_space = venv.observation_space
+        if not (isinstance(frame_space, spaces.Box) and frame_space.dtype == np.uint8 and len(frame_space.shape) == 3):
+            raise ValueError(
+                f"LatentGoalWrapper requires a VecEnv of uint8 frames (H, W, 3), got observation space {frame_space}; "
+                "use a pixel env such as sb3_drag/PixelMaze1-v0"
+            )
+        if tuple(frame_space.shape) != tuple(representation.image_shape):
+            raise ValueError(
+                f"the env's frames have shape {tuple(frame_space.shape)} but the representation expects "
+                f"{tuple(representation.image_shape)}; make them match, e.g. env_kwargs={{'image_size': "
+                f"{representation.image_shape[0]}}} or RepresentationConfig(image_size={frame_space.shape[0]})"
+            )
+        if reward_type not in REWARD_TYPES:
+            raise ValueError(f"reward_type must be one of {REWARD_TYPES}, got {reward_type!r}")
+        if not distance_threshold > 0:
+            raise ValueError(f"distance_threshold must be > 0, got {distance_threshold}")
+        d = representation.latent_dim
+        latent = spaces.Box(-np.inf, np.inf, (d,), np.float32)
+        observation_space = spaces.Dict({"observation": latent, "achieved_goal": latent, "desired_goal": latent})
+        super().__init__(venv, observation_space=observation_space)
+        self.representation = representation
+        self.distance_threshold = float(distance_threshold)
+        self.reward_type = reward_type
+        self.terminate_on_success = terminate_on_success
+        self.rng = np.random.default_rng(seed)
+        self.goal_strategy = goal_strategy if goal_strategy is not None else PriorGoalStrategy()
+        self.goal_strategy.setup(d, self.rng)
+        n = self.num_envs
+        self.num_steps = 0
+        self.goal_stats: dict[str, float] = {}
+        self._frames = np.zeros((n, *frame_space.shape), np.uint8)
+        self._latents = np.zeros((n, d), np.float32)
+        self._goals = np.zeros((n, d), np.float32)
+        self._start_latents = np.zeros((n, d), np.float32)
+        self._reached = np.zeros(n, bool)
+
+    # -- latent reward ---------------------------------------------------------------
+    def compute_reward(
+        self, achieved_goal: np.ndarray, desired_goal: np.ndarray, _info: Any = None
+    ) -> np.ndarray:
+        """Vectorised latent reward for batches of goals (leading dimensions broadcast)."""
+        distance = np.linalg.norm(np.asarray(achieved_goal) - np.asarray(desired_goal), axis=-1)
+        if self.reward_type == "sparse":
+            return (distance < self.distance_threshold).astype(np.float32)
+        return -distance.astype(np.float32)
+
+    def is_success(self, achieved_goal: np.ndarray, desired_goal: np.ndarray) -> np.ndarray:
+        """``||z - z_g|| < δ`` per row."""
+        return np.linalg.norm(np.asarray(achieved_goal) - np.asarray(desired_goal), axis=-1) < self.distance_threshold
+
+    # -- VecEnv API --------------------------------------------------------------------
+    def reset(self) -> VecEnvObs:
+        self._frames = np.asarray(self.venv.reset(), dtype=np.uint8)
+        self._latents = self.representation.encode(self._frames)
+        self._start_episodes(np.arange(self.num_envs))
+        return self._observation()
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self.venv.step_async(actions)
+
+    def step_wait(self) -> VecEnvStepReturn:
+        frames, _, dones, infos = self.venv.step_wait()
+        frames = np.asarray(frames, dtype=np.uint8)
+        dones = np.asarray(dones, dtype=bool).copy()
+        next_frames = frames.copy()
+        for i in np.flatnonzero(dones):
+            next_frames[i] = infos[i]["terminal_observation"]
+        # one encoder pass for the frames after the step and the reset frames of ended episodes
+        ended = np.flatnonzero(dones)
+        latents = self.representation.encode(np.concatenate([next_frames, frames[ended]]))
+        next_latents, reset_latents = latents[: self.num_envs], latents[self.num_envs :]
+        rewards = self.compute_reward(next_latents, self._goals)
+        distance = np.linalg.norm(next_latents - self._goals, axis=-1)
+        self._reached |= distance < self.distance_threshold
+
+        if self.terminate_on_success:
+            newly_done = np.flatnonzero(self._reached & ~dones)
+            for i in newly_done:
+                frames[i] = self._reset_one(int(i))
+                infos[i]["TimeLimit.truncated"] = False
+            if len(newly_done):
+                dones[newly_done] = True
+                ended = np.flatnonzero(dones)
+                reset_latents = self.representation.encode(frames[ended])
+
+        for i, info in enumerate(infos):
+            info["obs_frame"] = self._frames[i]
+            info["next_frame"] = next_frames[i]
+            info["is_success"] = bool(self._reached[i])
+            info["latent_distance"] = float(distance[i])
+            if dones[i]:
+                info["terminal_observation"] = {
+                    "observation": next_latents[i],
+                    "achieved_goal": next_latents[i],
+                    "desired_goal": self._goals[i].copy(),
+                }
+                self.goal_strategy.observe_episode(self._start_latents[i], self._goals[i], bool(self._reached[i]))
+
+        self._frames = frames
+        self._latents = next_latents.copy()
+        if len(ended):
+            self._latents[ended] = reset_latents
+            self._start_episodes(ended)
+        self.num_steps += self.num_envs
+        self.goal_stats = self.goal_strategy.on_step(self.num_steps) or self.goal_stats
+        return self._observation(), rewards, dones, infos
+
+    # -- helpers ------------------------------------------------------------------------
+    def _reset_one(self, i: int) -> np.ndarray:
+        """Reset inner env ``i`` (episode ended on latent success) and return its first frame."""
+        frame, _ = self.venv.env_method("reset", indices=[i])[0]
+        return np.asarray(frame, dtype=np.uint8)
+
+    def _start_episodes(self, indices: np.ndarray) -> None:
+        self._start_latents[indices] = self._latents[indices]
+        self._goals[indices] = self.goal_strategy.sample_goals(self._latents[indices])
+        self._reached[indices] = False
+
+    def _observation(self) -> dict[str, np.ndarray]:
+        return {
+            "observation": self._latents.copy(),
+            "achieved_goal": self._latents.copy(),
+            "desired_goal": self._goals.copy(),
+        }
+
+    @property
+    def current_frames(self) -> np.ndarray:
+        """The frames of the current observations, (n_envs, H, W, 3) uint8."""
+        return self._frames
+
+    def reencode(self) -> dict[str, np.ndarray]:
+        """Re-encode the current frames after a representation phase; returns the new observation.
+
+        Goals are latent codes from the prior and are kept as drawn.
+        """
+        self._latents = self.representation.encode(self._frames)
+        return self._observation()
+
+    # -- checkpointing ---------------------------------------------------------------------
+    def state_dict(self) -> dict[str, Any]:
+        """Episode state, goal strategy and random generators; the inner envs when picklable."""
+        state: dict[str, Any] = {
+            "frames": self._frames.copy(),
+            "latents": self._latents.copy(),
+            "goals": self._goals.copy(),
+            "start_latents": self._start_latents.copy(),
+            "reached": self._reached.copy(),
+            "num_steps": self.num_steps,
+            "rng": self.rng.bit_generator.state,
+            "goal_strategy": self.goal_strategy.state_dict(),
+            "envs": None,
+        }
+        envs = getattr(self.venv, "envs", None)
+        if envs is not None:
+            try:
+                state["envs"] = pickle.dumps(envs)
+            except Exception:  # MuJoCo envs hold unpicklable renderer handles: resume resets them
+                state["envs"] = None
+        return state
+
+    def load_state_dict(self, state: dict[str, Any]) -> bool:
+        """Restore :meth:`state_dict`; returns whether the inner envs' episodes were restored too."""
+        self._frames = state["frames"].copy()
+        self._latents = state["latents"].copy()
+        self._goals = state["goals"].copy()
+        self._start_latents = state["start_latents"].copy()
+        self._reached = state["reached"].copy()
+        self.num_steps = int(state["num_steps"])
+        self.rng.bit_generator.state = state["rng"]
+        self.goal_strategy.load_state_dict(state["goal_strategy"])
+        if state["envs"] is not None and hasattr(self.venv, "envs"):
+            envs = pickle.loads(state["envs"])
+            if len(envs) == self.num_envs:
+                self.venv.envs[:] = envs
+                return True
+        return False
+
+
+def find_latent_wrapper(env: VecEnv | None) -> LatentGoalWrapper | None:
+    """The :class:`LatentGoalWrapper` inside a VecEnv wrapper stack, or ``None``."""
+    while env is not None:
+        if isinstance(env, LatentGoalWrapper):
+            return env
+        env = getattr(env, "venv", None)
+    return None
