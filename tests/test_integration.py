@@ -1,0 +1,202 @@
+"""End-to-end tests of the SB3 integration: wrapper, buffer, callbacks on a real maze and real SB3 agents."""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import pytest
+import torch
+from sb3_contrib import TQC
+from stable_baselines3 import SAC, TD3, HerReplayBuffer
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.envs import BitFlippingEnv
+
+import sb3_drag
+from sb3_drag import (
+    CoverageEvalCallback,
+    DRAGBuffer,
+    LatentGoalWrapper,
+    Representation,
+    RepresentationCallback,
+    RepresentationSchedule,
+)
+
+ENV_ID = "sb3_drag/PixelMaze1-v0"
+SIZE = 48
+TINY_REP = dict(image_size=SIZE, channels=(8, 16, 32), dense=(64,), train_size=200, batch_size=50, n_epochs=2)
+TINY_AGENT = dict(
+    learning_starts=200, batch_size=64, buffer_size=5_000, train_freq=4, gradient_steps=1,
+    policy_kwargs=dict(net_arch=[32, 32]),
+)
+
+
+def make_agent(method: str, algo=TD3, n_envs: int = 2, seed: int = 0, **wrapper_kwargs):
+    rep = Representation(method=method, seed=seed, **TINY_REP)
+    venv = make_vec_env(ENV_ID, n_envs=n_envs, seed=seed, env_kwargs={"image_size": SIZE})
+    env = LatentGoalWrapper(venv, rep, seed=seed, **wrapper_kwargs)
+    model = algo("MultiInputPolicy", env, replay_buffer_class=DRAGBuffer, seed=seed, **copy.deepcopy(TINY_AGENT))
+    return rep, env, model
+
+
+def assert_latents_fresh(buffer: DRAGBuffer, rep: Representation) -> None:
+    """Stored latents equal a fresh encoding of the stored frames (obs and next obs)."""
+    size = buffer.size()
+    fresh = rep.encode(buffer.frames[:size].reshape(-1, *rep.image_shape)).reshape(size, buffer.n_envs, -1)
+    np.testing.assert_allclose(buffer.observations["observation"][:size], fresh, atol=1e-5)
+    np.testing.assert_allclose(buffer.observations["achieved_goal"][:size], fresh, atol=1e-5)
+    for (pos, env_idx), frame in buffer.terminal_frames.items():
+        np.testing.assert_allclose(buffer.next_observations["achieved_goal"][pos, env_idx], rep.encode(frame[None])[0], atol=1e-5)
+    continuing = [(p, e) for p in range(size - 1) for e in range(buffer.n_envs) if (p, e) not in buffer.terminal_frames]
+    for p, e in continuing:
+        np.testing.assert_allclose(buffer.next_observations["achieved_goal"][p, e], fresh[p + 1, e], atol=1e-5)
+
+
+@pytest.mark.parametrize("method", ["rig", "skewfit", "drag"])
+def test_td3_end_to_end(method: str, tmp_path) -> None:
+    rep, env, model = make_agent(method)
+    rep_cb = RepresentationCallback(rep, RepresentationSchedule(every=400, first=400), save_path=str(tmp_path), n_shift_states=64)
+    eval_venv = make_vec_env(ENV_ID, n_envs=8, seed=100, env_kwargs={"image_size": SIZE})
+    eval_cb = CoverageEvalCallback(eval_venv, rep, n_goals=20, eval_freq=600, log_path=str(tmp_path), best_model_save_path=str(tmp_path), verbose=0)
+    model.learn(1200, callback=[rep_cb, eval_cb])
+    buffer = model.replay_buffer
+    assert rep.n_phases >= 2
+    assert buffer.size() * buffer.n_envs == 1200
+    assert_latents_fresh(buffer, rep)
+    # rewards of sampled batches follow the latent rule on (next achieved goal, desired goal)
+    batch = buffer.sample(256)
+    expected = env.compute_reward(batch.next_observations["achieved_goal"].numpy(), batch.observations["desired_goal"].numpy())
+    np.testing.assert_array_equal(batch.rewards.numpy().ravel(), expected)
+    assert batch.dones.sum() == 0  # time limits are never terminal
+    assert "embedding_shift" in rep_cb.last_stats and rep_cb.last_stats["embedding_shift"] >= 0
+    data = np.load(tmp_path / "evaluations.npz")
+    assert set(data.files) >= {"timesteps", "results", "ep_lengths", "successes", "goal_states"}
+    assert data["successes"].shape == (len(data["timesteps"]), 20)
+    assert 0.0 <= eval_cb.last_coverage <= 1.0
+    assert (tmp_path / "representation.pt").exists() and (tmp_path / "best_model.zip").exists()
+
+
+@pytest.mark.parametrize("algo", [SAC, TQC])
+def test_sac_and_tqc_run(algo) -> None:
+    rep, env, model = make_agent("drag", algo=algo, n_envs=1)
+    model.learn(500, callback=RepresentationCallback(rep, RepresentationSchedule(every=300), n_shift_states=0))
+    assert rep.n_phases == 1
+    assert_latents_fresh(model.replay_buffer, rep)
+
+
+def test_hindsight_goals_come_from_the_same_episode_future() -> None:
+    rep, env, model = make_agent("rig", n_envs=2)
+    model.learn(400)
+    buffer = model.replay_buffer
+    rng = np.random.default_rng(0)
+    valid = np.argwhere(buffer.ep_length[: buffer.size()] > 0)
+    picks = valid[rng.integers(len(valid), size=300)]
+    batch_idx, env_idx = picks[:, 0], picks[:, 1]
+    goals = buffer._sample_goals(batch_idx, env_idx)
+    for g, t, e in zip(goals, batch_idx, env_idx):
+        start, length = buffer.ep_start[t, e], buffer.ep_length[t, e]
+        future = [(start + k) % buffer.buffer_size for k in range((t - start) % buffer.buffer_size, length)]
+        candidates = buffer.next_observations["achieved_goal"][future, e]
+        assert np.isclose(candidates, g).all(axis=1).any()
+
+
+def test_prior_goal_fraction_replaces_relabelled_goals() -> None:
+    rep, env, model = make_agent("rig", n_envs=1)
+    model.replay_buffer.prior_goal_fraction = 1.0
+    model.learn(250)
+    buffer = model.replay_buffer
+    idx = np.zeros(500, int) + np.argmax(buffer.ep_length[:, 0] > 0)
+    goals = buffer._sample_goals(idx, np.zeros(500, int))
+    future = buffer.next_observations["achieved_goal"][:50, 0]
+    assert not np.isclose(goals[:, None], future[None]).all(-1).any(), "prior goals must not be hindsight goals"
+    assert abs(goals.std() - 1.0) < 0.15
+
+
+def test_success_termination_recomputes_dones() -> None:
+    rep, env, model = make_agent("rig", n_envs=1, terminate_on_success=True, distance_threshold=0.5)
+    model.learn(400)
+    batch = model.replay_buffer.sample(512)
+    success = env.is_success(batch.next_observations["achieved_goal"].numpy(), batch.observations["desired_goal"].numpy())
+    np.testing.assert_array_equal(batch.dones.numpy().ravel(), success.astype(np.float32))
+
+
+def test_drop_in_replacement_for_her_on_a_state_goal_env() -> None:
+    """With no LatentGoalWrapper, DRAGBuffer samples exactly what HerReplayBuffer samples."""
+    batches = []
+    for buffer_class in (HerReplayBuffer, DRAGBuffer):
+        env = BitFlippingEnv(n_bits=6, continuous=True, max_steps=6)
+        model = TD3("MultiInputPolicy", env, replay_buffer_class=buffer_class, learning_starts=50, seed=3,
+                    policy_kwargs=dict(net_arch=[16]), buffer_size=1000)
+        model.learn(200)
+        np.random.seed(7)
+        batches.append(model.replay_buffer.sample(64))
+    her, drag = batches
+    for key in her.observations:
+        assert torch.equal(her.observations[key], drag.observations[key])
+    assert torch.equal(her.rewards, drag.rewards) and torch.equal(her.dones, drag.dones)
+
+
+def test_save_and_load_replay_buffer_keeps_frames(tmp_path) -> None:
+    rep, env, model = make_agent("drag", n_envs=1)
+    model.learn(300)
+    model.save_replay_buffer(tmp_path / "buffer.pkl")
+    frames = model.replay_buffer.frames[: model.replay_buffer.size()].copy()
+    _, env2, model2 = make_agent("drag", n_envs=1)
+    model2.load_replay_buffer(tmp_path / "buffer.pkl")
+    np.testing.assert_array_equal(model2.replay_buffer.frames[: len(frames)], frames)
+    assert model2.replay_buffer.representation is env2.representation
+    model2.replay_buffer.sample(32)
+
+
+def test_buffer_is_not_pickled_into_the_model_zip(tmp_path) -> None:
+    rep, env, model = make_agent("drag", n_envs=1)
+    model.save(tmp_path / "model")
+    size_mb = (tmp_path / "model.zip").stat().st_size / 2**20
+    assert size_mb < 2, "the representation or frames leaked into the model zip"
+
+
+def test_frame_shape_mismatch_is_a_clear_error() -> None:
+    rep = Representation(method="rig", **TINY_REP)
+    venv = make_vec_env(ENV_ID, n_envs=1, env_kwargs={"image_size": 64})
+    with pytest.raises(ValueError, match="image_size"):
+        LatentGoalWrapper(venv, rep)
+
+
+def test_dragbuffer_on_a_pixel_env_without_wrapper_is_a_clear_error() -> None:
+    venv = make_vec_env(ENV_ID, n_envs=1, env_kwargs={"image_size": SIZE})
+    with pytest.raises(ValueError, match="LatentGoalWrapper"):
+        TD3("MultiInputPolicy", venv, replay_buffer_class=DRAGBuffer)
+
+
+def test_wrapper_observations_and_info() -> None:
+    rep = Representation(method="rig", **TINY_REP)
+    venv = make_vec_env(ENV_ID, n_envs=3, seed=1, env_kwargs={"image_size": SIZE})
+    env = LatentGoalWrapper(venv, rep, seed=1)
+    obs = env.reset()
+    np.testing.assert_allclose(obs["observation"], rep.encode(env.current_frames), atol=1e-6)
+    first_goals = obs["desired_goal"].copy()
+    for t in range(50):
+        obs, rewards, dones, infos = env.step(np.zeros((3, 2), np.float32))
+        if t < 49:
+            np.testing.assert_array_equal(obs["desired_goal"], first_goals)
+            assert not dones.any()
+            np.testing.assert_allclose(rewards, env.compute_reward(obs["achieved_goal"], first_goals))
+    assert dones.all() and all(info["TimeLimit.truncated"] for info in infos)
+    assert not np.allclose(obs["desired_goal"], first_goals), "a new goal is drawn per episode"
+    assert infos[0]["terminal_observation"]["achieved_goal"].shape == (rep.latent_dim,)
+    assert infos[0]["next_frame"].shape == rep.image_shape
+
+
+@pytest.mark.parametrize("reward_type", ["sparse", "dense"])
+def test_sampled_rewards_follow_the_latent_rule_on_the_next_achieved_goal(reward_type: str) -> None:
+    # a wide threshold makes sparse rewards non-trivial; dense rewards differ for every sample
+    rep, env, model = make_agent("rig", n_envs=2, reward_type=reward_type, distance_threshold=1.0)
+    model.learn(300)
+    batch = model.replay_buffer.sample(512)
+    next_ag, obs_ag = batch.next_observations["achieved_goal"].numpy(), batch.observations["achieved_goal"].numpy()
+    goal = batch.observations["desired_goal"].numpy()
+    distance = np.linalg.norm(next_ag - goal, axis=-1)
+    expected = (distance < 1.0).astype(np.float32) if reward_type == "sparse" else -distance
+    np.testing.assert_allclose(batch.rewards.numpy().ravel(), expected, rtol=1e-6)
+    assert 0 < (distance < 1.0).mean() < 1
+    assert not np.allclose(np.linalg.norm(obs_ag - goal, axis=-1), distance)
