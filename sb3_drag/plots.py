@@ -1,0 +1,532 @@
+"""Paper figures from rl-zoo style run folders: coverage curves, rliable aggregates, latent, weight and prior maps.
+
+A run folder is ``<log_folder>/<algo>/<EnvName>_<id>/`` holding ``evaluations.npz`` (written by
+:class:`~sb3_drag.CoverageEvalCallback`), ``representation.pt`` (written by
+:class:`~sb3_drag.RepresentationCallback`) and ``<EnvName>/args.yml`` (``algo``, ``method``,
+``env``, ``seed``, ``env_kwargs``). Every ``plot_*`` function returns a matplotlib
+:class:`~matplotlib.figure.Figure` built without pyplot, so importing this module changes no
+global backend; :func:`save_figure` writes it as PNG and PDF.
+
+Command line::
+
+    python -m sb3_drag.plots logs/ [more_logs/ ...] -o figures/
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+from collections import defaultdict
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import yaml
+from matplotlib import colormaps, colors
+from matplotlib.axes import Axes
+from matplotlib.cm import ScalarMappable
+from matplotlib.collections import LineCollection
+from matplotlib.figure import Figure
+from matplotlib.patches import Rectangle
+
+from sb3_drag import metrics
+from sb3_drag.envs import PixelEnv, get_pixel_env
+from sb3_drag.representation import Representation
+
+#: methods in the paper's order, with their display names and colours
+METHOD_LABELS: dict[str, str] = {"rig": "RIG", "skewfit": "Skew-Fit", "drag": "DRAG"}
+METHOD_COLOURS: dict[str, str] = {"rig": "tab:blue", "skewfit": "tab:orange", "drag": "tab:green"}
+AGGREGATE_LABELS: dict[str, str] = {"median": "Median", "iqm": "IQM", "mean": "Mean", "optimality_gap": "Optimality Gap"}
+EVALUATIONS_FILE = "evaluations.npz"
+REPRESENTATION_FILE = "representation.pt"
+
+
+# ------------------------------------------------------------------------------------- run folders
+class _ArgsLoader(yaml.SafeLoader):
+    """Safe YAML loader that also reads rl-zoo's ``!!python/object/apply:collections.OrderedDict`` args."""
+
+
+def _ordered_dict(loader: yaml.SafeLoader, node: yaml.Node) -> dict[str, Any]:
+    pairs = loader.construct_sequence(node.value[0] if isinstance(node, yaml.SequenceNode) else node, deep=True)
+    return {key: value for key, value in pairs}
+
+
+_ArgsLoader.add_constructor("tag:yaml.org,2002:python/object/apply:collections.OrderedDict", _ordered_dict)
+
+
+def read_args(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """Read an rl-zoo ``args.yml`` (plain mapping or rl-zoo's OrderedDict dump) without executing code.
+
+    :param path: the ``args.yml`` file
+    :return: the arguments as a dict
+    """
+    with open(path) as f:
+        args = yaml.load(f, Loader=_ArgsLoader)  # noqa: S506 - a SafeLoader subclass
+    if not isinstance(args, dict):
+        raise ValueError(f"{path} must hold a mapping of training arguments, got {type(args).__name__}")
+    return args
+
+
+@dataclass
+class Run:
+    """One training run read from its rl-zoo folder.
+
+    :param path: the run folder ``<log_folder>/<algo>/<EnvName>_<id>``
+    :param args: its ``args.yml``
+    :param timesteps: evaluation steps (E,)
+    :param successes: per-goal success at each evaluation (E, K)
+    :param goal_states: the K evaluation goal states (K, state_dim)
+    """
+
+    path: Path
+    args: dict[str, Any]
+    timesteps: np.ndarray
+    successes: np.ndarray
+    goal_states: np.ndarray
+    _cache: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
+
+    @classmethod
+    def from_folder(cls, path: str | os.PathLike[str]) -> Run:
+        """Load a run folder (``evaluations.npz`` plus ``args.yml`` in it or one level below).
+
+        :param path: the run folder
+        """
+        path = Path(path)
+        evaluations = path / EVALUATIONS_FILE
+        candidates = sorted([*path.glob("args.yml"), *path.glob("*/args.yml")])
+        if not evaluations.is_file() or not candidates:
+            raise FileNotFoundError(
+                f"{path} is not a run folder: it needs {EVALUATIONS_FILE} and <EnvName>/args.yml "
+                f"(as written by train.py); found evaluations={evaluations.is_file()}, args.yml={bool(candidates)}"
+            )
+        args = read_args(candidates[0])
+        for key in ("method", "env", "seed"):
+            if key not in args:
+                raise ValueError(f"{candidates[0]} has no {key!r} entry; it must come from sb3_drag's train.py")
+        with np.load(evaluations) as data:
+            missing = {"timesteps", "successes", "goal_states"} - set(data.files)
+            if missing:
+                raise ValueError(f"{evaluations} lacks {sorted(missing)}; write it with sb3_drag.CoverageEvalCallback")
+            timesteps, successes, goal_states = data["timesteps"], data["successes"], data["goal_states"]
+        if successes.ndim != 2 or successes.shape != (len(timesteps), len(goal_states)):
+            raise ValueError(
+                f"{evaluations}: successes must have shape (n_evals, n_goals) = ({len(timesteps)}, {len(goal_states)}), "
+                f"got {successes.shape}"
+            )
+        return cls(path, args, np.asarray(timesteps), np.asarray(successes, dtype=np.float64), np.asarray(goal_states))
+
+    @property
+    def method(self) -> str:
+        """``rig``, ``skewfit`` or ``drag``."""
+        return str(self.args["method"])
+
+    @property
+    def env_id(self) -> str:
+        """The gym id the run trained on."""
+        return str(self.args["env"])
+
+    @property
+    def seed(self) -> int:
+        """The run's seed."""
+        return int(self.args["seed"])
+
+    @property
+    def coverage(self) -> np.ndarray:
+        """Success coverage at each evaluation (E,)."""
+        return np.array([metrics.success_coverage(s) for s in self.successes])
+
+    @property
+    def final_coverage(self) -> float:
+        """Success coverage at the last evaluation (nan when there was none)."""
+        return float(self.coverage[-1]) if len(self.timesteps) else float("nan")
+
+    @property
+    def representation(self) -> Representation:
+        """The final representation, loaded from ``representation.pt`` on the CPU."""
+        if "representation" not in self._cache:
+            path = self.path / REPRESENTATION_FILE
+            if not path.is_file():
+                raise FileNotFoundError(f"{path} not found: the run saved no representation (RepresentationCallback save_path)")
+            self._cache["representation"] = Representation.load(path)
+        return self._cache["representation"]
+
+    @property
+    def pixel_env(self) -> PixelEnv:
+        """The run's env, re-created from ``args.yml`` (``env``, ``env_kwargs``)."""
+        if "pixel_env" not in self._cache:
+            env = gym.make(self.env_id, **(self.args.get("env_kwargs") or {}))
+            self._cache["pixel_env"] = get_pixel_env(env)
+        return self._cache["pixel_env"]
+
+    @property
+    def goal_frames(self) -> np.ndarray:
+        """The evaluation goals rendered by the run's env, uint8 (K, H, W, 3)."""
+        if "goal_frames" not in self._cache:
+            frames = self.pixel_env.render_states(self.goal_states)
+            expected = tuple(self.representation.image_shape)
+            if tuple(frames.shape[1:]) != expected:
+                raise ValueError(
+                    f"{self.path}: the env renders {frames.shape[1:]} frames but the representation takes {expected}; "
+                    f"args.yml env_kwargs must give the image size used in training"
+                )
+            self._cache["goal_frames"] = frames
+        return self._cache["goal_frames"]
+
+
+def find_runs(log_dirs: Iterable[str | os.PathLike[str]]) -> list[Run]:
+    """Every run folder (one holding ``evaluations.npz``) under the given folders, sorted by path.
+
+    :param log_dirs: rl-zoo log folders, algo folders or run folders
+    :return: the runs
+    """
+    folders: set[Path] = set()
+    for log_dir in log_dirs:
+        log_dir = Path(log_dir)
+        if not log_dir.is_dir():
+            raise FileNotFoundError(f"log folder {log_dir} does not exist")
+        folders.update(p.parent for p in log_dir.rglob(EVALUATIONS_FILE))
+    runs = [Run.from_folder(folder) for folder in sorted(folders)]
+    if not runs:
+        raise FileNotFoundError(f"no {EVALUATIONS_FILE} under {[str(d) for d in log_dirs]}: train with an eval frequency first")
+    return runs
+
+
+def ordered_methods(methods: Iterable[str]) -> list[str]:
+    """Methods in the paper's order (RIG, Skew-Fit, DRAG), any others after them alphabetically."""
+    unique = set(methods)
+    return [m for m in METHOD_LABELS if m in unique] + sorted(unique - set(METHOD_LABELS))
+
+
+def _label(method: str) -> str:
+    return METHOD_LABELS.get(method, method)
+
+
+def _colour(method: str, index: int) -> str:
+    return METHOD_COLOURS.get(method, f"C{index + 3}")
+
+
+def _short_env(env_id: str) -> str:
+    return env_id.split("/")[-1]
+
+
+def group_runs(runs: Sequence[Run]) -> dict[str, dict[str, list[Run]]]:
+    """Runs grouped as ``env_id -> method -> runs`` (sorted by seed)."""
+    groups: dict[str, dict[str, list[Run]]] = defaultdict(lambda: defaultdict(list))
+    for run in runs:
+        groups[run.env_id][run.method].append(run)
+    return {env: {m: sorted(by_method[m], key=lambda r: r.seed) for m in ordered_methods(by_method)} for env, by_method in sorted(groups.items())}
+
+
+def final_scores(runs: Sequence[Run]) -> dict[str, np.ndarray]:
+    """Final success coverage per method as rliable matrices (n_runs, n_tasks), tasks = envs.
+
+    Only envs every method ran on are tasks; each method keeps as many runs per env as its
+    smallest seed count over those envs (rliable needs a full matrix).
+
+    :param runs: the runs
+    :return: method -> (n_runs, n_tasks)
+    """
+    groups = group_runs(runs)
+    methods = ordered_methods(run.method for run in runs)
+    envs = [env for env, by_method in groups.items() if all(m in by_method for m in methods)]
+    if not envs:
+        raise ValueError(f"no env was run by all methods {methods}; aggregates need common tasks")
+    scores = {}
+    for method in methods:
+        n_runs = min(len(groups[env][method]) for env in envs)
+        scores[method] = np.array([[groups[env][method][i].final_coverage for env in envs] for i in range(n_runs)])
+    return scores
+
+
+# ------------------------------------------------------------------------------------- figures
+def save_figure(fig: Figure, out_dir: str | os.PathLike[str], name: str) -> list[Path]:
+    """Write ``fig`` as ``out_dir/name.png`` (150 dpi) and ``out_dir/name.pdf``.
+
+    :param fig: the figure
+    :param out_dir: destination folder (created)
+    :param name: file stem
+    :return: the two paths
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = [out_dir / f"{name}.png", out_dir / f"{name}.pdf"]
+    for path in paths:
+        fig.savefig(path, dpi=150)
+    return paths
+
+
+def _new_figure(n_panels: int, panel_size: tuple[float, float] = (4.0, 3.2)) -> tuple[Figure, list[Axes]]:
+    fig = Figure(figsize=(panel_size[0] * n_panels, panel_size[1]), layout="constrained")
+    axes = fig.subplots(1, n_panels, squeeze=False)[0]
+    return fig, list(axes)
+
+
+def plot_coverage_curves(runs: Sequence[Run]) -> Figure:
+    """Success coverage vs environment steps, mean ± std across seeds per method, one panel per env.
+
+    Paper: Fig. 3 (top). Seeds are averaged over the evaluations they all reached.
+
+    :param runs: the runs
+    """
+    groups = group_runs(runs)
+    fig, axes = _new_figure(len(groups))
+    for ax, (env, by_method) in zip(axes, groups.items()):
+        for i, (method, method_runs) in enumerate(by_method.items()):
+            n_evals = min(len(run.timesteps) for run in method_runs)
+            if n_evals == 0:
+                continue
+            steps = method_runs[0].timesteps[:n_evals]
+            curves = np.stack([run.coverage[:n_evals] for run in method_runs])
+            mean, std = curves.mean(axis=0), curves.std(axis=0)
+            colour = _colour(method, i)
+            ax.plot(steps, mean, color=colour, label=f"{_label(method)} ({len(method_runs)} seed{'s' if len(method_runs) > 1 else ''})")
+            ax.fill_between(steps, mean - std, mean + std, color=colour, alpha=0.25, linewidth=0)
+        ax.set_title(_short_env(env))
+        ax.set_xlabel("environment steps")
+        ax.set_ylabel("success coverage")
+        ax.set_ylim(0.0, 1.0)
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper left", fontsize="small")
+    return fig
+
+
+def plot_aggregates(runs: Sequence[Run], reps: int = 2000, seed: int = 0) -> Figure:
+    """rliable aggregates of final success coverage with 95% stratified-bootstrap intervals.
+
+    Paper: Fig. 3 (bottom): median, IQM, mean, optimality gap across runs and envs.
+
+    :param runs: the runs
+    :param reps: bootstrap replications
+    :param seed: bootstrap seed
+    """
+    scores = final_scores(runs)
+    estimates = metrics.aggregate_scores(scores, reps=reps, seed=seed)
+    methods = list(scores)
+    fig, axes = _new_figure(len(metrics.AGGREGATES), panel_size=(2.8, 0.5 + 0.45 * len(methods)))
+    for ax, name in zip(axes, metrics.AGGREGATES):
+        for row, method in enumerate(methods):
+            interval = estimates[method][name]
+            colour = _colour(method, row)
+            ax.barh(row, interval.high - interval.low, left=interval.low, height=0.6, color=colour, alpha=0.6)
+            ax.vlines(interval.point, row - 0.3, row + 0.3, color="black", linewidth=1.5)
+        ax.set_yticks(range(len(methods)), [_label(m) for m in methods] if ax is axes[0] else [])
+        ax.invert_yaxis()  # first method on top
+        ax.set_title(AGGREGATE_LABELS[name])
+        ax.set_xlabel("1 - success coverage" if name == "optimality_gap" else "success coverage")
+        ax.grid(axis="x", alpha=0.3)
+    return fig
+
+
+def position_colours(states: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    """A 2-D colour key for positions: x sets the hue, y the brightness.
+
+    :param states: (n, >=2); the first two coordinates are used
+    :param low: lower corner of the area (2,)
+    :param high: upper corner of the area (2,)
+    :return: RGB in [0, 1], (n, 3)
+    """
+    u = np.clip((states[:, :2] - low) / np.maximum(high - low, 1e-12), 0.0, 1.0)
+    hsv = np.stack([0.8 * u[:, 0], np.full(len(u), 0.85), 0.3 + 0.7 * u[:, 1]], axis=1)  # hue stops short of red again
+    return colors.hsv_to_rgb(hsv)
+
+
+def _area(env: PixelEnv, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Lower and upper corners of the drawing area: the walls' extent, else the states'."""
+    walls = getattr(env, "walls", None)
+    points = np.asarray(walls).reshape(-1, 2) if walls is not None else states[:, :2]
+    return points.min(axis=0), points.max(axis=0)
+
+
+def _draw_walls(ax: Axes, env: PixelEnv, states: np.ndarray) -> None:
+    """Draw the env's walls (when it has any), fix the axes to the area, label them."""
+    walls = getattr(env, "walls", None)
+    if walls is not None:
+        ax.add_collection(LineCollection(np.asarray(walls), colors="black", linewidths=2.0))
+    low, high = _area(env, states)
+    pad = 0.02 * (high - low)
+    ax.set_xlim(low[0] - pad[0], high[0] + pad[0])
+    ax.set_ylim(low[1] - pad[1], high[1] + pad[1])
+    ax.set_aspect("equal")
+    ax.set_xlabel("x")
+    ax.set_ylabel("y")
+
+
+def _latent_2d(latents: np.ndarray) -> tuple[np.ndarray, tuple[str, str]]:
+    """The latents themselves when d <= 2, else their first two principal components."""
+    if latents.shape[1] == 1:
+        return np.column_stack([latents[:, 0], np.zeros(len(latents))]), ("$z_1$", "")
+    if latents.shape[1] == 2:
+        return latents, ("$z_1$", "$z_2$")
+    centred = latents - latents.mean(axis=0)
+    _, _, vt = np.linalg.svd(centred, full_matrices=False)
+    return centred @ vt[:2].T, ("latent PC 1", "latent PC 2")
+
+
+def _draw_success(ax: Axes, env: PixelEnv, states: np.ndarray, success: np.ndarray) -> Any:
+    """Per-cell success rate as a heatmap (envs with ``cells``/``cell_of``), else per-goal dots."""
+    cells, cell_of = getattr(env, "cells", None), getattr(env, "cell_of", None)
+    norm = colors.Normalize(0.0, 1.0)
+    if cells is None or cell_of is None:
+        mappable = ax.scatter(states[:, 0], states[:, 1], c=success, cmap="viridis", norm=norm, s=10)
+    else:
+        cells = np.asarray(cells, dtype=np.float64)
+        goal_cells = np.asarray(cell_of(states), dtype=np.float64)
+        gaps = np.abs(cells[:, None] - cells[None]).max(axis=-1)
+        side = gaps[gaps > 0].min() if len(cells) > 1 else 1.0
+        cmap = colormaps["viridis"]
+        for centre in cells:
+            in_cell = np.all(np.isclose(goal_cells, centre), axis=1)
+            face = cmap(norm(success[in_cell].mean())) if in_cell.any() else "lightgrey"
+            ax.add_patch(Rectangle(centre - side / 2, side, side, facecolor=face, edgecolor="none"))
+        mappable = ScalarMappable(norm=norm, cmap=cmap)
+    _draw_walls(ax, env, states)
+    return mappable
+
+
+def plot_latent_map(run: Run) -> Figure:
+    """The evaluation goals in true space and in latent space with the same colours, and where the agent succeeds.
+
+    Paper: Figs. 8-9. Panel 1: the goal states coloured by position (x -> hue, y -> brightness)
+    on the maze; panel 2: their encodings ``rep.encode(render_states(goals))`` (first two
+    principal components when d > 2) in the same colours, so a well-spread latent space keeps
+    the colour gradient; panel 3: per-goal success at the last evaluation (per-cell rate on mazes).
+
+    :param run: the run (needs ``representation.pt``)
+    """
+    env, states = run.pixel_env, run.goal_states
+    latents = run.representation.encode(run.goal_frames)
+    low, high = _area(env, states)
+    rgb = position_colours(states, low, high)
+    fig, (ax_true, ax_latent, ax_success) = _new_figure(3)
+    ax_true.scatter(states[:, 0], states[:, 1], c=rgb, s=8)
+    _draw_walls(ax_true, env, states)
+    ax_true.set_title("goal states (colour = position)")
+    xy, (x_label, y_label) = _latent_2d(latents)
+    ax_latent.scatter(xy[:, 0], xy[:, 1], c=rgb, s=8)
+    ax_latent.set_xlabel(x_label)
+    ax_latent.set_ylabel(y_label)
+    trust = metrics.trustworthiness(states, latents) if len(states) > 10 else float("nan")
+    ax_latent.set_title(f"encodings (trustworthiness {trust:.3f})")
+    ax_latent.grid(alpha=0.3)
+    if len(run.timesteps):
+        mappable = _draw_success(ax_success, env, states, run.successes[-1])
+        fig.colorbar(mappable, ax=ax_success, label="success rate")
+        ax_success.set_title(f"success at {int(run.timesteps[-1]):,} steps: {run.final_coverage:.1%}")
+    fig.suptitle(f"{_label(run.method)} on {_short_env(run.env_id)} (seed {run.seed})")
+    return fig
+
+
+def effective_sample_size(weights: np.ndarray) -> float:
+    """Kish's effective sample size (Σw)² / Σw² of non-negative weights: n for uniform, 1 for one-hot."""
+    weights = np.asarray(weights, dtype=np.float64)
+    return float(weights.sum() ** 2 / np.sum(weights**2))
+
+
+#: lowest weight on the weight-map colour scale (relative to the batch mean 1); lower is shown as this
+MIN_SHOWN_WEIGHT = 1e-2
+
+
+def plot_weight_map(runs: Sequence[Run]) -> Figure:
+    """Where each method's VAE weights put their mass over the evaluation goals, one panel per run.
+
+    The weights are ``rep.sample_weights(frames)`` of the goal frames taken as one minibatch
+    (mean 1): uniform for RIG, p(x)^α for Skew-Fit, r_ψ for DRAG; a shared log colour scale
+    from :data:`MIN_SHOWN_WEIGHT` up. Titles give the effective sample size as a share of the batch.
+
+    :param runs: runs of one env (e.g. one seed per method)
+    """
+    weights = [run.representation.sample_weights(run.goal_frames) for run in runs]
+    vmax = max(2.0, *(float(w.max()) for w in weights))
+    norm = colors.LogNorm(MIN_SHOWN_WEIGHT, vmax)
+    fig, axes = _new_figure(len(runs))
+    mappable = None
+    for ax, run, w in zip(axes, runs, weights):
+        order = np.argsort(w)  # heaviest drawn last, on top
+        shown = np.clip(w[order], MIN_SHOWN_WEIGHT, None)
+        mappable = ax.scatter(run.goal_states[order, 0], run.goal_states[order, 1], c=shown, cmap="magma", norm=norm, s=10)
+        _draw_walls(ax, run.pixel_env, run.goal_states)
+        ax.set_title(f"{_label(run.method)}: ESS {effective_sample_size(w) / len(w):.0%} of {len(w)}")
+    if mappable is not None:
+        fig.colorbar(mappable, ax=axes, label="sample weight (batch mean 1)")
+    return fig
+
+
+def image_grid(frames: np.ndarray, n_cols: int) -> np.ndarray:
+    """Tile frames (n, H, W, 3) into one image with a 1-pixel grey border between them."""
+    n, h, w, c = frames.shape
+    n_rows = -(-n // n_cols)
+    grid = np.full((n_rows * (h + 1) + 1, n_cols * (w + 1) + 1, c), 128, dtype=np.uint8)
+    for i, frame in enumerate(frames):
+        r, col = divmod(i, n_cols)
+        grid[1 + r * (h + 1) : 1 + r * (h + 1) + h, 1 + col * (w + 1) : 1 + col * (w + 1) + w] = frame
+    return grid
+
+
+def plot_prior_samples(runs: Sequence[Run], n: int = 36, seed: int = 0) -> Figure:
+    """Decoded prior samples ``rep.decode(rep.sample_prior(n))``: the goals each agent imagines.
+
+    :param runs: runs to show, one panel each
+    :param n: samples per run
+    :param seed: seed of the prior draws (the same latents for every run of equal latent size)
+    """
+    fig, axes = _new_figure(len(runs), panel_size=(3.4, 3.6))
+    n_cols = int(np.ceil(np.sqrt(n)))
+    for ax, run in zip(axes, runs):
+        rep = run.representation
+        frames = rep.decode(rep.sample_prior(n, rng=np.random.default_rng(seed)))
+        ax.imshow(image_grid(frames, n_cols), interpolation="nearest")
+        ax.set_axis_off()
+        ax.set_title(f"{_label(run.method)} (seed {run.seed})")
+    return fig
+
+
+# ------------------------------------------------------------------------------------- everything
+def make_all_plots(log_dirs: Sequence[str | os.PathLike[str]], out_dir: str | os.PathLike[str]) -> list[Path]:
+    """Write every figure for the runs under ``log_dirs`` into ``out_dir`` (PNG and PDF).
+
+    - ``coverage``: curves per env; ``aggregates``: rliable aggregates (when every method
+      shares an env);
+    - per env: ``latent_map_<env>_<method>``, ``weight_map_<env>``, ``prior_samples_<env>`` from
+      the lowest-seed run of each method that saved a representation.
+
+    :param log_dirs: folders searched for run folders
+    :param out_dir: destination
+    :return: the files written
+    """
+    runs = find_runs(log_dirs)
+    written = save_figure(plot_coverage_curves(runs), out_dir, "coverage")
+    try:
+        written += save_figure(plot_aggregates(runs), out_dir, "aggregates")
+    except ValueError as e:  # no env shared by all methods
+        print(f"skipping aggregates: {e}")
+    for env, by_method in group_runs(runs).items():
+        shown = []
+        for method_runs in by_method.values():
+            saved = [r for r in method_runs if (r.path / REPRESENTATION_FILE).is_file()]
+            shown += saved[:1]
+        if not shown:
+            continue
+        name = _short_env(env)
+        for run in shown:
+            written += save_figure(plot_latent_map(run), out_dir, f"latent_map_{name}_{run.method}")
+        written += save_figure(plot_weight_map(shown), out_dir, f"weight_map_{name}")
+        written += save_figure(plot_prior_samples(shown), out_dir, f"prior_samples_{name}")
+    return written
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    """``python -m sb3_drag.plots LOG_DIR... [-o OUT]``."""
+    parser = argparse.ArgumentParser(prog="python -m sb3_drag.plots", description=__doc__.split("\n")[0])
+    parser.add_argument("log_dirs", nargs="+", help="rl-zoo log folders (searched for run folders with evaluations.npz)")
+    parser.add_argument("-o", "--out", default=None, help="output folder (default: <first LOG_DIR>/plots)")
+    args = parser.parse_args(argv)
+    out = args.out if args.out is not None else os.path.join(args.log_dirs[0], "plots")
+    for path in make_all_plots(args.log_dirs, out):
+        print(path)
+
+
+if __name__ == "__main__":
+    main()

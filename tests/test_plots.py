@@ -1,0 +1,294 @@
+"""sb3_drag.plots on tiny real training runs written in the rl-zoo folder layout."""
+
+from __future__ import annotations
+
+import collections
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from matplotlib.collections import PathCollection
+from matplotlib.patches import Rectangle
+from stable_baselines3 import TD3
+from stable_baselines3.common.env_util import make_vec_env
+
+from sb3_drag import CoverageEvalCallback, DRAGBuffer, LatentGoalWrapper, Representation, RepresentationCallback, RepresentationSchedule
+from sb3_drag import metrics, plots
+from sb3_drag.envs import PixelEnv
+
+ENV_ID = "sb3_drag/PixelMaze1-v0"
+SIZE = 32
+N_GOALS = 24
+TINY_REP = dict(image_size=SIZE, channels=(8, 16), dense=(32,), train_size=100, batch_size=50, n_epochs=1)
+#: (method, seed) of the runs: every method once, DRAG twice for a mean ± std
+RUNS = [("rig", 0), ("skewfit", 0), ("drag", 0), ("drag", 1)]
+
+
+def train_run(log_folder: Path, method: str, seed: int, run_id: int) -> Path:
+    """A tiny real TD3 run saved like ``train.py``: ``<log>/td3/PixelMaze1-v0_<id>/``."""
+    run_dir = log_folder / "td3" / f"PixelMaze1-v0_{run_id}"
+    rep = Representation(method=method, seed=seed, **TINY_REP)
+    venv = make_vec_env(ENV_ID, n_envs=2, seed=seed, env_kwargs={"image_size": SIZE})
+    model = TD3(
+        "MultiInputPolicy", LatentGoalWrapper(venv, rep, seed=seed), replay_buffer_class=DRAGBuffer, seed=seed,
+        learning_starts=100, batch_size=32, buffer_size=1_000, train_freq=8, policy_kwargs=dict(net_arch=[16]),
+    )
+    eval_venv = make_vec_env(ENV_ID, n_envs=N_GOALS, seed=100, env_kwargs={"image_size": SIZE})
+    callbacks = [
+        RepresentationCallback(rep, RepresentationSchedule(every=150), save_path=str(run_dir), n_shift_states=0),
+        CoverageEvalCallback(eval_venv, rep, n_goals=N_GOALS, eval_freq=150, log_path=str(run_dir), verbose=0),
+    ]
+    model.learn(300, callback=callbacks)
+    (run_dir / "PixelMaze1-v0").mkdir()
+    args = dict(algo="td3", method=method, env=ENV_ID, seed=seed, env_kwargs={"image_size": SIZE})
+    (run_dir / "PixelMaze1-v0" / "args.yml").write_text(yaml.safe_dump(args))
+    return run_dir
+
+
+@pytest.fixture(scope="module")
+def log_folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    folder = tmp_path_factory.mktemp("logs")
+    for run_id, (method, seed) in enumerate(RUNS, start=1):
+        train_run(folder, method, seed, run_id)
+    return folder
+
+
+@pytest.fixture(scope="module")
+def runs(log_folder: Path) -> list[plots.Run]:
+    return plots.find_runs([log_folder])
+
+
+def by_method(runs: list[plots.Run], method: str) -> list[plots.Run]:
+    return [r for r in runs if r.method == method]
+
+
+# --- reading run folders ---------------------------------------------------------------------
+
+
+def test_find_runs_reads_the_rl_zoo_layout(runs: list[plots.Run], log_folder: Path) -> None:
+    assert sorted((r.method, r.seed) for r in runs) == sorted(RUNS)
+    for run in runs:
+        assert run.env_id == ENV_ID and run.path.parent == log_folder / "td3"
+        with np.load(run.path / "evaluations.npz") as data:
+            np.testing.assert_array_equal(run.timesteps, [150, 300])
+            np.testing.assert_allclose(run.coverage, data["successes"].mean(axis=1))
+            assert run.final_coverage == pytest.approx(data["successes"][-1].mean())
+        assert run.goal_frames.shape == (N_GOALS, SIZE, SIZE, 3)
+    # a run folder or its algo folder works as well as the log folder
+    assert len(plots.find_runs([runs[0].path])) == 1
+    assert len(plots.find_runs([log_folder / "td3"])) == len(RUNS)
+
+
+def test_read_args_reads_rl_zoo_ordered_dict_dump_safely(tmp_path: Path) -> None:
+    # rl-zoo dumps an OrderedDict with PyYAML's default Dumper
+    path = tmp_path / "args.yml"
+    path.write_text(yaml.dump(collections.OrderedDict([("algo", "td3"), ("env", ENV_ID), ("env_kwargs", {"image_size": 48})])))
+    assert "OrderedDict" in path.read_text()
+    assert plots.read_args(path) == {"algo": "td3", "env": ENV_ID, "env_kwargs": {"image_size": 48}}
+    path.write_text("!!python/object/apply:os.system ['echo unsafe']\n")
+    with pytest.raises(yaml.constructor.ConstructorError):
+        plots.read_args(path)
+
+
+def test_run_folder_errors_say_what_is_missing(tmp_path: Path, runs: list[plots.Run]) -> None:
+    with pytest.raises(FileNotFoundError, match="is not a run folder"):
+        plots.Run.from_folder(tmp_path)
+    with pytest.raises(FileNotFoundError, match="no evaluations.npz"):
+        plots.find_runs([tmp_path])
+    run_dir = tmp_path / "run"
+    (run_dir / "Env").mkdir(parents=True)
+    (run_dir / "evaluations.npz").write_bytes((runs[0].path / "evaluations.npz").read_bytes())
+    (run_dir / "Env" / "args.yml").write_text(yaml.safe_dump({"env": ENV_ID, "seed": 0}))
+    with pytest.raises(ValueError, match="'method'"):
+        plots.Run.from_folder(run_dir)
+
+
+# --- coverage curves and aggregates ----------------------------------------------------------
+
+
+def test_coverage_curves_show_mean_and_std_across_seeds(runs: list[plots.Run]) -> None:
+    fig = plots.plot_coverage_curves(runs)
+    (ax,) = fig.axes
+    lines = {line.get_label(): line for line in ax.lines}
+    assert set(lines) == {"RIG (1 seed)", "Skew-Fit (1 seed)", "DRAG (2 seeds)"}
+    curves = np.stack([r.coverage for r in by_method(runs, "drag")])
+    np.testing.assert_allclose(lines["DRAG (2 seeds)"].get_ydata(), curves.mean(axis=0))
+    np.testing.assert_array_equal(lines["DRAG (2 seeds)"].get_xdata(), [150, 300])
+    # the band of DRAG is mean ± std (population std over seeds)
+    band = ax.collections[[line.get_label() for line in ax.lines].index("DRAG (2 seeds)")]
+    vertices = band.get_paths()[0].vertices[:, 1]
+    expected = np.concatenate([curves.mean(0) - curves.std(0), curves.mean(0) + curves.std(0)])
+    assert vertices.min() == pytest.approx(expected.min()) and vertices.max() == pytest.approx(expected.max())
+    assert ax.get_xlabel() == "environment steps" and ax.get_ylabel() == "success coverage"
+
+
+def test_final_scores_make_full_rliable_matrices(runs: list[plots.Run]) -> None:
+    scores = plots.final_scores(runs)
+    assert list(scores) == ["rig", "skewfit", "drag"]  # paper order
+    assert scores["drag"].shape == (2, 1) and scores["rig"].shape == (1, 1)
+    np.testing.assert_allclose(scores["drag"][:, 0], [r.final_coverage for r in by_method(runs, "drag")])
+
+
+def test_aggregates_plot_draws_rliable_intervals(runs: list[plots.Run]) -> None:
+    fig = plots.plot_aggregates(runs, reps=200, seed=3)
+    expected = metrics.aggregate_scores(plots.final_scores(runs), reps=200, seed=3)
+    assert [ax.get_title() for ax in fig.axes] == ["Median", "IQM", "Mean", "Optimality Gap"]
+    for ax, name in zip(fig.axes, metrics.AGGREGATES):
+        bars = [p for p in ax.patches if isinstance(p, Rectangle)]
+        for bar, method in zip(bars, ["rig", "skewfit", "drag"]):
+            assert bar.get_x() == pytest.approx(expected[method][name].low)
+            assert bar.get_x() + bar.get_width() == pytest.approx(expected[method][name].high)
+    assert [t.get_text() for t in fig.axes[0].get_yticklabels()] == ["RIG", "Skew-Fit", "DRAG"]
+
+
+# --- latent, weight and prior pictures -------------------------------------------------------
+
+
+def test_latent_map_shows_encodings_in_position_colours(runs: list[plots.Run]) -> None:
+    run = by_method(runs, "drag")[0]
+    fig = plots.plot_latent_map(run)
+    ax_true, ax_latent, ax_success = fig.axes[:3]
+    (true_dots,) = [c for c in ax_true.collections if isinstance(c, PathCollection)]
+    (latent_dots,) = [c for c in ax_latent.collections if isinstance(c, PathCollection)]
+    np.testing.assert_allclose(true_dots.get_offsets(), run.goal_states)
+    # latent_dim is 2: the encodings are drawn as they are, in the same colours as their states
+    np.testing.assert_allclose(latent_dots.get_offsets(), run.representation.encode(run.goal_frames), rtol=1e-6)
+    np.testing.assert_allclose(latent_dots.get_facecolors(), true_dots.get_facecolors())
+    assert len(ax_true.collections) == 2  # the dots and the walls
+    assert f"{metrics.trustworthiness(run.goal_states, run.representation.encode(run.goal_frames)):.3f}" in ax_latent.get_title()
+
+
+def test_success_heatmap_colours_each_cell_by_its_success_rate(runs: list[plots.Run]) -> None:
+    run = by_method(runs, "rig")[0]
+    ax_success = plots.plot_latent_map(run).axes[2]
+    cells = [p for p in ax_success.patches if isinstance(p, Rectangle)]
+    assert len(cells) == 25
+    cmap, success = plots.colormaps["viridis"], run.successes[-1]
+    goal_cells = np.floor(run.goal_states + 0.5)  # unit cells centred on integer points
+    for patch in cells:
+        centre = np.array(patch.get_xy()) + 0.5
+        assert patch.get_width() == pytest.approx(1.0)
+        inside = np.all(goal_cells == centre, axis=1)
+        expected = cmap(success[inside].mean())[:3] if inside.any() else (0.827, 0.827, 0.827)  # lightgrey: no goal
+        np.testing.assert_allclose(patch.get_facecolor()[:3], expected, atol=1e-3)
+
+
+def test_weight_map_draws_each_methods_sample_weights(runs: list[plots.Run]) -> None:
+    shown = [by_method(runs, m)[0] for m in ("rig", "skewfit", "drag")]
+    fig = plots.plot_weight_map(shown)
+    for ax, run in zip(fig.axes, shown):
+        weights = run.representation.sample_weights(run.goal_frames)
+        (dots,) = [c for c in ax.collections if isinstance(c, PathCollection)]
+        order = np.argsort(weights)
+        np.testing.assert_allclose(dots.get_offsets(), run.goal_states[order])
+        np.testing.assert_allclose(dots.get_array(), np.clip(weights[order], plots.MIN_SHOWN_WEIGHT, None))
+        assert f"{plots.effective_sample_size(weights) / N_GOALS:.0%}" in ax.get_title()
+    assert fig.axes[0].get_title() == f"RIG: ESS 100% of {N_GOALS}"  # uniform weights
+
+
+def test_effective_sample_size_closed_forms() -> None:
+    assert plots.effective_sample_size(np.ones(10)) == pytest.approx(10.0)
+    assert plots.effective_sample_size(np.array([0.0, 0.0, 3.0])) == pytest.approx(1.0)
+    assert plots.effective_sample_size(np.array([1.0, 1.0, 0.0, 0.0])) == pytest.approx(2.0)
+
+
+def test_prior_samples_are_decoded_prior_draws(runs: list[plots.Run]) -> None:
+    run = by_method(runs, "skewfit")[0]
+    fig = plots.plot_prior_samples([run], n=9, seed=5)
+    shown = fig.axes[0].images[0].get_array()
+    rep = run.representation
+    expected = plots.image_grid(rep.decode(rep.sample_prior(9, rng=np.random.default_rng(5))), n_cols=3)
+    np.testing.assert_array_equal(shown, expected)
+
+
+def test_image_grid_places_frames_row_major_with_borders() -> None:
+    frames = np.stack([np.full((2, 3, 3), v, dtype=np.uint8) for v in (10, 20, 30)])
+    grid = plots.image_grid(frames, n_cols=2)
+    assert grid.shape == (2 * 3 + 1, 2 * 4 + 1, 3)
+    assert (grid[1:3, 1:4] == 10).all() and (grid[1:3, 5:8] == 20).all() and (grid[4:6, 1:4] == 30).all()
+    assert (grid[4:6, 5:8] == 128).all() and (grid[0] == 128).all()  # empty slot and border
+
+
+def test_position_colours_encode_x_as_hue_and_y_as_brightness() -> None:
+    from matplotlib.colors import rgb_to_hsv
+
+    states = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 1.0]])
+    hsv = rgb_to_hsv(plots.position_colours(states, np.zeros(2), np.ones(2)))
+    np.testing.assert_allclose(hsv[:, 0], [0.0, 0.8, 0.0, 0.8], atol=1e-6)
+    np.testing.assert_allclose(hsv[:, 2], [0.3, 0.3, 1.0, 1.0], atol=1e-6)
+
+
+def test_latent_projection_keeps_low_dimensional_latents_and_projects_planar_ones() -> None:
+    rng = np.random.default_rng(0)
+    z2 = rng.normal(size=(30, 2))
+    np.testing.assert_array_equal(plots._latent_2d(z2)[0], z2)
+    # latents on a plane in 3-D: the first two principal components keep all pairwise distances
+    basis = np.linalg.qr(rng.normal(size=(3, 2)))[0]
+    z3 = z2 @ basis.T + 5.0
+    xy, labels = plots._latent_2d(z3)
+    pairwise = lambda a: np.linalg.norm(a[:, None] - a[None], axis=-1)  # noqa: E731
+    np.testing.assert_allclose(pairwise(xy), pairwise(z2), atol=1e-9)
+    assert labels == ("latent PC 1", "latent PC 2")
+
+
+class LineEnv(PixelEnv):
+    """A 1-pixel-wide world without walls or cells: states on a segment, a bright pixel at the state."""
+
+    success_threshold, horizon, state_dim = 0.1, 10, 2
+
+    def __init__(self) -> None:
+        from gymnasium import spaces
+
+        self.observation_space = spaces.Box(0, 255, (4, 4, 3), np.uint8)
+        self.action_space = spaces.Box(-1, 1, (2,), np.float32)
+        self.state = np.zeros(2)
+
+    def sample_valid_states(self, n: int, seed: int | None = None) -> np.ndarray:
+        return np.random.default_rng(seed).uniform(0, 1, size=(n, 2))
+
+    def render_states(self, states: np.ndarray) -> np.ndarray:
+        return np.zeros((len(states), 4, 4, 3), np.uint8)
+
+    def set_state(self, state: np.ndarray) -> np.ndarray:
+        self.state = np.asarray(state)
+        return self._current_frame()
+
+    def _current_frame(self) -> np.ndarray:
+        return self.render_states(self.state[None])[0]
+
+
+def test_success_map_of_an_env_without_walls_scatters_the_goals() -> None:
+    from matplotlib.figure import Figure
+
+    env = LineEnv()
+    states = env.sample_valid_states(20, seed=0)
+    success = (states[:, 0] > 0.5).astype(float)
+    ax = Figure().subplots()
+    plots._draw_success(ax, env, states, success)
+    (dots,) = ax.collections
+    np.testing.assert_allclose(dots.get_offsets(), states)
+    np.testing.assert_allclose(dots.get_array(), success)
+    low, high = states.min(axis=0), states.max(axis=0)
+    assert ax.get_xlim()[0] < low[0] and ax.get_xlim()[1] > high[0]
+
+
+# --- command line ----------------------------------------------------------------------------
+
+
+def test_command_line_writes_every_figure_as_png_and_pdf(log_folder: Path, tmp_path: Path) -> None:
+    out = tmp_path / "figures"
+    plots.main([str(log_folder), "-o", str(out)])
+    stems = ["coverage", "aggregates", "weight_map_PixelMaze1-v0", "prior_samples_PixelMaze1-v0"]
+    stems += [f"latent_map_PixelMaze1-v0_{m}" for m in ("rig", "skewfit", "drag")]
+    assert sorted(p.name for p in out.iterdir()) == sorted(f"{s}.{ext}" for s in stems for ext in ("png", "pdf"))
+    for stem in stems:
+        assert (out / f"{stem}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert (out / f"{stem}.pdf").read_bytes()[:5] == b"%PDF-"
+
+
+def test_module_entry_point_runs() -> None:
+    result = subprocess.run([sys.executable, "-m", "sb3_drag.plots", "--help"], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0 and "LOG_DIR" in result.stdout.upper()
