@@ -8,7 +8,10 @@ import numpy as np
 import pytest
 import torch
 from scipy import stats
+from stable_baselines3 import TD3
+from stable_baselines3.common.env_util import make_vec_env
 
+from sb3_drag import DRAGBuffer, LatentGoalWrapper, Representation, RepresentationCallback, RepresentationSchedule
 from sb3_drag.goals import (
     GOAL_STRATEGIES,
     GoidGoalStrategy,
@@ -314,6 +317,14 @@ def test_predictor_schedule_and_history_window():
     assert predictor.maybe_train(10_000) is not None
 
 
+def test_predictor_state_dict_is_a_snapshot():
+    predictor = make_predictor()
+    predictor.add_episode(np.zeros(2), np.ones(2), True)
+    saved = predictor.state_dict()
+    predictor.train()
+    assert not torch.equal(saved["net"]["0.weight"], predictor.net[0].weight)
+
+
 def test_predictor_strategy_trains_from_observed_episodes_on_schedule():
     svgg = SvggGoalStrategy(predictor=SuccessPredictor(train_interval=100))
     svgg.setup(2, np.random.default_rng(0))
@@ -438,3 +449,30 @@ def test_state_dict_round_trip_through_a_file_gives_the_same_choices(name, tmp_p
             strategy.observe_episode(np.zeros(2), np.ones(2), True)
         assert restored.on_step(250) == original.on_step(250)
         np.testing.assert_array_equal(restored.sample_goals(starts), original.sample_goals(starts))
+
+
+# ---------------------------------------------------------------- training run
+
+
+@pytest.mark.parametrize("name", ["prior", "mega", "lge", "goid", "svgg"])
+def test_each_strategy_runs_in_a_short_td3_training_on_pixel_maze1(name):
+    settings = {"prior": {}, "mega": {"n_fit_samples": 1000}, "lge": {"n_fit_samples": 1000}}.get(name, {"train_interval": 200})
+    strategy = make_goal_strategy(name, **settings)
+    rep = Representation(method="drag", seed=0, image_size=32, channels=(8, 16), dense=(32,), train_size=100, batch_size=50, n_epochs=1)
+    venv = make_vec_env("sb3_drag/PixelMaze1-v0", n_envs=2, seed=0, env_kwargs={"image_size": 32})
+    env = LatentGoalWrapper(venv, rep, goal_strategy=strategy, seed=0)
+    model = TD3(
+        "MultiInputPolicy", env, replay_buffer_class=DRAGBuffer, seed=0, learning_starts=200, batch_size=32,
+        buffer_size=2_000, train_freq=4, policy_kwargs=dict(net_arch=[16, 16]),
+    )
+    model.learn(600, callback=RepresentationCallback(rep, RepresentationSchedule(every=300), n_shift_states=0))
+    n_episodes = 600 // 50  # two envs, horizon 50
+    if name in ("mega", "lge"):
+        assert strategy.density.fitted and strategy.density.fitted_at >= 50
+        assert np.isfinite(env.goal_stats["goals/log_density"])
+    elif name in ("goid", "svgg"):
+        assert len(strategy.predictor.history) == n_episodes and strategy.predictor.trained_at == 600
+        assert 0.0 <= env.goal_stats["goals/predicted_success"] <= 1.0
+        assert np.isfinite(env.goal_stats["goals/predictor_loss"])
+    else:
+        assert env.goal_stats == {}

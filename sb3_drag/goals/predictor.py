@@ -23,6 +23,7 @@ Choices made here:
 
 from __future__ import annotations
 
+import copy
 from collections import deque
 from typing import Any
 
@@ -165,11 +166,11 @@ class SuccessPredictor:
             return torch.sigmoid(self.net(x).squeeze(-1)).numpy()
 
     def state_dict(self) -> dict[str, Any]:
-        """Network, optimizer, episode history and schedule (tensors and Python scalars only)."""
+        """A snapshot of network, optimizer, episode history and schedule (tensors and Python scalars only)."""
         starts, goals, successes = zip(*self.history) if self.history else ((), (), ())
         return {
-            "net": self.net.state_dict(),
-            "optimizer": self.optimizer.state_dict(),
+            "net": copy.deepcopy(self.net.state_dict()),  # a snapshot, not views of the live weights
+            "optimizer": copy.deepcopy(self.optimizer.state_dict()),
             "starts": torch.from_numpy(np.stack(starts)) if starts else None,
             "goals": torch.from_numpy(np.stack(goals)) if goals else None,
             "successes": torch.tensor(successes, dtype=torch.bool),
