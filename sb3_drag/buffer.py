@@ -161,7 +161,12 @@ class DRAGBuffer(HerReplayBuffer):
         return self.frames[positions, envs]
 
     def sample_latents(self, n: int) -> np.ndarray:
-        """``n`` stored achieved-goal latents, uniformly (for goal strategies' density models)."""
+        """``n`` stored achieved-goal latents, uniformly (for goal strategies' density models).
+
+        An empty buffer gives an empty (0, d) array: density models then keep choosing uniformly.
+        """
+        if self.size() == 0:
+            return np.zeros((0, self.observations["achieved_goal"].shape[-1]), np.float32)
         positions, envs = self._sample_stored(n)
         return self.observations["achieved_goal"][positions, envs].astype(np.float32)
 
