@@ -178,6 +178,9 @@ def test_moves_with_known_outcomes_square_pbcs_0() -> None:
     # head-on into the top wall: stops just below it, no sideways motion
     x, y = at(env, (0.0, 0.0), (0.0, 0.95))
     assert x == 0.0 and 0.49 <= y < 0.5
+    # landing exactly on a wall counts as a hit
+    x, y = at(env, (0.0, 0.0), (0.0, 0.5))
+    assert x == 0.0 and 0.49 <= y < 0.5
     # oblique into the top wall: the x displacement is kept in full by sliding
     x, y = at(env, (0.0, 0.0), (0.3, 0.9))
     assert x == pytest.approx(0.3, abs=1e-12) and 0.49 <= y < 0.5
