@@ -1,0 +1,98 @@
+"""Wall time of one representation phase (Algorithm 1) per method, with DRAG/RIG measured side by side.
+
+Scales:
+- ``cpu``: the :class:`RepresentationConfig` defaults (48 px, channels 16-32-64, dense 256-128,
+  N = 1000, n = 100, 10 epochs);
+- ``paper``: :meth:`RepresentationConfig.paper` (82 px, channels 32-64-128-256, dense 512-128,
+  50 epochs). On a CPU only ``--paper-epochs`` epochs are run (default 1) and the phase time is
+  extrapolated linearly to 50 epochs (every epoch does the same work).
+
+The frames are drawn from a fixed pool of random uint8 images, so the timings cover the
+representation only. Methods are run interleaved, ``--repeats`` times, and the median is reported.
+
+Usage::
+
+    python benchmarks/representation_speed.py                  # cpu scale
+    python benchmarks/representation_speed.py --scale both     # + paper scale (slow on CPU)
+    python benchmarks/representation_speed.py --scale paper --device cuda --paper-epochs 50
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+import torch
+
+from sb3_drag.representation import METHODS, Representation, RepresentationConfig
+
+
+def frame_pool(image_size: int, size: int = 2000, seed: int = 0) -> np.ndarray:
+    return np.random.default_rng(seed).integers(0, 256, (size, image_size, image_size, 3), dtype=np.uint8)
+
+
+def time_phases(config: RepresentationConfig, device: str, repeats: int) -> dict[str, list[float]]:
+    """Seconds per phase for each method, methods interleaved within every repeat."""
+    pool = frame_pool(config.image_size)
+    rng = np.random.default_rng(1)
+
+    def sample_images(n: int) -> np.ndarray:
+        return pool[rng.integers(0, len(pool), n)]
+
+    reps = {m: Representation(config, method=m, device=device, seed=0) for m in METHODS}
+    warmup = config.replace(n_epochs=1, train_size=config.batch_size)
+    for m in METHODS:  # first-call allocations outside the timing
+        Representation(warmup, method=m, device=device, seed=0).train_phase(sample_images)
+    times: dict[str, list[float]] = {m: [] for m in METHODS}
+    for _ in range(repeats):
+        for m, rep in reps.items():
+            if device.startswith("cuda"):
+                torch.cuda.synchronize()
+            start = time.perf_counter()
+            rep.train_phase(sample_images)
+            if device.startswith("cuda"):
+                torch.cuda.synchronize()
+            times[m].append(time.perf_counter() - start)
+    return times
+
+
+def report(name: str, config: RepresentationConfig, times: dict[str, list[float]], full_epochs: int) -> None:
+    scale = full_epochs / config.n_epochs
+    median = {m: statistics.median(t) for m, t in times.items()}
+    steps = config.n_epochs * -(-config.train_size // config.batch_size)
+    print(
+        f"\n[{name}] {config.image_size} px, channels {list(config.channels)}, dense {list(config.dense)}, "
+        f"N={config.train_size}, n={config.batch_size}, epochs run={config.n_epochs} "
+        f"({steps} VAE steps), repeats={len(next(iter(times.values())))}"
+    )
+    print(f"{'method':>8} | {'phase (s), run':>15} | {'ms / VAE step':>13} | {f'phase (s), {full_epochs} ep.':>18} | vs rig")
+    for m in METHODS:
+        print(
+            f"{m:>8} | {median[m]:15.2f} | {1000 * median[m] / steps:13.1f} | {median[m] * scale:18.1f} | "
+            f"{median[m] / median['rig']:.2f}x"
+        )
+    print(f"DRAG/RIG = {median['drag'] / median['rig']:.2f}   Skew-Fit/RIG = {median['skewfit'] / median['rig']:.2f}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--scale", choices=["cpu", "paper", "both"], default="cpu")
+    parser.add_argument("--device", default="cpu")
+    parser.add_argument("--repeats", type=int, default=1, help="phases timed per method (median reported)")
+    parser.add_argument("--paper-epochs", type=int, default=1, help="epochs run at the paper scale (of 50)")
+    parser.add_argument("--threads", type=int, default=1, help="torch CPU threads")
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    print(f"torch {torch.__version__}, device {args.device}, {torch.get_num_threads()} CPU thread(s)")
+    if args.scale in ("cpu", "both"):
+        cpu = RepresentationConfig()
+        report("cpu scale", cpu, time_phases(cpu, args.device, args.repeats), cpu.n_epochs)
+    if args.scale in ("paper", "both"):
+        paper = RepresentationConfig.paper(n_epochs=args.paper_epochs)
+        report("paper scale", paper, time_phases(paper, args.device, args.repeats), 50)
+
+
+if __name__ == "__main__":
+    main()
