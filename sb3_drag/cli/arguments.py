@@ -1,0 +1,154 @@
+"""The command line of ``train.py``: rl-zoo's flag names and defaults, plus ``--method`` and ``--resume``."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any, NoReturn
+
+from sb3_drag.cli.errors import UsageError, check_choice
+from sb3_drag.cli.values import parse_key_values
+
+ALGOS = ("td3", "sac", "tqc")
+METHODS = ("rig", "skewfit", "drag")
+DEFAULT_ENV = "sb3_drag/PixelMaze1-v0"
+
+
+@dataclass
+class RunArgs:
+    """The parsed command line. ``None`` means "not given: use the yml value" where noted.
+
+    :param algo: RL algorithm (``td3``, ``sac``, ``tqc``)
+    :param method: representation-learning method (``rig``, ``skewfit``, ``drag``)
+    :param env: Gymnasium id of a pixel env
+    :param n_timesteps: total env steps; ``None``: the yml's ``n_timesteps``
+    :param seed: seed of everything; ``-1`` draws one (written to ``args.yml``)
+    :param log_folder: root of the log tree ``<log_folder>/<algo>/<EnvName>_<id>``
+    :param eval_freq: env steps between coverage evaluations; ``None``: yml; ``< 0`` disables
+    :param eval_episodes: number of coverage goals; ``None``: yml
+    :param n_eval_envs: evaluation envs run side by side; ``None``: yml
+    :param save_freq: env steps between checkpoints; ``<= 0`` disables periodic checkpoints
+    :param save_replay_buffer: also write ``replay_buffer.pkl`` at the end
+    :param hyperparams: ``-params`` overrides, dotted keys allowed
+    :param conf_file: yml file; ``None``: ``zoo_configs/<algo>.yml``
+    :param env_kwargs: overrides of the yml's ``env_kwargs``
+    :param n_envs: number of training envs; ``None``: yml
+    :param device: torch device of the model and the representation
+    :param tensorboard_log: tensorboard root, ``""`` for none
+    :param progress: show a progress bar
+    :param trained_agent: ``.zip`` of a model to continue training in a new run
+    :param resume: run folder to resume
+    :param verbose: 0 quiet, 1 info, 2 debug
+    :param log_interval: episodes between log dumps; ``-1``: the algorithm's default
+    :param num_threads: torch threads; ``-1``: torch's default
+    :param gym_packages: modules to import so they register their env ids
+    :param given: the destinations given explicitly on the command line
+    """
+
+    algo: str = "td3"
+    method: str = "drag"
+    env: str = DEFAULT_ENV
+    n_timesteps: int | None = None
+    seed: int = -1
+    log_folder: str = "logs"
+    eval_freq: int | None = None
+    eval_episodes: int | None = None
+    n_eval_envs: int | None = None
+    save_freq: int = -1
+    save_replay_buffer: bool = False
+    hyperparams: dict[str, Any] = field(default_factory=dict)
+    conf_file: str | None = None
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    n_envs: int | None = None
+    device: str = "auto"
+    tensorboard_log: str = ""
+    progress: bool = False
+    trained_agent: str | None = None
+    resume: str | None = None
+    verbose: int = 1
+    log_interval: int = -1
+    num_threads: int = -1
+    gym_packages: list[str] = field(default_factory=list)
+    given: frozenset[str] = frozenset()
+
+    def to_yaml_dict(self) -> dict[str, Any]:
+        """Plain values for ``args.yml`` (``given`` left out)."""
+        values = dataclasses.asdict(self)
+        values.pop("given")
+        return values
+
+
+class _OneLineParser(argparse.ArgumentParser):
+    """``ArgumentParser`` whose errors are one line on stderr (exit code 2)."""
+
+    def error(self, message: str) -> NoReturn:
+        raise UsageError(f"{message} (see python train.py --help)")
+
+
+def _default(value: Any) -> str:
+    return f" (default: {value})"
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``train.py`` argument parser; defaults are applied by :func:`parse_args`."""
+    p = _OneLineParser(
+        prog="train.py",
+        description="Train a visual goal-conditioned agent (RIG, Skew-Fit or DRAG) with rl-zoo style flags.",
+        argument_default=None,
+    )
+    p.add_argument("--algo", type=str, help="RL algorithm: " + ", ".join(ALGOS) + _default("td3"))
+    p.add_argument("--method", type=str, help="representation method: " + ", ".join(METHODS) + _default("drag"))
+    p.add_argument("--env", type=str, help="Gymnasium id of a pixel env" + _default(DEFAULT_ENV))
+    p.add_argument("-n", "--n-timesteps", type=int, help="total env steps (default: the yml's n_timesteps)")
+    p.add_argument("--seed", type=int, help="random seed, -1 draws one" + _default(-1))
+    p.add_argument("-f", "--log-folder", type=str, help="log root: <folder>/<algo>/<EnvName>_<id>" + _default("logs"))
+    p.add_argument("--eval-freq", type=int, help="env steps between coverage evaluations, <0 disables (default: yml)")
+    p.add_argument("--eval-episodes", type=int, help="number of coverage goals per evaluation (default: yml)")
+    p.add_argument("--n-eval-envs", type=int, help="evaluation envs run side by side, no effect on results (default: yml)")
+    p.add_argument("--save-freq", type=int, help="env steps between checkpoints, -1 disables" + _default(-1))
+    p.add_argument("--save-replay-buffer", action="store_true", help="also write replay_buffer.pkl at the end")
+    p.add_argument("-params", "--hyperparams", nargs="+", metavar="KEY:VALUE", help="override yml keys, e.g. learning_rate:1e-3 representation.lam:10")
+    p.add_argument("-conf", "--conf-file", type=str, help="yml hyperparameter file (default: zoo_configs/<algo>.yml)")
+    p.add_argument("--env-kwargs", nargs="+", metavar="KEY:VALUE", help="override the yml's env_kwargs, e.g. image_size:48")
+    p.add_argument("--n-envs", type=int, help="number of training envs (default: yml, else 1)")
+    p.add_argument("--device", type=str, help="torch device (cpu, cuda, auto)" + _default("auto"))
+    p.add_argument("-tb", "--tensorboard-log", type=str, help="tensorboard log root, '' for none" + _default("''"))
+    p.add_argument("-P", "--progress", action="store_true", help="show a progress bar (tqdm + rich)")
+    p.add_argument("-i", "--trained-agent", type=str, help="model .zip to continue training in a new run (loads representation.pt and replay_buffer.pkl beside it)")
+    p.add_argument("--resume", type=str, metavar="RUN_DIR", help="resume the run in RUN_DIR from its last checkpoint")
+    p.add_argument("--verbose", type=int, help="0 quiet, 1 info, 2 debug" + _default(1))
+    p.add_argument("--log-interval", type=int, help="episodes between log dumps, -1 the algorithm's default" + _default(-1))
+    p.add_argument("--num-threads", type=int, help="torch threads, -1 leaves torch's default" + _default(-1))
+    p.add_argument("--gym-packages", nargs="+", metavar="MODULE", help="modules to import to register more env ids")
+    return p
+
+
+def parse_args(argv: list[str] | None) -> RunArgs:
+    """Parse and check the command line.
+
+    :param argv: the arguments (``None``: ``sys.argv[1:]``)
+    :raises UsageError: for an unknown flag or value, a malformed ``key:value`` or conflicting flags
+    """
+    namespace = build_parser().parse_args(argv)
+    given = {k for k, v in vars(namespace).items() if v is not None and v is not False}
+    values: dict[str, Any] = {k: v for k, v in vars(namespace).items() if k in given}
+    values["hyperparams"] = parse_key_values(values.get("hyperparams", []), "-params")
+    values["env_kwargs"] = parse_key_values(values.get("env_kwargs", []), "--env-kwargs")
+    for key in ("hyperparams", "env_kwargs"):
+        if not values[key]:
+            given.discard(key)
+    args = RunArgs(**values, given=frozenset(given))
+    check_choice("--algo", args.algo, ALGOS)
+    check_choice("--method", args.method, METHODS)
+    if args.resume is not None and args.trained_agent is not None:
+        raise UsageError("--resume and -i/--trained-agent exclude each other: --resume continues a run, -i starts a new one")
+    if args.n_timesteps is not None and args.n_timesteps <= 0:
+        raise UsageError(f"-n/--n-timesteps must be > 0, got {args.n_timesteps}")
+    if args.n_envs is not None and args.n_envs < 1:
+        raise UsageError(f"--n-envs must be >= 1, got {args.n_envs}")
+    for flag in ("eval_episodes", "n_eval_envs"):
+        value = getattr(args, flag)
+        if value is not None and value < 1:
+            raise UsageError(f"--{flag.replace('_', '-')} must be >= 1, got {value}")
+    return args

@@ -1,0 +1,228 @@
+"""Building a run's objects from an :class:`ExperimentConfig`: envs, representation, model, callbacks.
+
+Everything here only builds objects in memory; nothing touches the disk, so every user error
+surfaces before the run folder exists.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.noise import ActionNoise, NormalActionNoise, OrnsteinUhlenbeckActionNoise
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+from stable_baselines3.common.utils import get_device
+from stable_baselines3.common.vec_env import VecEnv, VecMonitor
+
+from sb3_drag.buffer import DRAGBuffer
+from sb3_drag.callbacks import CoverageEvalCallback, RepresentationCallback
+from sb3_drag.cli.config import ALGO_CLASSES, ExperimentConfig
+from sb3_drag.cli.errors import UsageError, did_you_mean, user_errors
+from sb3_drag.cli.logs import MONITOR_INFO_KEYWORDS
+from sb3_drag.cli.resolve import resolve_dotted
+from sb3_drag.cli.typed import check_keys, keyword_parameters
+from sb3_drag.envs import get_pixel_env
+from sb3_drag.goals import make_goal_strategy
+from sb3_drag.representation import Representation
+from sb3_drag.wrappers import LatentGoalWrapper
+
+
+@dataclass
+class Training:
+    """The live objects of one run.
+
+    :param model: the SB3 algorithm; its env is ``monitor``
+    :param representation: the β-VAE shared by the wrapper, the buffer and the callbacks
+    :param latent_env: the :class:`LatentGoalWrapper` around the pixel envs
+    :param monitor: the ``VecMonitor`` around ``latent_env`` (writes ``0.monitor.csv``)
+    :param eval_env: the pixel VecEnv of the coverage evaluation, ``None`` when disabled
+    """
+
+    model: OffPolicyAlgorithm
+    representation: Representation
+    latent_env: LatentGoalWrapper
+    monitor: VecMonitor
+    eval_env: VecEnv | None
+
+
+def resolve_device(device: str) -> str:
+    """``"auto"`` -> ``"cuda"`` when available, else ``"cpu"``; other names are checked by torch."""
+    with user_errors("--device"):
+        return str(get_device(device))
+
+
+def check_env_id(env_id: str) -> None:
+    """Raise :class:`UsageError` for an id that is not registered (closest id suggested)."""
+    if env_id not in gym.registry:
+        ours = [i for i in gym.registry if i.startswith("sb3_drag/")]
+        hint = did_you_mean(env_id, ours) or did_you_mean(env_id, gym.registry)
+        raise UsageError(f"--env: unknown env id {env_id!r}{hint} (sb3_drag ids: {', '.join(ours)}; more with --gym-packages)")
+
+
+def _check_env_kwargs(env_id: str, env_kwargs: dict[str, Any]) -> None:
+    entry_point = gym.spec(env_id).entry_point
+    factory = resolve_dotted(entry_point, f"entry point of {env_id}") if isinstance(entry_point, str) else entry_point
+    if callable(factory):
+        check_keys("env_kwargs", env_kwargs, keyword_parameters(factory))
+
+
+def make_pixel_venv(env_id: str, n_envs: int, seed: int, env_kwargs: dict[str, Any]) -> VecEnv:
+    """``make_vec_env`` of a pixel env, with its kwargs checked and the env type verified."""
+    _check_env_kwargs(env_id, env_kwargs)
+    with user_errors("env_kwargs"):
+        venv = make_vec_env(env_id, n_envs=n_envs, seed=seed, env_kwargs=dict(env_kwargs))
+    with user_errors("--env"):
+        get_pixel_env(venv.envs[0])  # type: ignore[attr-defined]
+    return venv
+
+
+def make_action_noise(config: ExperimentConfig, n_actions: int) -> ActionNoise | None:
+    """rl-zoo's ``noise_type`` / ``noise_std`` as an SB3 action noise (``None`` for none)."""
+    if config.noise_type is None:
+        return None
+    mean, sigma = np.zeros(n_actions), config.noise_std * np.ones(n_actions)
+    if config.noise_type == "normal":
+        return NormalActionNoise(mean, sigma)
+    return OrnsteinUhlenbeckActionNoise(mean, sigma)
+
+
+def resolve_policy_kwargs(policy_kwargs: dict[str, Any]) -> dict[str, Any]:
+    """``policy_kwargs`` with ``activation_fn`` and ``*_class`` values given as dotted names imported."""
+    resolved = dict(policy_kwargs)
+    for key, value in policy_kwargs.items():
+        if isinstance(value, str) and (key == "activation_fn" or key.endswith("_class")):
+            resolved[key] = resolve_dotted(value, f"policy_kwargs.{key}")
+    return resolved
+
+
+def _algo_arguments(config: ExperimentConfig, n_actions: int) -> dict[str, Any]:
+    buffer_class = resolve_dotted(config.replay_buffer_class, "replay_buffer_class")
+    if not (isinstance(buffer_class, type) and issubclass(buffer_class, DRAGBuffer)):
+        raise UsageError(f"replay_buffer_class must be sb3_drag.DRAGBuffer or a subclass, got {config.replay_buffer_class!r}")
+    return {
+        **config.algo_kwargs,
+        "replay_buffer_class": buffer_class,
+        "replay_buffer_kwargs": dict(config.replay_buffer_kwargs),
+        "policy_kwargs": resolve_policy_kwargs(config.policy_kwargs),
+        "action_noise": make_action_noise(config, n_actions),
+    }
+
+
+def _policy(config: ExperimentConfig) -> Any:
+    return resolve_dotted(config.policy, "policy") if "." in config.policy else config.policy
+
+
+def build_envs(
+    config: ExperimentConfig, env_id: str, seed: int, representation: Representation
+) -> tuple[LatentGoalWrapper, VecMonitor, VecEnv | None]:
+    """The latent training env (with its monitor, no file yet) and the pixel evaluation env."""
+    venv = make_pixel_venv(env_id, config.n_envs, seed, config.env_kwargs)
+    with user_errors("goal_strategy"):
+        strategy = make_goal_strategy(config.goal_strategy, **config.goal_strategy_kwargs)
+    reward = config.latent_reward
+    with user_errors("latent_reward"):
+        latent_env = LatentGoalWrapper(
+            venv,
+            representation,
+            goal_strategy=strategy,
+            distance_threshold=reward.distance_threshold,
+            reward_type=reward.reward_type,
+            terminate_on_success=reward.terminate_on_success,
+            seed=seed,
+        )
+    with warnings.catch_warnings():  # make_vec_env's per-env Monitor is expected under the VecMonitor
+        warnings.filterwarnings("ignore", message="The environment is already wrapped with a `Monitor`")
+        monitor = VecMonitor(latent_env, info_keywords=MONITOR_INFO_KEYWORDS)
+    evaluation = config.evaluation
+    eval_env = None
+    if evaluation.eval_freq > 0:
+        eval_env = make_pixel_venv(env_id, evaluation.n_eval_envs, seed + 10_000, config.env_kwargs)
+    return latent_env, monitor, eval_env
+
+
+def build_training(
+    config: ExperimentConfig,
+    algo: str,
+    env_id: str,
+    seed: int,
+    device: str,
+    verbose: int,
+    trained_agent: str | None = None,
+) -> Training:
+    """Build a new run's objects, or continue a trained agent (``-i``) in a new run.
+
+    :param trained_agent: a model ``.zip``; ``representation.pt`` beside it is required, and
+        ``replay_buffer.pkl`` beside it is loaded when present (rl-zoo's ``-i``)
+    :raises UsageError: for any invalid setting (nothing is written)
+    """
+    if trained_agent is None:
+        with user_errors("representation"):
+            representation = Representation(config.representation, device=device, seed=seed)
+    else:
+        representation = load_agent_representation(Path(trained_agent), config, device)
+    latent_env, monitor, eval_env = build_envs(config, env_id, seed, representation)
+    algo_class = resolve_dotted(ALGO_CLASSES[algo], "--algo")
+    arguments = _algo_arguments(config, int(np.prod(monitor.action_space.shape)))
+    if trained_agent is None:
+        with user_errors("algorithm settings"):
+            model = algo_class(_policy(config), monitor, seed=seed, device=device, verbose=verbose, **arguments)
+    else:
+        with user_errors("-i/--trained-agent"):
+            model = algo_class.load(trained_agent, env=monitor, device=device, seed=seed, verbose=verbose, **arguments)
+        buffer = Path(trained_agent).with_name("replay_buffer.pkl")
+        if buffer.exists():
+            model.load_replay_buffer(buffer)
+    return Training(model, representation, latent_env, monitor, eval_env)
+
+
+def load_agent_representation(agent: Path, config: ExperimentConfig, device: str) -> Representation:
+    """The ``representation.pt`` beside a trained agent, checked against the yml's representation."""
+    if agent.suffix != ".zip" or not agent.is_file():
+        raise UsageError(f"-i/--trained-agent: no such model file {str(agent)!r}; give a .zip written by train.py")
+    path = agent.with_name("representation.pt")
+    if not path.is_file():
+        raise UsageError(f"-i/--trained-agent: no representation.pt beside {str(agent)!r}; the agent is useless without its encoder")
+    with user_errors("-i/--trained-agent"):
+        representation = Representation.load(path, device=device)
+    saved, wanted = representation.config.to_dict(), config.representation.to_dict()
+    diff = {k: (saved[k], wanted[k]) for k in saved if saved[k] != wanted[k]}
+    if diff:
+        shown = ", ".join(f"{k}: {a!r} (saved) vs {b!r} (yml)" for k, (a, b) in diff.items())
+        raise UsageError(f"-i/--trained-agent: its representation was trained with other settings ({shown}); make the yml match")
+    return representation
+
+
+def build_callbacks(
+    training: Training, config: ExperimentConfig, run_dir: Path, verbose: int
+) -> tuple[RepresentationCallback, CoverageEvalCallback | None]:
+    """The representation-phase callback and the coverage evaluation (``None`` when disabled)."""
+    rep_callback = RepresentationCallback(
+        training.representation, schedule=config.representation_schedule, save_path=str(run_dir), verbose=verbose
+    )
+    eval_callback = None
+    if training.eval_env is not None:
+        evaluation = config.evaluation
+        with user_errors("evaluation"):
+            eval_callback = CoverageEvalCallback(
+                training.eval_env,
+                training.representation,
+                n_goals=evaluation.n_goals,
+                eval_freq=evaluation.eval_freq,
+                goal_seed=evaluation.goal_seed,
+                log_path=str(run_dir),
+                best_model_save_path=str(run_dir),
+                verbose=verbose,
+            )
+    return rep_callback, eval_callback
+
+
+def move_callbacks(run_dir: Path, rep_callback: RepresentationCallback, eval_callback: CoverageEvalCallback | None) -> None:
+    """Point the callbacks' output folders at ``run_dir`` (when another run took the planned id)."""
+    rep_callback.save_path = str(run_dir)
+    if eval_callback is not None:
+        eval_callback.log_path = eval_callback.best_model_save_path = str(run_dir)

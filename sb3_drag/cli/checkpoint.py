@@ -1,0 +1,249 @@
+"""Crash-safe checkpoints of a whole run, and the callback that writes them.
+
+A checkpoint is one folder ``<run>/checkpoints/step_<N>/`` holding ``model.zip``,
+``replay_buffer.pkl``, ``state.pt`` (representation, env, callbacks, monitor, RNG states) and
+``meta.yml``. It is written under a temporary name, fsynced, renamed into place; then the
+pointer ``checkpoints/latest.yml`` is replaced atomically and older checkpoints are removed.
+A crash at any moment leaves the previous checkpoint reachable and intact.
+
+Checkpoints are taken at the start of a rollout, after the previous rollout's gradient
+updates: the one point where nothing is half done, so a resumed run makes exactly the same
+steps as an uninterrupted one.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import torch
+from stable_baselines3.common.callbacks import BaseCallback
+
+from sb3_drag.callbacks import CoverageEvalCallback, RepresentationCallback
+from sb3_drag.cli.assembly import Training, build_envs
+from sb3_drag.cli.config import ALGO_CLASSES, ExperimentConfig
+from sb3_drag.cli.errors import UsageError, user_errors
+from sb3_drag.cli.logs import ProgressCSVOutputFormat, load_monitor_state, monitor_state
+from sb3_drag.cli.resolve import resolve_dotted
+from sb3_drag.cli.rng import capture_rng
+from sb3_drag.cli.run_folder import read_yaml, write_yaml
+from sb3_drag.representation import Representation
+
+FORMAT_VERSION = 1
+LATEST = "latest.yml"
+FILES = ("model.zip", "replay_buffer.pkl", "state.pt", "meta.yml")
+
+
+@dataclass
+class Checkpoint:
+    """A checkpoint read back from disk.
+
+    :param path: its folder
+    :param meta: ``meta.yml`` (step, algo, method, env, ...)
+    :param state: ``state.pt``
+    """
+
+    path: Path
+    meta: dict[str, Any]
+    state: dict[str, Any]
+
+    @property
+    def model_file(self) -> Path:
+        return self.path / "model.zip"
+
+    @property
+    def replay_buffer_file(self) -> Path:
+        return self.path / "replay_buffer.pkl"
+
+
+def _fsync(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def write_checkpoint(
+    checkpoints_dir: Path,
+    training: Training,
+    rep_callback: RepresentationCallback,
+    eval_callback: CoverageEvalCallback | None,
+    progress_csv: ProgressCSVOutputFormat,
+    meta: dict[str, Any],
+) -> Path:
+    """Write a checkpoint of the run's current state atomically; returns its folder.
+
+    :param checkpoints_dir: ``<run>/checkpoints``
+    :param training: the run's objects
+    :param rep_callback: its schedule position is saved
+    :param eval_callback: its coverage history is saved (``None`` when evaluation is off)
+    :param progress_csv: the rows of ``progress.csv`` written so far are recorded
+    :param meta: run identity (algo, method, env, config) stored in ``meta.yml``/``state.pt``
+    """
+    model = training.model
+    step = int(model.num_timesteps)
+    checkpoints_dir.mkdir(exist_ok=True)
+    final = checkpoints_dir / f"step_{step:010d}"
+    tmp = checkpoints_dir / f".tmp_step_{step:010d}_{os.getpid()}"
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir()
+    model.save(tmp / "model.zip")
+    model.save_replay_buffer(tmp / "replay_buffer.pkl")
+    state = {
+        "format_version": FORMAT_VERSION,
+        "num_timesteps": step,
+        "representation": training.representation.state_dict(),
+        "env": training.latent_env.state_dict(),
+        "monitor": monitor_state(training.monitor),
+        "progress_rows": progress_csv.rows,
+        "rep_callback": rep_callback.state_dict(),
+        "eval_callback": None if eval_callback is None else eval_callback.state_dict(),
+        "rng": capture_rng(model.action_space),
+        "config": meta["config"],
+    }
+    torch.save(state, tmp / "state.pt")
+    summary = {k: v for k, v in meta.items() if k != "config"}
+    summary.update(
+        step=step,
+        n_phases=training.representation.n_phases,
+        buffer_transitions=int(model.replay_buffer.size() * model.replay_buffer.n_envs),
+        written_at=time.strftime("%Y-%m-%d %H:%M:%S"),
+    )
+    write_yaml(tmp / "meta.yml", summary)
+    for name in FILES:
+        _fsync(tmp / name)
+    _fsync(tmp)
+    if final.exists():  # the same step again (a stop right after a periodic checkpoint)
+        shutil.rmtree(final)
+    os.replace(tmp, final)
+    write_yaml(checkpoints_dir / LATEST, {"checkpoint": final.name, "step": step})
+    _fsync(checkpoints_dir)
+    for old in checkpoints_dir.iterdir():
+        if old.is_dir() and old.name != final.name:
+            shutil.rmtree(old, ignore_errors=True)
+    return final
+
+
+def latest_checkpoint_step(checkpoints_dir: Path) -> int | None:
+    """The step of the latest complete checkpoint, ``None`` if there is none."""
+    pointer = checkpoints_dir / LATEST
+    return int(read_yaml(pointer)["step"]) if pointer.is_file() else None
+
+
+def read_checkpoint(checkpoints_dir: Path) -> Checkpoint:
+    """Read the latest checkpoint of a run.
+
+    :raises UsageError: when the run has no complete checkpoint or it is unreadable
+    """
+    pointer = checkpoints_dir / LATEST
+    if not pointer.is_file():
+        raise UsageError(
+            f"--resume: {str(checkpoints_dir.parent)!r} has no checkpoint ({LATEST} missing); checkpoints are "
+            "written every --save-freq steps and on SIGINT/SIGTERM: start a new run, with --save-freq N"
+        )
+    path = checkpoints_dir / str(read_yaml(pointer).get("checkpoint"))
+    missing = [name for name in FILES if not (path / name).is_file()]
+    if missing:
+        raise UsageError(f"--resume: checkpoint {str(path)!r} is incomplete (missing {', '.join(missing)}); the run folder is damaged")
+    try:
+        state = torch.load(path / "state.pt", map_location="cpu", weights_only=False)
+    except Exception as e:  # a corrupt file is a user-facing problem, not a crash
+        raise UsageError(f"--resume: cannot read {str(path / 'state.pt')!r}: {e}") from e
+    if state.get("format_version") != FORMAT_VERSION:
+        raise UsageError(f"--resume: checkpoint format {state.get('format_version')} is not {FORMAT_VERSION}; resume it with the sb3_drag version that wrote it")
+    return Checkpoint(path, read_yaml(path / "meta.yml"), state)
+
+
+class StopRequest:
+    """Whether a signal asked the run to stop (set by :mod:`sb3_drag.cli.signals`).
+
+    :param signal_name: ``"SIGINT"``/``"SIGTERM"`` once requested, else ``None``
+    """
+
+    def __init__(self) -> None:
+        self.signal_name: str | None = None
+
+    @property
+    def requested(self) -> bool:
+        return self.signal_name is not None
+
+
+class ResumeCheckpointCallback(BaseCallback):
+    """Writes a checkpoint every ``save_freq`` env steps and when a stop is requested.
+
+    Both happen at the next rollout start (after the gradient updates), where a resumed run
+    continues exactly. After a stop checkpoint, training ends at the next step.
+    Put it first in the callback list, so that its state is taken before the others act.
+
+    :param write: writes the checkpoint (a closure over the run's objects)
+    :param save_freq: env steps (all envs counted) between checkpoints; ``<= 0``: only on stop
+    :param stop: the stop flag set by the signal handler
+    """
+
+    def __init__(self, write: Callable[[], Path], save_freq: int, stop: StopRequest) -> None:
+        super().__init__(verbose=0)
+        self.write = write
+        self.save_freq = save_freq
+        self.stop = stop
+        self.last_step: int | None = None
+        self.stopped = False
+
+    def _on_training_start(self) -> None:
+        self.next_save = (self.num_timesteps // self.save_freq + 1) * self.save_freq if self.save_freq > 0 else None
+
+    def write_now(self) -> None:
+        """Write a checkpoint unless one exists for the current step."""
+        if self.last_step != self.num_timesteps:
+            self.write()
+            self.last_step = self.num_timesteps
+
+    def _on_rollout_start(self) -> None:
+        if self.next_save is not None and self.num_timesteps >= self.next_save:
+            self.write_now()
+            self.next_save = (self.num_timesteps // self.save_freq + 1) * self.save_freq
+        if self.stop.requested:
+            self.write_now()
+            self.stopped = True
+
+    def _on_step(self) -> bool:
+        return not self.stopped
+
+
+def restore_training(
+    checkpoint: Checkpoint, config: ExperimentConfig, algo: str, env_id: str, seed: int, device: str, verbose: int
+) -> Training:
+    """Rebuild a run's objects and put the checkpoint's state back into them.
+
+    The callbacks' state (:func:`restore_callbacks`) and the global RNG states
+    (:func:`sb3_drag.cli.rng.restore_rng`, right before ``learn``) are restored separately.
+
+    :raises UsageError: when the checkpoint does not fit the configuration
+    """
+    state = checkpoint.state
+    with user_errors("--resume: the checkpoint's representation does not fit config.yml"):
+        representation = Representation(config.representation, device=device, seed=seed)
+        representation.load_state_dict(state["representation"])
+    latent_env, monitor, eval_env = build_envs(config, env_id, seed, representation)
+    latent_env.load_state_dict(state["env"])
+    load_monitor_state(monitor, state["monitor"])
+    algo_class = resolve_dotted(ALGO_CLASSES[algo], "--algo")
+    with user_errors("--resume: the checkpoint's model does not fit config.yml"):
+        model = algo_class.load(checkpoint.model_file, env=monitor, device=device, force_reset=False, verbose=verbose)
+    model.load_replay_buffer(checkpoint.replay_buffer_file, truncate_last_traj=False)
+    return Training(model, representation, latent_env, monitor, eval_env)
+
+
+def restore_callbacks(
+    checkpoint: Checkpoint, rep_callback: RepresentationCallback, eval_callback: CoverageEvalCallback | None
+) -> None:
+    """Put back the schedule position and the coverage history."""
+    rep_callback.load_state_dict(checkpoint.state["rep_callback"])
+    saved_eval = checkpoint.state["eval_callback"]
+    if eval_callback is not None and saved_eval is not None:
+        eval_callback.load_state_dict(saved_eval)

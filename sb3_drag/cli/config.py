@@ -1,0 +1,312 @@
+"""The experiment configuration: one yml section, resolved into typed dataclasses.
+
+A yml file (``zoo_configs/<algo>.yml``) has one section per env id plus ``default``
+(rl-zoo's lookup: the exact id, else ``default``). A section's ``methods:`` block holds
+per-method overrides, merged key by key over the section for the chosen ``--method``.
+``-params`` overrides come last. Top-level keys that are not sb3_drag settings go to the
+algorithm's constructor, so they are checked against its signature.
+"""
+
+from __future__ import annotations
+
+import copy
+import inspect
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from sb3_drag.callbacks import RepresentationSchedule
+from sb3_drag.cli.arguments import METHODS
+from sb3_drag.cli.errors import UsageError
+from sb3_drag.cli.resolve import resolve_dotted
+from sb3_drag.cli.typed import check_keys, coerce, from_mapping, keyword_parameters, to_plain
+from sb3_drag.cli.values import deep_merge, load_yaml, set_dotted
+from sb3_drag.representation import RepresentationConfig
+
+#: ``--algo`` -> dotted class
+ALGO_CLASSES: dict[str, str] = {
+    "td3": "stable_baselines3.TD3",
+    "sac": "stable_baselines3.SAC",
+    "tqc": "sb3_contrib.TQC",
+}
+
+#: algorithm arguments ``train.py`` sets itself -> the flag or key that controls them
+_SET_BY_TRAIN: dict[str, str] = {
+    "env": "--env",
+    "seed": "--seed",
+    "device": "--device",
+    "verbose": "--verbose",
+    "tensorboard_log": "-tb/--tensorboard-log",
+    "action_noise": "noise_type and noise_std",
+}
+
+NOISE_TYPES = ("normal", "ornstein-uhlenbeck")
+
+#: repository folder holding the shipped yml files
+ZOO_CONFIGS = Path(__file__).resolve().parents[2] / "zoo_configs"
+
+
+@dataclass
+class LatentRewardConfig:
+    """The latent reward of ``LatentGoalWrapper`` (paper §1.2: r = 1[||z_x - z_g|| < δ]).
+
+    :param distance_threshold: latent δ (the paper's code uses 0.15)
+    :param reward_type: ``"sparse"`` (0 / -1) or what the wrapper accepts
+    :param terminate_on_success: end the episode at the first latent success
+    """
+
+    distance_threshold: float = 0.15
+    reward_type: str = "sparse"
+    terminate_on_success: bool = False
+
+
+@dataclass
+class EvaluationConfig:
+    """Success-coverage evaluation (paper §4): a fixed set of valid goal states.
+
+    :param n_goals: number of goal states (``--eval-episodes``)
+    :param eval_freq: env steps between evaluations (``--eval-freq``); ``<= 0`` disables
+    :param goal_seed: seed of the goal set, the same for every run to compare
+    :param n_eval_envs: envs evaluated side by side (batched policy and encoder calls; no effect on results)
+    """
+
+    n_goals: int = 1000
+    eval_freq: int = 10_000
+    goal_seed: int = 0
+    n_eval_envs: int = 20
+
+    def __post_init__(self) -> None:
+        if self.n_goals < 1:
+            raise ValueError(f"n_goals must be >= 1, got {self.n_goals}")
+        if self.n_eval_envs < 1:
+            raise ValueError(f"n_eval_envs must be >= 1, got {self.n_eval_envs}")
+
+
+@dataclass
+class ExperimentConfig:
+    """Every setting of one training run, as read from one yml section.
+
+    :param n_timesteps: total env steps
+    :param representation: the β-VAE and its weighting method (``RepresentationConfig``)
+    :param representation_schedule: when the VAE is refitted (``RepresentationSchedule``)
+    :param policy: SB3 policy name or dotted class
+    :param n_envs: number of training envs
+    :param env_kwargs: kwargs of the env (``image_size`` must equal the representation's)
+    :param policy_kwargs: SB3 ``policy_kwargs``; ``activation_fn`` and ``*_class`` values are dotted names
+    :param replay_buffer_class: dotted class of the replay buffer
+    :param replay_buffer_kwargs: its kwargs (``n_sampled_goal``, ``prior_goal_fraction``, ...)
+    :param noise_type: action noise, ``normal`` or ``ornstein-uhlenbeck``; ``None`` for none
+    :param noise_std: its standard deviation in the [-1, 1]-scaled action space
+    :param goal_strategy: ``make_goal_strategy`` name (``prior``, ``mega``, ``lge``, ``goid``, ``svgg``)
+    :param goal_strategy_kwargs: its kwargs
+    :param latent_reward: the latent reward
+    :param evaluation: the coverage evaluation
+    :param algo_kwargs: the remaining top-level keys, passed to the algorithm's constructor
+    """
+
+    n_timesteps: int
+    representation: RepresentationConfig
+    representation_schedule: RepresentationSchedule = field(default_factory=RepresentationSchedule)
+    policy: str = "MultiInputPolicy"
+    n_envs: int = 1
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    policy_kwargs: dict[str, Any] = field(default_factory=dict)
+    replay_buffer_class: str = "sb3_drag.DRAGBuffer"
+    replay_buffer_kwargs: dict[str, Any] = field(default_factory=dict)
+    noise_type: str | None = None
+    noise_std: float = 0.1
+    goal_strategy: str = "prior"
+    goal_strategy_kwargs: dict[str, Any] = field(default_factory=dict)
+    latent_reward: LatentRewardConfig = field(default_factory=LatentRewardConfig)
+    evaluation: EvaluationConfig = field(default_factory=EvaluationConfig)
+    algo_kwargs: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.n_timesteps <= 0:
+            raise ValueError(f"n_timesteps must be > 0, got {self.n_timesteps}")
+        if self.n_envs < 1:
+            raise ValueError(f"n_envs must be >= 1, got {self.n_envs}")
+        if self.noise_type is not None and self.noise_type not in NOISE_TYPES:
+            raise ValueError(f"noise_type must be one of {NOISE_TYPES} or null, got {self.noise_type!r}")
+        if self.noise_std < 0:
+            raise ValueError(f"noise_std must be >= 0, got {self.noise_std}")
+
+    def to_section(self) -> dict[str, Any]:
+        """The resolved yml section (algorithm kwargs at the top level, as in the input)."""
+        plain = to_plain(self)
+        section = {**plain.pop("algo_kwargs"), **plain}
+        return dict(sorted(section.items()))
+
+
+#: keys of a section that are sb3_drag settings (the rest are algorithm kwargs)
+_OWN_KEYS = [name for name in ExperimentConfig.__dataclass_fields__ if name != "algo_kwargs"]
+#: sub-blocks read into their own dataclass
+_BLOCKS: dict[str, type] = {
+    "latent_reward": LatentRewardConfig,
+    "evaluation": EvaluationConfig,
+    "representation_schedule": RepresentationSchedule,
+}
+
+
+def default_conf_file(algo: str) -> Path:
+    """``zoo_configs/<algo>.yml`` of this repository."""
+    return ZOO_CONFIGS / f"{algo}.yml"
+
+
+def select_section(data: Any, env_id: str, path: str | Path) -> dict[str, Any]:
+    """The section of a yml file for ``env_id``: the exact id, else ``default`` (as rl-zoo).
+
+    A file with a top-level ``n_timesteps`` is one section already (a run's ``config.yml``).
+    """
+    if not isinstance(data, dict):
+        raise UsageError(f"{path}: expected sections keyed by env id (and 'default'), got {type(data).__name__}")
+    if "n_timesteps" in data:
+        return data
+    section = data.get(env_id, data.get("default"))
+    if section is None:
+        sections = ", ".join(map(str, data)) or "none"
+        raise UsageError(f"{path}: no section for env {env_id!r} and no 'default' section (sections: {sections}); add one")
+    if not isinstance(section, dict):
+        raise UsageError(f"{path}: section {env_id!r} must be a mapping of hyperparameters, got {section!r}")
+    return section
+
+
+def apply_method(section: dict[str, Any], method: str) -> dict[str, Any]:
+    """Merge ``section["methods"][method]`` over the section (key by key) and drop ``methods``."""
+    section = copy.deepcopy(section)
+    methods = section.pop("methods", None) or {}
+    if not isinstance(methods, dict):
+        raise UsageError(f"methods: expected a mapping with keys among {', '.join(METHODS)}, got {methods!r}")
+    check_keys("methods", methods, METHODS)
+    override = methods.get(method) or {}
+    if not isinstance(override, dict):
+        raise UsageError(f"methods.{method}: expected a mapping of overrides, got {override!r}")
+    merged = deep_merge(section, override)
+    representation = merged.setdefault("representation", {})
+    if not isinstance(representation, dict):
+        raise UsageError(f"representation: expected a mapping of RepresentationConfig fields, got {representation!r}")
+    if representation.get("method", method) != method:
+        raise UsageError(
+            f"representation.method is {representation['method']!r} in the yml but --method is {method!r}; "
+            "remove the key (the method comes from --method)"
+        )
+    representation["method"] = method
+    return merged
+
+
+def build_experiment_config(section: dict[str, Any], algo: str) -> ExperimentConfig:
+    """Check one resolved section and build the :class:`ExperimentConfig`.
+
+    :param section: the section after method and command-line overrides
+    :param algo: ``td3``, ``sac`` or ``tqc`` (its constructor defines the valid algorithm keys)
+    :raises UsageError: unknown key (closest suggested), wrong type, invalid value
+    """
+    algo_class = resolve_dotted(ALGO_CLASSES[algo], "--algo")
+    for key, flag in _SET_BY_TRAIN.items():
+        if key in section:
+            raise UsageError(f"key {key!r} cannot be set in the yml: train.py sets it from {flag}; remove it")
+    algo_keys = keyword_parameters(algo_class, skip=[*_SET_BY_TRAIN, *_OWN_KEYS])
+    check_keys("", section, [*_OWN_KEYS, *algo_keys])
+    if "n_timesteps" not in section:
+        raise UsageError("missing key 'n_timesteps' in the yml section; add it or pass -n")
+    own = {key: value for key, value in section.items() if key in _OWN_KEYS}
+    for key, block in _BLOCKS.items():
+        own[key] = from_mapping(block, own.get(key), key)
+    try:
+        own["representation"] = RepresentationConfig.from_dict(section["representation"])
+    except (ValueError, TypeError) as e:
+        raise UsageError(f"representation: {e}") from e
+    algo_kwargs = _check_algo_kwargs(algo_class, {key: value for key, value in section.items() if key in algo_keys})
+    config = from_mapping(ExperimentConfig, {**own, "algo_kwargs": algo_kwargs}, "")
+    _check_image_size(config)
+    return config
+
+
+def _check_algo_kwargs(algo_class: type, kwargs: dict[str, Any]) -> dict[str, Any]:
+    """Check algorithm kwargs against the type of their default (SB3's own checks run later).
+
+    ``train_freq`` may be an int or ``[n, "step" | "episode"]`` (a list becomes a tuple, as in
+    rl-zoo); string defaults such as ``ent_coef: auto`` also accept numbers.
+    """
+    defaults = {p.name: p.default for p in inspect.signature(algo_class).parameters.values()}
+    checked = {}
+    for key, value in kwargs.items():
+        default = defaults.get(key)
+        if key == "train_freq":
+            expected: Any = int | tuple
+        elif isinstance(default, str):
+            expected = str | float
+        elif isinstance(default, (bool, int, float)):
+            expected = type(default)
+        else:
+            expected = Any
+        checked[key] = coerce(key, value, expected)
+    return checked
+
+
+def _check_image_size(config: ExperimentConfig) -> None:
+    env_size = config.env_kwargs.get("image_size")
+    rep_size = getattr(config.representation, "image_size", None)
+    if env_size is not None and rep_size is not None and env_size != rep_size:
+        raise UsageError(
+            f"env_kwargs.image_size is {env_size} but representation.image_size is {rep_size}; "
+            "the VAE must see the env's frames: set both to the same value"
+        )
+
+
+@dataclass
+class ConfigOverrides:
+    """What the command line changes in the yml section.
+
+    :param hyperparams: ``-params`` (dotted keys allowed)
+    :param n_timesteps: ``-n``
+    :param n_envs: ``--n-envs``
+    :param env_kwargs: ``--env-kwargs``, merged over the yml's
+    :param eval_freq: ``--eval-freq``
+    :param n_goals: ``--eval-episodes``
+    :param n_eval_envs: ``--n-eval-envs``
+    """
+
+    hyperparams: dict[str, Any] = field(default_factory=dict)
+    n_timesteps: int | None = None
+    n_envs: int | None = None
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    eval_freq: int | None = None
+    n_goals: int | None = None
+    n_eval_envs: int | None = None
+
+
+def resolve_section(section: dict[str, Any], method: str, overrides: ConfigOverrides) -> dict[str, Any]:
+    """Apply the method block, then ``-params``, then the flags, to a yml section."""
+    resolved = apply_method(section, method)
+    for key, value in overrides.hyperparams.items():
+        set_dotted(resolved, key, value)
+    flags = {
+        "n_timesteps": overrides.n_timesteps,
+        "n_envs": overrides.n_envs,
+        "evaluation.eval_freq": overrides.eval_freq,
+        "evaluation.n_goals": overrides.n_goals,
+        "evaluation.n_eval_envs": overrides.n_eval_envs,
+    }
+    for key, value in flags.items():
+        if value is not None:
+            set_dotted(resolved, key, value)
+    for key, value in overrides.env_kwargs.items():
+        set_dotted(resolved, f"env_kwargs.{key}", value)
+    return resolved
+
+
+def load_experiment_config(
+    path: str | Path, env_id: str, algo: str, method: str, overrides: ConfigOverrides | None = None
+) -> ExperimentConfig:
+    """Read, resolve and check the configuration of one run.
+
+    :param path: the yml file
+    :param env_id: the env id (selects the section)
+    :param algo: the algorithm
+    :param method: the representation method (selects the ``methods`` override)
+    :param overrides: the command line's changes
+    :raises UsageError: for every problem with the file or the values
+    """
+    section = select_section(load_yaml(path, "--conf-file"), env_id, path)
+    return build_experiment_config(resolve_section(section, method, overrides or ConfigOverrides()), algo)

@@ -1,0 +1,123 @@
+"""SB3 logger outputs and the monitor file of a run, both able to continue after a resume."""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from stable_baselines3.common.logger import CSVOutputFormat, HumanOutputFormat, KVWriter, Logger, TensorBoardOutputFormat
+from stable_baselines3.common.monitor import ResultsWriter
+from stable_baselines3.common.vec_env import VecMonitor
+
+#: info keys the monitor file records besides r, l, t (rl-zoo's plot_train reads ``is_success``)
+MONITOR_INFO_KEYWORDS = ("is_success",)
+
+
+class ProgressCSVOutputFormat(CSVOutputFormat):
+    """SB3's ``progress.csv`` writer that counts its rows and can continue an existing file.
+
+    :param filename: the csv file
+    :param keep_rows: when resuming, the number of data rows to keep (those written before the
+        checkpoint); ``None`` starts a new file
+    """
+
+    def __init__(self, filename: str, keep_rows: int | None = None) -> None:
+        lines: list[str] = []
+        if keep_rows is not None and os.path.exists(filename):
+            with open(filename) as f:
+                lines = f.readlines()[: 1 + keep_rows]
+        super().__init__(filename)
+        self.rows = 0
+        if lines:
+            self.keys = lines[0].rstrip("\n").split(self.separator)
+            self.file.writelines(lines)
+            self.file.flush()
+            self.rows = len(lines) - 1
+
+    def write(self, key_values: dict[str, Any], key_excluded: dict[str, tuple[str, ...]], step: int = 0) -> None:
+        super().write(key_values, key_excluded, step)
+        self.rows += 1
+
+
+class ResumedTensorBoardOutputFormat(TensorBoardOutputFormat):
+    """TensorBoard output that hides the events a crashed run wrote after its last checkpoint.
+
+    :param folder: the event folder of the run
+    :param purge_step: the checkpoint's step; earlier files' events at or after it are purged
+    """
+
+    def __init__(self, folder: str, purge_step: int) -> None:
+        from torch.utils.tensorboard import SummaryWriter
+
+        self.writer = SummaryWriter(log_dir=folder, purge_step=purge_step)
+        self._is_closed = False
+
+
+def build_logger(
+    run_dir: Path, tensorboard_dir: str | None, verbose: int, keep_rows: int | None = None, purge_step: int | None = None
+) -> tuple[Logger, ProgressCSVOutputFormat]:
+    """The run's SB3 logger: stdout (``verbose >= 1``), ``progress.csv``, and TensorBoard if asked.
+
+    :param run_dir: the run folder
+    :param tensorboard_dir: the TensorBoard event folder, ``None`` for none
+    :param verbose: SB3 verbosity
+    :param keep_rows: resuming: rows of ``progress.csv`` written before the checkpoint
+    :param purge_step: resuming: the checkpoint's step
+    :return: the logger and its csv output (whose ``rows`` a checkpoint records)
+    """
+    csv = ProgressCSVOutputFormat(str(run_dir / "progress.csv"), keep_rows)
+    formats: list[KVWriter] = [csv]
+    if verbose >= 1:
+        formats.insert(0, HumanOutputFormat(sys.stdout))
+    if tensorboard_dir:
+        os.makedirs(tensorboard_dir, exist_ok=True)
+        tb = TensorBoardOutputFormat(tensorboard_dir) if purge_step is None else ResumedTensorBoardOutputFormat(tensorboard_dir, purge_step)
+        formats.append(tb)
+    return Logger(folder=str(run_dir), output_formats=formats), csv
+
+
+def attach_monitor_file(
+    monitor: VecMonitor, path: Path, env_id: str, resume_offset: int | None = None, elapsed: float = 0.0
+) -> None:
+    """Give a ``VecMonitor`` built without a file its ``0.monitor.csv`` (rl-zoo's name).
+
+    :param monitor: the VecMonitor of the training env
+    :param path: the csv file
+    :param env_id: the env id written in the csv header
+    :param resume_offset: resuming: the file's size at the checkpoint; rows after it (episodes the
+        resumed run will replay) are cut and new rows appended
+    :param elapsed: resuming: the training time at the checkpoint, so that ``t`` continues
+    """
+    monitor.t_start = time.time() - elapsed
+    if resume_offset is None or not path.exists():
+        monitor.results_writer = ResultsWriter(str(path), header={"t_start": monitor.t_start, "env_id": env_id}, extra_keys=MONITOR_INFO_KEYWORDS)
+        return
+    with path.open("r+b") as f:
+        f.truncate(resume_offset)
+    monitor.results_writer = ResultsWriter(str(path), extra_keys=MONITOR_INFO_KEYWORDS, override_existing=False)
+
+
+def monitor_state(monitor: VecMonitor) -> dict[str, Any]:
+    """What a checkpoint keeps of the monitor: running episode sums, file size and training time."""
+    writer = monitor.results_writer
+    offset = None
+    if writer is not None:
+        writer.file_handler.flush()
+        offset = writer.file_handler.tell()
+    return {
+        "episode_returns": monitor.episode_returns.copy(),
+        "episode_lengths": monitor.episode_lengths.copy(),
+        "episode_count": monitor.episode_count,
+        "offset": offset,
+        "elapsed": time.time() - monitor.t_start,
+    }
+
+
+def load_monitor_state(monitor: VecMonitor, state: dict[str, Any]) -> None:
+    """Restore the running episode sums of :func:`monitor_state` (the file is handled by :func:`attach_monitor_file`)."""
+    monitor.episode_returns = state["episode_returns"].copy()
+    monitor.episode_lengths = state["episode_lengths"].copy()
+    monitor.episode_count = int(state["episode_count"])

@@ -1,0 +1,306 @@
+"""``train.py``: plan the run (every check, nothing written), create or reopen its folder, train, summarise."""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import shlex
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from sb3_drag.callbacks import CoverageEvalCallback, RepresentationCallback
+from sb3_drag.cli.arguments import RunArgs, parse_args
+from sb3_drag.cli.assembly import Training, build_callbacks, build_training, check_env_id, move_callbacks, resolve_device
+from sb3_drag.cli.checkpoint import (
+    Checkpoint,
+    ResumeCheckpointCallback,
+    StopRequest,
+    read_checkpoint,
+    restore_callbacks,
+    restore_training,
+    write_checkpoint,
+)
+from sb3_drag.cli.config import (
+    ConfigOverrides,
+    ExperimentConfig,
+    build_experiment_config,
+    default_conf_file,
+    load_experiment_config,
+    select_section,
+)
+from sb3_drag.cli.errors import USAGE_EXIT_CODE, UsageError
+from sb3_drag.cli.logs import attach_monitor_file, build_logger
+from sb3_drag.cli.rng import restore_rng
+from sb3_drag.cli.run_folder import (
+    RunPaths,
+    append_command,
+    check_writable,
+    create_run_dir,
+    env_name,
+    next_run_dir,
+    read_yaml,
+    write_yaml,
+)
+from sb3_drag.cli.signals import stop_on_signals
+
+#: flags that define a run; with ``--resume`` they may only repeat the saved value
+RESUME_FIXED = ("algo", "method", "env", "seed", "conf_file", "hyperparams", "env_kwargs", "n_envs",
+                "eval_freq", "eval_episodes", "n_eval_envs", "log_folder", "gym_packages")  # fmt: skip
+
+
+@dataclass
+class Plan:
+    """A checked run, built in memory: nothing is on disk yet (or nothing new, when resuming).
+
+    :param args: the command line with every default resolved (what ``args.yml`` holds)
+    :param config: the experiment configuration
+    :param training: the run's objects
+    :param rep_callback: representation phases
+    :param eval_callback: coverage evaluation, ``None`` when disabled
+    :param paths: the run folder (planned for a new run)
+    :param checkpoint: the checkpoint being resumed, ``None`` for a new run
+    """
+
+    args: RunArgs
+    config: ExperimentConfig
+    training: Training
+    rep_callback: RepresentationCallback
+    eval_callback: CoverageEvalCallback | None
+    paths: RunPaths
+    checkpoint: Checkpoint | None = None
+
+
+def _import_gym_packages(modules: list[str]) -> None:
+    for module in modules:
+        try:
+            importlib.import_module(module)
+        except ImportError as e:
+            raise UsageError(f"--gym-packages: cannot import {module!r}: {e}") from e
+
+
+def _resolved_args(args: RunArgs, config: ExperimentConfig, seed: int, conf_file: Path) -> RunArgs:
+    return dataclasses.replace(
+        args,
+        seed=seed,
+        conf_file=str(conf_file),
+        n_timesteps=config.n_timesteps,
+        n_envs=config.n_envs,
+        env_kwargs=dict(config.env_kwargs),
+        eval_freq=config.evaluation.eval_freq,
+        eval_episodes=config.evaluation.n_goals,
+        n_eval_envs=config.evaluation.n_eval_envs,
+    )
+
+
+def _overrides(args: RunArgs) -> ConfigOverrides:
+    return ConfigOverrides(
+        hyperparams=args.hyperparams,
+        n_timesteps=args.n_timesteps,
+        n_envs=args.n_envs,
+        env_kwargs=args.env_kwargs,
+        eval_freq=args.eval_freq,
+        n_goals=args.eval_episodes,
+        n_eval_envs=args.n_eval_envs,
+    )
+
+
+def plan_new_run(args: RunArgs) -> Plan:
+    """Check everything of a new run and build it in memory."""
+    _import_gym_packages(args.gym_packages)
+    check_env_id(args.env)
+    conf_file = Path(args.conf_file) if args.conf_file is not None else default_conf_file(args.algo)
+    config = load_experiment_config(conf_file, args.env, args.algo, args.method, _overrides(args))
+    check_writable(args.log_folder, "-f/--log-folder")
+    seed = args.seed if args.seed >= 0 else int(np.random.SeedSequence().generate_state(1)[0] >> 1)
+    device = resolve_device(args.device)
+    training = build_training(config, args.algo, args.env, seed, device, args.verbose, args.trained_agent)
+    paths = RunPaths(next_run_dir(args.log_folder, args.algo, env_name(args.env)), env_name(args.env))
+    rep_callback, eval_callback = build_callbacks(training, config, paths.run_dir, args.verbose)
+    return Plan(_resolved_args(args, config, seed, conf_file), config, training, rep_callback, eval_callback, paths)
+
+
+def _check_resume_flags(args: RunArgs, saved: dict[str, Any]) -> None:
+    for name in RESUME_FIXED:
+        if name not in args.given:
+            continue
+        given, before = getattr(args, name), saved.get(name)
+        if name == "conf_file":
+            same = Path(given).resolve() == Path(str(before)).resolve()
+        elif name == "env_kwargs":
+            same = all(before.get(k) == v for k, v in given.items()) if isinstance(before, dict) else False
+        else:
+            same = given == before
+        if not same:
+            flag = "--" + name.replace("_", "-")
+            raise UsageError(
+                f"--resume: incompatible {flag}: the run was started with {before!r}, got {given!r}; "
+                "drop the flag to continue the run, or start a new run"
+            )
+
+
+def plan_resume(args: RunArgs) -> Plan:
+    """Check a ``--resume`` and rebuild the run from its last checkpoint, in memory."""
+    assert args.resume is not None, "plan_resume needs --resume"
+    paths = RunPaths.of_existing(args.resume)
+    saved = read_yaml(paths.args_file)
+    _check_resume_flags(args, saved)
+    saved_args = RunArgs(**{f.name: saved[f.name] for f in dataclasses.fields(RunArgs) if f.name in saved})
+    _import_gym_packages(saved_args.gym_packages)
+    check_env_id(saved_args.env)
+    checkpoint = read_checkpoint(paths.checkpoints_dir)
+    for key in ("algo", "method", "env"):
+        if checkpoint.meta.get(key) != getattr(saved_args, key):
+            raise UsageError(f"--resume: incompatible checkpoint: its {key} is {checkpoint.meta.get(key)!r}, args.yml says {getattr(saved_args, key)!r}")
+    section = dict(select_section(read_yaml(paths.config_file), saved_args.env, paths.config_file))
+    n_timesteps = args.n_timesteps if args.n_timesteps is not None else int(section["n_timesteps"])
+    step = int(checkpoint.state["num_timesteps"])
+    if n_timesteps <= step:
+        raise UsageError(f"--resume: the checkpoint is at step {step}, nothing left to train up to {n_timesteps}; pass -n/--n-timesteps > {step}")
+    section["n_timesteps"] = n_timesteps
+    changed = sorted(k for k in {*section, *checkpoint.state["config"]} if k != "n_timesteps" and section.get(k) != checkpoint.state["config"].get(k))
+    if changed:
+        raise UsageError(
+            f"--resume: incompatible config: {paths.config_file} differs from the checkpoint's in {', '.join(changed)}; "
+            "undo the edit to continue the run, or start a new run"
+        )
+    try:
+        config = build_experiment_config(section, saved_args.algo)
+    except UsageError as e:
+        raise UsageError(f"--resume: incompatible config {str(paths.config_file)!r}: {e}") from e
+    device = resolve_device(args.device)
+    training = restore_training(checkpoint, config, saved_args.algo, saved_args.env, saved_args.seed, device, args.verbose)
+    rep_callback, eval_callback = build_callbacks(training, config, paths.run_dir, args.verbose)
+    restore_callbacks(checkpoint, rep_callback, eval_callback)
+    run_flags = ("device", "progress", "verbose", "save_freq", "save_replay_buffer", "log_interval", "num_threads", "tensorboard_log")
+    resolved = dataclasses.replace(
+        saved_args, n_timesteps=n_timesteps, resume=str(paths.run_dir), **{k: getattr(args, k) for k in run_flags if k in args.given}
+    )
+    return Plan(resolved, config, training, rep_callback, eval_callback, paths, checkpoint)
+
+
+def _tensorboard_dir(args: RunArgs, paths: RunPaths) -> str | None:
+    if not args.tensorboard_log:
+        return None
+    return str(Path(args.tensorboard_log) / paths.env_name / f"{args.algo.upper()}_{paths.run_id}")
+
+
+def _open_run_folder(plan: Plan, command: str) -> RunPaths:
+    """Create the new run's folder and description files, or update a resumed run's."""
+    args = plan.args
+    if plan.checkpoint is None:
+        paths = create_run_dir(args.log_folder, args.algo, plan.paths.env_name)
+        if paths.run_dir != plan.paths.run_dir:
+            move_callbacks(paths.run_dir, plan.rep_callback, plan.eval_callback)
+        write_yaml(paths.config_file, plan.config.to_section())
+    else:
+        paths = plan.paths
+        config = read_yaml(paths.config_file)
+        if config.get("n_timesteps") != args.n_timesteps:
+            write_yaml(paths.config_file, {**config, "n_timesteps": args.n_timesteps})
+    write_yaml(paths.args_file, args.to_yaml_dict())
+    append_command(paths, command)
+    return paths
+
+
+def _summary(plan: Plan, paths: RunPaths, steps: int, seconds: float, stop: StopRequest, stopped: bool) -> str:
+    model, rep = plan.training.model, plan.training.representation
+    lines = []
+    if stopped:
+        lines.append(f"Stopped by {stop.signal_name} at step {model.num_timesteps}; checkpoint written. "
+                     f"Resume with: python train.py --resume {paths.run_dir}")  # fmt: skip
+    else:
+        lines.append(f"Training finished: {model.num_timesteps} env steps.")
+    lines.append(f"This session: {steps} env steps in {seconds:.1f} s ({steps / max(seconds, 1e-9):.1f} steps/s).")
+    evaluation = plan.eval_callback
+    if evaluation is not None and evaluation.timesteps:
+        lines.append(
+            f"Success coverage: {evaluation.last_coverage:.3f} at step {evaluation.timesteps[-1]} "
+            f"(best {evaluation.best_coverage:.3f}, {len(evaluation.timesteps)} evaluations)."
+        )
+    else:
+        lines.append("Success coverage: no evaluation ran (see --eval-freq).")
+    lines.append(f"Representation phases: {rep.n_phases}. Logs: {paths.run_dir}")
+    return "\n".join(lines)
+
+
+def run(plan: Plan, command: str) -> int:
+    """Train a planned run to the end (or to a signal) and print the summary."""
+    args, training = plan.args, plan.training
+    model = training.model
+    paths = _open_run_folder(plan, command)
+    resumed = plan.checkpoint
+    monitor = resumed.state["monitor"] if resumed is not None else None
+    attach_monitor_file(
+        training.monitor, paths.monitor_file, args.env,
+        resume_offset=None if monitor is None else monitor["offset"],
+        elapsed=0.0 if monitor is None else monitor["elapsed"],
+    )  # fmt: skip
+    logger, progress_csv = build_logger(
+        paths.run_dir, _tensorboard_dir(args, paths), args.verbose,
+        keep_rows=None if resumed is None else resumed.state["progress_rows"],
+        purge_step=None if resumed is None else resumed.state["num_timesteps"],
+    )  # fmt: skip
+    model.set_logger(logger)
+    meta = {"algo": args.algo, "method": args.method, "env": args.env, "seed": args.seed, "config": plan.config.to_section()}
+
+    def write() -> Path:
+        return write_checkpoint(paths.checkpoints_dir, training, plan.rep_callback, plan.eval_callback, progress_csv, meta)
+
+    stop = StopRequest()
+    checkpointer = ResumeCheckpointCallback(write, args.save_freq, stop)
+    callbacks = [checkpointer, plan.rep_callback] + ([plan.eval_callback] if plan.eval_callback is not None else [])
+    assert args.n_timesteps is not None, "n_timesteps is resolved by planning"
+    remaining = args.n_timesteps - model.num_timesteps
+    learn_kwargs: dict[str, Any] = {"log_interval": args.log_interval} if args.log_interval > 0 else {}
+    if resumed is not None:
+        restore_rng(resumed.state["rng"], model.action_space)
+    start_steps, start = model.num_timesteps, time.perf_counter()
+    with stop_on_signals(stop):
+        model.learn(remaining, callback=callbacks, progress_bar=args.progress, reset_num_timesteps=resumed is None, **learn_kwargs)
+        seconds = time.perf_counter() - start
+        steps = model.num_timesteps - start_steps
+        if checkpointer.stopped:
+            steps -= model.n_envs  # the step after the stop checkpoint is dropped
+        elif args.save_freq > 0:
+            checkpointer.write_now()
+        model.save(paths.final_model)
+        training.representation.save(paths.representation_file)
+        if args.save_replay_buffer:
+            model.save_replay_buffer(paths.replay_buffer_file)
+    logger.close()
+    training.monitor.close()
+    if training.eval_env is not None:
+        training.eval_env.close()
+    print(_summary(plan, paths, steps, seconds, stop, checkpointer.stopped), flush=True)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run ``train.py`` with ``argv`` (default ``sys.argv[1:]``); returns the exit status.
+
+    Bad input: one line on stderr, exit status 2, nothing written. SIGINT/SIGTERM: a
+    checkpoint is written and the status is 0.
+    """
+    argv = sys.argv[1:] if argv is None else list(argv)
+    try:
+        args = parse_args(argv)
+        if args.num_threads > 0:
+            torch.set_num_threads(args.num_threads)
+        plan = plan_resume(args) if args.resume is not None else plan_new_run(args)
+    except UsageError as e:
+        print(f"train.py: error: {e}", file=sys.stderr)
+        return USAGE_EXIT_CODE
+    except KeyboardInterrupt:
+        print("train.py: interrupted before training started; nothing was written", file=sys.stderr)
+        return 130
+    try:
+        return run(plan, shlex.join(["python", "train.py", *argv]))
+    except KeyboardInterrupt as e:
+        print(f"train.py: {e or 'interrupted'}: exiting without a new checkpoint (the last one is kept)", file=sys.stderr)
+        return 130

@@ -1,0 +1,126 @@
+"""Reading yml files and ``key:value`` command-line settings safely (never ``eval``)."""
+
+from __future__ import annotations
+
+import ast
+import re
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from sb3_drag.cli.errors import UsageError
+
+
+class ConfigLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that also reads ``1e-3`` as a float (plain YAML 1.1 wants ``1.0e-3``)."""
+
+
+ConfigLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+    list("-+0123456789"),
+)
+
+
+def load_yaml(path: str | Path, what: str) -> Any:
+    """Read a yml file with :class:`ConfigLoader`.
+
+    :param path: the file
+    :param what: how the error message names the file, e.g. ``"--conf-file"``
+    :raises UsageError: when the file is missing, unreadable or not valid yml
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise UsageError(f"{what}: no such file {str(path)!r}; give the path of an existing .yml file")
+    try:
+        with path.open() as f:
+            return yaml.load(f, Loader=ConfigLoader)  # noqa: S506 (a SafeLoader subclass)
+    except (OSError, yaml.YAMLError) as e:
+        raise UsageError(f"{what}: cannot read {str(path)!r}: {e}") from e
+
+
+def _dict_call(text: str) -> dict[str, Any] | None:
+    """Read rl-zoo's ``dict(a=1, b=[2, 3])`` form with literal arguments only, else ``None``."""
+    try:
+        node = ast.parse(text, mode="eval").body
+    except SyntaxError:
+        return None
+    if not (isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "dict" and not node.args):
+        return None
+    try:
+        return {kw.arg: ast.literal_eval(kw.value) for kw in node.keywords if kw.arg is not None}
+    except ValueError:
+        return None
+
+
+def parse_value(text: str) -> Any:
+    """Parse one command-line value: yml first, then Python literals and ``dict(...)``.
+
+    ``"0.001"``, ``"1e-3"`` -> float; ``"[64, 64]"`` -> list; ``"{a: 1}"`` -> dict;
+    ``"(1, 'episode')"`` -> tuple; ``"dict(net_arch=[64, 64])"`` -> dict; ``"normal"`` -> str.
+
+    :raises UsageError: when the text is not valid yml (e.g. an unclosed bracket)
+    """
+    try:
+        value = yaml.load(text, Loader=ConfigLoader)  # noqa: S506 (a SafeLoader subclass)
+    except yaml.YAMLError as e:
+        first_line = str(e).splitlines()[0] if str(e) else type(e).__name__
+        raise UsageError(f"malformed value {text!r} ({first_line}); quote it, e.g. key:\"[64, 64]\"") from e
+    if isinstance(value, str):
+        try:
+            return ast.literal_eval(value)
+        except (ValueError, SyntaxError, MemoryError, RecursionError):
+            as_dict = _dict_call(value)
+            return value if as_dict is None else as_dict
+    return value
+
+
+def parse_key_values(items: list[str], flag: str) -> dict[str, Any]:
+    """Parse ``key:value`` pairs as rl-zoo's ``-params`` does (but without ``eval``).
+
+    :param items: the strings after the flag
+    :param flag: the flag's name for error messages
+    :return: ``{key: value}``; a key may be dotted (``representation.lam``)
+    :raises UsageError: for an item without ``:``, an empty key or a malformed value
+    """
+    parsed: dict[str, Any] = {}
+    for item in items:
+        key, sep, text = item.partition(":")
+        key = key.strip()
+        if not sep or not key or not all(part.isidentifier() for part in key.split(".")):
+            raise UsageError(f"{flag}: malformed item {item!r}; write key:value, e.g. {flag} learning_rate:0.001")
+        try:
+            parsed[key] = parse_value(text)
+        except UsageError as e:
+            raise UsageError(f"{flag} {key}: {e}") from e
+    return parsed
+
+
+def set_dotted(mapping: dict[str, Any], dotted_key: str, value: Any) -> None:
+    """``set_dotted(d, "a.b", 1)`` sets ``d["a"]["b"] = 1``, creating inner dicts as needed.
+
+    :raises UsageError: when a parent key holds a non-mapping value
+    """
+    *parents, last = dotted_key.split(".")
+    node = mapping
+    for i, part in enumerate(parents):
+        child = node.setdefault(part, {})
+        if child is None:
+            child = node[part] = {}
+        if not isinstance(child, dict):
+            prefix = ".".join(parents[: i + 1])
+            raise UsageError(f"cannot set {dotted_key!r}: {prefix!r} is {child!r}, not a mapping")
+        node = child
+    node[last] = value
+
+
+def deep_merge(base: dict[str, Any], override: dict[str, Any]) -> dict[str, Any]:
+    """A copy of ``base`` where mappings in ``override`` are merged key by key, other values replace."""
+    merged = dict(base)
+    for key, value in override.items():
+        if isinstance(value, dict) and isinstance(merged.get(key), dict):
+            merged[key] = deep_merge(merged[key], value)
+        else:
+            merged[key] = value
+    return merged
