@@ -140,12 +140,10 @@ class Representation:
 
     @torch.no_grad()
     def _encode_with(self, encoder: nn.Module, frames: np.ndarray) -> np.ndarray:
+        self._to_input(frames[:0])  # validates dtype and shape, empty batches included
         bs = self.config.encode_batch_size
-        chunks = [encoder(self._to_input(frames[i : i + bs]))[0].cpu() for i in range(0, len(frames), bs)]
-        if not chunks:
-            self._to_input(frames)  # validates the shape of an empty batch
-            return np.zeros((0, self.latent_dim), dtype=np.float32)
-        return torch.cat(chunks).numpy().astype(np.float32, copy=False)
+        chunks = [encoder(frames_to_tensor(frames[i : i + bs], self.device))[0].cpu() for i in range(0, len(frames), bs)]
+        return torch.cat(chunks).numpy() if chunks else np.zeros((0, self.latent_dim), dtype=np.float32)
 
     def encode(self, frames: np.ndarray) -> np.ndarray:
         """Latents of frames under the delayed (EMA) encoder: the posterior mean μ_φ̂(x).
@@ -161,7 +159,7 @@ class Representation:
 
     @torch.no_grad()
     def decode(self, latents: np.ndarray) -> np.ndarray:
-        """Decoder means (Bernoulli probabilities) of latents as uint8 frames.
+        """Decoder means (Bernoulli probabilities) of latents as uint8 frames, with the current decoder.
 
         :param latents: (B, d)
         :return: uint8 (B, H, W, 3)

@@ -77,7 +77,7 @@ def dro_closed_form_weights(losses: torch.Tensor, lam: float) -> torch.Tensor:
         raise ValueError(f"lam (λ) must be > 0, got {lam}")
     if math.isinf(lam):
         return torch.ones_like(losses)
-    return losses.shape[0] * torch.softmax(losses / lam, dim=0)
+    return losses.shape[0] * torch.softmax(losses / lam, dim=0)  # closed-form solution of Eq. (1)
 
 
 def skewfit_weights(log_px: torch.Tensor, alpha: float) -> torch.Tensor:
@@ -92,7 +92,7 @@ def skewfit_weights(log_px: torch.Tensor, alpha: float) -> torch.Tensor:
     """
     if alpha > 0:
         raise ValueError(f"alpha (α) must be <= 0 (Skew-Fit up-weights unlikely samples), got {alpha}")
-    return log_px.shape[0] * torch.softmax(alpha * log_px, dim=0)
+    return log_px.shape[0] * torch.softmax(alpha * log_px, dim=0)  # App. C.2: p_skewed ∝ p(x)^α
 
 
 def drag_weights(f_psi: torch.Tensor) -> torch.Tensor:
