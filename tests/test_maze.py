@@ -146,6 +146,8 @@ def test_bad_arguments_through_gym_make_and_methods() -> None:
         env.set_state(np.zeros(3))
     with pytest.raises(ValueError, match="inside the maze area"):
         env.set_state(np.array([5.0, 0.0]))
+    with pytest.raises(ValueError, match="on a wall"):
+        env.set_state(np.array([0.0, 0.5]))  # square_pbcs_0 has a wall at y = 0.5 above cell (0, 0)
     with pytest.raises(ValueError, match=r"shape \(n, 2\)"):
         env.render_states(np.zeros(2))
     with pytest.raises(ValueError, match="inside the maze area"):
@@ -376,6 +378,16 @@ def test_render_states_equals_observations() -> None:
     # at the image borders the square is cut off identically
     corners = np.array([[-0.49, -0.49], [4.49, 4.49], [-0.49, 4.49], [4.49, -0.49]])
     np.testing.assert_array_equal(env.render_states(corners), np.array([env.set_state(s) for s in corners]))
+
+
+def test_frames_are_independent_arrays() -> None:
+    env = make(image_size=32)
+    first, _ = env.reset(seed=0)
+    first[:] = 7  # a consumer writing into a frame must not change later frames
+    second, _, _, _, info = env.step(np.zeros(2, dtype=np.float32))
+    np.testing.assert_array_equal(second, env.render_states(info["state"][None])[0])
+    assert (second != 7).any()
+    assert env.render_states(np.zeros((0, 2))).shape == (0, 32, 32, 3)
 
 
 def test_identical_states_identical_images_different_states_different_images() -> None:

@@ -13,7 +13,7 @@ import numpy as np
 from gymnasium import spaces
 
 from sb3_drag.envs.base import PixelEnv
-from sb3_drag.envs.maze_geometry import MazeGeometry, maze_names
+from sb3_drag.envs.maze_geometry import MazeGeometry
 
 #: smallest supported image side in pixels
 MIN_IMAGE_SIZE = 32
@@ -115,9 +115,21 @@ class PixelMazeEnv(PixelEnv):
     The red square's position is quantised to pixels: states closer than one pixel
     (5 / image_size maze units) may give the same image.
 
-    :param maze: layout name, one of ``maze_names()``
+    :param maze: layout name, one of :func:`~sb3_drag.envs.maze_geometry.maze_names`
     :param image_size: side of the square observation in pixels, at least 32 (paper: 82)
     :param render_mode: ``None`` or ``"rgb_array"`` (``render()`` returns the observation)
+
+    Example:
+        >>> import gymnasium as gym
+        >>> import sb3_drag
+        >>> env = gym.make("sb3_drag/PixelMaze3-v0", image_size=48)
+        >>> obs, info = env.reset(seed=0)
+        >>> obs.shape, obs.dtype.name, info["state"].shape
+        ((48, 48, 3), 'uint8', (2,))
+        >>> base = env.unwrapped
+        >>> goals = base.sample_valid_states(250, seed=1)
+        >>> base.render_states(goals).shape
+        (250, 48, 48, 3)
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
@@ -130,18 +142,16 @@ class PixelMazeEnv(PixelEnv):
     valid_margin = 0.1
 
     def __init__(self, maze: str = "square_pbcs_0", image_size: int = PAPER_IMAGE_SIZE, render_mode: str | None = None) -> None:
-        if maze not in maze_names():
-            raise ValueError(f"maze must be one of {maze_names()}, got {maze!r}")
         if isinstance(image_size, bool) or not isinstance(image_size, int | np.integer):
-            raise TypeError(f"image_size must be an int (e.g. 48 or 82), got {type(image_size).__name__} {image_size!r}")
+            raise TypeError(f"image_size must be an int (e.g. image_size=48), got {type(image_size).__name__} {image_size!r}")
         if image_size < MIN_IMAGE_SIZE:
-            raise ValueError(f"image_size must be an int >= {MIN_IMAGE_SIZE} (e.g. 48, 64, 82, 128), got {image_size}")
+            raise ValueError(f"image_size must be an int >= {MIN_IMAGE_SIZE} (e.g. 48, 64, 82, 128), got {image_size}; pass a larger image_size")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+        self.geometry = MazeGeometry(maze)
         self.maze_name = maze
         self.image_size = int(image_size)
         self.render_mode = render_mode
-        self.geometry = MazeGeometry(maze)
         self.canvas = MazeCanvas(self.geometry, self.image_size)
         self.observation_space = spaces.Box(0, 255, (self.image_size, self.image_size, 3), np.uint8)
         r = self.geometry.action_range
@@ -179,12 +189,23 @@ class PixelMazeEnv(PixelEnv):
 
     # ------------------------------------------------------------------ gymnasium API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        """Start uniformly in the start cell, at least ``start_margin`` from any wall.
+
+        :param seed: reseeds ``np_random`` (start state and wall push-backs)
+        :param options: unused
+        :return: the frame and ``{"state": (x, y)}``
+        """
         super().reset(seed=seed)
         start = self.geometry.sample_in_cells(self.geometry.start_cell[None], self.start_margin, self.np_random)[0]
         self._x, self._y = float(start[0]), float(start[1])
         return self.canvas.frame(self._x, self._y), {"state": np.array((self._x, self._y))}
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """Move by ``action`` clipped to ``action_range``, stopped and slid by the walls.
+
+        :param action: (dx, dy)
+        :return: the frame, reward 0.0, never terminated, not truncated, ``{"state": (x, y)}``
+        """
         try:
             dx, dy = float(action[0]), float(action[1])
         except (TypeError, IndexError, ValueError) as e:
@@ -215,11 +236,13 @@ class PixelMazeEnv(PixelEnv):
         return self.canvas.frames(self._check_states(states))
 
     def set_state(self, state: np.ndarray) -> np.ndarray:
-        """Move the point to ``state`` (2,), inside the maze area, and return the observation there."""
+        """Move the point to ``state`` (2,), inside the maze area and not on a wall; return the observation there."""
         state = np.asarray(state, dtype=np.float64)
         if state.shape != (2,):
             raise ValueError(f"state must be an (x, y) position of shape (2,), got shape {state.shape}")
         ((x, y),) = self._check_states(state[None])
+        if self.geometry.distance_to_walls(state[None])[0] == 0.0:
+            raise ValueError(f"state must not lie on a wall, got {tuple(state)}; use sample_valid_states for valid states")
         self._x, self._y = float(x), float(y)
         return self._current_frame()
 

@@ -65,7 +65,7 @@ class MazeGeometry:
     def __init__(self, name: str) -> None:
         layouts = load_layouts()
         if name not in layouts:
-            raise ValueError(f"maze must be one of {maze_names()}, got {name!r}")
+            raise ValueError(f"maze must be one of {maze_names()} (the layouts of sb3_drag/envs/data/mazes.json), got {name!r}")
         layout = layouts[name]
         self.name = name
         #: cell centres (n_cells, 2), in the order of ``mazes.json``
@@ -82,7 +82,9 @@ class MazeGeometry:
         self.low = self.cells.min(axis=0) - 0.5
         #: upper-right corner of the maze area
         self.high = self.cells.max(axis=0) + 0.5
-        self.grid_shape: tuple[int, int] = tuple(int(n) for n in np.rint(self.high - self.low))  # type: ignore[assignment]
+        nx, ny = (int(n) for n in np.rint(self.high - self.low))
+        #: number of cells along x and along y
+        self.grid_shape = (nx, ny)
         self._cell_lookup = self._build_cell_lookup()
         # _x_lines[k][j]: wall on the vertical line x = low_x + k, spanning row j
         # _y_lines[k][i]: wall on the horizontal line y = low_y + k, spanning column i
