@@ -301,11 +301,15 @@ class Representation:
             "weighter": None if self.weighter is None else self.weighter.state_dict(),
             "weighter_optimizer": None if self.weighter_optimizer is None else self.weighter_optimizer.state_dict(),
             "torch_generator": self._generator.get_state(),
+            "generator_device_type": self.device.type,
             "numpy_rng": self._np_rng.bit_generator.state,
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore a :meth:`state_dict` taken from a representation with the same config.
+
+        The next phase is identical to the one the saved representation would have run when both
+        use the same device type (the noise generator of a CPU run does not transfer to CUDA).
 
         :raises ValueError: when the saved config differs from this one (use :meth:`load` instead)
         """
@@ -324,7 +328,10 @@ class Representation:
             self.weighter_optimizer.load_state_dict(state["weighter_optimizer"])
         self.seed = int(state["seed"])
         self.n_phases = int(state["n_phases"])
-        self._generator.set_state(state["torch_generator"].cpu())
+        if state["generator_device_type"] == self.device.type:
+            self._generator.set_state(state["torch_generator"].cpu())
+        else:  # a CPU generator state does not fit a CUDA generator: reseed, reproducibly
+            self._generator.manual_seed(self.seed + self.n_phases)
         self._np_rng.bit_generator.state = state["numpy_rng"]
 
     def save(self, path: str | os.PathLike[str]) -> None:
