@@ -94,6 +94,8 @@ class MazeGeometry:
         self.start_index = int(self._cell_lookup[tuple(np.rint(self.start_cell - self.low - 0.5).astype(int))])
         #: number of cell-to-cell moves from the start cell to each cell (BFS; -1 if unreachable)
         self.cell_distance_from_start = self._bfs_distances(self.start_index)
+        for shared in (self.cells, self.walls, self.cell_adjacency, self.cell_distance_from_start):
+            shared.flags.writeable = False  # handed out by the env; a write would corrupt the maze
 
     # ------------------------------------------------------------------ construction
     def _build_cell_lookup(self) -> np.ndarray:
