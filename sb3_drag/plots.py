@@ -49,9 +49,9 @@ class _ArgsLoader(yaml.SafeLoader):
     """Safe YAML loader that also reads rl-zoo's ``!!python/object/apply:collections.OrderedDict`` args."""
 
 
-def _ordered_dict(loader: yaml.SafeLoader, node: yaml.Node) -> dict[str, Any]:
-    pairs = loader.construct_sequence(node.value[0] if isinstance(node, yaml.SequenceNode) else node, deep=True)
-    return {key: value for key, value in pairs}
+def _ordered_dict(loader: yaml.SafeLoader, node: yaml.SequenceNode) -> dict[str, Any]:
+    """``OrderedDict([[key, value], ...])`` as a plain dict: the node's only argument is the list of pairs."""
+    return dict(loader.construct_sequence(node.value[0], deep=True))
 
 
 _ArgsLoader.add_constructor("tag:yaml.org,2002:python/object/apply:collections.OrderedDict", _ordered_dict)

@@ -1,4 +1,4 @@
-"""sb3_drag.plots on tiny real training runs written in the rl-zoo folder layout."""
+"""sb3_drag.plots on tiny real train.py runs (rl-zoo folder layout)."""
 
 from __future__ import annotations
 
@@ -12,47 +12,43 @@ import pytest
 import yaml
 from matplotlib.collections import PathCollection
 from matplotlib.patches import Rectangle
-from stable_baselines3 import TD3
-from stable_baselines3.common.env_util import make_vec_env
 
-from sb3_drag import CoverageEvalCallback, DRAGBuffer, LatentGoalWrapper, Representation, RepresentationCallback, RepresentationSchedule
 from sb3_drag import metrics, plots
+from sb3_drag.cli import main as train_main
 from sb3_drag.envs import PixelEnv
 
 ENV_ID = "sb3_drag/PixelMaze1-v0"
 SIZE = 32
 N_GOALS = 24
-TINY_REP = dict(image_size=SIZE, channels=(8, 16), dense=(32,), train_size=100, batch_size=50, n_epochs=1)
+#: a train.py config small enough for seconds on one core (cpu scale is zoo_configs/td3.yml)
+TINY_CONFIG = {
+    "default": {
+        "n_timesteps": 300,
+        "n_envs": 2,
+        "env_kwargs": {"image_size": SIZE},
+        "representation": {"image_size": SIZE, "channels": [8, 16], "dense": [32], "train_size": 100, "batch_size": 50, "n_epochs": 1},
+        "representation_schedule": {"every": 150},
+        "learning_starts": 100,
+        "batch_size": 32,
+        "buffer_size": 1000,
+        "train_freq": 8,
+        "policy_kwargs": {"net_arch": [16]},
+        "evaluation": {"n_goals": N_GOALS, "eval_freq": 150},
+    }
+}
 #: (method, seed) of the runs: every method once, DRAG twice for a mean ± std
 RUNS = [("rig", 0), ("skewfit", 0), ("drag", 0), ("drag", 1)]
 
 
-def train_run(log_folder: Path, method: str, seed: int, run_id: int) -> Path:
-    """A tiny real TD3 run saved like ``train.py``: ``<log>/td3/PixelMaze1-v0_<id>/``."""
-    run_dir = log_folder / "td3" / f"PixelMaze1-v0_{run_id}"
-    rep = Representation(method=method, seed=seed, **TINY_REP)
-    venv = make_vec_env(ENV_ID, n_envs=2, seed=seed, env_kwargs={"image_size": SIZE})
-    model = TD3(
-        "MultiInputPolicy", LatentGoalWrapper(venv, rep, seed=seed), replay_buffer_class=DRAGBuffer, seed=seed,
-        learning_starts=100, batch_size=32, buffer_size=1_000, train_freq=8, policy_kwargs=dict(net_arch=[16]),
-    )
-    eval_venv = make_vec_env(ENV_ID, n_envs=N_GOALS, seed=100, env_kwargs={"image_size": SIZE})
-    callbacks = [
-        RepresentationCallback(rep, RepresentationSchedule(every=150), save_path=str(run_dir), n_shift_states=0),
-        CoverageEvalCallback(eval_venv, rep, n_goals=N_GOALS, eval_freq=150, log_path=str(run_dir), verbose=0),
-    ]
-    model.learn(300, callback=callbacks)
-    (run_dir / "PixelMaze1-v0").mkdir()
-    args = dict(algo="td3", method=method, env=ENV_ID, seed=seed, env_kwargs={"image_size": SIZE})
-    (run_dir / "PixelMaze1-v0" / "args.yml").write_text(yaml.safe_dump(args))
-    return run_dir
-
-
 @pytest.fixture(scope="module")
 def log_folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Tiny real runs of train.py (its ``main``, in process): ``<log>/td3/sb3_drag-PixelMaze1-v0_<id>/``."""
     folder = tmp_path_factory.mktemp("logs")
-    for run_id, (method, seed) in enumerate(RUNS, start=1):
-        train_run(folder, method, seed, run_id)
+    conf = folder / "tiny.yml"
+    conf.write_text(yaml.safe_dump(TINY_CONFIG))
+    for method, seed in RUNS:
+        argv = ["--algo", "td3", "--method", method, "--env", ENV_ID, "--seed", str(seed), "-f", str(folder)]
+        assert train_main([*argv, "-conf", str(conf), "--device", "cpu", "--verbose", "0"]) == 0
     return folder
 
 

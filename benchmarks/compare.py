@@ -1,0 +1,307 @@
+"""RIG vs Skew-Fit vs DRAG: success coverage, trustworthiness and speed, measured side by side.
+
+Runs ``train.py`` for every method x env x seed (``--jobs`` at a time, one torch thread each
+when the cores allow), then writes one folder::
+
+    OUT/runs/<method>/<algo>/<EnvName>_<id>/   the rl-zoo run folders
+    OUT/logs/<method>_<EnvName>_<seed>.txt     each run's stdout and stderr
+    OUT/command.txt, OUT/preset.json           the exact command and the settings it resolved to
+    OUT/timings.json                           wall time and exit status per run
+    OUT/results.json                           every number of the report
+    OUT/report.md                              the report, with the exact command
+    OUT/plots/                                 every figure of ``python -m sb3_drag.plots`` (PNG and PDF)
+
+The default preset is sized for this 2-core CPU machine (PixelMaze1, 3 methods x 2 seeds,
+at most about 90 minutes); ``--paper`` is the paper's scale for GPUs (TQC, 82 px images,
+4 mazes, 6 seeds, 4M steps). Examples::
+
+    python benchmarks/compare.py                       # the CPU default, ~90 min on 2 cores
+    python benchmarks/compare.py --steps 600 --eval-freq 300 --eval-episodes 20 --out /tmp/smoke
+    python benchmarks/compare.py --paper --jobs 4 --out results/paper
+    python benchmarks/compare.py --report-only --out benchmarks/results/maze1   # rebuild report and plots
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import shlex
+import subprocess
+import sys
+import time
+from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from sb3_drag import metrics, plots
+
+REPO = Path(__file__).resolve().parents[1]
+METHODS = ("rig", "skewfit", "drag")
+MAZES = tuple(f"sb3_drag/PixelMaze{i}-v0" for i in range(1, 5))
+#: evaluations averaged for the "last evaluations" column (single evaluations are noisy)
+LAST_EVALS = 3
+
+
+@dataclass(frozen=True)
+class Preset:
+    """One scale of the comparison.
+
+    :param algo: ``--algo`` of train.py
+    :param methods: representation methods compared
+    :param seeds: seeds per method and env
+    :param envs: gym ids
+    :param steps: env steps per run (``-n``)
+    :param eval_freq: env steps between coverage evaluations
+    :param eval_episodes: evaluation goals K
+    :param train_args: further train.py arguments
+    """
+
+    algo: str
+    methods: tuple[str, ...]
+    seeds: tuple[int, ...]
+    envs: tuple[str, ...]
+    steps: int
+    eval_freq: int
+    eval_episodes: int
+    train_args: tuple[str, ...] = field(default_factory=tuple)
+
+
+#: this machine: 2 cores, 3 methods x 2 seeds = 3 waves of 2 parallel runs, each <= ~30 min
+CPU = Preset("td3", METHODS, (0, 1), ("sb3_drag/PixelMaze1-v0",), steps=60_000, eval_freq=5_000, eval_episodes=500)
+#: the paper (Fig. 3): TQC, 82x82 images, 6 seeds, 4M steps on the four mazes
+PAPER = Preset(
+    "tqc", METHODS, tuple(range(6)), MAZES, steps=4_000_000, eval_freq=100_000, eval_episodes=1000,
+    train_args=("--env-kwargs", "image_size:82"),
+)
+
+
+@dataclass(frozen=True)
+class Task:
+    """One train.py run of the comparison."""
+
+    method: str
+    env: str
+    seed: int
+
+    @property
+    def name(self) -> str:
+        return f"{self.method}_{self.env.split('/')[-1]}_{self.seed}"
+
+
+def train_command(preset: Preset, task: Task, out: Path, num_threads: int) -> list[str]:
+    """The train.py command line of one run (rl-zoo flags)."""
+    return [
+        sys.executable, str(REPO / "train.py"), "--algo", preset.algo, "--method", task.method, "--env", task.env,
+        "-n", str(preset.steps), "--seed", str(task.seed), "-f", str(out / "runs" / task.method),
+        "--eval-freq", str(preset.eval_freq), "--eval-episodes", str(preset.eval_episodes),
+        "--num-threads", str(num_threads), *preset.train_args,
+    ]  # fmt: skip
+
+
+def run_tasks(preset: Preset, tasks: Sequence[Task], out: Path, jobs: int) -> dict[str, dict[str, Any]]:
+    """Run every task, ``jobs`` at a time; returns ``task name -> {wall_s, returncode, command}``.
+
+    Timings are written to ``out/timings.json`` as runs finish, so a crash keeps the finished ones.
+    """
+    (out / "logs").mkdir(parents=True, exist_ok=True)
+    timings_file = out / "timings.json"
+    timings: dict[str, dict[str, Any]] = json.loads(timings_file.read_text()) if timings_file.exists() else {}
+    num_threads = max(1, (os.cpu_count() or 1) // jobs)
+    child_env = {**os.environ, "OMP_NUM_THREADS": str(num_threads), "MKL_NUM_THREADS": str(num_threads)}
+
+    def run(task: Task) -> None:
+        command = train_command(preset, task, out, num_threads)
+        start = time.perf_counter()
+        with open(out / "logs" / f"{task.name}.txt", "w") as log:
+            log.write(shlex.join(command) + "\n")
+            log.flush()
+            returncode = subprocess.run(command, cwd=REPO, stdout=log, stderr=subprocess.STDOUT, env=child_env).returncode
+        wall_s = time.perf_counter() - start
+        timings[task.name] = {"wall_s": wall_s, "returncode": returncode, "command": shlex.join(command), **asdict(task)}
+        timings_file.write_text(json.dumps(timings, indent=1))
+        print(f"{task.name}: exit {returncode} after {wall_s / 60:.1f} min", flush=True)
+
+    with ThreadPoolExecutor(max_workers=jobs) as pool:
+        list(pool.map(run, tasks))
+    return timings
+
+
+def representation_scores(run: plots.Run) -> dict[str, float]:
+    """Trustworthiness (k = 5) of the final encoder on the evaluation goals, w.r.t. true states and pixels."""
+    if not (run.path / plots.REPRESENTATION_FILE).is_file():
+        return {"trustworthiness_states": float("nan"), "trustworthiness_pixels": float("nan")}
+    latents = run.representation.encode(run.goal_frames)
+    return {
+        "trustworthiness_states": metrics.trustworthiness(run.goal_states, latents),
+        "trustworthiness_pixels": metrics.trustworthiness(run.goal_frames, latents),
+    }
+
+
+def collect(out: Path, timings: dict[str, dict[str, Any]], steps: int) -> list[dict[str, Any]]:
+    """One row of numbers per finished run folder under ``out/runs``."""
+    rows = []
+    for run in plots.find_runs([out / "runs"]):
+        task = Task(run.method, run.env_id, run.seed)
+        timing = timings.get(task.name, {})
+        wall_s = float(timing.get("wall_s", float("nan")))
+        coverage = run.coverage
+        rows.append(
+            {
+                **asdict(task),
+                "run_dir": str(run.path.relative_to(out)),
+                "final_step": int(run.timesteps[-1]) if len(run.timesteps) else 0,
+                "final_coverage": run.final_coverage,
+                "last_evals_coverage": float(coverage[-LAST_EVALS:].mean()) if len(coverage) else float("nan"),
+                "best_coverage": float(coverage.max()) if len(coverage) else float("nan"),
+                **representation_scores(run),
+                "wall_s": wall_s,
+                "steps_per_s": steps / wall_s,
+                "returncode": timing.get("returncode"),
+            }
+        )
+    return rows
+
+
+def _mean_std(values: Sequence[float], scale: float = 1.0, digits: int = 1) -> str:
+    values = np.asarray(values, dtype=np.float64) * scale
+    if len(values) == 0 or np.all(np.isnan(values)):
+        return "–"
+    return f"{np.nanmean(values):.{digits}f} ± {np.nanstd(values):.{digits}f}"
+
+
+def report_markdown(rows: list[dict[str, Any]], command: str, preset: Preset, timings: dict[str, dict[str, Any]], plot_files: list[Path], out: Path) -> str:
+    """The markdown report: summary per env and method, rliable aggregates, per-run table, figures, commands."""
+    lines = [
+        "# RIG vs Skew-Fit vs DRAG: success coverage comparison",
+        "",
+        "Produced by `benchmarks/compare.py` (numbers below come from this command only):",
+        "",
+        "```",
+        command,
+        "```",
+        "",
+        f"- machine: {platform.platform()}, {os.cpu_count()} CPU cores, "
+        f"{'CUDA ' + torch.cuda.get_device_name(0) if torch.cuda.is_available() else 'no GPU'}; "
+        f"python {platform.python_version()}, torch {torch.__version__}",
+        f"- `{preset.algo}`, {preset.steps:,} env steps per run, coverage on {preset.eval_episodes} fixed valid goal states "
+        f"every {preset.eval_freq:,} steps; seeds {list(preset.seeds)}",
+        f"- success coverage = share of the goals reached (true distance < δ at any step, deterministic policy); "
+        f"'last {LAST_EVALS}' = mean of the last {LAST_EVALS} evaluations (single evaluations are noisy)",
+        "- trustworthiness (k = 5) of the final EMA encoder on the evaluation goals, input space = true states or flattened pixels",
+        "- wall time = the whole train.py process (start-up and evaluations included); steps/s = env steps / wall time",
+        "",
+        "## Summary (mean ± std over seeds)",
+        "",
+        "| env | method | runs | final coverage (%) | last 3 evals (%) | trust. states (%) | trust. pixels (%) | wall (min) | steps/s |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    envs = sorted({r["env"] for r in rows})
+    for env in envs:
+        for method in plots.ordered_methods(r["method"] for r in rows if r["env"] == env):
+            group = [r for r in rows if r["env"] == env and r["method"] == method]
+            col = lambda key, scale=1.0, digits=1: _mean_std([r[key] for r in group], scale, digits)  # noqa: E731
+            lines.append(
+                f"| {env.split('/')[-1]} | {plots.METHOD_LABELS.get(method, method)} | {len(group)} | {col('final_coverage', 100)} "
+                f"| {col('last_evals_coverage', 100)} | {col('trustworthiness_states', 100)} | {col('trustworthiness_pixels', 100)} "
+                f"| {col('wall_s', 1 / 60)} | {col('steps_per_s', 1.0, 0)} |"
+            )
+    runs = plots.find_runs([out / "runs"])
+    try:
+        estimates = metrics.aggregate_scores(plots.final_scores(runs))
+    except ValueError as e:
+        lines += ["", f"rliable aggregates skipped: {e}"]
+    else:
+        lines += [
+            "",
+            "## rliable aggregates of final success coverage (%, 95% stratified-bootstrap CI, tasks = envs)",
+            "",
+            "| method | " + " | ".join(plots.AGGREGATE_LABELS[a] for a in metrics.AGGREGATES) + " |",
+            "|---|" + "---|" * len(metrics.AGGREGATES),
+        ]
+        for method, by_name in estimates.items():
+            cells = [f"{100 * i.point:.1f} [{100 * i.low:.1f}, {100 * i.high:.1f}]" for i in by_name.values()]
+            lines.append(f"| {plots.METHOD_LABELS.get(method, method)} | " + " | ".join(cells) + " |")
+    lines += [
+        "",
+        "## Runs",
+        "",
+        "| method | env | seed | last eval step | final cov. (%) | last 3 (%) | best (%) | trust. states | trust. pixels | wall (min) | steps/s | exit |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in sorted(rows, key=lambda r: (r["env"], METHODS.index(r["method"]) if r["method"] in METHODS else 99, r["seed"])):
+        lines.append(
+            f"| {r['method']} | {r['env'].split('/')[-1]} | {r['seed']} | {r['final_step']:,} | {100 * r['final_coverage']:.1f} "
+            f"| {100 * r['last_evals_coverage']:.1f} | {100 * r['best_coverage']:.1f} | {r['trustworthiness_states']:.3f} "
+            f"| {r['trustworthiness_pixels']:.3f} | {r['wall_s'] / 60:.1f} | {r['steps_per_s']:.0f} | {r['returncode']} |"
+        )
+    failed = [name for name, t in timings.items() if t.get("returncode") != 0]
+    if failed:
+        lines += ["", f"**Failed runs** (see `logs/`): {', '.join(sorted(failed))}"]
+    pngs = [p for p in plot_files if p.suffix == ".png"]
+    lines += ["", "## Figures", ""] + [f"![{p.stem}]({p.relative_to(out).as_posix()})" for p in pngs]
+    lines += ["", "## train.py commands", "", "```"] + [timings[name]["command"] for name in sorted(timings)] + ["```", ""]
+    return "\n".join(lines)
+
+
+def parse_args(argv: Sequence[str] | None) -> tuple[argparse.Namespace, Preset]:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--paper", action="store_true", help="the paper's scale (TQC, 82 px, 4 mazes, 6 seeds, 4M steps; for GPUs)")
+    parser.add_argument("--methods", nargs="+", choices=METHODS, help="methods (default: all three)")
+    parser.add_argument("--seeds", nargs="+", type=int, help="seeds (default: preset's)")
+    parser.add_argument("--envs", nargs="+", help="gym ids (default: preset's)")
+    parser.add_argument("--algo", choices=("td3", "sac", "tqc"), help="RL algorithm (default: preset's)")
+    parser.add_argument("--steps", type=int, help="env steps per run (default: preset's)")
+    parser.add_argument("--eval-freq", type=int, help="env steps between evaluations (default: preset's)")
+    parser.add_argument("--eval-episodes", type=int, help="number of evaluation goals (default: preset's)")
+    parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="runs in parallel (default: the number of cores)")
+    parser.add_argument("--out", type=Path, default=Path("compare_results"), help="output folder")
+    parser.add_argument("--report-only", action="store_true", help="rebuild report and plots from the runs already in --out")
+    parser.add_argument("train_args", nargs="*", help="extra train.py arguments after '--', e.g. -- -params batch_size:128")
+    args = parser.parse_args(argv)
+    base = PAPER if args.paper else CPU
+    chosen = {
+        "algo": args.algo, "methods": tuple(args.methods) if args.methods else None,
+        "seeds": tuple(args.seeds) if args.seeds else None, "envs": tuple(args.envs) if args.envs else None,
+        "steps": args.steps, "eval_freq": args.eval_freq, "eval_episodes": args.eval_episodes,
+    }  # fmt: skip
+    preset = Preset(**{**asdict(base), **{k: v for k, v in chosen.items() if v is not None}})
+    preset = Preset(**{**asdict(preset), "train_args": (*base.train_args, *args.train_args)})
+    for name in ("steps", "eval_freq", "eval_episodes", "jobs"):
+        value = getattr(preset, name, None) if name != "jobs" else args.jobs
+        if value < 1:
+            raise SystemExit(f"--{name.replace('_', '-')} must be >= 1, got {value}")
+    return args, preset
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    torch.set_num_threads(1)
+    args, preset = parse_args(argv)
+    out: Path = args.out
+    command = shlex.join(["python", "benchmarks/compare.py", *(sys.argv[1:] if argv is None else argv)])
+    if not args.report_only:
+        tasks = [Task(m, e, s) for e in preset.envs for m in preset.methods for s in preset.seeds]
+        print(f"{len(tasks)} runs, {args.jobs} at a time, into {out}", flush=True)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "command.txt").write_text(command + "\n")
+        (out / "preset.json").write_text(json.dumps(asdict(preset), indent=1))
+        run_tasks(preset, tasks, out, args.jobs)
+    else:  # the numbers belong to the command and preset that produced the runs
+        command = (out / "command.txt").read_text().strip()
+        preset = Preset(**{k: tuple(v) if isinstance(v, list) else v for k, v in json.loads((out / "preset.json").read_text()).items()})
+    timings = json.loads((out / "timings.json").read_text()) if (out / "timings.json").exists() else {}
+    rows = collect(out, timings, preset.steps)
+    (out / "results.json").write_text(json.dumps(rows, indent=1))
+    plot_files = plots.make_all_plots([out / "runs"], out / "plots")
+    (out / "report.md").write_text(report_markdown(rows, command, preset, timings, plot_files, out))
+    print(f"wrote {out / 'report.md'}")
+
+
+if __name__ == "__main__":
+    main()
