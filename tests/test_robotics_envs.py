@@ -440,7 +440,9 @@ def test_short_drag_training_run(env_id: str, tmp_path) -> None:
     rep = Representation(method="drag", image_size=SIZE, latent_dim=state_dim, channels=(8, 16, 32), dense=(64,), train_size=100, batch_size=50, n_epochs=2, seed=0)
     env = LatentGoalWrapper(make_vec_env(env_id, n_envs=1, seed=0, env_kwargs=env_kwargs), rep, seed=0)
     model = TD3("MultiInputPolicy", env, replay_buffer_class=DRAGBuffer, learning_starts=100, batch_size=32, buffer_size=1000, policy_kwargs=dict(net_arch=[32, 32]), seed=0)
-    eval_cb = CoverageEvalCallback(make_vec_env(env_id, n_envs=1, seed=1, env_kwargs={"image_size": SIZE, "max_episode_steps": 10}), rep, n_goals=2, eval_freq=300, log_path=str(tmp_path))
+    eval_env = make_vec_env(env_id, n_envs=2, seed=1, env_kwargs={"image_size": SIZE})
+    eval_env.set_attr("horizon", 5)  # evaluation episodes of 5 steps instead of T, to keep the test short
+    eval_cb = CoverageEvalCallback(eval_env, rep, n_goals=12, eval_freq=300, log_path=str(tmp_path), verbose=0)
     model.learn(300, callback=[RepresentationCallback(rep, RepresentationSchedule(every=200, first=200), n_shift_states=8), eval_cb])
     assert rep.n_phases >= 1
     assert model.replay_buffer.size() == 300
