@@ -293,6 +293,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.num_threads > 0:
             torch.set_num_threads(args.num_threads)
         plan = plan_resume(args) if args.resume is not None else plan_new_run(args)
+        if plan.args.num_threads > 0:
+            torch.set_num_threads(plan.args.num_threads)
     except UsageError as e:
         print(f"train.py: error: {e}", file=sys.stderr)
         return USAGE_EXIT_CODE

@@ -1,0 +1,83 @@
+# SAC + hindsight relabelling on pixels, cpu scale: the paper's algorithm (RIG / Skew-Fit / DRAG,
+# Castanet et al. 2025) with a smaller VAE and agent so that the default run,
+#   python train.py --algo sac --method drag
+# trains in well under an hour on 2 CPU cores (sizing: docs/command-line.md, "Scales").
+# The paper scale (82 px, paper VAE, TQC batch 2000, 3x512) is zoo_configs/tqc.yml.
+#
+# Lookup as in rl-zoo: the section of the exact env id, else `default`. Keys that are not
+# sb3_drag settings (learning_rate, batch_size, ...) go to stable_baselines3.SAC.
+# `methods:` holds per-method overrides, merged key by key over the section for --method.
+
+default: &default
+  n_timesteps: 100000
+  policy: MultiInputPolicy
+  n_envs: 1
+  # --- SAC (SB3 defaults unless noted; calibration.md: train_freq 4 / gradient_steps 2 is 2.2x faster than 1/1)
+  learning_rate: 1.0e-3
+  buffer_size: 100000          # >= n_timesteps; a checkpoint stores the whole buffer (48x48x3 uint8 per step)
+  learning_starts: 2500        # paper Table 2: warm-up steps
+  batch_size: 256
+  tau: 0.005
+  gamma: 0.98                  # paper Table 2
+  train_freq: 4
+  gradient_steps: 2
+  ent_coef: auto               # entropy-regularised exploration (no action noise)
+  target_entropy: auto
+  policy_kwargs:
+    net_arch: [256, 256]
+    activation_fn: torch.nn.ReLU
+  # --- replay buffer: one frame per transition, HER "future" with 4 relabelled goals (= 0.8)
+  replay_buffer_class: sb3_drag.DRAGBuffer
+  replay_buffer_kwargs:
+    n_sampled_goal: 4
+    goal_selection_strategy: future
+    prior_goal_fraction: 0.0
+  # --- env: the frames must have the representation's image size
+  env_kwargs:
+    image_size: 48
+  # --- representation (sb3_drag.RepresentationConfig; paper values in docs/command-line.md)
+  representation: &representation
+    image_size: 48
+    latent_dim: 2                # paper Table 1: 2 for the mazes
+    channels: [16, 32, 64]       # paper: [32, 64, 128, 256] at 82 px
+    dense: [256, 128]            # paper: [512, 128]
+    beta: 2.0
+    likelihood: bernoulli
+    n_importance_samples: 1      # M
+    vae_lr: 1.0e-3
+    tau: 0.05                    # EMA of the delayed encoder, Eq. (6)
+    ema_per_step: false
+    train_size: 1000             # N frames per epoch
+    batch_size: 100              # n
+    n_epochs: 10                 # paper: 50
+  representation_schedule:       # paper App. A.2.1: every 5k steps up to 300k, then every 10k
+    every: 5000
+    until: 300000
+    every_after: 10000
+  # --- training goals: z_g ~ N(0, I) (paper §4.1); mega, lge, goid, svgg in §4.2
+  goal_strategy: prior
+  goal_strategy_kwargs: {}
+  latent_reward:
+    distance_threshold: 0.15     # latent δ of the paper's code
+    reward_type: sparse
+    terminate_on_success: false
+  evaluation:                    # success coverage on a fixed set of valid goal states (paper §4)
+    n_goals: 1000
+    eval_freq: 10000
+    goal_seed: 0
+    n_eval_envs: 50
+  methods:
+    rig: {}
+    skewfit:
+      representation:
+        alpha: -1.0              # paper: best of {-100, ..., -0.1}
+    drag:
+      representation:
+        lam: 100.0               # paper App. D.3.1 (λ for log-likelihoods summed over pixels)
+        weighter_lr: 2.0e-6      # paper Table 1
+
+sb3_drag/PixelReachHardWalls-v0:
+  <<: *default
+  representation:
+    <<: *representation
+    latent_dim: 3                # paper Table 1: 3 for the arm
