@@ -219,6 +219,16 @@ def test_reach_identical_states_render_identical_images(reach: PixelReachHardWal
     assert np.abs(first[0].astype(int) - first[1]).sum() > 0, "different hand positions must look different"
 
 
+def test_reach_fast_rendering_is_plainer_and_consistent(reach: PixelReachHardWallsEnv) -> None:
+    fast = PixelReachHardWallsEnv(image_size=SIZE, fast_rendering=True)
+    state = np.array([0.1, 0.72, 0.2])
+    frames = fast.render_states(np.stack([state, state]))
+    np.testing.assert_array_equal(frames[0], frames[1])
+    np.testing.assert_array_equal(fast.set_state(state), frames[0])
+    assert np.abs(frames[0].astype(int) - reach.render_states(state[None])[0]).mean() > 1, "no shadows nor anti-aliasing"
+    fast.close()
+
+
 def test_reach_render_states_equals_the_observation_at_that_state(reach: PixelReachHardWallsEnv) -> None:
     reach.reset(seed=0)
     before = hand(reach)

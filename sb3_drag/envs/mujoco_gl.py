@@ -166,18 +166,18 @@ class OffscreenRenderer:
     context, i.e. in whichever context is current then, which breaks the other renderers of
     the process; this class frees them in its own context.)
 
-    :param model: the compiled model; its offscreen buffer is grown to ``image_size`` if smaller
+    :param model: the compiled model
     :param image_size: side of the square frame in pixels
     :param camera: the camera pose
     :param max_geom: most geoms drawn in one frame
+    :param plain: draw without shadows, reflections and multisampling (anti-aliasing): about
+        4x faster in software rendering, but the frames look flatter than the model's settings
     :raises RuntimeError: when no OpenGL context can be created, saying what to install
     """
 
-    def __init__(self, model: mujoco.MjModel, image_size: int, camera: FreeCamera, max_geom: int = 2000) -> None:
+    def __init__(self, model: mujoco.MjModel, image_size: int, camera: FreeCamera, max_geom: int = 2000, plain: bool = False) -> None:
         import mujoco
 
-        model.vis.global_.offwidth = max(model.vis.global_.offwidth, image_size)
-        model.vis.global_.offheight = max(model.vis.global_.offheight, image_size)
         backend = os.environ.get("MUJOCO_GL", "") or "glfw"
         try:
             self._gl: mujoco.GLContext | None = mujoco.GLContext(image_size, image_size)
@@ -185,9 +185,21 @@ class OffscreenRenderer:
         except Exception as e:  # the backends raise many types (ImportError, RuntimeError, GLError...)
             raise _missing_library_error(backend if backend in INSTALL_HINTS else "glfw", f"{type(e).__name__}: {e}") from e
         self._model = model
-        self._context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150)
+        # the offscreen buffer is sized from the model when the context is made: exactly the frame,
+        # since multisampled frames are resolved over the whole buffer (the model's values are restored)
+        model_settings = (model.vis.global_.offwidth, model.vis.global_.offheight, model.vis.quality.offsamples)
+        model.vis.global_.offwidth = model.vis.global_.offheight = image_size
+        if plain:
+            model.vis.quality.offsamples = 0
+        try:
+            self._context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150)
+        finally:
+            model.vis.global_.offwidth, model.vis.global_.offheight, model.vis.quality.offsamples = model_settings
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._context)
         self._scene = mujoco.MjvScene(model, maxgeom=max_geom)
+        if plain:
+            self._scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
+            self._scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
         self._option = mujoco.MjvOption()
         self._perturb = mujoco.MjvPerturb()
         self._viewport = mujoco.MjrRect(0, 0, image_size, image_size)

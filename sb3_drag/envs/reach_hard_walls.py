@@ -93,20 +93,17 @@ def inside_walls(states: np.ndarray, margin: np.ndarray | float = 0.0) -> np.nda
 class SawyerReachHardWalls(SawyerReachEnvV3):
     """Metaworld's ``reach-v3`` Sawyer with the paper's four walls; goal marker and puck hidden.
 
-    A plain Metaworld env (39-D vector observation, 4-D action); :class:`PixelReachHardWallsEnv`
-    renders it. The model is reach-v3's scene as Metaworld ships it next to ``reach-wall-v3``
+    A plain Metaworld env (39-D vector observation, 4-D action, no rendering of its own);
+    :class:`PixelReachHardWallsEnv` renders it. The model is reach-v3's scene as Metaworld ships it next to ``reach-wall-v3``
     (same robot and table, plus Metaworld's brick-wall materials): reach-wall's own low wall is
     removed and the four walls of :data:`WALLS` added, each a visible brick geom (no collision)
     and an invisible ``wall_col`` collision geom, as in the paper. The reach task's puck is
     made inert and invisible (no collision, gravity compensated) so that the scene depends on
     the hand alone; the red goal site is made transparent.
-
-    :param width: offscreen buffer width of Metaworld's own renderer
-    :param height: offscreen buffer height
     """
 
-    def __init__(self, width: int = 480, height: int = 480) -> None:
-        super().__init__(width=width, height=height)
+    def __init__(self) -> None:
+        super().__init__()
         # the goal is irrelevant (never shown nor rewarded); Metaworld needs one to reset. The
         # puck (first 3) stays at its reach-v3 start; the goal is any point >= 0.15 from it in xy.
         rand_vec = np.array([0.0, 0.6, 0.02, -0.1, 0.8, 0.2])
@@ -132,8 +129,6 @@ class SawyerReachHardWalls(SawyerReachEnvV3):
         spec.body("obj").gravcomp = 1.0
         spec.visual.quality.shadowsize = SHADOW_MAP_SIZE
         model = spec.compile()
-        model.vis.global_.offwidth = max(model.vis.global_.offwidth, self.width)
-        model.vis.global_.offheight = max(model.vis.global_.offheight, self.height)
         return model, mujoco.MjData(model)
 
 
@@ -159,10 +154,14 @@ class PixelReachHardWallsEnv(PixelEnv):
     fixed rest pose towards the target with contacts switched off (the arm may pass through the
     walls on the way), correcting the target until the hand is within 0.2 mm (a few mm near the
     arm's reach), then switching contacts back on. The same state therefore always gives the
-    same image. Rendering is software (OSMesa) on CPU machines: about 20 frames/s at 82 px.
+    same image. Rendering is software (OSMesa) on CPU machines: about 10 frames/s on one core at
+    82 px with the model's shadows, floor reflection and anti-aliasing (``fast_rendering`` drops
+    them: about 4x faster); with EGL on a GPU it is not the bottleneck.
 
     :param image_size: side of the square observation in pixels, at least 32 (paper: 82)
     :param render_mode: ``None`` or ``"rgb_array"`` (``render()`` returns the observation)
+    :param fast_rendering: draw without shadows, reflections and anti-aliasing (flatter frames
+        than the paper's, for CPU-bound experiments)
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 80}
@@ -170,7 +169,7 @@ class PixelReachHardWallsEnv(PixelEnv):
     horizon = 300
     state_dim = 3
 
-    def __init__(self, image_size: int = 82, render_mode: str | None = None) -> None:
+    def __init__(self, image_size: int = 82, render_mode: str | None = None, fast_rendering: bool = False) -> None:
         if isinstance(image_size, bool) or not isinstance(image_size, int | np.integer):
             raise TypeError(f"image_size must be an int (e.g. 48 or 82), got {type(image_size).__name__} {image_size!r}")
         if image_size < MIN_IMAGE_SIZE:
@@ -179,7 +178,7 @@ class PixelReachHardWallsEnv(PixelEnv):
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
         self.image_size = int(image_size)
         self.render_mode = render_mode
-        self.sawyer = SawyerReachHardWalls(width=self.image_size, height=self.image_size)
+        self.sawyer = SawyerReachHardWalls()
         self.sawyer.reset()
         self._model = self.sawyer.model
         self._hand_id = self._model.body("hand").id
@@ -188,7 +187,7 @@ class PixelReachHardWallsEnv(PixelEnv):
         self._rest_state = self._get_physics_state(self.sawyer.data)
         #: physics of the rendering-only placements of render_states (the env's own is untouched)
         self._scratch = mujoco.MjData(self._model)
-        self._renderer = OffscreenRenderer(self._model, self.image_size, PAPER_CAMERA)
+        self._renderer = OffscreenRenderer(self._model, self.image_size, PAPER_CAMERA, plain=bool(fast_rendering))
         self.observation_space = spaces.Box(0, 255, (self.image_size, self.image_size, 3), np.uint8)
         self.action_space = spaces.Box(-1.0, 1.0, (3,), np.float32)
 
