@@ -80,6 +80,7 @@ class Entry:
     :param render_each_step: call ``env.render()`` after each step (the observation is not the frame)
     :param batch: prepares the batched rendering measured as images/s
     :param batch_size: states per batch
+    :param chunk: steps between two looks at the clock (small for slow envs)
     """
 
     name: str
@@ -87,6 +88,7 @@ class Entry:
     render_each_step: bool = False
     batch: BatchRenderer = pixel_env_batch
     batch_size: int = 1000
+    chunk: int = 1024
 
 
 def make_registered(env_id: str) -> Callable[[int], gym.Env]:
@@ -102,8 +104,19 @@ def make_point_maze(image_size: int) -> gym.Env:
 
 
 #: the MuJoCo figure every ratio is taken against
-REFERENCE = Entry("PointMaze_UMaze-v3 (MuJoCo, osmesa)", make_point_maze, render_each_step=True, batch=point_maze_batch, batch_size=100)
+REFERENCE = Entry("PointMaze_UMaze-v3 (MuJoCo, osmesa)", make_point_maze, render_each_step=True, batch=point_maze_batch, batch_size=100, chunk=256)
 ENTRIES: list[Entry] = [Entry(f"sb3_drag/PixelMaze{i}-v0", make_registered(f"sb3_drag/PixelMaze{i}-v0")) for i in range(1, 5)]
+# the MuJoCo pixel envs (software rendering on CPU): render_states places the ball / the arm, then renders
+ENTRIES += [
+    Entry("sb3_drag/PixelPointMaze-UMaze-v0", make_registered("sb3_drag/PixelPointMaze-UMaze-v0"), batch_size=100, chunk=64),
+    Entry("sb3_drag/PixelReachHardWalls-v0", make_registered("sb3_drag/PixelReachHardWalls-v0"), batch_size=8, chunk=8),
+    Entry(
+        "PixelReachHardWalls-v0 fast_rendering",
+        lambda image_size: gym.make("sb3_drag/PixelReachHardWalls-v0", image_size=image_size, fast_rendering=True),
+        batch_size=8,
+        chunk=8,
+    ),
+]
 
 
 def steps_per_second(entry: Entry, env: gym.Env, seconds: float) -> float:
@@ -113,13 +126,13 @@ def steps_per_second(entry: Entry, env: gym.Env, seconds: float) -> float:
     actions = [env.action_space.sample() for _ in range(1024)]
     steps, start = 0, time.perf_counter()
     while (elapsed := time.perf_counter() - start) < seconds:
-        for action in actions[: 256 if entry.render_each_step else 1024]:
+        for action in actions[: entry.chunk]:
             _, _, terminated, truncated, _ = env.step(action)
             if entry.render_each_step:
                 env.render()
             if terminated or truncated:
                 env.reset()
-        steps += 256 if entry.render_each_step else 1024
+        steps += entry.chunk
     return steps / elapsed
 
 
