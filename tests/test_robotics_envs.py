@@ -11,7 +11,6 @@ import sys
 import warnings
 
 import gymnasium as gym
-import mujoco
 import numpy as np
 import pytest
 from stable_baselines3.common.env_checker import check_env
@@ -447,9 +446,14 @@ def test_short_drag_training_run(env_id: str, tmp_path) -> None:
 
     state_dim = 3 if env_id == REACH_ID else 2
     env_kwargs = {"image_size": SIZE, "max_episode_steps": 50}
-    rep = Representation(method="drag", image_size=SIZE, latent_dim=state_dim, channels=(8, 16, 32), dense=(64,), train_size=100, batch_size=50, n_epochs=2, seed=0)
+    rep = Representation(
+        method="drag", image_size=SIZE, latent_dim=state_dim, channels=(8, 16, 32), dense=(64,), train_size=100, batch_size=50, n_epochs=2, seed=0
+    )
     env = LatentGoalWrapper(make_vec_env(env_id, n_envs=1, seed=0, env_kwargs=env_kwargs), rep, seed=0)
-    model = TD3("MultiInputPolicy", env, replay_buffer_class=DRAGBuffer, learning_starts=100, batch_size=32, buffer_size=1000, policy_kwargs=dict(net_arch=[32, 32]), seed=0)
+    model = TD3(
+        "MultiInputPolicy", env, replay_buffer_class=DRAGBuffer, learning_starts=100, batch_size=32, buffer_size=1000,
+        policy_kwargs=dict(net_arch=[32, 32]), seed=0,
+    )
     eval_env = make_vec_env(env_id, n_envs=2, seed=1, env_kwargs={"image_size": SIZE})
     eval_env.set_attr("horizon", 5)  # evaluation episodes of 5 steps instead of T, to keep the test short
     eval_cb = CoverageEvalCallback(eval_env, rep, n_goals=12, eval_freq=300, log_path=str(tmp_path), verbose=0)

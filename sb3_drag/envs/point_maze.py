@@ -196,7 +196,6 @@ class PixelPointMazeEnv(PixelEnv):
         except (TypeError, ValueError) as e:
             raise TypeError(f"start_cell must be a (row, column) pair of ints or None, got {start_cell!r}") from e
         if not (0 <= row < layout.shape[0] and 0 <= col < layout.shape[1]) or layout[row, col] == 1:
-            raise ValueError(
-                f"start_cell must be a free cell (row, column) of the map, one of {[tuple(int(v) for v in rc) for rc in free]}, got {start_cell!r}"
-            )
+            free_cells = [(int(r), int(c)) for r, c in free]
+            raise ValueError(f"start_cell must be a free cell (row, column) of the map, one of {free_cells}, got {start_cell!r}")
         return row, col

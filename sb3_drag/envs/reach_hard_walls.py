@@ -41,7 +41,8 @@ WALLS: dict[str, tuple[tuple[float, float, float], tuple[float, float, float]]] 
 #: the paper's rendering camera (a free camera in front of the table, looking at the walls)
 PAPER_CAMERA = FreeCamera(lookat=(0.0, 0.5, 0.0), distance=2.0, azimuth=270.0, elevation=-30.0)
 #: Metaworld's reach-v3 shadow map is 4096 px, far finer than an 82 px frame; 1024 px renders
-#: about 2x faster on CPU and changes an 82 px frame by ~0.2 grey levels on average
+#: faster in software (1.6-2.3x at 82 px, measured side by side) and changes an 82 px frame by
+#: ~0.2 grey levels on average
 SHADOW_MAP_SIZE = 1024
 #: the gripper command held on every step (-1 = open, as in Metaworld's hand reset)
 GRIPPER_ACTION = -1.0
@@ -94,10 +95,10 @@ class SawyerReachHardWalls(SawyerReachEnvV3):
     """Metaworld's ``reach-v3`` Sawyer with the paper's four walls; goal marker and puck hidden.
 
     A plain Metaworld env (39-D vector observation, 4-D action, no rendering of its own);
-    :class:`PixelReachHardWallsEnv` renders it. The model is reach-v3's scene as Metaworld ships it next to ``reach-wall-v3``
-    (same robot and table, plus Metaworld's brick-wall materials): reach-wall's own low wall is
-    removed and the four walls of :data:`WALLS` added, each a visible brick geom (no collision)
-    and an invisible ``wall_col`` collision geom, as in the paper. The reach task's puck is
+    :class:`PixelReachHardWallsEnv` renders it. The model is built from Metaworld's
+    ``reach-wall-v3`` XML, which is reach-v3's scene plus Metaworld's brick-wall materials: its
+    own low wall is removed and the four walls of :data:`WALLS` added, each a visible brick geom
+    (no collision) and an invisible ``wall_col`` collision geom, as in the paper. The reach task's puck is
     made inert and invisible (no collision, gravity compensated) so that the scene depends on
     the hand alone; the red goal site is made transparent.
     """
@@ -107,7 +108,8 @@ class SawyerReachHardWalls(SawyerReachEnvV3):
         # the goal is irrelevant (never shown nor rewarded); Metaworld needs one to reset. The
         # puck (first 3) stays at its reach-v3 start; the goal is any point >= 0.15 from it in xy.
         rand_vec = np.array([0.0, 0.6, 0.02, -0.1, 0.8, 0.2])
-        self.set_task(Task(env_name="reach-v3", data=pickle.dumps({"env_cls": type(self), "rand_vec": rand_vec, "partially_observable": True})))
+        task = {"env_cls": type(self), "rand_vec": rand_vec, "partially_observable": True}
+        self.set_task(Task(env_name="reach-v3", data=pickle.dumps(task)))  # Metaworld's task encoding
         # episodes are truncated by the registered TimeLimit, not by Metaworld (which raises)
         self.max_path_length = sys.maxsize
 
@@ -144,7 +146,8 @@ class PixelReachHardWallsEnv(PixelEnv):
     - Observation: uint8 (image_size, image_size, 3) from the paper's camera (distance 2,
       azimuth 270, elevation -30, looking at (0, 0.5, 0)). No goal is drawn. From this camera
       the front wall hides the hand while it is low inside the box; the arm above stays visible.
-    - Start: the hand at Metaworld's reach start (0, 0.6, 0.2), between the walls.
+    - Start: the hand at Metaworld's reach start (mocap at (0, 0.6, 0.2); the hand settles at
+      (-0.005, 0.590, 0.196), its open fingers just touching wall 3), between the walls.
     - Reward 0.0 and never terminated: the latent reward comes from the wrapper layer and the
       registered id truncates at T = 300.
     - Valid states: the box :data:`VALID_LOW` .. :data:`VALID_HIGH` minus the states whose
@@ -154,9 +157,9 @@ class PixelReachHardWallsEnv(PixelEnv):
     fixed rest pose towards the target with contacts switched off (the arm may pass through the
     walls on the way), correcting the target until the hand is within 0.2 mm (a few mm near the
     arm's reach), then switching contacts back on. The same state therefore always gives the
-    same image. Rendering is software (OSMesa) on CPU machines: about 10 frames/s on one core at
-    82 px with the model's shadows, floor reflection and anti-aliasing (``fast_rendering`` drops
-    them: about 4x faster); with EGL on a GPU it is not the bottleneck.
+    same image. Rendering is software (OSMesa) on CPU machines: about 8-10 frames/s on one core
+    at 82 px with the model's shadows, floor reflection and anti-aliasing; ``fast_rendering``
+    drops them and steps about 8x faster (``benchmarks/env_speed.py``).
 
     :param image_size: side of the square observation in pixels, at least 32 (paper: 82)
     :param render_mode: ``None`` or ``"rgb_array"`` (``render()`` returns the observation)
