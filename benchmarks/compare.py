@@ -37,6 +37,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 import torch
 
@@ -74,7 +75,7 @@ class Preset:
 
 
 #: this machine: 2 cores, 3 methods x 2 seeds = 3 waves of 2 parallel runs, each <= ~30 min
-CPU = Preset("td3", METHODS, (0, 1), ("sb3_drag/PixelMaze1-v0",), steps=60_000, eval_freq=5_000, eval_episodes=500)
+CPU = Preset("td3", METHODS, (0, 1), ("sb3_drag/PixelMaze1-v0",), steps=60_000, eval_freq=5_000, eval_episodes=1000)
 #: the paper (Fig. 3): TQC, 82x82 images, 6 seeds, 4M steps on the four mazes
 PAPER = Preset(
     "tqc", METHODS, tuple(range(6)), MAZES, steps=4_000_000, eval_freq=100_000, eval_episodes=1000,
@@ -277,6 +278,9 @@ def parse_args(argv: Sequence[str] | None) -> tuple[argparse.Namespace, Preset]:
         value = getattr(preset, name, None) if name != "jobs" else args.jobs
         if value < 1:
             raise SystemExit(f"--{name.replace('_', '-')} must be >= 1, got {value}")
+    unknown = [env for env in preset.envs if env not in gym.registry]
+    if unknown:
+        raise SystemExit(f"--envs: unknown gym ids {unknown}; sb3_drag registers {sorted(e for e in gym.registry if e.startswith('sb3_drag/'))}")
     return args, preset
 
 
