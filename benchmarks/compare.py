@@ -297,6 +297,8 @@ def main(argv: Sequence[str] | None = None) -> None:
         (out / "preset.json").write_text(json.dumps(asdict(preset), indent=1))
         run_tasks(preset, tasks, out, args.jobs)
     else:  # the numbers belong to the command and preset that produced the runs
+        if not (out / "preset.json").is_file():
+            raise SystemExit(f"--report-only: {out} holds no preset.json; give the --out folder of an earlier comparison")
         command = (out / "command.txt").read_text().strip()
         preset = Preset(**{k: tuple(v) if isinstance(v, list) else v for k, v in json.loads((out / "preset.json").read_text()).items()})
     timings = json.loads((out / "timings.json").read_text()) if (out / "timings.json").exists() else {}
