@@ -59,6 +59,13 @@ class PixelEnv(gym.Env[np.ndarray, np.ndarray], ABC):
         """The observation at the current state."""
 
 
+def check_state_count(n: Any) -> int:
+    """Validate the ``n`` of :meth:`PixelEnv.sample_valid_states` (an int >= 0)."""
+    if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 0:
+        raise ValueError(f"n must be an int >= 0, got {n!r}")
+    return int(n)
+
+
 def get_pixel_env(env: Any) -> PixelEnv:
     """Return the :class:`PixelEnv` under any Gymnasium wrappers, or raise a clear error."""
     base = env.unwrapped

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from sb3_drag.envs.base import PixelEnv
+from sb3_drag.envs.base import PixelEnv, check_state_count
 from sb3_drag.envs.maze_geometry import MazeGeometry
 
 #: smallest supported image side in pixels
@@ -225,8 +225,7 @@ class PixelMazeEnv(PixelEnv):
         :param seed: seed of the draw; the same seed gives the same states
         :return: float64 (n, 2)
         """
-        if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 0:
-            raise ValueError(f"n must be an int >= 0, got {n!r}")
+        n = check_state_count(n)
         rng = np.random.default_rng(seed)
         cells = self.geometry.cells[rng.integers(len(self.geometry.cells), size=int(n))]
         return self.geometry.sample_in_cells(cells, self.valid_margin, rng)

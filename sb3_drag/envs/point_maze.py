@@ -21,7 +21,7 @@ from gymnasium import spaces  # noqa: E402
 from gymnasium_robotics.envs.maze.maps import LARGE_MAZE, MEDIUM_MAZE, U_MAZE  # noqa: E402
 from gymnasium_robotics.envs.maze.point_maze import PointMazeEnv  # noqa: E402
 
-from sb3_drag.envs.base import PixelEnv  # noqa: E402
+from sb3_drag.envs.base import PixelEnv, check_state_count  # noqa: E402
 from sb3_drag.envs.registration import POINT_MAZE_IDS  # noqa: E402
 
 #: map name -> Gymnasium-Robotics layout (1 = wall block, 0 = free cell; row 0 is the top)
@@ -130,8 +130,7 @@ class PixelPointMazeEnv(PixelEnv):
         :param seed: seed of the draw; the same seed gives the same states
         :return: float64 (n, 2)
         """
-        if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 0:
-            raise ValueError(f"n must be an int >= 0, got {n!r}")
+        n = check_state_count(n)
         rng = np.random.default_rng(seed)
         points = np.empty((0, 2))
         while len(points) < n:

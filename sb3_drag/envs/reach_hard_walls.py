@@ -27,7 +27,7 @@ from metaworld.asset_path_utils import full_V3_path_for  # noqa: E402
 from metaworld.envs.sawyer_reach_v3 import SawyerReachEnvV3  # noqa: E402
 from metaworld.types import Task  # noqa: E402
 
-from sb3_drag.envs.base import PixelEnv  # noqa: E402
+from sb3_drag.envs.base import PixelEnv, check_state_count  # noqa: E402
 
 #: the paper's walls (paper-notes §5.2): body name -> (centre, box half-sizes), in metres.
 #: Together they form a "#": x = ±0.15 for y in [0.31, 0.79], y = 0.35 and 0.65 for x in [-0.4, 0.4],
@@ -219,8 +219,7 @@ class PixelReachHardWallsEnv(PixelEnv):
         :param seed: seed of the draw; the same seed gives the same states
         :return: float64 (n, 3)
         """
-        if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 0:
-            raise ValueError(f"n must be an int >= 0, got {n!r}")
+        n = check_state_count(n)
         rng = np.random.default_rng(seed)
         accepted: list[np.ndarray] = []
         missing = int(n)
