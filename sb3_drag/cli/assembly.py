@@ -13,6 +13,7 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+import torch
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.noise import ActionNoise, NormalActionNoise, OrnsteinUhlenbeckActionNoise
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
@@ -51,9 +52,15 @@ class Training:
 
 
 def resolve_device(device: str) -> str:
-    """``"auto"`` -> ``"cuda"`` when available, else ``"cpu"``; other names are checked by torch."""
-    with user_errors("--device"):
-        return str(get_device(device))
+    """``"auto"`` -> ``"cuda"`` when available, else ``"cpu"``; an unavailable CUDA device is an error."""
+    if device != "auto":
+        try:
+            wanted = torch.device(device)
+        except (RuntimeError, ValueError) as e:
+            raise UsageError(f"--device: {device!r} is not a torch device ({e}); use cpu, cuda, cuda:1 or auto") from e
+        if wanted.type == "cuda" and not torch.cuda.is_available():
+            raise UsageError(f"--device {device}: CUDA is not available on this machine; use --device cpu (or auto)")
+    return str(get_device(device))
 
 
 def check_env_id(env_id: str) -> None:

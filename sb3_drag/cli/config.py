@@ -222,8 +222,22 @@ def build_experiment_config(section: dict[str, Any], algo: str) -> ExperimentCon
     return config
 
 
+#: ranges of algorithm settings that SB3 would only trip over during training
+_ALGO_RANGES: dict[str, tuple[Any, str]] = {
+    "learning_rate": (lambda v: v > 0, "> 0"),
+    "buffer_size": (lambda v: v >= 1, ">= 1"),
+    "learning_starts": (lambda v: v >= 0, ">= 0"),
+    "batch_size": (lambda v: v >= 1, ">= 1"),
+    "tau": (lambda v: 0 < v <= 1, "in (0, 1]"),
+    "gamma": (lambda v: 0 <= v <= 1, "in [0, 1]"),
+    "gradient_steps": (lambda v: v >= 1 or v == -1, ">= 1 or -1 (as many as env steps)"),
+    "policy_delay": (lambda v: v >= 1, ">= 1"),
+    "train_freq": (lambda v: (v if isinstance(v, int) else v[0]) >= 1, ">= 1 (or [n >= 1, 'step' | 'episode'])"),
+}
+
+
 def _check_algo_kwargs(algo_class: type, kwargs: dict[str, Any]) -> dict[str, Any]:
-    """Check algorithm kwargs against the type of their default (SB3's own checks run later).
+    """Check algorithm kwargs against the type of their default and the ranges SB3 needs.
 
     ``train_freq`` may be an int or ``[n, "step" | "episode"]`` (a list becomes a tuple, as in
     rl-zoo); string defaults such as ``ent_coef: auto`` also accept numbers.
@@ -241,6 +255,10 @@ def _check_algo_kwargs(algo_class: type, kwargs: dict[str, Any]) -> dict[str, An
         else:
             expected = Any
         checked[key] = coerce(key, value, expected)
+        if key in _ALGO_RANGES and isinstance(checked[key], (int, float, tuple)):
+            valid, text = _ALGO_RANGES[key]
+            if not valid(checked[key]):
+                raise UsageError(f"{key} must be {text}, got {value!r}")
     return checked
 
 

@@ -173,14 +173,14 @@ def plan_resume(args: RunArgs) -> Plan:
         config = build_experiment_config(section, saved_args.algo)
     except UsageError as e:
         raise UsageError(f"--resume: incompatible config {str(paths.config_file)!r}: {e}") from e
-    device = resolve_device(args.device)
-    training = restore_training(checkpoint, config, saved_args.algo, saved_args.env, saved_args.seed, device, args.verbose)
-    rep_callback, eval_callback = build_callbacks(training, config, paths.run_dir, args.verbose)
-    restore_callbacks(checkpoint, rep_callback, eval_callback)
     run_flags = ("device", "progress", "verbose", "save_freq", "save_replay_buffer", "log_interval", "num_threads", "tensorboard_log")
     resolved = dataclasses.replace(
         saved_args, n_timesteps=n_timesteps, resume=str(paths.run_dir), **{k: getattr(args, k) for k in run_flags if k in args.given}
     )
+    device = resolve_device(resolved.device)
+    training = restore_training(checkpoint, config, resolved.algo, resolved.env, resolved.seed, device, resolved.verbose)
+    rep_callback, eval_callback = build_callbacks(training, config, paths.run_dir, resolved.verbose)
+    restore_callbacks(checkpoint, rep_callback, eval_callback)
     return Plan(resolved, config, training, rep_callback, eval_callback, paths, checkpoint)
 
 
@@ -208,11 +208,12 @@ def _open_run_folder(plan: Plan, command: str) -> RunPaths:
     return paths
 
 
-def _summary(plan: Plan, paths: RunPaths, steps: int, seconds: float, stop: StopRequest, stopped: bool) -> str:
+def _summary(plan: Plan, paths: RunPaths, steps: int, seconds: float, stop: StopRequest, checkpoint_step: int | None) -> str:
     model, rep = plan.training.model, plan.training.representation
+    stopped = checkpoint_step is not None
     lines = []
     if stopped:
-        lines.append(f"Stopped by {stop.signal_name} at step {model.num_timesteps}; checkpoint written. "
+        lines.append(f"Stopped by {stop.signal_name}: checkpoint written at step {checkpoint_step}. "
                      f"Resume with: python train.py --resume {paths.run_dir}")  # fmt: skip
     else:
         lines.append(f"Training finished: {model.num_timesteps} env steps.")
@@ -256,11 +257,12 @@ def run(plan: Plan, command: str) -> int:
     checkpointer = ResumeCheckpointCallback(write, args.save_freq, stop)
     callbacks = [checkpointer, plan.rep_callback] + ([plan.eval_callback] if plan.eval_callback is not None else [])
     assert args.n_timesteps is not None, "n_timesteps is resolved by planning"
-    remaining = args.n_timesteps - model.num_timesteps
+    start_steps = model.num_timesteps if resumed is not None else 0  # -i restarts the counters (as rl-zoo)
+    remaining = args.n_timesteps - start_steps
     learn_kwargs: dict[str, Any] = {"log_interval": args.log_interval} if args.log_interval > 0 else {}
     if resumed is not None:
         restore_rng(resumed.state["rng"], model.action_space)
-    start_steps, start = model.num_timesteps, time.perf_counter()
+    start = time.perf_counter()
     with stop_on_signals(stop):
         model.learn(remaining, callback=callbacks, progress_bar=args.progress, reset_num_timesteps=resumed is None, **learn_kwargs)
         seconds = time.perf_counter() - start
@@ -277,7 +279,8 @@ def run(plan: Plan, command: str) -> int:
     training.monitor.close()
     if training.eval_env is not None:
         training.eval_env.close()
-    print(_summary(plan, paths, steps, seconds, stop, checkpointer.stopped), flush=True)
+    stop_step = checkpointer.last_step if checkpointer.stopped else None
+    print(_summary(plan, paths, steps, seconds, stop, stop_step), flush=True)
     return 0
 
 

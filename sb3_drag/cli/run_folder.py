@@ -152,9 +152,12 @@ def write_yaml(path: Path, data: dict[str, Any]) -> None:
 
 
 def read_yaml(path: Path) -> dict[str, Any]:
-    """Read a yml file written by :func:`write_yaml`."""
-    with path.open() as f:
-        data = yaml.safe_load(f)
+    """Read a yml file written by :func:`write_yaml` (a damaged file is a :class:`UsageError`)."""
+    try:
+        with path.open() as f:
+            data = yaml.safe_load(f)
+    except (OSError, yaml.YAMLError) as e:
+        raise UsageError(f"cannot read {str(path)!r}: {' '.join(str(e).split())}; the run folder is damaged") from e
     if not isinstance(data, dict):
         raise UsageError(f"{str(path)!r} does not hold a mapping; the run folder is damaged")
     return data

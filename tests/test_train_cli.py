@@ -1,0 +1,400 @@
+"""train.py: flags and yml, the rl-zoo log layout, bad input, checkpoints and exact resume.
+
+The layout smoke test and the bad-input table run by default; the subprocess runs that are
+killed and resumed are marked slow.
+"""
+
+from __future__ import annotations
+
+import os
+import pickle
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+import yaml
+from stable_baselines3 import TD3
+from stable_baselines3.common.logger import CSVOutputFormat
+from stable_baselines3.common.monitor import load_results
+
+from sb3_drag import Representation, RepresentationSchedule
+from sb3_drag.cli import main
+from sb3_drag.cli.checkpoint import read_checkpoint
+from sb3_drag.cli.config import ConfigOverrides, load_experiment_config, resolve_section
+from sb3_drag.cli.errors import UsageError
+from sb3_drag.cli.logs import ProgressCSVOutputFormat
+from sb3_drag.cli.values import parse_key_values, parse_value
+
+REPO = Path(__file__).resolve().parents[1]
+TRAIN = REPO / "train.py"
+ENV_ID = "sb3_drag/PixelMaze1-v0"
+ENV_NAME = "sb3_drag-PixelMaze1-v0"
+#: the default config (zoo_configs/td3.yml) made fast: tiny phases and evaluations
+FAST = [
+    "-params", "learning_starts:500", "buffer_size:2000", "representation_schedule.every:500",
+    "representation.n_epochs:1", "representation.train_size:200",
+    "--eval-freq", "750", "--eval-episodes", "20", "--n-eval-envs", "20",
+]  # fmt: skip
+#: a config for the resume tests: 32 px, tiny networks, a phase every 200 steps
+TINY = {
+    "default": {
+        "n_timesteps": 800,
+        "learning_starts": 100,
+        "batch_size": 32,
+        "buffer_size": 2000,
+        "train_freq": 4,
+        "gradient_steps": 1,
+        "noise_type": "normal",
+        "policy_kwargs": {"net_arch": [32, 32]},
+        "env_kwargs": {"image_size": 32},
+        "representation": {"image_size": 32, "channels": [8, 16], "dense": [32], "train_size": 100, "batch_size": 50, "n_epochs": 1},
+        "representation_schedule": {"every": 200},
+        "evaluation": {"n_goals": 16, "eval_freq": 300, "n_eval_envs": 16},
+    }
+}
+
+
+def run_train(*args: str, cwd: Path, timeout: float = 300) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, str(TRAIN), "--num-threads", "1", "--device", "cpu", *args],
+        cwd=cwd, capture_output=True, text=True, timeout=timeout,
+    )  # fmt: skip
+
+
+def load_model(path: Path) -> TD3:
+    """A saved model without its env (a DRAGBuffer needs one, so load it with a plain buffer)."""
+    return TD3.load(path, device="cpu", custom_objects={"replay_buffer_class": None, "replay_buffer_kwargs": {}})
+
+
+def write_tiny_conf(folder: Path) -> Path:
+    path = folder / "tiny.yml"
+    path.write_text(yaml.safe_dump(TINY))
+    return path
+
+
+# --- values and yml -------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("text", "expected"),
+    [
+        ("0.001", 0.001), ("1e-3", 0.001), ("-2e-6", -2e-6), ("1e5", 100000.0), ("256", 256), ("true", True),
+        ("null", None), ("[64, 64]", [64, 64]), ("{a: 1}", {"a": 1}), ("(4, 'step')", (4, "step")),
+        ("dict(net_arch=[64, 64])", {"net_arch": [64, 64]}), ("sb3_drag.DRAGBuffer", "sb3_drag.DRAGBuffer"),
+        ("__import__('os').getcwd()", "__import__('os').getcwd()"),  # never evaluated
+    ],
+)  # fmt: skip
+def test_parse_value_reads_yml_and_python_literals_without_eval(text: str, expected: object) -> None:
+    assert parse_value(text) == expected and type(parse_value(text)) is type(expected)
+
+
+def test_parse_key_values_keeps_dotted_keys_and_rejects_malformed_items() -> None:
+    assert parse_key_values(["representation.lam:10", "train_freq:[4, step]"], "-params") == {
+        "representation.lam": 10,
+        "train_freq": [4, "step"],
+    }
+    for item, match in [("lam", "malformed item"), (":3", "malformed item"), ("net_arch:[1, 2", "malformed value")]:
+        with pytest.raises(UsageError, match=match):
+            parse_key_values([item], "-params")
+
+
+@pytest.mark.parametrize("algo", ["td3", "sac", "tqc"])
+@pytest.mark.parametrize("method", ["rig", "skewfit", "drag"])
+def test_shipped_configs_load_for_every_method(algo: str, method: str) -> None:
+    for env_id, latent_dim in [(ENV_ID, 2), ("sb3_drag/PixelReachHardWalls-v0", 3)]:
+        config = load_experiment_config(REPO / "zoo_configs" / f"{algo}.yml", env_id, algo, method)
+        rep = config.representation
+        assert rep.method == method and rep.latent_dim == latent_dim
+        assert config.env_kwargs["image_size"] == rep.image_size
+        assert config.replay_buffer_class == "sb3_drag.DRAGBuffer"
+        assert config.latent_reward.distance_threshold == 0.15 and config.goal_strategy == "prior"
+        assert config.representation_schedule == RepresentationSchedule(every=5000, until=300_000, every_after=10_000)
+        assert (rep.beta, rep.tau, rep.n_importance_samples, rep.train_size, rep.batch_size) == (2.0, 0.05, 1, 1000, 100)
+        if method == "drag":
+            assert (rep.lam, rep.weighter_lr) == (100.0, 2e-6)
+        if method == "skewfit":
+            assert rep.alpha == -1.0
+
+
+def test_tqc_config_is_the_paper_scale_and_td3_the_cpu_scale() -> None:
+    tqc = load_experiment_config(REPO / "zoo_configs" / "tqc.yml", ENV_ID, "tqc", "drag")
+    kw = tqc.algo_kwargs
+    assert (kw["batch_size"], kw["gamma"], kw["tau"], kw["learning_starts"], kw["buffer_size"], kw["learning_rate"]) == (
+        2000, 0.98, 0.05, 2500, 1_000_000, 1e-3,
+    )  # fmt: skip
+    assert tqc.policy_kwargs["net_arch"] == [512, 512, 512]
+    rep = tqc.representation
+    assert (rep.image_size, rep.channels, rep.dense, rep.n_epochs) == (82, (32, 64, 128, 256), (512, 128), 50)
+    td3 = load_experiment_config(REPO / "zoo_configs" / "td3.yml", ENV_ID, "td3", "drag")
+    assert td3.representation.image_size == 48 and td3.representation.channels == (16, 32, 64)
+    assert td3.algo_kwargs["batch_size"] == 256 and td3.policy_kwargs["net_arch"] == [256, 256]
+    assert (td3.algo_kwargs["train_freq"], td3.algo_kwargs["gradient_steps"]) == (4, 2)
+    assert td3.algo_kwargs["buffer_size"] >= td3.n_timesteps
+
+
+def test_method_block_then_params_then_flags_override_the_section() -> None:
+    section = {
+        "n_timesteps": 10,
+        "representation": {"image_size": 48, "lam": 1.0},
+        "methods": {"drag": {"representation": {"lam": 50.0}}, "rig": {"batch_size": 7}},
+    }
+    resolved = resolve_section(section, "drag", ConfigOverrides())
+    assert resolved["representation"] == {"image_size": 48, "lam": 50.0, "method": "drag"} and "methods" not in resolved
+    assert "batch_size" not in resolved
+    overrides = ConfigOverrides(hyperparams={"representation.lam": 3.0}, n_timesteps=99, env_kwargs={"image_size": 48})
+    resolved = resolve_section(section, "drag", overrides)
+    assert resolved["representation"]["lam"] == 3.0 and resolved["n_timesteps"] == 99
+    assert resolved["env_kwargs"] == {"image_size": 48}
+    assert resolve_section(section, "rig", ConfigOverrides())["batch_size"] == 7
+
+
+def test_progress_csv_resume_keeps_the_rows_before_the_checkpoint(tmp_path: Path) -> None:
+    path = str(tmp_path / "progress.csv")
+    first = ProgressCSVOutputFormat(path)
+    for step in range(3):
+        first.write({"time/total_timesteps": step}, {"time/total_timesteps": None})
+    first.write({"time/total_timesteps": 3, "eval/success_coverage": 0.5}, {"time/total_timesteps": None, "eval/success_coverage": None})
+    first.close()
+    resumed = ProgressCSVOutputFormat(path, keep_rows=2)  # checkpoint after 2 rows: rows 3-4 are replayed
+    assert resumed.rows == 2
+    resumed.write({"time/total_timesteps": 2, "train/loss": 1.0}, {"time/total_timesteps": None, "train/loss": None})
+    resumed.close()
+    lines = Path(path).read_text().splitlines()
+    assert lines[0].split(",") == ["time/total_timesteps", "eval/success_coverage", "train/loss"]
+    assert [line.split(",")[0] for line in lines[1:]] == ["0", "1", "2"]
+    assert isinstance(resumed, CSVOutputFormat)
+
+
+# --- one real run: the rl-zoo layout -------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def finished_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """``python train.py --algo td3 --method drag`` (default config, made fast) with checkpoints and TensorBoard."""
+    cwd = tmp_path_factory.mktemp("smoke")
+    result = run_train(
+        "--algo", "td3", "--method", "drag", "-n", "1500", "--seed", "3", "--save-freq", "500", "-tb", "tb", *FAST, cwd=cwd
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    assert "Success coverage:" in result.stdout and f"logs/td3/{ENV_NAME}_1" in result.stdout
+    return cwd / "logs" / "td3" / f"{ENV_NAME}_1"
+
+
+def test_default_run_writes_the_rl_zoo_layout(finished_run: Path) -> None:
+    run = finished_run
+    for name in ["config.yml", "args.yml", "command.txt"]:
+        assert (run / ENV_NAME / name).is_file()
+    for name in ["evaluations.npz", "best_model.zip", f"{ENV_NAME}.zip", "representation.pt", "0.monitor.csv", "progress.csv"]:
+        assert (run / name).is_file(), name
+    args = yaml.safe_load((run / ENV_NAME / "args.yml").read_text())
+    assert {k: args[k] for k in ("algo", "method", "env", "seed", "n_timesteps")} == {
+        "algo": "td3", "method": "drag", "env": ENV_ID, "seed": 3, "n_timesteps": 1500,
+    }  # fmt: skip
+    assert args["env_kwargs"] == {"image_size": 48}
+    assert (run / ENV_NAME / "command.txt").read_text().startswith("python train.py --num-threads 1")
+    # config.yml is the resolved section, and loads back as a -conf file
+    config = yaml.safe_load((run / ENV_NAME / "config.yml").read_text())
+    assert config["representation"]["method"] == "drag" and config["representation"]["n_epochs"] == 1
+    assert config["learning_starts"] == 500 and config["policy_kwargs"]["net_arch"] == [256, 256]
+    reloaded = load_experiment_config(run / ENV_NAME / "config.yml", ENV_ID, "td3", "drag")
+    assert reloaded.to_section() == config
+    with np.load(run / "evaluations.npz") as data:
+        np.testing.assert_array_equal(data["timesteps"], [750, 1500])
+        assert data["successes"].shape == (2, 20) and data["results"].shape == (2, 20)
+    monitor = load_results(str(run))  # SB3's reader, as rl-zoo's plot_train uses
+    assert len(monitor) == 1500 // 50 and "is_success" in monitor.columns
+    model = load_model(run / f"{ENV_NAME}.zip")
+    assert model.num_timesteps == 1500
+    assert Representation.load(run / "representation.pt").n_phases == 3
+    checkpoint = read_checkpoint(run / "checkpoints")
+    assert checkpoint.meta["step"] == 1500 and checkpoint.meta["buffer_transitions"] == 1500
+    assert [p.name for p in (run / "checkpoints").iterdir() if p.is_dir()] == ["step_0000001500"]
+    assert list((run.parents[2] / "tb" / ENV_NAME / "TD3_1").glob("events.out.tfevents.*"))
+
+
+def test_trained_agent_continues_in_a_new_run(finished_run: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    agent = finished_run / f"{ENV_NAME}.zip"
+    argv = ["--num-threads", "1", "--device", "cpu", "--verbose", "0", "-i", str(agent), "-n", "600", "--seed", "4", *FAST]
+    assert main(argv) == 0
+    run = tmp_path / "logs" / "td3" / f"{ENV_NAME}_1"
+    assert load_model(run / f"{ENV_NAME}.zip").num_timesteps == 600  # rl-zoo's -i: counters restart
+    before, after = Representation.load(finished_run / "representation.pt"), Representation.load(run / "representation.pt")
+    assert after.n_phases == before.n_phases + 1  # the encoder kept training from the agent's
+    assert yaml.safe_load((run / ENV_NAME / "args.yml").read_text())["trained_agent"] == str(agent)
+
+
+# --- bad input: exit code 2, one line on stderr, nothing written ----------------------------------
+
+
+def _resume_copy(finished_run: Path, tmp: Path, edit: str) -> Path:
+    run = tmp / "logs" / "td3" / finished_run.name
+    if not run.exists():
+        shutil.copytree(finished_run, run)
+    if edit == "no_checkpoint":
+        shutil.rmtree(run / "checkpoints")
+    elif edit == "edited_config":
+        config_file = run / ENV_NAME / "config.yml"
+        config = yaml.safe_load(config_file.read_text())
+        config["representation"]["lam"] = 10.0
+        config_file.write_text(yaml.safe_dump(config))
+    return run
+
+
+BAD_INPUTS = [
+    ("unknown_algo", ["--algo", "td4"], "did you mean 'td3'"),
+    ("unknown_method", ["--method", "drog"], "did you mean 'drag'"),
+    ("unknown_env", ["--env", "sb3_drag/PixelMaze7-v0"], "unknown env id"),
+    ("unknown_yml_key", ["-params", "learning_rat:0.01"], "did you mean 'learning_rate'"),
+    ("unknown_representation_key", ["-params", "representation.lamda:3"], "Did you mean 'lam'"),
+    ("malformed_params", ["-params", "policy_kwargs:{net_arch: [64"], "malformed value"),
+    ("params_without_colon", ["-params", "batch_size"], "malformed item"),
+    ("missing_config_file", ["-conf", "nowhere.yml"], "no such file"),
+    ("unwritable_log_folder", ["-f", "a_file/logs"], "is a file, not a folder"),
+    ("vae_image_size", ["--env-kwargs", "image_size:16", "-params", "representation.image_size:16"], "too small"),
+    ("env_and_vae_sizes_differ", ["--env-kwargs", "image_size:64"], "image_size is 64 but representation.image_size is 48"),
+    ("lam_not_positive", ["-params", "representation.lam:0"], "lam (λ) must be > 0"),
+    ("wrong_type", ["-params", "batch_size:many"], "batch_size: expected int"),
+    ("out_of_range", ["-params", "gamma:1.5"], "gamma must be in [0, 1]"),
+    ("unknown_env_kwarg", ["--env-kwargs", "imagesize:48"], "did you mean 'image_size'"),
+    ("unknown_goal_strategy", ["-params", "goal_strategy:svg"], "unknown goal_strategy"),
+    ("yml_sets_a_flag", ["-params", "seed:3"], "train.py sets it from --seed"),
+    ("unavailable_device", ["--device", "cuda:7" if torch.cuda.is_available() else "cuda"], "--device"),
+    ("resume_missing_folder", ["--resume", "logs/td3/nothing_1"], "no such run folder"),
+    ("resume_without_checkpoint", ["--resume", "RUN:no_checkpoint"], "has no checkpoint"),
+    ("resume_edited_config", ["--resume", "RUN:edited_config", "-n", "3000"], "incompatible config"),
+    ("resume_other_method", ["--resume", "RUN:copy", "--method", "rig", "-n", "3000"], "incompatible --method"),
+    ("resume_finished_run", ["--resume", "RUN:copy"], "nothing left to train"),
+    ("trained_agent_missing", ["-i", "agent.zip"], "no such model file"),
+    ("trained_agent_without_representation", ["-i", "AGENT"], "no representation.pt beside"),
+]
+
+
+@pytest.mark.parametrize(("argv", "message"), [case[1:] for case in BAD_INPUTS], ids=[case[0] for case in BAD_INPUTS])
+def test_bad_input_is_one_line_exit_2_and_writes_nothing(
+    argv: list[str], message: str, finished_run: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    (tmp_path / "a_file").write_text("not a folder")
+    argv = [str(_resume_copy(finished_run, tmp_path, a.split(":", 1)[1])) if a.startswith("RUN:") else a for a in argv]
+    if "AGENT" in argv:  # a model without its representation.pt
+        (tmp_path / "agent").mkdir()
+        argv[argv.index("AGENT")] = str(shutil.copy(finished_run / f"{ENV_NAME}.zip", tmp_path / "agent"))
+    monkeypatch.chdir(tmp_path)
+    before = {p: p.stat().st_mtime_ns for p in tmp_path.rglob("*")}
+    assert main(["--num-threads", "1", *argv]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("train.py: error: ") and "Traceback" not in err
+    assert message in err
+    assert {p: p.stat().st_mtime_ns for p in tmp_path.rglob("*")} == before  # nothing created or changed
+
+
+def test_bad_input_in_a_real_process(tmp_path: Path) -> None:
+    result = run_train("--algo", "td3", "--method", "drag", "-params", "representation.lam:-1", cwd=tmp_path)
+    assert result.returncode == 2 and result.stdout == ""
+    assert result.stderr.splitlines() == [result.stderr.strip()] and "lam (λ) must be > 0" in result.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+# --- checkpoints and resume (real subprocesses) --------------------------------------------------
+
+
+def _wait_for_checkpoint(process: subprocess.Popen[str], checkpoints: Path, min_step: int, timeout: float = 240) -> int:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        latest = checkpoints / "latest.yml"
+        if latest.is_file() and (step := int(yaml.safe_load(latest.read_text())["step"])) >= min_step:
+            return step
+        assert process.poll() is None, process.communicate()
+        time.sleep(0.02)
+    raise AssertionError("no checkpoint in time")
+
+
+def _final_buffer(run: Path) -> object:
+    with (run / "replay_buffer.pkl").open("rb") as f:
+        return pickle.load(f)
+
+
+@pytest.mark.slow
+def test_sigkill_after_a_checkpoint_resumes_and_finishes(tmp_path: Path) -> None:
+    conf = write_tiny_conf(tmp_path)
+    args = ["-conf", str(conf), "--seed", "1", "-n", "1200", "--save-freq", "200", "--save-replay-buffer", "--verbose", "0", "-tb", "tb"]
+    run = tmp_path / "logs" / "td3" / f"{ENV_NAME}_1"
+    cmd = [sys.executable, str(TRAIN), "--num-threads", "1", "--device", "cpu", *args]
+    process = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    step = _wait_for_checkpoint(process, run / "checkpoints", 400)
+    process.send_signal(signal.SIGKILL)
+    process.communicate()
+    checkpoint = read_checkpoint(run / "checkpoints")
+    step = checkpoint.meta["step"]
+    assert 400 <= step < 1200 and checkpoint.meta["buffer_transitions"] == step
+    assert checkpoint.meta["n_phases"] == step // 200
+    assert checkpoint.state["eval_callback"]["timesteps"] == list(range(300, step + 1, 300))
+
+    result = run_train("--resume", str(run), cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    assert f"This session: {1200 - step} env steps" in result.stdout
+    buffer = _final_buffer(run)
+    assert buffer.size() * buffer.n_envs == 1200
+    assert Representation.load(run / "representation.pt").n_phases == 6
+    with np.load(run / "evaluations.npz") as data:
+        np.testing.assert_array_equal(data["timesteps"], [300, 600, 900, 1200])
+    assert len(load_results(str(run))) == 1200 // 50  # episodes replayed after the checkpoint are not duplicated
+    assert load_model(run / f"{ENV_NAME}.zip").num_timesteps == 1200
+    assert len((run / ENV_NAME / "command.txt").read_text().splitlines()) == 2
+    assert len(list((tmp_path / "tb" / ENV_NAME / "TD3_1").glob("events.out.tfevents.*"))) == 2  # one per process
+
+
+@pytest.mark.slow
+def test_sigterm_writes_a_checkpoint_and_exits_cleanly(tmp_path: Path) -> None:
+    conf = write_tiny_conf(tmp_path)
+    run = tmp_path / "logs" / "td3" / f"{ENV_NAME}_1"
+    cmd = [sys.executable, str(TRAIN), "--num-threads", "1", "--device", "cpu", "-conf", str(conf), "--seed", "2",
+           "-n", "4000", "--save-freq", "200", "--verbose", "0"]  # fmt: skip
+    process = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    _wait_for_checkpoint(process, run / "checkpoints", 200)
+    process.send_signal(signal.SIGTERM)
+    out, err = process.communicate(timeout=120)
+    assert process.returncode == 0, err
+    assert "SIGTERM received" in err and "Traceback" not in err
+    step = read_checkpoint(run / "checkpoints").meta["step"]
+    assert f"Stopped by SIGTERM: checkpoint written at step {step}" in out
+    assert f"--resume {run.relative_to(tmp_path)}" in out
+    assert 200 <= step < 4000 and (run / f"{ENV_NAME}.zip").is_file()
+    result = run_train("--resume", str(run), "-n", str(step + 200), cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    assert load_model(run / f"{ENV_NAME}.zip").num_timesteps == step + 200
+    assert yaml.safe_load((run / ENV_NAME / "args.yml").read_text())["n_timesteps"] == step + 200
+
+
+@pytest.mark.slow
+def test_n_steps_equal_half_plus_resumed_half(tmp_path: Path) -> None:
+    conf = write_tiny_conf(tmp_path)
+    common = ["-conf", str(conf), "--seed", "5", "--save-replay-buffer", "--verbose", "0"]
+    straight = run_train(*common, "-f", "straight", "-n", "800", cwd=tmp_path)
+    half = run_train(*common, "-f", "halves", "-n", "400", "--save-freq", "400", cwd=tmp_path)
+    assert straight.returncode == 0 and half.returncode == 0, straight.stderr + half.stderr
+    run_a, run_b = (tmp_path / f / "td3" / f"{ENV_NAME}_1" for f in ("straight", "halves"))
+    resumed = run_train("--resume", str(run_b), "-n", "800", cwd=tmp_path)
+    assert resumed.returncode == 0, resumed.stderr
+    a, b = _final_buffer(run_a), _final_buffer(run_b)
+    assert a.size() * a.n_envs == b.size() * b.n_envs == 800
+    rep_a, rep_b = Representation.load(run_a / "representation.pt"), Representation.load(run_b / "representation.pt")
+    assert rep_a.n_phases == rep_b.n_phases == 4
+    np.testing.assert_array_equal(a.frames[:800], b.frames[:800])
+    for key in ("observation", "achieved_goal", "desired_goal"):
+        np.testing.assert_allclose(a.observations[key][:800], b.observations[key][:800], atol=1e-6)
+        np.testing.assert_allclose(a.next_observations[key][:800], b.next_observations[key][:800], atol=1e-6)
+    np.testing.assert_allclose(a.actions[:800], b.actions[:800], atol=1e-6)
+    frames = a.frames[:800, 0]
+    np.testing.assert_allclose(rep_a.encode(frames), rep_b.encode(frames), atol=1e-6)
+    with np.load(run_a / "evaluations.npz") as ea, np.load(run_b / "evaluations.npz") as eb:
+        np.testing.assert_array_equal(ea["timesteps"], eb["timesteps"])
+        np.testing.assert_array_equal(ea["successes"], eb["successes"])
+    assert len(load_results(str(run_a))) == len(load_results(str(run_b))) == 800 // 50
+    assert os.path.getsize(run_b / "progress.csv") > 0
