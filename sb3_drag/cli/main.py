@@ -230,6 +230,14 @@ def _summary(plan: Plan, paths: RunPaths, steps: int, seconds: float, stop: Stop
     return "\n".join(lines)
 
 
+def _final_evaluation(eval_callback: CoverageEvalCallback | None, step: int) -> None:
+    """Evaluate at the last step unless the schedule just did (after the final checkpoint, which
+    stays exactly where an uninterrupted run would be)."""
+    if eval_callback is not None and eval_callback.timesteps[-1:] != [step]:
+        eval_callback.num_timesteps = step
+        eval_callback.evaluate()
+
+
 def run(plan: Plan, command: str) -> int:
     """Train a planned run to the end (or to a signal) and print the summary."""
     args, training = plan.args, plan.training
@@ -269,8 +277,10 @@ def run(plan: Plan, command: str) -> int:
         steps = model.num_timesteps - start_steps
         if checkpointer.stopped:
             steps -= model.n_envs  # the step after the stop checkpoint is dropped
-        elif args.save_freq > 0:
-            checkpointer.write_now()
+        else:
+            if args.save_freq > 0:
+                checkpointer.write_now()
+            _final_evaluation(plan.eval_callback, model.num_timesteps)
         model.save(paths.final_model)
         training.representation.save(paths.representation_file)
         if args.save_replay_buffer:
