@@ -86,6 +86,18 @@ class _OneLineParser(argparse.ArgumentParser):
         raise UsageError(f"{message} (see python train.py --help)")
 
 
+_EPILOG = """examples:
+  python train.py --algo td3 --method drag                  # cpu scale (zoo_configs/td3.yml), < 1 h on 2 cores
+  python train.py --algo tqc --method drag --device cuda    # paper scale (zoo_configs/tqc.yml)
+  python train.py --method skewfit --seed 3 -params representation.alpha:-0.5 learning_rate:3e-4
+  python train.py --method rig -f logs/rig --save-freq 10000   # checkpoints; kill it any time, then:
+  python train.py --resume logs/rig/td3/sb3_drag-PixelMaze1-v0_1
+
+bad input exits with status 2 and one line on stderr, before anything is written;
+SIGINT/SIGTERM write a checkpoint and exit with status 0. More: docs/command-line.md
+"""
+
+
 def _default(value: Any) -> str:
     return f" (default: {value})"
 
@@ -95,18 +107,20 @@ def build_parser() -> argparse.ArgumentParser:
     p = _OneLineParser(
         prog="train.py",
         description="Train a visual goal-conditioned agent (RIG, Skew-Fit or DRAG) with rl-zoo style flags.",
+        epilog=_EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
         argument_default=None,
     )
     p.add_argument("--algo", type=str, help="RL algorithm: " + ", ".join(ALGOS) + _default("td3"))
     p.add_argument("--method", type=str, help="representation method: " + ", ".join(METHODS) + _default("drag"))
     p.add_argument("--env", type=str, help="Gymnasium id of a pixel env" + _default(DEFAULT_ENV))
-    p.add_argument("-n", "--n-timesteps", type=int, help="total env steps (default: the yml's n_timesteps)")
+    p.add_argument("-n", "--n-timesteps", type=int, help="total env steps (default: the yml's n_timesteps); with --resume, the run's new total")
     p.add_argument("--seed", type=int, help="random seed, -1 draws one" + _default(-1))
     p.add_argument("-f", "--log-folder", type=str, help="log root: <folder>/<algo>/<EnvName>_<id>" + _default("logs"))
-    p.add_argument("--eval-freq", type=int, help="env steps between coverage evaluations, <0 disables (default: yml)")
+    p.add_argument("--eval-freq", type=int, help="env steps between coverage evaluations (all envs counted), <0 disables (default: yml)")
     p.add_argument("--eval-episodes", type=int, help="number of coverage goals per evaluation (default: yml)")
     p.add_argument("--n-eval-envs", type=int, help="evaluation envs run side by side, no effect on results (default: yml)")
-    p.add_argument("--save-freq", type=int, help="env steps between checkpoints, -1 disables" + _default(-1))
+    p.add_argument("--save-freq", type=int, help="env steps between checkpoints (all envs counted); -1: only on SIGINT/SIGTERM" + _default(-1))
     p.add_argument("--save-replay-buffer", action="store_true", help="also write replay_buffer.pkl at the end")
     p.add_argument("-params", "--hyperparams", nargs="+", metavar="KEY:VALUE", help="override yml keys, e.g. learning_rate:1e-3 representation.lam:10")
     p.add_argument("-conf", "--conf-file", type=str, help="yml hyperparameter file (default: zoo_configs/<algo>.yml)")
@@ -116,7 +130,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-tb", "--tensorboard-log", type=str, help="tensorboard log root, '' for none" + _default("''"))
     p.add_argument("-P", "--progress", action="store_true", help="show a progress bar (tqdm + rich)")
     p.add_argument("-i", "--trained-agent", type=str, help="model .zip to continue training in a new run (loads representation.pt and replay_buffer.pkl beside it)")
-    p.add_argument("--resume", type=str, metavar="RUN_DIR", help="resume the run in RUN_DIR from its last checkpoint")
+    p.add_argument("--resume", type=str, metavar="RUN_DIR", help="continue the run in RUN_DIR from its last checkpoint, in the same folder (logs are appended)")
     p.add_argument("--verbose", type=int, help="0 quiet, 1 info, 2 debug" + _default(1))
     p.add_argument("--log-interval", type=int, help="episodes between log dumps, -1 the algorithm's default" + _default(-1))
     p.add_argument("--num-threads", type=int, help="torch threads, -1 leaves torch's default" + _default(-1))

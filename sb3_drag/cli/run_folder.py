@@ -66,10 +66,6 @@ class RunPaths:
         return self.run_dir / "0.monitor.csv"
 
     @property
-    def progress_file(self) -> Path:
-        return self.run_dir / "progress.csv"
-
-    @property
     def checkpoints_dir(self) -> Path:
         return self.run_dir / "checkpoints"
 

@@ -96,23 +96,6 @@ def from_mapping(cls: type[T], mapping: Any, where: str) -> T:
         return cls(**values)
 
 
-def call_with_mapping(factory: Callable[..., T], mapping: Any, where: str, skip: Iterable[str] = ()) -> T:
-    """Call ``factory(**mapping)`` after checking the keys against its signature.
-
-    :param factory: a class or function taking keyword arguments
-    :param mapping: the yml kwargs (``None`` counts as empty)
-    :param where: the yml block's name for error messages
-    :param skip: parameters the caller passes itself (not valid in the yml)
-    :raises UsageError: unknown key (closest suggested) or a ``ValueError``/``TypeError`` from the call
-    """
-    mapping = {} if mapping is None else mapping
-    if not isinstance(mapping, dict):
-        raise UsageError(f"{where}: expected a mapping of keys to values, got {mapping!r}")
-    check_keys(where, mapping, keyword_parameters(factory, skip))
-    with user_errors(where):
-        return factory(**mapping)
-
-
 def keyword_parameters(factory: Callable[..., Any], skip: Iterable[str] = ()) -> list[str]:
     """Names of the keyword parameters of ``factory`` (a class: its ``__init__``), minus ``skip``."""
     skipped = {"self", *skip}
