@@ -52,7 +52,10 @@ class Training:
 
 
 def resolve_device(device: str) -> str:
-    """``"auto"`` -> ``"cuda"`` when available, else ``"cpu"``; an unavailable CUDA device is an error."""
+    """``"auto"`` -> ``"cuda"`` when available, else ``"cpu"``; an unavailable CUDA device is an error.
+
+    :param device: the ``--device`` value
+    """
     if device != "auto":
         try:
             wanted = torch.device(device)
@@ -64,7 +67,10 @@ def resolve_device(device: str) -> str:
 
 
 def check_env_id(env_id: str) -> None:
-    """Raise :class:`UsageError` for an id that is not registered (closest id suggested)."""
+    """Raise :class:`UsageError` for an id that is not registered (closest id suggested).
+
+    :param env_id: the ``--env`` value
+    """
     if env_id not in gym.registry:
         ours = [i for i in gym.registry if i.startswith("sb3_drag/")]
         hint = did_you_mean(env_id, ours) or did_you_mean(env_id, gym.registry)
@@ -79,7 +85,13 @@ def _check_env_kwargs(env_id: str, env_kwargs: dict[str, Any]) -> None:
 
 
 def make_pixel_venv(env_id: str, n_envs: int, seed: int, env_kwargs: dict[str, Any]) -> VecEnv:
-    """``make_vec_env`` of a pixel env, with its kwargs checked and the env type verified."""
+    """``make_vec_env`` of a pixel env, with its kwargs checked and the env type verified.
+
+    :param env_id: a registered pixel env id
+    :param n_envs: number of envs (a ``DummyVecEnv``)
+    :param seed: seed of the first env (the others get ``seed + i``)
+    :param env_kwargs: the env's kwargs
+    """
     _check_env_kwargs(env_id, env_kwargs)
     with user_errors("env_kwargs"):
         venv = make_vec_env(env_id, n_envs=n_envs, seed=seed, env_kwargs=dict(env_kwargs))
@@ -89,7 +101,11 @@ def make_pixel_venv(env_id: str, n_envs: int, seed: int, env_kwargs: dict[str, A
 
 
 def make_action_noise(config: ExperimentConfig, n_actions: int) -> ActionNoise | None:
-    """rl-zoo's ``noise_type`` / ``noise_std`` as an SB3 action noise (``None`` for none)."""
+    """rl-zoo's ``noise_type`` / ``noise_std`` as an SB3 action noise (``None`` for none).
+
+    :param config: the experiment config
+    :param n_actions: the action dimension
+    """
     if config.noise_type is None:
         return None
     mean, sigma = np.zeros(n_actions), config.noise_std * np.ones(n_actions)
@@ -99,7 +115,10 @@ def make_action_noise(config: ExperimentConfig, n_actions: int) -> ActionNoise |
 
 
 def resolve_policy_kwargs(policy_kwargs: dict[str, Any]) -> dict[str, Any]:
-    """``policy_kwargs`` with ``activation_fn`` and ``*_class`` values given as dotted names imported."""
+    """``policy_kwargs`` with ``activation_fn`` and ``*_class`` values given as dotted names imported.
+
+    :param policy_kwargs: the yml's ``policy_kwargs``
+    """
     resolved = dict(policy_kwargs)
     for key, value in policy_kwargs.items():
         if isinstance(value, str) and (key == "activation_fn" or key.endswith("_class")):
@@ -127,7 +146,14 @@ def _policy(config: ExperimentConfig) -> Any:
 def build_envs(
     config: ExperimentConfig, env_id: str, seed: int, representation: Representation
 ) -> tuple[LatentGoalWrapper, VecMonitor, VecEnv | None]:
-    """The latent training env (with its monitor, no file yet) and the pixel evaluation env."""
+    """The latent training env (with its monitor, no file yet) and the pixel evaluation env.
+
+    :param config: the experiment config
+    :param env_id: the env id
+    :param seed: the run's seed
+    :param representation: the representation the wrapper encodes with
+    :return: (latent env, its VecMonitor, evaluation env or ``None`` when evaluation is off)
+    """
     venv = make_pixel_venv(env_id, config.n_envs, seed, config.env_kwargs)
     with user_errors("goal_strategy"):
         strategy = make_goal_strategy(config.goal_strategy, **config.goal_strategy_kwargs)
@@ -163,6 +189,12 @@ def build_training(
 ) -> Training:
     """Build a new run's objects, or continue a trained agent (``-i``) in a new run.
 
+    :param config: the experiment config
+    :param algo: ``td3``, ``sac`` or ``tqc``
+    :param env_id: the env id
+    :param seed: the run's seed
+    :param device: a torch device name
+    :param verbose: SB3 verbosity
     :param trained_agent: a model ``.zip``; ``representation.pt`` beside it is required, and
         ``replay_buffer.pkl`` beside it is loaded when present (rl-zoo's ``-i``)
     :raises UsageError: for any invalid setting (nothing is written)
@@ -188,7 +220,12 @@ def build_training(
 
 
 def load_agent_representation(agent: Path, config: ExperimentConfig, device: str) -> Representation:
-    """The ``representation.pt`` beside a trained agent, checked against the yml's representation."""
+    """The ``representation.pt`` beside a trained agent, checked against the yml's representation.
+
+    :param agent: the model ``.zip``
+    :param config: the experiment config
+    :param device: a torch device name
+    """
     if agent.suffix != ".zip" or not agent.is_file():
         raise UsageError(f"-i/--trained-agent: no such model file {str(agent)!r}; give a .zip written by train.py")
     path = agent.with_name("representation.pt")
@@ -207,7 +244,13 @@ def load_agent_representation(agent: Path, config: ExperimentConfig, device: str
 def build_callbacks(
     training: Training, config: ExperimentConfig, run_dir: Path, verbose: int
 ) -> tuple[RepresentationCallback, CoverageEvalCallback | None]:
-    """The representation-phase callback and the coverage evaluation (``None`` when disabled)."""
+    """The representation-phase callback and the coverage evaluation (``None`` when disabled).
+
+    :param training: the run's objects
+    :param config: the experiment config
+    :param run_dir: where ``representation.pt``, ``evaluations.npz`` and ``best_model.zip`` go
+    :param verbose: 1 prints a line per phase and per evaluation
+    """
     rep_callback = RepresentationCallback(
         training.representation, schedule=config.representation_schedule, save_path=str(run_dir), verbose=verbose
     )
@@ -229,7 +272,12 @@ def build_callbacks(
 
 
 def move_callbacks(run_dir: Path, rep_callback: RepresentationCallback, eval_callback: CoverageEvalCallback | None) -> None:
-    """Point the callbacks' output folders at ``run_dir`` (when another run took the planned id)."""
+    """Point the callbacks' output folders at ``run_dir`` (when another run took the planned id).
+
+    :param run_dir: the run folder actually created
+    :param rep_callback: the representation callback
+    :param eval_callback: the evaluation callback, if any
+    """
     rep_callback.save_path = str(run_dir)
     if eval_callback is not None:
         eval_callback.log_path = eval_callback.best_model_save_path = str(run_dir)

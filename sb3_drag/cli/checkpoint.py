@@ -131,7 +131,10 @@ def write_checkpoint(
 
 
 def latest_checkpoint_step(checkpoints_dir: Path) -> int | None:
-    """The step of the latest complete checkpoint, ``None`` if there is none."""
+    """The step of the latest complete checkpoint, ``None`` if there is none.
+
+    :param checkpoints_dir: ``<run>/checkpoints``
+    """
     pointer = checkpoints_dir / LATEST
     return int(read_yaml(pointer)["step"]) if pointer.is_file() else None
 
@@ -139,6 +142,7 @@ def latest_checkpoint_step(checkpoints_dir: Path) -> int | None:
 def read_checkpoint(checkpoints_dir: Path) -> Checkpoint:
     """Read the latest checkpoint of a run.
 
+    :param checkpoints_dir: ``<run>/checkpoints``
     :raises UsageError: when the run has no complete checkpoint or it is unreadable
     """
     pointer = checkpoints_dir / LATEST
@@ -223,6 +227,13 @@ def restore_training(
     The callbacks' state (:func:`restore_callbacks`) and the global RNG states
     (:func:`sb3_drag.cli.rng.restore_rng`, right before ``learn``) are restored separately.
 
+    :param checkpoint: the checkpoint
+    :param config: the run's configuration (its ``config.yml``)
+    :param algo: the algorithm
+    :param env_id: the env id
+    :param seed: the run's seed
+    :param device: a torch device name
+    :param verbose: SB3 verbosity
     :raises UsageError: when the checkpoint does not fit the configuration
     """
     state = checkpoint.state
@@ -242,7 +253,12 @@ def restore_training(
 def restore_callbacks(
     checkpoint: Checkpoint, rep_callback: RepresentationCallback, eval_callback: CoverageEvalCallback | None
 ) -> None:
-    """Put back the schedule position and the coverage history."""
+    """Put back the schedule position and the coverage history.
+
+    :param checkpoint: the checkpoint
+    :param rep_callback: the new representation callback
+    :param eval_callback: the new evaluation callback, if any
+    """
     rep_callback.load_state_dict(checkpoint.state["rep_callback"])
     saved_eval = checkpoint.state["eval_callback"]
     if eval_callback is not None and saved_eval is not None:

@@ -149,7 +149,10 @@ _BLOCKS: dict[str, type] = {
 
 
 def default_conf_file(algo: str) -> Path:
-    """``zoo_configs/<algo>.yml`` of this repository."""
+    """``zoo_configs/<algo>.yml`` of this repository.
+
+    :param algo: ``td3``, ``sac`` or ``tqc``
+    """
     return ZOO_CONFIGS / f"{algo}.yml"
 
 
@@ -157,6 +160,11 @@ def select_section(data: Any, env_id: str, path: str | Path) -> dict[str, Any]:
     """The section of a yml file for ``env_id``: the exact id, else ``default`` (as rl-zoo).
 
     A file with a top-level ``n_timesteps`` is one section already (a run's ``config.yml``).
+
+    :param data: the loaded yml
+    :param env_id: the env id
+    :param path: the file, for error messages
+    :raises UsageError: when neither the id nor ``default`` has a section
     """
     if not isinstance(data, dict):
         raise UsageError(f"{path}: expected sections keyed by env id (and 'default'), got {type(data).__name__}")
@@ -172,7 +180,13 @@ def select_section(data: Any, env_id: str, path: str | Path) -> dict[str, Any]:
 
 
 def apply_method(section: dict[str, Any], method: str) -> dict[str, Any]:
-    """Merge ``section["methods"][method]`` over the section (key by key) and drop ``methods``."""
+    """Merge ``section["methods"][method]`` over the section (key by key) and drop ``methods``.
+
+    The representation's ``method`` is set to ``method`` (a different value in the yml is an error).
+
+    :param section: the yml section (not changed)
+    :param method: ``rig``, ``skewfit`` or ``drag``
+    """
     section = copy.deepcopy(section)
     methods = section.pop("methods", None) or {}
     if not isinstance(methods, dict):
@@ -295,7 +309,12 @@ class ConfigOverrides:
 
 
 def resolve_section(section: dict[str, Any], method: str, overrides: ConfigOverrides) -> dict[str, Any]:
-    """Apply the method block, then ``-params``, then the flags, to a yml section."""
+    """Apply the method block, then ``-params``, then the flags, to a yml section.
+
+    :param section: the yml section (not changed)
+    :param method: the representation method
+    :param overrides: the command line's changes
+    """
     resolved = apply_method(section, method)
     for key, value in overrides.hyperparams.items():
         set_dotted(resolved, key, value)

@@ -101,7 +101,10 @@ def attach_monitor_file(
 
 
 def monitor_state(monitor: VecMonitor) -> dict[str, Any]:
-    """What a checkpoint keeps of the monitor: running episode sums, file size and training time."""
+    """What a checkpoint keeps of the monitor: running episode sums, file size and training time.
+
+    :param monitor: the training env's VecMonitor
+    """
     writer = monitor.results_writer
     offset = None
     if writer is not None:
@@ -117,7 +120,11 @@ def monitor_state(monitor: VecMonitor) -> dict[str, Any]:
 
 
 def load_monitor_state(monitor: VecMonitor, state: dict[str, Any]) -> None:
-    """Restore the running episode sums of :func:`monitor_state` (the file is handled by :func:`attach_monitor_file`)."""
+    """Restore the running episode sums of :func:`monitor_state` (the file is handled by :func:`attach_monitor_file`).
+
+    :param monitor: the training env's VecMonitor
+    :param state: what :func:`monitor_state` returned
+    """
     monitor.episode_returns = state["episode_returns"].copy()
     monitor.episode_lengths = state["episode_lengths"].copy()
     monitor.episode_count = int(state["episode_count"])

@@ -111,7 +111,11 @@ def _overrides(args: RunArgs) -> ConfigOverrides:
 
 
 def plan_new_run(args: RunArgs) -> Plan:
-    """Check everything of a new run and build it in memory."""
+    """Check everything of a new run and build it in memory.
+
+    :param args: the parsed command line
+    :raises UsageError: for any bad input
+    """
     _import_gym_packages(args.gym_packages)
     check_env_id(args.env)
     conf_file = Path(args.conf_file) if args.conf_file is not None else default_conf_file(args.algo)
@@ -145,7 +149,11 @@ def _check_resume_flags(args: RunArgs, saved: dict[str, Any]) -> None:
 
 
 def plan_resume(args: RunArgs) -> Plan:
-    """Check a ``--resume`` and rebuild the run from its last checkpoint, in memory."""
+    """Check a ``--resume`` and rebuild the run from its last checkpoint, in memory.
+
+    :param args: the parsed command line (``args.resume`` set)
+    :raises UsageError: no run or checkpoint there, or flags / ``config.yml`` that do not fit it
+    """
     assert args.resume is not None, "plan_resume needs --resume"
     paths = RunPaths.of_existing(args.resume)
     saved = read_yaml(paths.args_file)
@@ -239,7 +247,12 @@ def _final_evaluation(eval_callback: CoverageEvalCallback | None, step: int) -> 
 
 
 def run(plan: Plan, command: str) -> int:
-    """Train a planned run to the end (or to a signal) and print the summary."""
+    """Train a planned run to the end (or to a signal) and print the summary.
+
+    :param plan: the checked run
+    :param command: the command line, for ``command.txt``
+    :return: the exit status (0)
+    """
     args, training = plan.args, plan.training
     model = training.model
     paths = _open_run_folder(plan, command)
@@ -299,6 +312,8 @@ def main(argv: list[str] | None = None) -> int:
 
     Bad input: one line on stderr, exit status 2, nothing written. SIGINT/SIGTERM: a
     checkpoint is written and the status is 0.
+
+    :param argv: the command-line arguments
     """
     argv = sys.argv[1:] if argv is None else list(argv)
     try:

@@ -15,6 +15,8 @@ def capture_rng(action_space: spaces.Space) -> dict[str, Any]:
 
     SB3 seeds these once at construction and ``Model.load`` re-seeds them, so a resume must
     put them back after loading. The action space's generator draws the random warm-up actions.
+
+    :param action_space: the model's action space
     """
     return {
         "python": random.getstate(),
@@ -26,7 +28,11 @@ def capture_rng(action_space: spaces.Space) -> dict[str, Any]:
 
 
 def restore_rng(state: dict[str, Any], action_space: spaces.Space) -> None:
-    """Put back the states of :func:`capture_rng`."""
+    """Put back the states of :func:`capture_rng`.
+
+    :param state: what :func:`capture_rng` returned
+    :param action_space: the model's action space
+    """
     random.setstate(state["python"])
     np.random.set_state(state["numpy"])
     torch.set_rng_state(state["torch"])

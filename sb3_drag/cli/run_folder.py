@@ -15,7 +15,10 @@ from sb3_drag.cli.errors import UsageError
 
 
 def env_name(env_id: str) -> str:
-    """rl-zoo's ``EnvironmentName``: the id without a ``module:`` prefix, ``/`` replaced by ``-``."""
+    """rl-zoo's ``EnvironmentName``: the id without a ``module:`` prefix, ``/`` replaced by ``-``.
+
+    :param env_id: a Gymnasium id, e.g. ``"sb3_drag/PixelMaze1-v0"`` -> ``"sb3_drag-PixelMaze1-v0"``
+    """
     return env_id.split(":")[-1].replace("/", "-")
 
 
@@ -92,7 +95,12 @@ class RunPaths:
 
 
 def next_run_dir(log_folder: str | Path, algo: str, name: str) -> Path:
-    """``<log_folder>/<algo>/<name>_<latest id + 1>`` (rl-zoo's ``get_latest_run_id`` + 1)."""
+    """``<log_folder>/<algo>/<name>_<latest id + 1>`` (rl-zoo's ``get_latest_run_id`` + 1); nothing is created.
+
+    :param log_folder: the log root
+    :param algo: the algorithm
+    :param name: the ``EnvName``
+    """
     root = Path(log_folder) / algo
     pattern = re.compile(rf"^{re.escape(name)}_(\d+)$")
     ids = [int(m.group(1)) for p in root.glob(f"{name}_*") if (m := pattern.match(p.name))] if root.is_dir() else []
@@ -103,6 +111,9 @@ def check_writable(folder: str | Path, flag: str) -> None:
     """Raise :class:`UsageError` unless ``folder`` exists as a writable directory or can be created.
 
     Nothing is created: the nearest existing ancestor is checked instead.
+
+    :param folder: the log folder
+    :param flag: the flag that gave it, for the error message
     """
     path = Path(folder).absolute()
     probe = path
@@ -115,7 +126,12 @@ def check_writable(folder: str | Path, flag: str) -> None:
 
 
 def create_run_dir(log_folder: str | Path, algo: str, name: str) -> RunPaths:
-    """Create the next free run folder and its ``<EnvName>/`` subfolder (safe against concurrent runs)."""
+    """Create the next free run folder and its ``<EnvName>/`` subfolder (safe against concurrent runs).
+
+    :param log_folder: the log root
+    :param algo: the algorithm
+    :param name: the ``EnvName``
+    """
     while True:
         run_dir = next_run_dir(log_folder, algo, name)
         try:
@@ -128,7 +144,11 @@ def create_run_dir(log_folder: str | Path, algo: str, name: str) -> RunPaths:
 
 
 def write_text_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file in the same folder, fsync, ``os.replace``."""
+    """Write ``text`` to ``path`` through a temporary file in the same folder, fsync, ``os.replace``.
+
+    :param path: the file
+    :param text: its new content
+    """
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
     try:
         with os.fdopen(fd, "w") as f:
@@ -143,12 +163,19 @@ def write_text_atomic(path: Path, text: str) -> None:
 
 
 def write_yaml(path: Path, data: dict[str, Any]) -> None:
-    """Write a plain dict as sorted yml, atomically."""
+    """Write a plain dict as sorted yml, atomically.
+
+    :param path: the file
+    :param data: plain values only (``yaml.safe_dump``)
+    """
     write_text_atomic(path, yaml.safe_dump(data, sort_keys=True, default_flow_style=False))
 
 
 def read_yaml(path: Path) -> dict[str, Any]:
-    """Read a yml file written by :func:`write_yaml` (a damaged file is a :class:`UsageError`)."""
+    """Read a yml file written by :func:`write_yaml` (a damaged file is a :class:`UsageError`).
+
+    :param path: the file
+    """
     try:
         with path.open() as f:
             data = yaml.safe_load(f)
@@ -160,6 +187,10 @@ def read_yaml(path: Path) -> dict[str, Any]:
 
 
 def append_command(paths: RunPaths, command: str) -> None:
-    """Add one command line to ``command.txt`` (the first run and every resume)."""
+    """Add one command line to ``command.txt`` (the first run and every resume).
+
+    :param paths: the run
+    :param command: the shell command
+    """
     with paths.command_file.open("a") as f:
         f.write(command + "\n")

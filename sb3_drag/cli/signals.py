@@ -17,6 +17,8 @@ def stop_on_signals(stop: StopRequest) -> Iterator[StopRequest]:
 
     A second signal raises ``KeyboardInterrupt`` (exit without a new checkpoint; the last
     one stays valid). The previous handlers are restored on exit.
+
+    :param stop: the flag the checkpoint callback watches
     """
 
     def handle(signum: int, _frame: FrameType | None) -> None:

@@ -97,7 +97,11 @@ def from_mapping(cls: type[T], mapping: Any, where: str) -> T:
 
 
 def keyword_parameters(factory: Callable[..., Any], skip: Iterable[str] = ()) -> list[str]:
-    """Names of the keyword parameters of ``factory`` (a class: its ``__init__``), minus ``skip``."""
+    """Names of the keyword parameters of ``factory`` (a class: its ``__init__``).
+
+    :param factory: a class or function
+    :param skip: names to leave out
+    """
     skipped = {"self", *skip}
     params = inspect.signature(factory).parameters.values()
     return [
@@ -108,7 +112,10 @@ def keyword_parameters(factory: Callable[..., Any], skip: Iterable[str] = ()) ->
 
 
 def to_plain(value: Any) -> Any:
-    """Dataclasses, tuples and numpy scalars as plain yml-safe values (dicts, lists, numbers)."""
+    """Dataclasses, tuples and numpy scalars as plain yml-safe values (dicts, lists, numbers).
+
+    :param value: any nesting of dataclasses, dicts, lists and tuples
+    """
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
         return {f.name: to_plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
     if isinstance(value, dict):

@@ -60,6 +60,7 @@ def parse_value(text: str) -> Any:
     ``"0.001"``, ``"1e-3"`` -> float; ``"[64, 64]"`` -> list; ``"{a: 1}"`` -> dict;
     ``"(1, 'episode')"`` -> tuple; ``"dict(net_arch=[64, 64])"`` -> dict; ``"normal"`` -> str.
 
+    :param text: the value as typed after ``key:``
     :raises UsageError: when the text is not valid yml (e.g. an unclosed bracket)
     """
     try:
@@ -100,6 +101,9 @@ def parse_key_values(items: list[str], flag: str) -> dict[str, Any]:
 def set_dotted(mapping: dict[str, Any], dotted_key: str, value: Any) -> None:
     """``set_dotted(d, "a.b", 1)`` sets ``d["a"]["b"] = 1``, creating inner dicts as needed.
 
+    :param mapping: the dict to change in place
+    :param dotted_key: ``"a.b.c"``
+    :param value: the new value
     :raises UsageError: when a parent key holds a non-mapping value
     """
     *parents, last = dotted_key.split(".")
@@ -116,7 +120,11 @@ def set_dotted(mapping: dict[str, Any], dotted_key: str, value: Any) -> None:
 
 
 def deep_merge(base: dict[str, Any], override: dict[str, Any]) -> dict[str, Any]:
-    """A copy of ``base`` where mappings in ``override`` are merged key by key, other values replace."""
+    """A copy of ``base`` where mappings in ``override`` are merged key by key, other values replace.
+
+    :param base: the original mapping (not changed)
+    :param override: the values that win
+    """
     merged = dict(base)
     for key, value in override.items():
         if isinstance(value, dict) and isinstance(merged.get(key), dict):
