@@ -126,10 +126,21 @@ def resolve_policy_kwargs(policy_kwargs: dict[str, Any]) -> dict[str, Any]:
     return resolved
 
 
-def _algo_arguments(config: ExperimentConfig, n_actions: int) -> dict[str, Any]:
+#: constructor arguments SB3 passes itself to the replay buffer and to the policy
+_BUFFER_SET_BY_SB3 = ("buffer_size", "observation_space", "action_space", "env", "device", "n_envs", "optimize_memory_usage")
+_POLICY_SET_BY_SB3 = ("observation_space", "action_space", "lr_schedule")
+
+
+def _algo_arguments(config: ExperimentConfig, algo_class: type, n_actions: int) -> dict[str, Any]:
     buffer_class = resolve_dotted(config.replay_buffer_class, "replay_buffer_class")
     if not (isinstance(buffer_class, type) and issubclass(buffer_class, DRAGBuffer)):
         raise UsageError(f"replay_buffer_class must be sb3_drag.DRAGBuffer or a subclass, got {config.replay_buffer_class!r}")
+    check_keys("replay_buffer_kwargs", config.replay_buffer_kwargs, keyword_parameters(buffer_class, _BUFFER_SET_BY_SB3))
+    policy = _policy(config)
+    policy_class = algo_class.policy_aliases.get(policy, policy) if isinstance(policy, str) else policy  # type: ignore[attr-defined]
+    if isinstance(policy_class, str):
+        raise UsageError(f"policy: unknown policy {policy!r} for {algo_class.__name__}; use MultiInputPolicy or a dotted class")
+    check_keys("policy_kwargs", config.policy_kwargs, keyword_parameters(policy_class, _POLICY_SET_BY_SB3))
     return {
         **config.algo_kwargs,
         "replay_buffer_class": buffer_class,
@@ -206,7 +217,7 @@ def build_training(
         representation = load_agent_representation(Path(trained_agent), config, device)
     latent_env, monitor, eval_env = build_envs(config, env_id, seed, representation)
     algo_class = resolve_dotted(ALGO_CLASSES[algo], "--algo")
-    arguments = _algo_arguments(config, int(np.prod(monitor.action_space.shape)))
+    arguments = _algo_arguments(config, algo_class, int(np.prod(monitor.action_space.shape)))
     if trained_agent is None:
         with user_errors("algorithm settings"):
             model = algo_class(_policy(config), monitor, seed=seed, device=device, verbose=verbose, **arguments)
