@@ -68,22 +68,22 @@ def run_sweep(args: argparse.Namespace, command: str) -> int:
         print(_plan_line(trial))
     if args.dry_run:
         for trial in todo:
-            flags = train_command(trial, trial_state(trial), max(1, int(resources["cpu"])), "cpu")[4:]
+            flags = train_command(trial, trial_state(trial), max(1, int(resources["cpu"])), "cpu")[3:]
             print(shlex.join(["python", "train.py", *flags]))
         return 0
     if todo:
         ray_tune.require_ray()
     _write_sweep_file(spec, trials, args.sweep_file, command)
-    failed: list[str] = []
     if todo:
         ray_tune.init_ray(args.address, args.num_cpus, args.temp_dir)
         try:
-            failed = ray_tune.run_trials(spec, todo, resources)
+            ray_tune.run_trials(spec, todo, resources)
         finally:
             ray_tune.require_ray().shutdown()
     print(f"report: {write_report(spec.out)}")
-    if failed:
-        print(f"sweep {spec.name}: {len(failed)} trial(s) failed after their retries: {', '.join(failed)} "
+    unfinished = [t.name for t in todo if trial_state(t).status != "finished"]  # failed after retries, or interrupted
+    if unfinished:
+        print(f"sweep {spec.name}: {len(unfinished)} trial(s) unfinished: {', '.join(unfinished)} "
               f"(logs in {spec.out / 'logs'}); run the same command again to resume them", file=sys.stderr)  # fmt: skip
         return 1
     return 0

@@ -82,8 +82,12 @@ def check_feasible(resources: dict[str, float]) -> None:
             )
 
 
-def run_trials(spec: SweepSpec, trials: Sequence[Trial], resources: dict[str, float]) -> list[str]:
-    """Run ``trials`` on the connected Ray instance with Ray Tune; returns the names of the failed ones.
+def run_trials(spec: SweepSpec, trials: Sequence[Trial], resources: dict[str, float]) -> None:
+    """Run ``trials`` on the connected Ray instance with Ray Tune, until each finished or failed ``max_failures + 1`` times.
+
+    Ray ends a trial's train.py process together with its worker (Ray cleans up a worker's child
+    processes and process group when it exits), so an interrupted sweep leaves nothing running;
+    re-running it resumes the trials from their last checkpoint.
 
     :param spec: the sweep (name, output folder, ``max_failures``)
     :param trials: the trials to run (finished ones are skipped by the trainable too)
@@ -110,5 +114,4 @@ def run_trials(spec: SweepSpec, trials: Sequence[Trial], resources: dict[str, fl
             verbose=1,
         ),
     )
-    results = tuner.fit()
-    return sorted(result.config["trial"] for result in results if result.error is not None)
+    tuner.fit()

@@ -208,10 +208,10 @@ class SweepSpec:
             check_env_id(env)
             config = load_experiment_config(conf_file, env, algo, variant.method, self._overrides(variant))
         except UsageError as e:
+            params = " ".join(_key_values(self._overrides(variant).hyperparams)) or "none"
             raise ValueError(
-                f"sweep {self.name!r}: variant {variant.name!r} (method {variant.method}, -params "
-                f"{' '.join(_key_values(variant.hyperparams)) or 'none'}) on {env} with {algo}: {e}; "
-                "fix the sweep file (a λ = ∞ variant is method: rig)"
+                f"sweep {self.name!r}: variant {variant.name!r} (method {variant.method}, -params {params}) on {env} "
+                f"with {algo}: {e}; fix the sweep file"
             ) from e
         return config.n_timesteps
 

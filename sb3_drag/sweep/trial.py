@@ -107,11 +107,14 @@ def trial_state(trial: Trial) -> TrialState:
     return TrialState("resume", run_dir, step)
 
 
+#: ``python -c`` program that runs train.py's ``main`` (works wherever sb3_drag is installed, repository or not)
+TRAIN_PY = "import sys; from sb3_drag.cli import main; sys.exit(main())"
+
+
 def train_command(trial: Trial, state: TrialState, num_threads: int, device: str) -> list[str]:
     """The command of the trial's next attempt: a new run, or ``--resume`` of its run folder.
 
-    It runs train.py through :mod:`sb3_drag.sweep.child`, which stops it (with a checkpoint)
-    when the process that started it dies.
+    ``python -c TRAIN_PY FLAGS`` is ``python train.py FLAGS``.
     """
     if state.status == "resume":
         assert state.run_dir is not None, "a resumable trial has a run folder"
@@ -119,7 +122,7 @@ def train_command(trial: Trial, state: TrialState, num_threads: int, device: str
     else:
         flags = list(trial.train_flags)
     flags += ["--save-freq", str(trial.save_freq), "--num-threads", str(num_threads), "--device", device, "--verbose", "0"]
-    return [sys.executable, "-m", "sb3_drag.sweep.child", str(os.getpid()), *flags]
+    return [sys.executable, "-c", TRAIN_PY, *flags]
 
 
 def read_record(trial: Trial) -> dict[str, Any]:
