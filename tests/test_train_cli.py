@@ -228,6 +228,8 @@ def test_trained_agent_continues_in_a_new_run(finished_run: Path, tmp_path: Path
     before, after = Representation.load(finished_run / "representation.pt"), Representation.load(run / "representation.pt")
     assert after.n_phases == before.n_phases + 1  # the encoder kept training from the agent's
     assert yaml.safe_load((run / ENV_NAME / "args.yml").read_text())["trained_agent"] == str(agent)
+    with np.load(run / "evaluations.npz") as data:  # shorter than --eval-freq: one evaluation at the end
+        np.testing.assert_array_equal(data["timesteps"], [600])
 
 
 # --- bad input: exit code 2, one line on stderr, nothing written ----------------------------------

@@ -239,9 +239,10 @@ def _summary(plan: Plan, paths: RunPaths, steps: int, seconds: float, stop: Stop
 
 
 def _final_evaluation(eval_callback: CoverageEvalCallback | None, step: int) -> None:
-    """Evaluate at the last step unless the schedule just did (after the final checkpoint, which
-    stays exactly where an uninterrupted run would be)."""
-    if eval_callback is not None and eval_callback.timesteps[-1:] != [step]:
+    """Evaluate at the last step when the run was shorter than ``eval_freq`` (so that every run has
+    an ``evaluations.npz`` and a final coverage; longer runs keep rl-zoo's grid of evaluations).
+    It comes after the final checkpoint, which stays where an uninterrupted run would be."""
+    if eval_callback is not None and not eval_callback.timesteps:
         eval_callback.num_timesteps = step
         eval_callback.evaluate()
 
