@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 import shutil
@@ -9,6 +10,7 @@ import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -193,6 +195,20 @@ def test_dry_run_prints_every_trial_and_writes_nothing(tmp_path: Path, tiny_conf
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.parametrize(
+    ("flags", "match"),
+    [
+        (["--address", "auto", "--num-cpus", "2"], "size a local Ray instance; drop them with --address"),
+        (["--num-cpus", "0"], "--num-cpus must be >= 1"),
+        (["--resources-per-trial", "gpu"], "malformed item 'gpu'"),
+    ],
+)
+def test_cli_rejects_bad_flags(flags: list[str], match: str, tmp_path: Path, tiny_conf: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    sweep = write_sweep(tmp_path / "s.yml", envs=[MAZE1], methods=["rig"], seeds=1, conf_file=str(tiny_conf), out=str(tmp_path / "out"))
+    assert sweep_main([str(sweep), *flags]) == 2
+    assert match in capsys.readouterr().err and not (tmp_path / "out").exists()
+
+
 def test_report_of_a_folder_without_sweep(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert sweep_main(["report", str(tmp_path)]) == 2
     assert "is not a sweep output folder" in capsys.readouterr().err
@@ -212,8 +228,16 @@ def test_run_trial_skips_a_finished_run_and_resumes_a_longer_budget(tmp_path: Pa
     assert yaml.safe_load((run_dir / DONE_MARKER).read_text())["step"] == 304
     final_model = run_dir / "sb3_drag-PixelMaze1-v0.zip"
     stamp = final_model.stat().st_mtime_ns
-    # again: skipped, nothing launched
-    assert run_trial(trial)["status"] == "skipped"
+    # again, while another process holds the trial's lock: it waits for it, then skips (nothing launched)
+    results: list[dict[str, Any]] = []
+    with open(trial_file(trial, ".lock"), "a+") as held:
+        fcntl.flock(held, fcntl.LOCK_EX)
+        waiting = threading.Thread(target=lambda: results.append(run_trial(trial, report=reports.append)))
+        waiting.start()
+        time.sleep(1.0)
+        assert waiting.is_alive() and reports[-1] == {"status": "waiting"}
+    waiting.join(timeout=60)
+    assert results == [{"status": "skipped", "timesteps": 304, "run_dir": str(run_dir)}]
     assert final_model.stat().st_mtime_ns == stamp and len(read_record(trial)["attempts"]) == 1
     # a longer budget for the same trial: resumed from its last checkpoint, in the same run folder
     longer = Trial.from_dict({**trial.to_dict(), "n_timesteps": 600, "keep_checkpoints": False})

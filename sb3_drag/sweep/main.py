@@ -59,6 +59,10 @@ def run_sweep(args: argparse.Namespace, command: str) -> int:
     """Plan the sweep (every check first), run the unfinished trials on Ray Tune, write the report."""
     from sb3_drag.sweep import ray_tune
 
+    if args.address is not None and (args.num_cpus is not None or args.temp_dir is not None):
+        raise ValueError("--num-cpus and --temp-dir size a local Ray instance; drop them with --address (the cluster has its own)")
+    if args.num_cpus is not None and args.num_cpus < 1:
+        raise ValueError(f"--num-cpus must be >= 1, got {args.num_cpus}")
     spec = load_sweep(args.sweep_file, out=args.out)
     resources = parse_resources(args.resources_per_trial) if args.resources_per_trial else spec.resources_per_trial
     trials = spec.trials()

@@ -54,13 +54,11 @@ def init_ray(address: str | None, num_cpus: int | None = None, temp_dir: str | N
     :param address: an existing cluster, ``None`` for a local instance
     :param num_cpus: CPUs of the local instance (default: all the machine's)
     :param temp_dir: root of the local instance's temporary files (default: Ray's)
-    :raises ValueError: ``num_cpus`` or ``temp_dir`` given with an address
     """
     ray = require_ray()
     quiet = {"logging_level": logging.WARNING, "log_to_driver": True}
     if address is not None:
-        if num_cpus is not None or temp_dir is not None:
-            raise ValueError("--num-cpus and --temp-dir size a local Ray instance; drop them with --address (the cluster has its own)")
+        assert num_cpus is None and temp_dir is None, "num_cpus and temp_dir size a local instance"
         ray.init(address=address, **quiet)
         return
     ray.init(num_cpus=num_cpus or os.cpu_count(), include_dashboard=False, _temp_dir=temp_dir, **quiet)
