@@ -24,7 +24,7 @@ from sb3_drag.cli.arguments import parse_args
 from sb3_drag.cli.checkpoint import latest_checkpoint_step
 from sb3_drag.cli.config import ZOO_CONFIGS
 from sb3_drag.cli.values import parse_value
-from sb3_drag.sweep import load_sweep, parse_sweep, run_trial, trial_state
+from sb3_drag.sweep import TrialError, TrialState, load_sweep, parse_sweep, run_trial, trial_state
 from sb3_drag.sweep.main import main as sweep_main
 from sb3_drag.sweep.ray_tune import require_ray
 from sb3_drag.sweep.spec import Trial, format_value, parse_resources
@@ -217,19 +217,29 @@ def test_report_of_a_folder_without_sweep(tmp_path: Path, capsys: pytest.Capture
 # --- one trial on disk, without Ray ------------------------------------------------------------
 
 
-def test_run_trial_skips_a_finished_run_and_resumes_a_longer_budget(tmp_path: Path, tiny_conf: Path) -> None:
-    spec = parse_sweep({"envs": [MAZE1], "methods": ["drag"], "seeds": [7], "save_freq": 100, "conf_file": str(tiny_conf)}, "one", tmp_path / "out")
-    (trial,) = spec.trials()
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Trial]:
+    """A one-trial sweep file and its trial, run to the end by ``run_trial`` (a real train.py run)."""
+    folder = tmp_path_factory.mktemp("one")
+    conf = folder / "tiny.yml"
+    conf.write_text(yaml.safe_dump(TINY_CONFIG))
+    sweep = write_sweep(folder / "one.yml", envs=[MAZE1], methods=["drag"], seeds=[7], save_freq=100, conf_file=str(conf), out=str(folder / "out"))
+    (trial,) = load_sweep(sweep).trials()
     assert trial_state(trial).status == "new"
-    reports: list[dict[str, Any]] = []
-    result = run_trial(trial, report=reports.append)
+    result = run_trial(trial)
+    assert result == {"status": "finished", "timesteps": 304, "run_dir": str(find_run_dir(trial))}  # 300 rounded up to train_freq 8
+    return sweep, trial
+
+
+def test_run_trial_skips_a_finished_run_and_resumes_a_longer_budget(finished: tuple[Path, Trial], tmp_path: Path) -> None:
+    _, trial = finished
     run_dir = find_run_dir(trial)
-    assert result == {"status": "finished", "timesteps": 304, "run_dir": str(run_dir)}  # 300 rounded up to train_freq 8
-    assert yaml.safe_load((run_dir / DONE_MARKER).read_text())["step"] == 304
+    assert run_dir is not None and yaml.safe_load((run_dir / DONE_MARKER).read_text())["step"] == 304
     final_model = run_dir / "sb3_drag-PixelMaze1-v0.zip"
     stamp = final_model.stat().st_mtime_ns
     # again, while another process holds the trial's lock: it waits for it, then skips (nothing launched)
     results: list[dict[str, Any]] = []
+    reports: list[dict[str, Any]] = []
     with open(trial_file(trial, ".lock"), "a+") as held:
         fcntl.flock(held, fcntl.LOCK_EX)
         waiting = threading.Thread(target=lambda: results.append(run_trial(trial, report=reports.append)))
@@ -241,7 +251,7 @@ def test_run_trial_skips_a_finished_run_and_resumes_a_longer_budget(tmp_path: Pa
     assert final_model.stat().st_mtime_ns == stamp and len(read_record(trial)["attempts"]) == 1
     # a longer budget for the same trial: resumed from its last checkpoint, in the same run folder
     longer = Trial.from_dict({**trial.to_dict(), "n_timesteps": 600, "keep_checkpoints": False})
-    assert trial_state(longer).status == "resume" and trial_state(longer).step == 304
+    assert trial_state(longer) == TrialState("resume", run_dir, 304)
     assert run_trial(longer)["status"] == "finished"
     attempts = read_record(longer)["attempts"]
     assert [(a["start_step"], a["end_step"], a["returncode"]) for a in attempts] == [(0, 304, 0), (304, 600, 0)]
@@ -250,10 +260,37 @@ def test_run_trial_skips_a_finished_run_and_resumes_a_longer_budget(tmp_path: Pa
     with np.load(run_dir / "evaluations.npz") as data:  # one history across both attempts, none repeated
         steps = list(data["timesteps"])
         assert steps == sorted(set(steps)) and {150, 300, 450, 600} <= set(steps)
-    # keep_checkpoints: false -> the checkpoint is gone, the marker still says finished
-    assert not (run_dir / "checkpoints").exists() and trial_state(longer).status == "finished"
-    (run_dir / DONE_MARKER).unlink()  # a run folder with neither marker nor checkpoint is started over
-    assert trial_state(longer).status == "restart"
+    # keep_checkpoints: false -> the checkpoint is gone, the marker still says finished ...
+    assert not (run_dir / "checkpoints").exists() and trial_state(longer) == TrialState("finished", run_dir, 600)
+    # ... but such a run cannot be extended any more
+    blocked = Trial.from_dict({**longer.to_dict(), "n_timesteps": 900})
+    assert trial_state(blocked) == TrialState("blocked", run_dir, 600)
+    with pytest.raises(TrialError, match="cannot be extended; lower n_timesteps, or move"):
+        run_trial(blocked)
+    # a run folder with neither marker nor checkpoint (a crash before the first one) is started over
+    copy = tmp_path / "runs" / "td3" / run_dir.name
+    shutil.copytree(run_dir, copy)
+    (copy / DONE_MARKER).unlink()
+    assert trial_state(Trial.from_dict({**trial.to_dict(), "log_folder": str(tmp_path / "runs")})) == TrialState("restart", copy, None)
+
+
+def test_relaunching_a_finished_sweep_needs_no_ray_and_writes_the_report(
+    finished: tuple[Path, Trial], monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    sweep, trial = finished
+    monkeypatch.setitem(sys.modules, "ray", None)  # nothing to run: Ray is not even imported
+    assert sweep_main([str(sweep)]) == 0
+    assert f"{trial.name}: finished: skipped" in capsys.readouterr().out
+    out = Path(trial.out)
+    report = (out / "report.md").read_text()
+    assert "1 of 1 trials finished" in report and "| PixelMaze1-v0 | drag | 1/1 |" in report
+    (row,) = json.loads((out / "results.json").read_text())
+    with np.load(find_run_dir(trial) / "evaluations.npz") as data:
+        assert row["final_coverage"] == pytest.approx(data["successes"][-1].mean())
+        assert row["best_coverage"] == pytest.approx(data["successes"].mean(axis=1).max())
+    # the variants are plain methods: exactly python -m sb3_drag.plots's figures
+    for name in ("coverage", "latent_map_PixelMaze1-v0_drag", "weight_map_PixelMaze1-v0", "prior_samples_PixelMaze1-v0"):
+        assert (out / "plots" / f"{name}.png").is_file() and f"plots/{name}.png" in report
 
 
 # --- Ray Tune: a killed trial is retried / resumed, finished ones are skipped ------------------
@@ -296,12 +333,13 @@ def kill_after_checkpoint(sweep: subprocess.Popen[str], trial: Trial, above: int
 @pytest.mark.slow
 def test_ray_sweep_resumes_a_killed_trial_and_skips_finished_ones(tmp_path: Path, tiny_conf: Path, ray_temp_dir: Path) -> None:
     entries = {
-        "name": "tiny", "out": str(tmp_path / "out"), "envs": [MAZE1], "methods": ["rig", "drag"], "seeds": 2,
+        "name": "tiny", "out": str(tmp_path / "out"), "envs": [MAZE1], "methods": ["rig"], "seeds": 2,
+        "variants": [{"method": "drag", "hyperparams": {"representation.lam": 10}}],
         "n_timesteps": 1000, "eval_freq": 250, "save_freq": 200, "conf_file": str(tiny_conf), "max_failures": 0,
     }  # fmt: skip
     sweep = write_sweep(tmp_path / "tiny_sweep.yml", **entries)
     trials = {t.name: t for t in load_sweep(sweep).trials()}
-    victim = trials["sb3_drag-PixelMaze1-v0__drag__td3__0"]
+    victim = trials["sb3_drag-PixelMaze1-v0__drag_lam10__td3__0"]
     others = [t for name, t in trials.items() if name != victim.name]
 
     # 1st launch, no retries: the killed trial fails, the three others finish
@@ -313,12 +351,12 @@ def test_ray_sweep_resumes_a_killed_trial_and_skips_finished_ones(tmp_path: Path
     assert any(ray_temp_dir.iterdir())  # the local Ray instance lived there
     assert trial_state(victim).status == "resume" and trial_state(victim).step == killed_at
     assert [a["returncode"] for a in read_record(victim)["attempts"]] == [-signal.SIGKILL]
-    finished = {}
+    done = {}
     for trial in others:
         state = trial_state(trial)
         assert state.status == "finished" and state.step is not None and state.step >= 1000
         assert [a["returncode"] for a in read_record(trial)["attempts"]] == [0]
-        finished[trial.name] = (state.run_dir, (state.run_dir / DONE_MARKER).stat().st_mtime_ns)
+        done[trial.name] = (state.run_dir, (state.run_dir / DONE_MARKER).stat().st_mtime_ns)
 
     # 2nd launch with one retry: the killed trial resumes; killed again, Ray Tune retries it from its new checkpoint
     write_sweep(sweep, **{**entries, "max_failures": 1})
@@ -328,7 +366,7 @@ def test_ray_sweep_resumes_a_killed_trial_and_skips_finished_ones(tmp_path: Path
     assert second.returncode == 0, output
     assert f"{victim.name}: resume from step {killed_at}" in output and output.count("finished: skipped") == 3
     for trial in others:  # skipped: not launched, files untouched
-        run_dir, stamp = finished[trial.name]
+        run_dir, stamp = done[trial.name]
         assert trial_state(trial).run_dir == run_dir and (run_dir / DONE_MARKER).stat().st_mtime_ns == stamp
         assert len(read_record(trial)["attempts"]) == 1
         assert len((run_dir / "sb3_drag-PixelMaze1-v0" / "command.txt").read_text().splitlines()) == 1
@@ -339,8 +377,10 @@ def test_ray_sweep_resumes_a_killed_trial_and_skips_finished_ones(tmp_path: Path
     assert len(list((Path(victim.log_folder) / "td3").glob("sb3_drag-PixelMaze1-v0_*"))) == 2  # its run folder, and seed 1's
     commands = (state.run_dir / "sb3_drag-PixelMaze1-v0" / "command.txt").read_text().splitlines()
     assert len(commands) == 3 and all(f"--resume {state.run_dir}" in c for c in commands[1:])
+    config = yaml.safe_load((state.run_dir / "sb3_drag-PixelMaze1-v0" / "config.yml").read_text())
+    assert config["representation"]["method"] == "drag" and config["representation"]["lam"] == 10
     # the resumed run evaluated at the same steps as an uninterrupted one
-    uninterrupted = finished["sb3_drag-PixelMaze1-v0__drag__td3__1"][0]
+    uninterrupted = done["sb3_drag-PixelMaze1-v0__drag_lam10__td3__1"][0]
     with np.load(state.run_dir / "evaluations.npz") as resumed, np.load(uninterrupted / "evaluations.npz") as whole:
         np.testing.assert_array_equal(resumed["timesteps"], whole["timesteps"])
         assert {250, 500, 750, 1000} <= set(resumed["timesteps"])
@@ -352,4 +392,6 @@ def test_ray_sweep_resumes_a_killed_trial_and_skips_finished_ones(tmp_path: Path
     for name, trial in trials.items():
         with np.load(trial_state(trial).run_dir / "evaluations.npz") as data:
             assert rows[name]["final_coverage"] == pytest.approx(data["successes"][-1].mean())
-    assert (out / "plots" / "coverage.png").is_file()
+    # a hyperparameter variant: coverage and aggregates compare the variants, each variant has its own figures
+    for name in ("coverage", "aggregates", "rig/latent_map_PixelMaze1-v0_rig", "drag_lam10/latent_map_PixelMaze1-v0_drag"):
+        assert (out / "plots" / f"{name}.png").is_file(), name

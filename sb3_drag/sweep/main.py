@@ -12,7 +12,7 @@ from pathlib import Path
 from sb3_drag.cli.run_folder import write_text_atomic
 from sb3_drag.sweep.report import SWEEP_FILE, write_report
 from sb3_drag.sweep.spec import SweepSpec, Trial, load_sweep, parse_resources
-from sb3_drag.sweep.trial import train_command, trial_state
+from sb3_drag.sweep.trial import TrialState, blocked_message, train_command, trial_state
 
 USAGE_EXIT_CODE = 2
 
@@ -37,8 +37,7 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _plan_line(trial: Trial) -> str:
-    state = trial_state(trial)
+def _plan_line(trial: Trial, state: TrialState) -> str:
     where = {"new": "new run", "restart": "new run (its folder has no checkpoint)", "finished": "finished: skipped"}
     return f"  {trial.name}: " + (f"resume from step {state.step}" if state.status == "resume" else where[state.status])
 
@@ -66,13 +65,17 @@ def run_sweep(args: argparse.Namespace, command: str) -> int:
     spec = load_sweep(args.sweep_file, out=args.out)
     resources = parse_resources(args.resources_per_trial) if args.resources_per_trial else spec.resources_per_trial
     trials = spec.trials()
-    todo = [t for t in trials if trial_state(t).status != "finished"]
+    states = {t.name: trial_state(t) for t in trials}
+    blocked = [blocked_message(t, states[t.name]) for t in trials if states[t.name].status == "blocked"]
+    if blocked:
+        raise ValueError("; ".join(blocked))
+    todo = [t for t in trials if states[t.name].status != "finished"]
     print(f"sweep {spec.name}: {len(trials)} trials, {len(trials) - len(todo)} finished, {len(todo)} to run; output {spec.out}")
     for trial in trials:
-        print(_plan_line(trial))
+        print(_plan_line(trial, states[trial.name]))
     if args.dry_run:
         for trial in todo:
-            flags = train_command(trial, trial_state(trial), max(1, int(resources["cpu"])), "cpu")[3:]
+            flags = train_command(trial, states[trial.name], max(1, int(resources["cpu"])), "cpu")[3:]
             print(shlex.join(["python", "train.py", *flags]))
         return 0
     if todo:

@@ -48,7 +48,8 @@ def collect(out: Path) -> tuple[list[dict[str, Any]], list[plots.Run]]:
 
     :param out: the sweep output folder
     """
-    trials = [Trial.from_dict(t) for t in read_sweep(out)["trials"]]
+    root = out.absolute()  # the folder may have moved since the sweep ran: rebase the trials' paths on it
+    trials = [Trial.from_dict({**t, "out": str(root), "log_folder": str(root / "runs" / t["variant"])}) for t in read_sweep(out)["trials"]]
     algos = {t.algo for t in trials}
     rows, runs = [], []
     for trial in trials:
@@ -59,7 +60,7 @@ def collect(out: Path) -> tuple[list[dict[str, Any]], list[plots.Run]]:
             "env": trial.env, "seed": trial.seed, "status": state.status, "step": state.step,
             "n_timesteps": trial.n_timesteps, "attempts": len(attempts),
             "wall_s": float(sum(a["wall_s"] for a in attempts)),
-            "run_dir": None if state.run_dir is None else str(state.run_dir.relative_to(out.absolute())),
+            "run_dir": None if state.run_dir is None else str(state.run_dir.relative_to(root)),
             "final_coverage": float("nan"), "last_evals_coverage": float("nan"), "best_coverage": float("nan"),
         }  # fmt: skip
         if state.run_dir is not None and (state.run_dir / plots.EVALUATIONS_FILE).is_file():

@@ -174,7 +174,10 @@ class SweepSpec:
         :raises ValueError: naming the variant, env and algo whose configuration train.py would reject
         """
         for module in self.gym_packages:
-            importlib.import_module(module)
+            try:
+                importlib.import_module(module)
+            except ImportError as e:
+                raise ValueError(f"gym_packages: cannot import {module!r} ({e}); install it or fix the name") from e
         trials = []
         for algo, env, variant in itertools.product(self.algos, self.envs, self.variants):
             n_timesteps = self._check_run(algo, env, variant)

@@ -51,7 +51,9 @@ class TrialState:
     """Where a trial stands on disk.
 
     :param status: ``"new"`` (no run folder), ``"restart"`` (a run folder without checkpoint,
-        removed before a new run), ``"resume"`` (from its last checkpoint) or ``"finished"``
+        removed before a new run), ``"resume"`` (from its last checkpoint), ``"finished"``, or
+        ``"blocked"`` (finished for a smaller ``n_timesteps`` and its checkpoint removed by
+        ``keep_checkpoints: false``: it cannot be extended)
     :param run_dir: the run folder, ``None`` for ``"new"``
     :param step: the checkpoint (or finished) step, ``None`` without one
     """
@@ -102,6 +104,8 @@ def trial_state(trial: Trial) -> TrialState:
     best = max((s for s in (done_step, step) if s is not None), default=None)
     if best is not None and best >= trial.n_timesteps:
         return TrialState("finished", run_dir, best)
+    if step is None and done_step is not None:
+        return TrialState("blocked", run_dir, done_step)
     if step is None:
         return TrialState("restart", run_dir, None)
     return TrialState("resume", run_dir, step)
@@ -158,8 +162,19 @@ def _exclusive(trial: Trial, report: Report) -> Iterator[IO[str]]:
         yield lock  # closing the file releases the lock (once train.py, which shares it, has exited)
 
 
+def blocked_message(trial: Trial, state: TrialState) -> str:
+    """Why a ``"blocked"`` trial cannot run, and what to do."""
+    return (
+        f"trial {trial.name}: its run finished at step {state.step} < n_timesteps {trial.n_timesteps} and its checkpoint "
+        f"was removed (keep_checkpoints: false), so it cannot be extended; lower n_timesteps, or move {state.run_dir} "
+        "out of the sweep's folder to train it again from scratch"
+    )
+
+
 def _finish(trial: Trial, run_dir: Path, step: int, record: dict[str, Any]) -> dict[str, Any]:
-    write_yaml(run_dir / DONE_MARKER, {"step": step, "n_timesteps": trial.n_timesteps, "trial": trial.name})
+    marker = run_dir / DONE_MARKER
+    if not marker.is_file() or read_yaml(marker).get("step") != step:
+        write_yaml(marker, {"step": step, "n_timesteps": trial.n_timesteps, "trial": trial.name})
     if not trial.keep_checkpoints:
         shutil.rmtree(run_dir / "checkpoints", ignore_errors=True)
     record.update(status="finished", run_dir=str(run_dir))
@@ -209,6 +224,8 @@ def run_trial(trial: Trial, num_threads: int = 1, device: str = "cpu", report: R
         if state.status == "finished":
             assert state.run_dir is not None and state.step is not None, "a finished trial has a run folder and step"
             return {**_finish(trial, state.run_dir, state.step, record), "status": "skipped"}
+        if state.status == "blocked":
+            raise TrialError(blocked_message(trial, state))
         if state.status == "restart":  # no checkpoint to resume: its partial logs would duplicate the new run's
             assert state.run_dir is not None, "a trial to restart has a run folder"
             shutil.rmtree(state.run_dir)
