@@ -117,7 +117,8 @@ def test_shipped_configs_load_for_every_method(algo: str, method: str) -> None:
         assert config.representation_schedule == RepresentationSchedule(every=5000, until=300_000, every_after=10_000)
         assert (rep.beta, rep.tau, rep.n_importance_samples, rep.train_size, rep.batch_size) == (2.0, 0.05, 1, 1000, 100)
         if method == "drag":
-            assert (rep.lam, rep.weighter_lr) == (100.0, 2e-6)
+            # the paper's 2e-6 at the paper scale; the cpu scale has ~200x fewer weighter steps
+            assert (rep.lam, rep.weighter_lr) == (100.0, 2e-6 if algo == "tqc" else 1e-4)
         if method == "skewfit":
             assert rep.alpha == -1.0
 
@@ -132,7 +133,7 @@ def test_tqc_config_is_the_paper_scale_and_td3_the_cpu_scale() -> None:
     rep = tqc.representation
     assert (rep.image_size, rep.channels, rep.dense, rep.n_epochs) == (82, (32, 64, 128, 256), (512, 128), 50)
     td3 = load_experiment_config(REPO / "zoo_configs" / "td3.yml", ENV_ID, "td3", "drag")
-    assert td3.representation.image_size == 48 and td3.representation.channels == (16, 32, 64)
+    assert td3.representation.image_size == 48 and td3.representation.channels == (32, 64, 128)
     assert td3.algo_kwargs["batch_size"] == 256 and td3.policy_kwargs["net_arch"] == [256, 256]
     assert (td3.algo_kwargs["train_freq"], td3.algo_kwargs["gradient_steps"]) == (4, 2)
     assert td3.algo_kwargs["buffer_size"] >= td3.n_timesteps

@@ -39,8 +39,8 @@ default: &default
   representation: &representation
     image_size: 48
     latent_dim: 2                # paper Table 1: 2 for the mazes
-    channels: [16, 32, 64]       # paper: [32, 64, 128, 256] at 82 px
-    dense: [256, 128]            # paper: [512, 128]
+    channels: [32, 64, 128]      # paper: [32, 64, 128, 256] at 82 px; 16-32-64 collapses to the prior at 48 px
+    dense: [256]                 # paper: [512, 128]
     beta: 2.0
     likelihood: bernoulli
     n_importance_samples: 1      # M
@@ -74,7 +74,7 @@ default: &default
     drag:
       representation:
         lam: 100.0               # paper App. D.3.1 (λ for log-likelihoods summed over pixels)
-        weighter_lr: 2.0e-6      # paper Table 1
+        weighter_lr: 1.0e-4      # paper 2e-6 over ~200x more weighter steps (4M steps, 50 epochs); see docs
 
 sb3_drag/PixelReachHardWalls-v0:
   <<: *default

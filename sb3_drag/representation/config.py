@@ -31,9 +31,10 @@ class RepresentationConfig:
     #: latent dimension d [2 for the mazes, 3 for the arm]
     latent_dim: int = 2
     #: conv channels of the VAE encoder and of the DRAG weighter [32, 64, 128, 256]
-    channels: tuple[int, ...] = (16, 32, 64)
+    #: (at 48 px, 16-32-64 with dense 256-128 collapsed to the prior in our runs)
+    channels: tuple[int, ...] = (32, 64, 128)
     #: dense layers after the convs, encoder and weighter [512, 128]
-    dense: tuple[int, ...] = (256, 128)
+    dense: tuple[int, ...] = (256,)
     #: weight β of the KL term of the VAE loss [2]
     beta: float = 2.0
     #: pixel likelihood, "bernoulli" (summed BCE) or "gaussian" [bernoulli]
@@ -50,8 +51,9 @@ class RepresentationConfig:
     n_importance_samples: int = 1
     #: Adam learning rate of the VAE [1e-3]
     vae_lr: float = 1e-3
-    #: Adam learning rate of the DRAG weighter [2e-6]
-    weighter_lr: float = 2e-6
+    #: Adam learning rate of the DRAG weighter [2e-6]; the cpu scale makes ~200x fewer weighter
+    #: steps (10 epochs, ~1/40 of the phases), so its default is larger
+    weighter_lr: float = 1e-4
     #: EMA rate τ of the delayed encoder, Eq. (6); 1 = no smoothing [0.05]
     tau: float = 0.05
     #: EMA update after every VAE step instead of once per phase [False, see paper-notes §2.4]
@@ -105,8 +107,9 @@ class RepresentationConfig:
 
     @classmethod
     def paper(cls, **overrides: Any) -> RepresentationConfig:
-        """The paper's scale: 82 px, channels 32-64-128-256, dense 512-128, 50 epochs (Table 1)."""
-        values: dict[str, Any] = {"image_size": 82, "channels": (32, 64, 128, 256), "dense": (512, 128), "n_epochs": 50}
+        """The paper's scale: 82 px, channels 32-64-128-256, dense 512-128, 50 epochs, weighter lr 2e-6 (Table 1)."""
+        values: dict[str, Any] = {"image_size": 82, "channels": (32, 64, 128, 256), "dense": (512, 128), "n_epochs": 50,
+                                  "weighter_lr": 2e-6}
         return cls.from_dict({**values, **overrides})
 
     @classmethod
