@@ -98,13 +98,33 @@ class DRAGBuffer(HerReplayBuffer):
 
     # -- run-time links (never pickled) -----------------------------------------------------
     def __getstate__(self) -> dict[str, Any]:
+        """Drops the env links and pickles only the filled part of the frames."""
         state = super().__getstate__()
-        state.pop("latent_env", None)
+        latent_env = state.pop("latent_env", None)
+        if self.pixel_mode:
+            state["frames"] = self.frames[: self.size()]
+            # the next frame of each unfinished episode's last transition, for truncate_last_trajectory
+            state["pending_frames"] = None if latent_env is None else latent_env.current_frames.copy()
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
+        if state.get("pixel_mode"):
+            filled = state["frames"]
+            frames = np.zeros((state["buffer_size"], state["n_envs"], *filled.shape[2:]), dtype=np.uint8)
+            frames[: len(filled)] = filled
+            state["frames"] = frames
         super().__setstate__(state)
         self.latent_env = None
+
+    def truncate_last_trajectory(self) -> None:
+        """Close unfinished episodes (SB3) and keep their last next frame as a terminal frame."""
+        unfinished = np.flatnonzero(self._current_ep_start != self.pos)
+        super().truncate_last_trajectory()
+        pending = getattr(self, "pending_frames", None)
+        if self.pixel_mode and pending is not None:
+            last = (self.pos - 1) % self.buffer_size
+            for env_idx in unfinished:
+                self.terminal_frames[(last, int(env_idx))] = pending[env_idx].copy()
 
     def set_env(self, env: VecEnv) -> None:
         """Attach the env after loading; in pixel mode it must contain the LatentGoalWrapper."""

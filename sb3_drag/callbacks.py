@@ -16,6 +16,9 @@ from sb3_drag.buffer import DRAGBuffer
 from sb3_drag.representation import Representation
 from sb3_drag.wrappers import LatentGoalWrapper
 
+#: k of the trustworthiness logged at evaluation (paper D.2)
+TRUSTWORTHINESS_NEIGHBORS = 5
+
 
 @dataclass(frozen=True)
 class RepresentationSchedule:
@@ -153,7 +156,7 @@ class CoverageEvalCallback(BaseCallback):
     start distribution for the env's horizon T; a goal counts as reached when the **true** state
     comes within the env's ``success_threshold`` at any step. Goals are evaluated in batches of
     ``eval_env.num_envs``. Logs ``eval/success_coverage`` and the trustworthiness (k = 5) of the
-    goal encodings w.r.t. the true states and the pixels; writes rl-zoo's ``evaluations.npz``
+    goal encodings w.r.t. the true states and the pixels (when K > 10); writes rl-zoo's ``evaluations.npz``
     (``timesteps``, ``results``, ``ep_lengths``, ``successes`` per goal, plus ``goal_states``).
 
     :param eval_env: a VecEnv of the *pixel* env (not latent-wrapped); more envs = larger batches
@@ -251,9 +254,10 @@ class CoverageEvalCallback(BaseCallback):
         self.ep_lengths.append(lengths)
         self.last_coverage = coverage
         self.logger.record("eval/success_coverage", coverage)
-        self.logger.record("eval/trustworthiness_states", metrics.trustworthiness(self.goal_states, goal_latents))
-        pixels = self.goal_frames.reshape(self.n_goals, -1).astype(np.float32)
-        self.logger.record("eval/trustworthiness_pixels", metrics.trustworthiness(pixels, goal_latents))
+        if self.n_goals > 2 * TRUSTWORTHINESS_NEIGHBORS:  # scikit-learn needs k < K / 2
+            self.logger.record("eval/trustworthiness_states", metrics.trustworthiness(self.goal_states, goal_latents))
+            pixels = self.goal_frames.reshape(self.n_goals, -1).astype(np.float32)
+            self.logger.record("eval/trustworthiness_pixels", metrics.trustworthiness(pixels, goal_latents))
         if self.log_path is not None:
             self._save_evaluations()
         if coverage > self.best_coverage:

@@ -138,14 +138,33 @@ def test_drop_in_replacement_for_her_on_a_state_goal_env() -> None:
 
 def test_save_and_load_replay_buffer_keeps_frames(tmp_path) -> None:
     rep, env, model = make_agent("drag", n_envs=1)
-    model.learn(300)
+    model.learn(330)  # ends inside an episode
     model.save_replay_buffer(tmp_path / "buffer.pkl")
-    frames = model.replay_buffer.frames[: model.replay_buffer.size()].copy()
+    buffer = model.replay_buffer
+    frames = buffer.frames[: buffer.size()].copy()
+    pending = env.current_frames.copy()
+    # only the filled part of the frames is written (5000 slots, 330 filled)
+    assert (tmp_path / "buffer.pkl").stat().st_size < 0.2 * buffer.frames.nbytes
     _, env2, model2 = make_agent("drag", n_envs=1)
-    model2.load_replay_buffer(tmp_path / "buffer.pkl")
-    np.testing.assert_array_equal(model2.replay_buffer.frames[: len(frames)], frames)
-    assert model2.replay_buffer.representation is env2.representation
-    model2.replay_buffer.sample(32)
+    model2.load_replay_buffer(tmp_path / "buffer.pkl", truncate_last_traj=True)
+    loaded = model2.replay_buffer
+    assert loaded.frames.shape == buffer.frames.shape
+    np.testing.assert_array_equal(loaded.frames[: len(frames)], frames)
+    assert loaded.representation is env2.representation
+    # the truncated episode keeps its last next frame: refreshed latents stay exact
+    np.testing.assert_array_equal(loaded.terminal_frames[(loaded.pos - 1, 0)], pending[0])
+    loaded.refresh_latents()
+    np.testing.assert_allclose(loaded.next_observations["achieved_goal"][loaded.pos - 1, 0],
+                               env2.representation.encode(pending)[0], atol=1e-5)
+    loaded.sample(32)
+
+
+def test_coverage_with_few_goals_skips_trustworthiness(tmp_path) -> None:
+    rep, env, model = make_agent("rig", n_envs=1)
+    eval_venv = make_vec_env(ENV_ID, n_envs=4, seed=100, env_kwargs={"image_size": SIZE})
+    eval_cb = CoverageEvalCallback(eval_venv, rep, n_goals=6, eval_freq=250, log_path=str(tmp_path), verbose=0)
+    model.learn(250, callback=eval_cb)
+    assert np.load(tmp_path / "evaluations.npz")["successes"].shape == (1, 6)
 
 
 def test_buffer_is_not_pickled_into_the_model_zip(tmp_path) -> None:
