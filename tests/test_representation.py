@@ -154,8 +154,8 @@ def test_ema_tau_one_copies_and_tau_moves_exactly_that_fraction() -> None:
         assert torch.equal(p_hat, p)
 
 
-def test_phase_moves_the_delayed_encoder_by_tau_once() -> None:
-    rep = Representation(method="rig", seed=0, **SMALL)
+def test_phase_moves_the_delayed_encoder_by_tau_once_per_phase() -> None:
+    rep = Representation(method="rig", seed=0, ema_per_step=False, **SMALL)
     start = [p.clone() for p in rep.ema_encoder.parameters()]
     rep.train_phase(random_sampler(0))
     for p_hat, p_0, p in zip(rep.ema_encoder.parameters(), start, rep.vae.encoder.parameters()):

@@ -49,7 +49,7 @@ default: &default
     n_importance_samples: 1      # M
     vae_lr: 1.0e-3
     tau: 0.05                    # EMA of the delayed encoder, Eq. (6)
-    ema_per_step: false
+    ema_per_step: true           # Alg. 1 l. 16; per phase (paper scale) lags ~20 phases, more than a cpu run has
     train_size: 1000             # N frames per epoch
     batch_size: 100              # n
     n_epochs: 10                 # paper: 50

@@ -56,8 +56,10 @@ class RepresentationConfig:
     weighter_lr: float = 1e-4
     #: EMA rate τ of the delayed encoder, Eq. (6); 1 = no smoothing [0.05]
     tau: float = 0.05
-    #: EMA update after every VAE step instead of once per phase [False, see paper-notes §2.4]
-    ema_per_step: bool = False
+    #: EMA update after every VAE step (Alg. 1, line 16) instead of once per phase (App. A.2.2).
+    #: The cpu scale has ~40x fewer phases than the paper: once per phase at τ = 0.05 would leave
+    #: the acting encoder near its random initialisation for the whole run [paper scale: False]
+    ema_per_step: bool = True
     #: number N of frames drawn from the buffer at every epoch of a phase [1000]
     train_size: int = 1000
     #: minibatch size n of the weighter and VAE steps [100]
@@ -109,7 +111,7 @@ class RepresentationConfig:
     def paper(cls, **overrides: Any) -> RepresentationConfig:
         """The paper's scale: 82 px, channels 32-64-128-256, dense 512-128, 50 epochs, weighter lr 2e-6 (Table 1)."""
         values: dict[str, Any] = {"image_size": 82, "channels": (32, 64, 128, 256), "dense": (512, 128), "n_epochs": 50,
-                                  "weighter_lr": 2e-6}
+                                  "weighter_lr": 2e-6, "ema_per_step": False}
         return cls.from_dict({**values, **overrides})
 
     @classmethod
