@@ -73,6 +73,17 @@ class DRAGBuffer(HerReplayBuffer):
             raise ValueError(f"prior_goal_fraction must be in [0, 1], got {prior_goal_fraction}")
         if refresh_batch_size < 1:
             raise ValueError(f"refresh_batch_size must be >= 1, got {refresh_batch_size}")
+        latent_env = find_latent_wrapper(env)
+        if latent_env is None and prior_goal_fraction > 0:
+            raise ValueError(
+                "prior_goal_fraction > 0 draws goals from the VAE prior N(0, I): it needs a LatentGoalWrapper env "
+                f"(got prior_goal_fraction={prior_goal_fraction} on a state-based env); use 0.0 there"
+            )
+        if latent_env is not None and copy_info_dict:
+            raise ValueError(
+                "copy_info_dict=True would keep every frame of LatentGoalWrapper's info alive; DRAGBuffer stores "
+                "frames itself and computes rewards without infos: use copy_info_dict=False"
+            )
         super().__init__(
             buffer_size,
             observation_space,
@@ -88,23 +99,23 @@ class DRAGBuffer(HerReplayBuffer):
         )
         self.prior_goal_fraction = prior_goal_fraction
         self.refresh_batch_size = refresh_batch_size
-        self.latent_env = find_latent_wrapper(env)
-        self.pixel_mode = self.latent_env is not None
+        self.latent_env = latent_env
+        self.pixel_mode = latent_env is not None
         if self.pixel_mode:
-            frame_shape = self.latent_env.representation.image_shape
+            frame_shape = latent_env.representation.image_shape
             self.frames = np.zeros((self.buffer_size, self.n_envs, *frame_shape), dtype=np.uint8)
             #: frame after the last transition of an episode, keyed by (position, env index)
             self.terminal_frames: dict[tuple[int, int], np.ndarray] = {}
+            #: next frame of the latest transition of each env (its successor is not stored yet)
+            self.last_next_frames = np.zeros((self.n_envs, *frame_shape), dtype=np.uint8)
 
     # -- run-time links (never pickled) -----------------------------------------------------
     def __getstate__(self) -> dict[str, Any]:
         """Drops the env links and pickles only the filled part of the frames."""
         state = super().__getstate__()
-        latent_env = state.pop("latent_env", None)
+        state.pop("latent_env", None)
         if self.pixel_mode:
             state["frames"] = self.frames[: self.size()]
-            # the next frame of each unfinished episode's last transition, for truncate_last_trajectory
-            state["pending_frames"] = None if latent_env is None else latent_env.current_frames.copy()
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
@@ -120,11 +131,10 @@ class DRAGBuffer(HerReplayBuffer):
         """Close unfinished episodes (SB3) and keep their last next frame as a terminal frame."""
         unfinished = np.flatnonzero(self._current_ep_start != self.pos)
         super().truncate_last_trajectory()
-        pending = getattr(self, "pending_frames", None)
-        if self.pixel_mode and pending is not None:
+        if self.pixel_mode:
             last = (self.pos - 1) % self.buffer_size
             for env_idx in unfinished:
-                self.terminal_frames[(last, int(env_idx))] = pending[env_idx].copy()
+                self.terminal_frames[(last, int(env_idx))] = self.last_next_frames[env_idx].copy()
 
     def set_env(self, env: VecEnv) -> None:
         """Attach the env after loading; in pixel mode it must contain the LatentGoalWrapper."""
@@ -161,16 +171,11 @@ class DRAGBuffer(HerReplayBuffer):
                 )
             for env_idx, info in enumerate(infos):
                 self.frames[self.pos, env_idx] = info["obs_frame"]
+                self.last_next_frames[env_idx] = info["next_frame"]
                 self.terminal_frames.pop((self.pos, env_idx), None)
                 if done[env_idx]:
                     self.terminal_frames[(self.pos, env_idx)] = np.array(info["next_frame"], dtype=np.uint8)
         super().add(obs, next_obs, action, reward, done, infos)
-
-    def _stored_indices(self) -> tuple[np.ndarray, np.ndarray]:
-        """(position, env) of every stored transition, finished episodes or not."""
-        upper = self.buffer_size if self.full else self.pos
-        positions, envs = np.meshgrid(np.arange(upper), np.arange(self.n_envs), indexing="ij")
-        return positions.ravel(), envs.ravel()
 
     def sample_images(self, n: int) -> np.ndarray:
         """``n`` stored frames drawn uniformly with replacement (the representation's data R).
@@ -201,9 +206,9 @@ class DRAGBuffer(HerReplayBuffer):
         """Re-encode every stored frame with the current (EMA) encoder, in bounded chunks.
 
         Observation and achieved-goal latents come from the frames; next latents are the
-        following transition's, the episode's terminal frame, or, for the last transition of
-        an unfinished episode, the env's current frame. Desired goals are latent codes with
-        no frame and stay as drawn.
+        following transition's, the episode's terminal frame, or, for the latest transition of
+        each env, its stored next frame. Desired goals are latent codes with no frame and stay
+        as drawn.
         """
         if not self.pixel_mode or self.size() == 0:
             return
@@ -218,8 +223,7 @@ class DRAGBuffer(HerReplayBuffer):
         ).reshape(upper, self.n_envs, -1)
         next_latents = np.roll(latents, -1, axis=0)  # transition t continues at t + 1 (same env)
         last_written = (self.pos - 1) % self.buffer_size
-        current = representation.encode(self._latent_env().current_frames)
-        next_latents[last_written] = current
+        next_latents[last_written] = representation.encode(self.last_next_frames)
         if self.terminal_frames:
             keys = list(self.terminal_frames)
             terminal = representation.encode(np.stack([self.terminal_frames[key] for key in keys]))

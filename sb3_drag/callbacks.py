@@ -18,6 +18,8 @@ from sb3_drag.wrappers import LatentGoalWrapper
 
 #: k of the trustworthiness logged at evaluation (paper D.2)
 TRUSTWORTHINESS_NEIGHBORS = 5
+#: evaluation start seeds are kept apart from the goal-set seed
+START_SEED_OFFSET = 1_000_000
 
 
 @dataclass(frozen=True)
@@ -87,6 +89,7 @@ class RepresentationCallback(BaseCallback):
         self.save_path = save_path
         self.n_shift_states = n_shift_states
         self.next_phase = self.schedule.next_after(0)
+        self._restored = False
         self.last_stats: dict[str, float] = {}
         self._shift_frames: np.ndarray | None = None
 
@@ -102,7 +105,8 @@ class RepresentationCallback(BaseCallback):
         self.buffer = buffer
         self.latent_env: LatentGoalWrapper = buffer._latent_env()
         self.latent_env.goal_strategy.attach_latent_sampler(buffer.sample_latents)
-        self.next_phase = max(self.next_phase, self.schedule.next_after(self.num_timesteps - 1))
+        if not self._restored:  # self.num_timesteps is only set after _init_callback
+            self.next_phase = self.schedule.next_after(self.model.num_timesteps)
         if self.n_shift_states > 0:
             states = self.latent_env.venv.env_method("sample_valid_states", self.n_shift_states, 0, indices=[0])[0]
             self._shift_frames = self.latent_env.venv.env_method("render_states", states, indices=[0])[0]
@@ -144,6 +148,7 @@ class RepresentationCallback(BaseCallback):
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.next_phase = int(state["next_phase"])
+        self._restored = True
 
 
 class CoverageEvalCallback(BaseCallback):
@@ -227,19 +232,22 @@ class CoverageEvalCallback(BaseCallback):
         for batch, start in enumerate(range(0, self.n_goals, n_envs)):
             index = np.arange(start, start + n_envs) % self.n_goals  # the last batch wraps around
             goals, targets = goal_latents[index], self.goal_states[index]
-            self.eval_env.seed(self.goal_seed + batch)
+            # goal k always starts from seed START_SEED_OFFSET + goal_seed + k, whatever the batching
+            self.eval_env.seed(START_SEED_OFFSET + self.goal_seed + start)
             frames = self.eval_env.reset()
             reached = np.zeros(n_envs, bool)
+            alive = np.ones(n_envs, bool)  # only the first episode of each env counts
             first = np.full(n_envs, self.horizon, np.int64)
             for t in range(self.horizon):
                 z = self.representation.encode(frames)
                 obs = {"observation": z, "achieved_goal": z, "desired_goal": goals}
                 actions, _ = self.model.predict(obs, deterministic=self.deterministic)
-                frames, _, _, infos = self.eval_env.step(actions)
+                frames, _, dones, infos = self.eval_env.step(actions)
                 states = np.stack([info["state"] for info in infos])
-                hit = np.linalg.norm(states - targets, axis=-1) < self.threshold
+                hit = alive & (np.linalg.norm(states - targets, axis=-1) < self.threshold)
                 first[hit & ~reached] = t + 1
                 reached |= hit
+                alive &= ~np.asarray(dones, bool)
             count = min(n_envs, self.n_goals - start)
             successes[start : start + count] = reached[:count]
             lengths[start : start + count] = first[:count]

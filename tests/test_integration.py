@@ -219,3 +219,40 @@ def test_sampled_rewards_follow_the_latent_rule_on_the_next_achieved_goal(reward
     np.testing.assert_allclose(batch.rewards.numpy().ravel(), expected, rtol=1e-6)
     assert 0 < (distance < 1.0).mean() < 1
     assert not np.allclose(np.linalg.norm(obs_ag - goal, axis=-1), distance)
+
+
+def test_prior_goals_and_info_copies_are_rejected_where_they_make_no_sense() -> None:
+    with pytest.raises(ValueError, match="prior_goal_fraction"):
+        TD3("MultiInputPolicy", BitFlippingEnv(n_bits=4, continuous=True), replay_buffer_class=DRAGBuffer,
+            replay_buffer_kwargs=dict(prior_goal_fraction=0.5))
+    rep = Representation(method="rig", **TINY_REP)
+    env = LatentGoalWrapper(make_vec_env(ENV_ID, n_envs=1, env_kwargs={"image_size": SIZE}), rep)
+    with pytest.raises(ValueError, match="copy_info_dict"):
+        TD3("MultiInputPolicy", env, replay_buffer_class=DRAGBuffer, replay_buffer_kwargs=dict(copy_info_dict=True))
+
+
+def test_refresh_after_a_second_learn_keeps_the_last_next_latent() -> None:
+    """A second learn() resets the env mid-episode; the stored transition keeps its own next frame."""
+    rep, env, model = make_agent("rig", n_envs=1)
+    model.learn(230)
+    buffer = model.replay_buffer
+    last = buffer.pos - 1
+    expected = buffer.next_observations["achieved_goal"][last, 0].copy()
+    model.learn(0)  # reset_num_timesteps=True resets the env
+    buffer.refresh_latents()
+    np.testing.assert_allclose(buffer.next_observations["achieved_goal"][last, 0], expected, atol=1e-5)
+
+
+def test_coverage_start_states_do_not_depend_on_the_number_of_eval_envs(tmp_path) -> None:
+    rep, env, model = make_agent("rig", n_envs=1)
+    coverage = []
+    for n_eval_envs in (3, 7):
+        eval_venv = make_vec_env(ENV_ID, n_envs=n_eval_envs, seed=5, env_kwargs={"image_size": SIZE})
+        cb = CoverageEvalCallback(eval_venv, rep, n_goals=12, eval_freq=0, verbose=0)
+        cb.goal_states = np.zeros_like(cb.goal_states)  # the start cell: first-hit times depend on the start
+        cb.threshold = 0.2
+        cb.init_callback(model)
+        coverage.append(cb.rollout_goals()[1])
+    assert len(set(coverage[0])) > 2, "first-hit steps should vary with the start states"
+    np.testing.assert_array_equal(*coverage)
+

@@ -227,7 +227,7 @@ class Representation:
         """One Adam step of (φ, θ) on the weighted negative ELBO of Eq. (5); returns its statistics."""
         r = self._minibatch_weights(x, self._generator)
         log_likelihood, kl = self.vae(x, self._generator)
-        loss = weighted_negative_elbo(log_likelihood, kl, r, self.config.beta)
+        loss = weighted_negative_elbo(log_likelihood, kl, r, self.vae.beta)  # Eq. (5)
         self.vae_optimizer.zero_grad(set_to_none=True)
         loss.backward()
         self.vae_optimizer.step()
