@@ -1,7 +1,7 @@
 """Wall time of one representation phase (Algorithm 1) per method, with DRAG/RIG measured side by side.
 
 Scales:
-- ``cpu``: the :class:`RepresentationConfig` defaults (48 px, channels 16-32-64, dense 256-128,
+- ``cpu``: the :class:`RepresentationConfig` defaults (48 px, channels 32-64-128, dense 256,
   N = 1000, n = 100, 10 epochs);
 - ``paper``: :meth:`RepresentationConfig.paper` (82 px, channels 32-64-128-256, dense 512-128,
   50 epochs). On a CPU only ``--paper-epochs`` epochs are run (default 1) and the phase time is
