@@ -187,7 +187,10 @@ def test_bootstrap_is_reproducible_and_separates_methods() -> None:
 
 
 def test_intervals_agree_with_rliable_library_when_it_runs() -> None:
-    library = pytest.importorskip("rliable.library")
+    try:
+        from rliable import library
+    except Exception as e:  # arch 7.x fails to import under pandas 3 (TypeError in its decorators)
+        pytest.skip(f"rliable.library does not import here: {type(e).__name__}: {e}")
     rng = np.random.default_rng(7)
     scores = {"drag": rng.uniform(0.3, 0.9, size=(8, 2))}
     np.random.seed(0)  # rliable's stratified bootstrap draws from numpy's global RNG
