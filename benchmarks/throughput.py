@@ -81,8 +81,8 @@ def run_one(method: str, args: argparse.Namespace) -> dict:
     start = time.perf_counter()
     model.learn(args.steps, callback=callbacks)
     wall = time.perf_counter() - start
-    phase_time = sum(getattr(cb.representation, "n_phases", 0) for cb in callbacks)
-    return {"method": method, "wall_s": wall, "steps_per_s": args.steps / wall, "phases": phase_time}
+    phases = sum(cb.representation.n_phases for cb in callbacks)
+    return {"method": method, "wall_s": wall, "steps_per_s": args.steps / wall, "phases": phases}
 
 
 def time_refresh(args: argparse.Namespace) -> dict:

@@ -130,7 +130,6 @@ class RepresentationCallback(BaseCallback):
         self.model._last_obs = self.latent_env.reencode()  # type: ignore[assignment]
         if before is not None:
             stats["embedding_shift"] = metrics.embedding_shift(before, self.representation.encode_current(self._shift_frames))
-        stats["phases"] = float(self.representation.n_phases)
         for key, value in stats.items():
             self.logger.record(f"representation/{key}", value)
         if self.save_path is not None:
