@@ -199,11 +199,13 @@ def test_train_phase_rejects_wrong_sample_count() -> None:
         rep.train_phase(lambda n: random_sampler(0)(n - 1))
 
 
+@pytest.mark.parametrize("precision", ["float32", "bfloat16"])
 @pytest.mark.parametrize(
     ("method", "extra"), [("rig", {}), ("skewfit", {"alpha": -0.01}), ("drag", {"weighter_lr": 1e-4})]
 )
-def test_rare_images_get_larger_weights_and_elbo_improves(method: str, extra: dict) -> None:
-    """95% of the frames in one region, 5% in another: DRAG and Skew-Fit up-weight the rare ones.
+def test_rare_images_get_larger_weights_and_elbo_improves(method: str, extra: dict, precision: str) -> None:
+    """95% of the frames in one region, 5% in another: DRAG and Skew-Fit up-weight the rare ones,
+    with the training phase in float32 and in mixed bfloat16 precision.
 
     The weighter learns in 3 short phases only with a larger learning rate than the paper's 2e-6,
     and Skew-Fit is run at the same temperature as DRAG (α = −1/λ = −0.01): at α = −1 the
@@ -212,7 +214,8 @@ def test_rare_images_get_larger_weights_and_elbo_improves(method: str, extra: di
     """
     rare = np.arange(100) >= 95
     frames = draw_squares(np.random.default_rng(123), rare)
-    rep = Representation(method=method, seed=0, image_size=S, train_size=200, batch_size=50, n_epochs=10, **extra)
+    rep = Representation(method=method, seed=0, image_size=S, train_size=200, batch_size=50, n_epochs=10,
+                         training_precision=precision, **extra)
     sample = skewed_sampler(0)
     elbos = [rep.train_phase(sample)["elbo"] for _ in range(3)]
     assert elbos[-1] > elbos[0] + 100, f"ELBO did not improve: {elbos}"

@@ -15,6 +15,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+from sb3_drag.representation.precision import PRECISIONS
 from sb3_drag.representation.vae import LIKELIHOODS, conv_spatial_sizes
 
 METHODS = ("rig", "skewfit", "drag")
@@ -67,8 +68,14 @@ class RepresentationConfig:
     batch_size: int = 100
     #: epochs per training phase; each epoch draws N fresh frames [50; 10 at the cpu scale]
     n_epochs: int = 10
-    #: chunk size of ``encode``/``decode`` (bounds memory, no effect on results)
-    encode_batch_size: int = 1024
+    #: chunk size of ``encode``/``decode`` (bounds memory, no effect on results; 256 fits the
+    #: activations of the cpu-scale encoder in cache)
+    encode_batch_size: int = 256
+    #: precision of the training phase: "bfloat16" runs the conv and dense stacks of the VAE and
+    #: the weighter under autocast (heads, likelihoods, KL, weights and losses stay float32);
+    #: "auto" picks it where the hardware computes bfloat16 natively (CPU with AVX512-BF16 or AMX,
+    #: CUDA Ampere or newer), else "float32". Encoding for the agent is always float32 [float32]
+    training_precision: str = "auto"
 
     def __post_init__(self) -> None:
         # yaml gives lists; keep tuples so the config stays hashable and immutable
@@ -79,6 +86,8 @@ class RepresentationConfig:
     def _validate(self) -> None:
         if self.method not in METHODS:
             raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
+        if self.training_precision not in PRECISIONS:
+            raise ValueError(f"training_precision must be one of {PRECISIONS}, got {self.training_precision!r}")
         if self.likelihood not in LIKELIHOODS:
             raise ValueError(f"likelihood must be one of {LIKELIHOODS}, got {self.likelihood!r}")
         if not self.lam > 0:

@@ -18,6 +18,7 @@ import torch
 from torch import nn
 
 from sb3_drag.representation.config import RepresentationConfig
+from sb3_drag.representation.precision import autocast, training_dtype
 from sb3_drag.representation.vae import ConvBetaVAE, frames_to_tensor, tensor_to_frames
 from sb3_drag.representation.weighting import (
     DROWeighter,
@@ -98,6 +99,8 @@ class Representation:
             self.vae = ConvBetaVAE(c.image_size, c.latent_dim, c.channels, c.dense, c.beta, c.likelihood, c.gaussian_std)
             self.weighter = DROWeighter(c.image_size, c.channels, c.dense) if c.method == "drag" else None
         self.vae.to(self.device)
+        #: autocast dtype of the training phase (``None``: float32), from ``config.training_precision``
+        self.training_dtype = training_dtype(c.training_precision, self.device)
         self.ema_encoder = copy.deepcopy(self.vae.encoder).requires_grad_(False)
         self.vae_optimizer = torch.optim.Adam(self.vae.parameters(), lr=c.vae_lr)
         self.weighter_optimizer: torch.optim.Optimizer | None = None
@@ -126,7 +129,11 @@ class Representation:
         return (self.config.image_size, self.config.image_size, 3)
 
     def __repr__(self) -> str:
-        return f"Representation(method={self.method!r}, image_shape={self.image_shape}, latent_dim={self.latent_dim}, n_phases={self.n_phases})"
+        precision = "float32" if self.training_dtype is None else str(self.training_dtype).removeprefix("torch.")
+        return (
+            f"Representation(method={self.method!r}, image_shape={self.image_shape}, latent_dim={self.latent_dim}, "
+            f"training_precision={precision!r}, n_phases={self.n_phases})"
+        )
 
     # ----------------------------------------------------------------------------- inference
     def _to_input(self, frames: np.ndarray) -> torch.Tensor:
@@ -216,8 +223,9 @@ class Representation:
     def _weighter_step(self, x: torch.Tensor) -> torch.Tensor:
         """One Adam step of ψ on J_ψ with L̃ from the current VAE (Alg. 1, lines 9-12)."""
         assert self.weighter is not None and self.weighter_optimizer is not None, "only DRAG has a weighter"
-        log_px = self._log_px(x, self._generator)
-        loss = weighter_loss(self.weighter(x), log_px, self.config.lam)
+        with autocast(self.device, self.training_dtype):
+            log_px = self._log_px(x, self._generator)
+            loss = weighter_loss(self.weighter(x), log_px, self.config.lam)
         self.weighter_optimizer.zero_grad(set_to_none=True)
         loss.backward()
         self.weighter_optimizer.step()
@@ -225,9 +233,10 @@ class Representation:
 
     def _vae_step(self, x: torch.Tensor) -> torch.Tensor:
         """One Adam step of (φ, θ) on the weighted negative ELBO of Eq. (5); returns its statistics."""
-        r = self._minibatch_weights(x, self._generator)
-        log_likelihood, kl = self.vae(x, self._generator)
-        loss = weighted_negative_elbo(log_likelihood, kl, r, self.vae.beta)  # Eq. (5)
+        with autocast(self.device, self.training_dtype):
+            r = self._minibatch_weights(x, self._generator)
+            log_likelihood, kl = self.vae(x, self._generator)
+            loss = weighted_negative_elbo(log_likelihood, kl, r, self.vae.beta)  # Eq. (5)
         self.vae_optimizer.zero_grad(set_to_none=True)
         loss.backward()
         self.vae_optimizer.step()

@@ -22,6 +22,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from sb3_drag.representation.precision import full_precision
+
 KERNEL_SIZE = 4
 STRIDE = 2
 LIKELIHOODS = ("bernoulli", "gaussian")
@@ -95,12 +97,12 @@ def conv_trunk(image_size: int, channels: Sequence[int], dense: Sequence[int], i
     layers: list[nn.Module] = []
     c_in = in_channels
     for c_out in channels:
-        layers += [nn.Conv2d(c_in, c_out, KERNEL_SIZE, STRIDE), nn.ReLU()]
+        layers += [nn.Conv2d(c_in, c_out, KERNEL_SIZE, STRIDE), nn.ReLU(inplace=True)]
         c_in = c_out
     layers.append(nn.Flatten())
     f_in = c_in * sizes[-1] ** 2
     for f_out in dense:
-        layers += [nn.Linear(f_in, f_out), nn.ReLU()]
+        layers += [nn.Linear(f_in, f_out), nn.ReLU(inplace=True)]
         f_in = f_out
     return nn.Sequential(*layers)
 
@@ -123,7 +125,9 @@ class GaussianEncoder(nn.Module):
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """:return: (μ, log σ²), each (B, d)"""
         h = self.trunk(x)
-        return self.mu_head(h), self.logvar_head(h)
+        with full_precision(h):  # the latent statistics stay float32 under autocast
+            h = h.float()
+            return self.mu_head(h), self.logvar_head(h)
 
 
 class ConvBetaVAE(nn.Module):
@@ -168,7 +172,7 @@ class ConvBetaVAE(nn.Module):
         dense_layers: list[nn.Module] = []
         f_in = latent_dim
         for f_out in [*reversed(dense), channels[-1] * sizes[-1] ** 2]:
-            dense_layers += [nn.Linear(f_in, f_out), nn.ReLU()]
+            dense_layers += [nn.Linear(f_in, f_out), nn.ReLU(inplace=True)]
             f_in = f_out
         deconvs: list[nn.Module] = [nn.Unflatten(1, (channels[-1], sizes[-1], sizes[-1]))]
         out_channels = [*reversed(channels[:-1]), 3]
@@ -179,7 +183,7 @@ class ConvBetaVAE(nn.Module):
             output_padding = s_out - (s_in - 1) * STRIDE - KERNEL_SIZE
             deconvs.append(nn.ConvTranspose2d(c_in, c_out, KERNEL_SIZE, STRIDE, output_padding=output_padding))
             if i < len(out_channels) - 1:  # the last layer outputs logits
-                deconvs.append(nn.ReLU())
+                deconvs.append(nn.ReLU(inplace=True))
             c_in = c_out
         self.decoder = nn.Sequential(*dense_layers, *deconvs)
 
@@ -193,7 +197,7 @@ class ConvBetaVAE(nn.Module):
 
     def decode(self, z: torch.Tensor) -> torch.Tensor:
         """Pixel probabilities (Bernoulli) or means (Gaussian) in [0, 1], (B, 3, H, W)."""
-        return torch.sigmoid(self.decoder_output(z))
+        return torch.sigmoid(self.decoder_output(z).float())
 
     def log_likelihood(self, x: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
         """log p_θ(x|z) summed over all pixels and channels.
@@ -203,6 +207,11 @@ class ConvBetaVAE(nn.Module):
         :return: (B,)
         """
         out = self.decoder_output(z)
+        with full_precision(out):  # summed over ~10^4 pixels: float32 under autocast too
+            return self._summed_log_likelihood(x, out.float())
+
+    def _summed_log_likelihood(self, x: torch.Tensor, out: torch.Tensor) -> torch.Tensor:
+        """log p(x|z) from the float32 decoder output ``out``, summed per sample (B,)."""
         if self.likelihood == "bernoulli":
             # log p(x|z) = -BCE(logits, x), summed (paper-notes §9.3); stable for any logit
             ll = -F.binary_cross_entropy_with_logits(out, x, reduction="none")

@@ -16,6 +16,7 @@ from collections.abc import Callable, Sequence
 import torch
 from torch import nn
 
+from sb3_drag.representation.precision import full_precision
 from sb3_drag.representation.vae import conv_trunk
 
 LOG_2PI = math.log(2 * math.pi)
@@ -165,4 +166,6 @@ class DROWeighter(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """:param x: float (B, 3, H, W) in [0, 1]. :return: f_ψ(x), shape (B,)"""
-        return self.head(self.trunk(x)).squeeze(-1)
+        h = self.trunk(x)
+        with full_precision(h):  # f_ψ feeds a softmax over the minibatch: float32 under autocast
+            return self.head(h.float()).squeeze(-1)
