@@ -8,7 +8,9 @@ Scales:
   extrapolated linearly to 50 epochs (every epoch does the same work).
 
 The frames are drawn from a fixed pool of random uint8 images, so the timings cover the
-representation only. Methods are run interleaved, ``--repeats`` times, and the median is reported.
+representation only. Methods (and training precisions, ``--precisions``) are run interleaved,
+``--repeats`` times, and the median is reported, with the bfloat16/float32 speed-up measured side
+by side (bfloat16 is only fast where the hardware has it: AVX512-BF16/AMX CPUs, Ampere+ GPUs).
 
 Usage::
 
@@ -34,7 +36,7 @@ def frame_pool(image_size: int, size: int = 2000, seed: int = 0) -> np.ndarray:
 
 
 def time_phases(config: RepresentationConfig, device: str, repeats: int) -> dict[str, list[float]]:
-    """Seconds per phase for each method, methods interleaved within every repeat."""
+    """Seconds per phase for each method at ``config``'s precision, methods interleaved within every repeat."""
     pool = frame_pool(config.image_size)
     rng = np.random.default_rng(1)
 
@@ -58,12 +60,13 @@ def time_phases(config: RepresentationConfig, device: str, repeats: int) -> dict
     return times
 
 
-def report(name: str, config: RepresentationConfig, times: dict[str, list[float]], full_epochs: int) -> None:
+def report(name: str, config: RepresentationConfig, times: dict[str, list[float]], full_epochs: int) -> dict[str, float]:
+    """Print the table of one scale and precision; return the median phase time per method."""
     scale = full_epochs / config.n_epochs
     median = {m: statistics.median(t) for m, t in times.items()}
     steps = config.n_epochs * -(-config.train_size // config.batch_size)
     print(
-        f"\n[{name}] {config.image_size} px, channels {list(config.channels)}, dense {list(config.dense)}, "
+        f"\n[{name}, training in {config.training_precision}] {config.image_size} px, channels {list(config.channels)}, dense {list(config.dense)}, "
         f"N={config.train_size}, n={config.batch_size}, epochs run={config.n_epochs} "
         f"({steps} VAE steps), repeats={len(next(iter(times.values())))}"
     )
@@ -74,6 +77,20 @@ def report(name: str, config: RepresentationConfig, times: dict[str, list[float]
             f"{median[m] / median['rig']:.2f}x"
         )
     print(f"DRAG/RIG = {median['drag'] / median['rig']:.2f}   Skew-Fit/RIG = {median['skewfit'] / median['rig']:.2f}")
+    return median
+
+
+def run_scale(name: str, config: RepresentationConfig, args: argparse.Namespace, full_epochs: int) -> None:
+    """Time every precision of ``args.precisions`` at one scale, interleaved per repeat."""
+    times: dict[str, dict[str, list[float]]] = {p: {m: [] for m in METHODS} for p in args.precisions}
+    for _ in range(args.repeats):
+        for p in args.precisions:
+            for m, t in time_phases(config.replace(training_precision=p), args.device, 1).items():
+                times[p][m] += t
+    medians = {p: report(name, config.replace(training_precision=p), times[p], full_epochs) for p in args.precisions}
+    if {"float32", "bfloat16"} <= medians.keys():
+        speedups = ", ".join(f"{m} {medians['float32'][m] / medians['bfloat16'][m]:.2f}x" for m in METHODS)
+        print(f"bfloat16 speed-up over float32 ({name}): {speedups}")
 
 
 def main() -> None:
@@ -83,15 +100,17 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=1, help="phases timed per method (median reported)")
     parser.add_argument("--paper-epochs", type=int, default=1, help="epochs run at the paper scale (of 50)")
     parser.add_argument("--threads", type=int, default=1, help="torch CPU threads")
+    parser.add_argument("--precisions", nargs="+", choices=["float32", "bfloat16", "auto"], default=["float32", "bfloat16"],
+                        help="training precisions to time (RepresentationConfig.training_precision)")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     print(f"torch {torch.__version__}, device {args.device}, {torch.get_num_threads()} CPU thread(s)")
     if args.scale in ("cpu", "both"):
         cpu = RepresentationConfig()
-        report("cpu scale", cpu, time_phases(cpu, args.device, args.repeats), cpu.n_epochs)
+        run_scale("cpu scale", cpu, args, cpu.n_epochs)
     if args.scale in ("paper", "both"):
         paper = RepresentationConfig.paper(n_epochs=args.paper_epochs)
-        report("paper scale", paper, time_phases(paper, args.device, args.repeats), 50)
+        run_scale("paper scale", paper, args, 50)
 
 
 if __name__ == "__main__":

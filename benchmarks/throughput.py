@@ -1,12 +1,23 @@
 """Agent steps/s of RIG, Skew-Fit and DRAG from pixels vs state-based TD3 + HER, side by side.
 
 Each configuration runs in its own fresh process, one after another, with one torch thread,
-the same TD3 settings and the same number of steps; the pixel methods include their
-representation phases, latent refreshes and encoding of every frame. Prints steps/s and
-the ratios the project tracks (DRAG/RIG wall time, DRAG vs the state-based upper bound),
-then times ``refresh_latents`` for a buffer of ``--refresh-transitions`` frames.
+the same TD3 settings (the cpu scale of ``zoo_configs/td3.yml``) and the same number of steps;
+the pixel methods include their representation phases (in the representation's default
+training precision, printed), latent refreshes and the encoding of every frame. Prints two rates
+per configuration and the ratios the project tracks (DRAG/RIG wall time, DRAG vs the state-based
+upper bound):
 
-    python benchmarks/throughput.py --steps 6000 --phase-every 2000
+- *overall*: all steps over the whole ``learn()``, warm-up included;
+- *steady*: the steps after ``learning_starts`` over the time after it, i.e. the rate of a
+  training run once the gradient updates have started (every phase of the default schedule falls
+  in it). The first ``learning_starts`` steps are random actions without gradient updates, so the
+  overall rate of a short run overweights them; a 100k-step run spends 97.5 % of its steps in
+  the steady state.
+
+Then times ``refresh_latents`` for a buffer of ``--refresh-transitions`` frames.
+
+    python benchmarks/throughput.py                       # 20k steps, phases every 5k (~10 min)
+    python benchmarks/throughput.py --steps 6000 --phase-every 2000 --learning-starts 1000
 """
 
 from __future__ import annotations
@@ -61,13 +72,36 @@ def td3_kwargs(args: argparse.Namespace) -> dict:
 def run_one(method: str, args: argparse.Namespace) -> dict:
     import torch
     from stable_baselines3 import TD3, HerReplayBuffer
+    from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.env_util import make_vec_env
 
     import sb3_drag
     from sb3_drag import DRAGBuffer, LatentGoalWrapper, Representation, RepresentationCallback, RepresentationSchedule
 
+    class Timer(BaseCallback):
+        """Wall clock at the first step after ``learning_starts`` and time spent in representation phases."""
+
+        def __init__(self) -> None:
+            super().__init__()
+            self.steady_start: float | None = None
+
+        def _on_step(self) -> bool:
+            if self.steady_start is None and self.num_timesteps > args.learning_starts:
+                self.steady_start = time.perf_counter()
+            return True
+
+    class TimedRepresentationCallback(RepresentationCallback):
+        phase_seconds = 0.0
+
+        def run_phase(self) -> dict[str, float]:
+            start = time.perf_counter()
+            stats = super().run_phase()
+            self.phase_seconds += time.perf_counter() - start
+            return stats
+
     torch.set_num_threads(1)
     env_kwargs = {"image_size": args.image_size}
+    precision = "-"
     if method == "state":
         venv = make_vec_env(args.env, n_envs=1, seed=0, env_kwargs=env_kwargs, wrapper_class=StateGoalMaze)
         model = TD3("MultiInputPolicy", venv, replay_buffer_class=HerReplayBuffer, **td3_kwargs(args))
@@ -77,12 +111,19 @@ def run_one(method: str, args: argparse.Namespace) -> dict:
         venv = make_vec_env(args.env, n_envs=1, seed=0, env_kwargs=env_kwargs)
         env = LatentGoalWrapper(venv, rep, seed=0)
         model = TD3("MultiInputPolicy", env, replay_buffer_class=DRAGBuffer, **td3_kwargs(args))
-        callbacks = [RepresentationCallback(rep, RepresentationSchedule(every=args.phase_every), n_shift_states=0)]
+        callbacks = [TimedRepresentationCallback(rep, RepresentationSchedule(every=args.phase_every), n_shift_states=0)]
+        precision = rep.training_precision
+    timer = Timer()
     start = time.perf_counter()
-    model.learn(args.steps, callback=callbacks)
-    wall = time.perf_counter() - start
-    phases = sum(cb.representation.n_phases for cb in callbacks)
-    return {"method": method, "wall_s": wall, "steps_per_s": args.steps / wall, "phases": phases}
+    model.learn(args.steps, callback=[timer, *callbacks])
+    end = time.perf_counter()
+    wall, steady = end - start, end - timer.steady_start
+    return {
+        "method": method, "wall_s": wall, "steps_per_s": args.steps / wall,
+        "steady_s": steady, "steady_steps_per_s": (args.steps - args.learning_starts) / steady,
+        "phases": sum(cb.representation.n_phases for cb in callbacks),
+        "phase_s": sum(cb.phase_seconds for cb in callbacks), "training_precision": precision,
+    }
 
 
 def time_refresh(args: argparse.Namespace) -> dict:
@@ -111,10 +152,10 @@ def time_refresh(args: argparse.Namespace) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--env", default="sb3_drag/PixelMaze1-v0")
-    parser.add_argument("--steps", type=int, default=6000)
-    parser.add_argument("--phase-every", type=int, default=2000)
+    parser.add_argument("--steps", type=int, default=20_000)
+    parser.add_argument("--phase-every", type=int, default=5000)
     parser.add_argument("--image-size", type=int, default=48)
-    parser.add_argument("--learning-starts", type=int, default=1000)
+    parser.add_argument("--learning-starts", type=int, default=2500)
     parser.add_argument("--batch-size", type=int, default=256)
     parser.add_argument("--train-freq", type=int, default=4)
     parser.add_argument("--gradient-steps", type=int, default=2)
@@ -133,15 +174,20 @@ def main() -> None:
         out = subprocess.run([sys.executable, __file__, *sys.argv[1:], "--single", name], capture_output=True, text=True, check=True)
         results[name] = json.loads(out.stdout.strip().splitlines()[-1])
         print(name, results[name], flush=True)
-    print(f"\n{'method':10s} {'wall s':>8s} {'steps/s':>8s}")
+    print(f"\n{args.steps} steps, learning_starts {args.learning_starts}, a phase every {args.phase_every} steps")
+    print(f"{'method':10s} {'precision':>9s} {'wall s':>8s} {'steps/s':>8s} {'steady s':>9s} {'steady/s':>9s} {'phases':>6s} {'phase s':>8s}")
     for name in args.methods:
-        print(f"{name:10s} {results[name]['wall_s']:8.1f} {results[name]['steps_per_s']:8.1f}")
-    if {"rig", "drag"} <= results.keys():
-        print(f"DRAG/RIG wall time: {results['drag']['wall_s'] / results['rig']['wall_s']:.3f}  (target <= 1.15)")
-    if "skewfit" in results and "rig" in results:
-        print(f"Skew-Fit/RIG wall time: {results['skewfit']['wall_s'] / results['rig']['wall_s']:.3f}")
-    if {"state", "drag"} <= results.keys():
-        print(f"DRAG steps/s / state-based steps/s: {results['drag']['steps_per_s'] / results['state']['steps_per_s']:.3f}  (target >= 0.5)")
+        r = results[name]
+        print(f"{name:10s} {r['training_precision']:>9s} {r['wall_s']:8.1f} {r['steps_per_s']:8.1f} {r['steady_s']:9.1f} "
+              f"{r['steady_steps_per_s']:9.1f} {r['phases']:6d} {r['phase_s']:8.1f}")
+    for label, wall, rate in [("overall", "wall_s", "steps_per_s"), ("steady", "steady_s", "steady_steps_per_s")]:
+        if {"rig", "drag"} <= results.keys():
+            print(f"[{label}] DRAG/RIG wall time: {results['drag'][wall] / results['rig'][wall]:.3f}  (target <= 1.15)")
+        if {"rig", "skewfit"} <= results.keys():
+            print(f"[{label}] Skew-Fit/RIG wall time: {results['skewfit'][wall] / results['rig'][wall]:.3f}")
+        if {"state", "drag"} <= results.keys():
+            ratio = results["drag"][rate] / results["state"][rate]
+            print(f"[{label}] DRAG steps/s / state-based steps/s: {ratio:.3f}  (target >= 0.5)")
     r = results["refresh"]
     print(f"refresh_latents: {r['transitions']} transitions at {args.image_size} px in {r['refresh_s']:.2f} s  (target <= 15 s)")
 

@@ -51,6 +51,24 @@ def test_config_defaults_are_the_cpu_scale_and_paper_is_available() -> None:
     assert (p.image_size, p.channels, p.dense, p.n_epochs, p.method) == (82, (32, 64, 128, 256), (512, 128), 50, "rig")
 
 
+def test_weighter_architecture_defaults_to_the_encoders() -> None:
+    """The paper's weighter is "a similar CNN architecture as the encoder"; the cpu scale halves it."""
+
+    def layer_sizes(module: torch.nn.Module) -> list[int]:
+        return [m.out_channels if isinstance(m, torch.nn.Conv2d) else m.out_features
+                for m in module.modules() if isinstance(m, (torch.nn.Conv2d, torch.nn.Linear))]
+
+    paper = Representation(RepresentationConfig.paper(), seed=0)
+    assert layer_sizes(paper.weighter) == [32, 64, 128, 256, 512, 128, 1]
+    assert layer_sizes(paper.weighter)[:-1] == layer_sizes(paper.vae.encoder.trunk)
+    cpu = Representation(seed=0)
+    assert layer_sizes(cpu.weighter) == [16, 32, 64, 128, 1]
+    same = Representation(weighter_channels=None, weighter_dense=None, seed=0)
+    assert layer_sizes(same.weighter)[:-1] == layer_sizes(same.vae.encoder.trunk) == [32, 64, 128, 256]
+    with pytest.raises(ValueError, match="weighter_channels and weighter_dense need"):
+        RepresentationConfig(weighter_dense=())
+
+
 @pytest.mark.parametrize(
     ("overrides", "match"),
     [

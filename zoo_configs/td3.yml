@@ -44,6 +44,8 @@ default: &default
     latent_dim: 2                # paper Table 1: 2 for the mazes
     channels: [32, 64, 128]      # paper: [32, 64, 128, 256] at 82 px; 16-32-64 collapses to the prior at 48 px
     dense: [256]                 # paper: [512, 128]
+    weighter_channels: [16, 32, 64]  # DRAG's weighter; paper: as the encoder (null = the encoder's)
+    weighter_dense: [128]
     beta: 2.0
     likelihood: bernoulli
     n_importance_samples: 1      # M
@@ -53,6 +55,7 @@ default: &default
     train_size: 1000             # N frames per epoch
     batch_size: 100              # n
     n_epochs: 10                 # paper: 50
+    training_precision: auto     # bfloat16 phases where the CPU/GPU has it natively, else float32
   representation_schedule:       # paper App. A.2.1: every 5k steps up to 300k, then every 10k
     every: 5000
     until: 300000

@@ -44,6 +44,8 @@ default: &default
     latent_dim: 2                # 2 for the mazes, 3 for the arm
     channels: [32, 64, 128, 256]
     dense: [512, 128]
+    weighter_channels: null      # DRAG's weighter: the encoder's architecture (Table 1)
+    weighter_dense: null
     beta: 2.0
     likelihood: bernoulli
     n_importance_samples: 1      # M = 1 in all main experiments

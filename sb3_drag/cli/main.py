@@ -234,7 +234,7 @@ def _summary(plan: Plan, paths: RunPaths, steps: int, seconds: float, stop: Stop
         )
     else:
         lines.append("Success coverage: no evaluation ran (see --eval-freq).")
-    lines.append(f"Representation phases: {rep.n_phases}. Logs: {paths.run_dir}")
+    lines.append(f"Representation phases: {rep.n_phases} (trained in {rep.training_precision}). Logs: {paths.run_dir}")
     return "\n".join(lines)
 
 

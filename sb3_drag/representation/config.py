@@ -37,6 +37,12 @@ class RepresentationConfig:
     channels: tuple[int, ...] = (32, 64, 128)
     #: dense layers after the convs, encoder and weighter [512, 128]
     dense: tuple[int, ...] = (256,)
+    #: conv channels of the DRAG weighter f_ψ; ``None`` = the encoder's ``channels`` [as the encoder:
+    #: "a similar CNN architecture as the encoder"]. The cpu scale halves them: f_ψ only outputs a
+    #: scalar, and its cost is DRAG's overhead over RIG (``benchmarks/representation_speed.py``)
+    weighter_channels: tuple[int, ...] | None = (16, 32, 64)
+    #: dense layers of the DRAG weighter; ``None`` = the encoder's ``dense`` [as the encoder]
+    weighter_dense: tuple[int, ...] | None = (128,)
     #: weight β of the KL term of the VAE loss [2]
     beta: float = 2.0
     #: pixel likelihood, "bernoulli" (summed BCE) or "gaussian" [bernoulli]
@@ -81,7 +87,16 @@ class RepresentationConfig:
         # yaml gives lists; keep tuples so the config stays hashable and immutable
         object.__setattr__(self, "channels", tuple(int(c) for c in self.channels))
         object.__setattr__(self, "dense", tuple(int(f) for f in self.dense))
+        for name in ("weighter_channels", "weighter_dense"):
+            if getattr(self, name) is not None:
+                object.__setattr__(self, name, tuple(int(v) for v in getattr(self, name)))
         self._validate()
+
+    @property
+    def weighter_architecture(self) -> tuple[tuple[int, ...], tuple[int, ...]]:
+        """(conv channels, dense sizes) of the DRAG weighter, ``None`` fields resolved to the encoder's."""
+        channels = self.channels if self.weighter_channels is None else self.weighter_channels
+        return channels, self.dense if self.weighter_dense is None else self.weighter_dense
 
     def _validate(self) -> None:
         if self.method not in METHODS:
@@ -111,17 +126,20 @@ class RepresentationConfig:
         for name in ("vae_lr", "weighter_lr", "beta", "gaussian_std"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
-        if not self.channels or not self.dense or min(self.channels + self.dense) < 1:
-            raise ValueError(
-                f"channels and dense need at least one positive entry each, got {self.channels} and {self.dense}"
-            )
-        conv_spatial_sizes(self.image_size, len(self.channels))  # raises for unsupported image sizes
+        for prefix, (channels, dense) in [("", (self.channels, self.dense)), ("weighter_", self.weighter_architecture)]:
+            if not channels or not dense or min(channels + dense) < 1:
+                raise ValueError(
+                    f"{prefix}channels and {prefix}dense need at least one positive entry each, got {channels} and {dense}"
+                )
+            conv_spatial_sizes(self.image_size, len(channels))  # raises for unsupported image sizes
 
     @classmethod
     def paper(cls, **overrides: Any) -> RepresentationConfig:
-        """The paper's scale: 82 px, channels 32-64-128-256, dense 512-128, 50 epochs, weighter lr 2e-6 (Table 1)."""
+        """The paper's scale: 82 px, channels 32-64-128-256, dense 512-128 (VAE and weighter), 50 epochs,
+        weighter lr 2e-6 (Table 1)."""
         values: dict[str, Any] = {"image_size": 82, "channels": (32, 64, 128, 256), "dense": (512, 128), "n_epochs": 50,
-                                  "weighter_lr": 2e-6, "ema_per_step": False}
+                                  "weighter_channels": None, "weighter_dense": None, "weighter_lr": 2e-6,
+                                  "ema_per_step": False}
         return cls.from_dict({**values, **overrides})
 
     @classmethod

@@ -97,7 +97,7 @@ class Representation:
         with torch.random.fork_rng(devices=[]):  # seeded initialisation, global RNG untouched
             torch.manual_seed(self.seed)
             self.vae = ConvBetaVAE(c.image_size, c.latent_dim, c.channels, c.dense, c.beta, c.likelihood, c.gaussian_std)
-            self.weighter = DROWeighter(c.image_size, c.channels, c.dense) if c.method == "drag" else None
+            self.weighter = DROWeighter(c.image_size, *c.weighter_architecture) if c.method == "drag" else None
         self.vae.to(self.device)
         #: autocast dtype of the training phase (``None``: float32), from ``config.training_precision``
         self.training_dtype = training_dtype(c.training_precision, self.device)
@@ -128,11 +128,15 @@ class Representation:
         """Shape (H, W, 3) of the uint8 frames this representation takes."""
         return (self.config.image_size, self.config.image_size, 3)
 
+    @property
+    def training_precision(self) -> str:
+        """Precision the training phase runs in here: ``"float32"`` or ``"bfloat16"`` (``"auto"`` resolved)."""
+        return "float32" if self.training_dtype is None else "bfloat16"
+
     def __repr__(self) -> str:
-        precision = "float32" if self.training_dtype is None else str(self.training_dtype).removeprefix("torch.")
         return (
             f"Representation(method={self.method!r}, image_shape={self.image_shape}, latent_dim={self.latent_dim}, "
-            f"training_precision={precision!r}, n_phases={self.n_phases})"
+            f"training_precision={self.training_precision!r}, n_phases={self.n_phases})"
         )
 
     # ----------------------------------------------------------------------------- inference
