@@ -1,6 +1,7 @@
 """Agent steps/s of RIG, Skew-Fit and DRAG from pixels vs state-based TD3 + HER, side by side.
 
-Each configuration runs in its own fresh process, one after another, with one torch thread,
+Each configuration runs in its own fresh process, one after another, with ``--threads`` torch
+threads (default 1),
 the same TD3 settings (the cpu scale of ``zoo_configs/td3.yml``) and the same number of steps;
 the pixel methods include their representation phases (in the representation's default
 training precision, printed), latent refreshes and the encoding of every frame. Prints two rates
@@ -99,7 +100,7 @@ def run_one(method: str, args: argparse.Namespace) -> dict:
             self.phase_seconds += time.perf_counter() - start
             return stats
 
-    torch.set_num_threads(1)
+    torch.set_num_threads(args.threads)
     env_kwargs = {"image_size": args.image_size}
     precision = "-"
     if method == "state":
@@ -133,7 +134,7 @@ def time_refresh(args: argparse.Namespace) -> dict:
     import sb3_drag  # noqa: F401
     from sb3_drag import DRAGBuffer, LatentGoalWrapper, Representation
 
-    torch.set_num_threads(1)
+    torch.set_num_threads(args.threads)
     n_envs = 50
     rep = Representation(image_size=args.image_size, seed=0)
     env = LatentGoalWrapper(make_vec_env(args.env, n_envs=n_envs, seed=0, env_kwargs={"image_size": args.image_size}), rep)
@@ -161,6 +162,7 @@ def main() -> None:
     parser.add_argument("--gradient-steps", type=int, default=2)
     parser.add_argument("--net-width", type=int, default=256)
     parser.add_argument("--net-depth", type=int, default=2)
+    parser.add_argument("--threads", type=int, default=1, help="torch CPU threads of every configuration")
     parser.add_argument("--refresh-transitions", type=int, default=100_000)
     parser.add_argument("--methods", nargs="+", default=["rig", "skewfit", "drag", "state"])
     parser.add_argument("--single", help=argparse.SUPPRESS)
@@ -174,7 +176,8 @@ def main() -> None:
         out = subprocess.run([sys.executable, __file__, *sys.argv[1:], "--single", name], capture_output=True, text=True, check=True)
         results[name] = json.loads(out.stdout.strip().splitlines()[-1])
         print(name, results[name], flush=True)
-    print(f"\n{args.steps} steps, learning_starts {args.learning_starts}, a phase every {args.phase_every} steps")
+    print(f"\n{args.steps} steps, learning_starts {args.learning_starts}, a phase every {args.phase_every} steps, "
+          f"{args.threads} torch thread(s)")
     print(f"{'method':10s} {'precision':>9s} {'wall s':>8s} {'steps/s':>8s} {'steady s':>9s} {'steady/s':>9s} {'phases':>6s} {'phase s':>8s}")
     for name in args.methods:
         r = results[name]
