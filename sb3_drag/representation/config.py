@@ -1,9 +1,10 @@
 """Every setting of the representation (β-VAE, weighting method, training phase) in one typed config.
 
 The defaults are the *cpu scale*: the paper's algorithm with a smaller network (channels 32-64-128,
-dense 256) on 48 px images, 10 epochs per phase instead of 50, the EMA encoder updated per VAE step
-and a larger weighter learning rate (a cpu run has ~40x fewer phases), so that a DRAG phase runs in
-under 30 s on 2 CPU cores (see ``benchmarks/representation_speed.py``). The paper scale is
+dense 256; DRAG's weighter 16-32-64, dense 128) on 48 px images, 10 epochs per phase instead of 50,
+the EMA encoder updated per VAE step and a larger weighter learning rate (a cpu run has ~40x fewer
+phases), with the phase in bfloat16 where the hardware has it, so that a DRAG phase runs in about
+10 s on one CPU core (``benchmarks/representation_speed.py``). The paper scale is
 :meth:`RepresentationConfig.paper`.
 """
 
