@@ -96,7 +96,11 @@ def test_bfloat16_phase_is_deterministic_and_close_to_float32() -> None:
 
 @pytest.mark.slow
 def test_bfloat16_phases_learn_the_maze_like_float32() -> None:
-    """5 cpu-scale RIG phases on uniformly drawn PixelMaze1 frames: same ELBO and latent map quality."""
+    """5 cpu-scale RIG phases on uniformly drawn PixelMaze1 frames: same ELBO and latent map quality.
+
+    β = 2 keeps both runs in the same (slow, collapsed) regime: with the cpu scale's β the escape
+    from the collapse happens at a seed-dependent phase, and the comparison would measure that.
+    """
     import gymnasium as gym
 
     import sb3_drag  # noqa: F401  (registers the envs)
@@ -107,7 +111,7 @@ def test_bfloat16_phases_learn_the_maze_like_float32() -> None:
     frames = maze.render_states(states)
     results = {}
     for prec in ("float32", "bfloat16"):
-        rep = Representation(method="rig", training_precision=prec, seed=0)
+        rep = Representation(method="rig", training_precision=prec, beta=2.0, seed=0)
         draw = np.random.default_rng(0)
         recon = [rep.train_phase(lambda n: frames[draw.integers(0, len(frames), n)])["recon"] for _ in range(5)]
         results[prec] = (recon, trustworthiness(states[:1000], rep.encode(frames[:1000])))

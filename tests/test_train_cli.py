@@ -115,7 +115,8 @@ def test_shipped_configs_load_for_every_method(algo: str, method: str) -> None:
         assert config.replay_buffer_class == "sb3_drag.DRAGBuffer"
         assert config.latent_reward.distance_threshold == 0.15 and config.goal_strategy == "prior"
         assert config.representation_schedule == RepresentationSchedule(every=5000, until=300_000, every_after=10_000)
-        assert (rep.beta, rep.tau, rep.n_importance_samples, rep.train_size, rep.batch_size) == (2.0, 0.05, 1, 1000, 100)
+        beta = 2.0 if algo == "tqc" else 0.7  # the paper's β at 82 px; scaled to the pixel count at 48 px
+        assert (rep.beta, rep.tau, rep.n_importance_samples, rep.train_size, rep.batch_size) == (beta, 0.05, 1, 1000, 100)
         if method == "drag":
             # the paper's 2e-6 at the paper scale; the cpu scale has ~200x fewer weighter steps
             assert (rep.lam, rep.weighter_lr) == (100.0, 2e-6 if algo == "tqc" else 1e-4)

@@ -1,7 +1,7 @@
 """Every setting of the representation (β-VAE, weighting method, training phase) in one typed config.
 
 The defaults are the *cpu scale*: the paper's algorithm with a smaller network (channels 32-64-128,
-dense 256; DRAG's weighter 16-32-64, dense 128) on 48 px images, 10 epochs per phase instead of 50,
+dense 256; DRAG's weighter 16-32-64, dense 128) on 48 px images, β scaled to the pixel count, 10 epochs per phase instead of 50,
 the EMA encoder updated per VAE step and a larger weighter learning rate (a cpu run has ~40x fewer
 phases), with the phase in bfloat16 where the hardware has it, so that a DRAG phase runs in about
 10 s on one CPU core (``benchmarks/representation_speed.py``). The paper scale is
@@ -44,8 +44,11 @@ class RepresentationConfig:
     weighter_channels: tuple[int, ...] | None = (16, 32, 64)
     #: dense layers of the DRAG weighter; ``None`` = the encoder's ``dense`` [as the encoder]
     weighter_dense: tuple[int, ...] | None = (128,)
-    #: weight β of the KL term of the VAE loss [2]
-    beta: float = 2.0
+    #: weight β of the KL term of the VAE loss [2 at 82 px]. The cpu scale keeps the paper's balance
+    #: of KL against the pixel log-likelihood, which is summed over 3× fewer pixels at 48 px:
+    #: 2·(48/82)² ≈ 0.7. With β = 2 at 48 px the VAE collapses to the prior on maze frames
+    #: (slow test in ``tests/test_representation.py``)
+    beta: float = 0.7
     #: pixel likelihood, "bernoulli" (summed BCE) or "gaussian" [bernoulli]
     likelihood: str = "bernoulli"
     #: pixel std of the "gaussian" likelihood (unused for "bernoulli")
@@ -136,9 +139,10 @@ class RepresentationConfig:
 
     @classmethod
     def paper(cls, **overrides: Any) -> RepresentationConfig:
-        """The paper's scale: 82 px, channels 32-64-128-256, dense 512-128 (VAE and weighter), 50 epochs,
-        weighter lr 2e-6 (Table 1)."""
+        """The paper's scale: 82 px, channels 32-64-128-256, dense 512-128 (VAE and weighter), β = 2,
+        50 epochs, weighter lr 2e-6 (Table 1)."""
         values: dict[str, Any] = {"image_size": 82, "channels": (32, 64, 128, 256), "dense": (512, 128), "n_epochs": 50,
+                                  "beta": 2.0,
                                   "weighter_channels": None, "weighter_dense": None, "weighter_lr": 2e-6,
                                   "ema_per_step": False}
         return cls.from_dict({**values, **overrides})
