@@ -100,6 +100,7 @@ class LatentGoalWrapper(VecEnvWrapper):
         self._latents = np.zeros((n, d), np.float32)
         self._goals = np.zeros((n, d), np.float32)
         self._start_latents = np.zeros((n, d), np.float32)
+        self._start_frames = np.zeros((n, *frame_space.shape), np.uint8)
         self._reached = np.zeros(n, bool)
 
     # -- latent reward ---------------------------------------------------------------
@@ -146,10 +147,13 @@ class LatentGoalWrapper(VecEnvWrapper):
             for i in newly_done:
                 frames[i] = self._reset_one(int(i))
                 infos[i]["TimeLimit.truncated"] = False
-            if len(newly_done):
+            if len(newly_done):  # encode only the new reset frames, then merge in env order
+                first_latents = np.zeros_like(next_latents)
+                first_latents[ended] = reset_latents
+                first_latents[newly_done] = self.representation.encode(frames[newly_done])
                 dones[newly_done] = True
                 ended = np.flatnonzero(dones)
-                reset_latents = self.representation.encode(frames[ended])
+                reset_latents = first_latents[ended]
 
         for i, info in enumerate(infos):
             info["obs_frame"] = self._frames[i]
@@ -180,6 +184,7 @@ class LatentGoalWrapper(VecEnvWrapper):
         return np.asarray(frame, dtype=np.uint8)
 
     def _start_episodes(self, indices: np.ndarray) -> None:
+        self._start_frames[indices] = self._frames[indices]
         self._start_latents[indices] = self._latents[indices]
         self._goals[indices] = self.goal_strategy.sample_goals(self._latents[indices])
         self._reached[indices] = False
@@ -199,9 +204,11 @@ class LatentGoalWrapper(VecEnvWrapper):
     def reencode(self) -> dict[str, np.ndarray]:
         """Re-encode the current frames after a representation phase; returns the new observation.
 
-        Goals are latent codes from the prior and are kept as drawn.
+        The episodes' first frames are re-encoded too (goal strategies learn from start latents);
+        goals are latent codes with no frame and are kept as drawn.
         """
-        self._latents = self.representation.encode(self._frames)
+        latents = self.representation.encode(np.concatenate([self._frames, self._start_frames]))
+        self._latents, self._start_latents = latents[: self.num_envs], latents[self.num_envs :]
         return self._observation()
 
     # -- checkpointing ---------------------------------------------------------------------
@@ -212,6 +219,7 @@ class LatentGoalWrapper(VecEnvWrapper):
             "latents": self._latents.copy(),
             "goals": self._goals.copy(),
             "start_latents": self._start_latents.copy(),
+            "start_frames": self._start_frames.copy(),
             "reached": self._reached.copy(),
             "num_steps": self.num_steps,
             "rng": self.rng.bit_generator.state,
@@ -232,6 +240,7 @@ class LatentGoalWrapper(VecEnvWrapper):
         self._latents = state["latents"].copy()
         self._goals = state["goals"].copy()
         self._start_latents = state["start_latents"].copy()
+        self._start_frames = state["start_frames"].copy()
         self._reached = state["reached"].copy()
         self.num_steps = int(state["num_steps"])
         self.rng.bit_generator.state = state["rng"]

@@ -256,3 +256,54 @@ def test_coverage_start_states_do_not_depend_on_the_number_of_eval_envs(tmp_path
     assert len(set(coverage[0])) > 2, "first-hit steps should vary with the start states"
     np.testing.assert_array_equal(*coverage)
 
+
+
+class RecordingPrior(sb3_drag.goals.PriorGoalStrategy):
+    """Prior goals; remembers the start latent each ended episode reports."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.starts: list[np.ndarray] = []
+
+    def observe_episode(self, start_latent: np.ndarray, goal_latent: np.ndarray, success: bool) -> None:
+        self.starts.append(start_latent.copy())
+
+
+def test_reencode_moves_the_episode_start_latents_to_the_new_encoder() -> None:
+    """Goal strategies learn from (start, goal, success): after a phase the start must be in the new code."""
+    rep = Representation(method="rig", seed=0, **TINY_REP)
+    strategy = RecordingPrior()
+    env = LatentGoalWrapper(make_vec_env(ENV_ID, n_envs=2, seed=0, env_kwargs={"image_size": SIZE}), rep, strategy, seed=0)
+    env.reset()
+    start_frames = env.current_frames.copy()
+    old_start = rep.encode(start_frames)
+    rng = np.random.default_rng(0)
+    rep.train_phase(lambda n: rng.integers(0, 256, (n, SIZE, SIZE, 3), dtype=np.uint8))
+    env.reencode()
+    for _ in range(50):  # T = 50: both episodes end on the last step
+        env.step(np.zeros((2, 2), np.float32))
+    assert len(strategy.starts) == 2
+    np.testing.assert_allclose(np.stack(strategy.starts), rep.encode(start_frames), atol=1e-6)
+    assert not np.allclose(np.stack(strategy.starts), old_start, atol=1e-4)
+
+
+def test_success_termination_encodes_each_frame_once() -> None:
+    """One env ends at its time limit while two end on latent success in the same step."""
+    import gymnasium as gym
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    rep = Representation(method="rig", seed=0, **TINY_REP)
+    horizons = [1, 50, 50]
+    venv = DummyVecEnv([lambda t=t: Monitor(gym.make(ENV_ID, image_size=SIZE, max_episode_steps=t)) for t in horizons])
+    env = LatentGoalWrapper(venv, rep, seed=0, terminate_on_success=True, distance_threshold=1e6)  # every step succeeds
+    env.reset()
+    encoded: list[int] = []
+    encode = rep.encode
+    rep.encode = lambda frames: encoded.append(len(frames)) or encode(frames)  # type: ignore[method-assign]
+    obs, _, dones, infos = env.step(np.zeros((3, 2), np.float32))
+    assert dones.all() and [info["TimeLimit.truncated"] for info in infos] == [True, False, False]
+    assert sum(encoded) == 6, encoded  # 3 frames after the step + 3 first frames of the new episodes
+    np.testing.assert_allclose(obs["observation"], encode(env.current_frames), atol=1e-6)
+    for info in infos:
+        np.testing.assert_allclose(info["terminal_observation"]["observation"], encode(info["next_frame"][None])[0], atol=1e-6)
