@@ -91,6 +91,23 @@ def test_config_validation(overrides: dict, match: str) -> None:
         RepresentationConfig(**overrides)
 
 
+@pytest.mark.parametrize(
+    ("overrides", "match"),
+    [
+        ({"lam": "100"}, r"lam must be a number, got '100' \(str\); e.g. lam=100.0"),
+        ({"n_epochs": 2.5}, r"n_epochs must be an integer, got 2.5 \(float\)"),
+        ({"channels": "32,64"}, r"channels must be a list of integers, got '32,64'"),
+        ({"weighter_dense": [1.5]}, "weighter_dense must be a list of integers"),
+        ({"ema_per_step": "yes"}, "ema_per_step must be true or false"),
+        ({"beta": True}, "beta must be a number, got True"),
+        ({"method": None}, "method must be a string"),
+    ],
+)
+def test_config_type_errors_name_the_field_and_an_example(overrides: dict, match: str) -> None:
+    with pytest.raises(TypeError, match=match):
+        Representation(**overrides)
+
+
 def test_rig_accepts_infinite_lam() -> None:
     assert RepresentationConfig(method="rig", lam=float("inf")).lam == float("inf")
 
