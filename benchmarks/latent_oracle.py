@@ -1,0 +1,117 @@
+"""How far the agent gets in a *fixed, good* latent space: the RL half of the pixel pipeline alone.
+
+The state-based oracle of ``shared/docs/calibration.md`` reaches ~60 % success coverage on
+PixelMaze1 in 50k steps; the pixel methods stay near 0 % (``benchmarks/results/README.md``). This
+script separates the two halves of that gap. It trains a cpu-scale VAE once on frames of uniformly
+drawn valid states (no exploration needed) until its latent map is faithful, freezes it, and trains TD3 + ``DRAGBuffer`` on its
+latents with training goals that are the encodings of uniformly drawn valid states (the oracle's
+goal distribution, seen through the encoder) or the paper's prior N(0, I). No representation
+phase runs during RL, so the latent coordinates never move.
+
+- If the "valid" run approaches the state-based oracle, RL in this latent space works and the gap
+  of the pixel methods comes from what they learn online (exploration, goal distribution,
+  non-stationary latents).
+- If it does not, the latent reward / latent geometry itself is the bottleneck.
+
+    python benchmarks/latent_oracle.py --steps 50000 --goals valid prior
+    python benchmarks/latent_oracle.py --goals valid --min-phases 30 --max-phases 30
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import gymnasium as gym
+import numpy as np
+import torch
+from stable_baselines3 import TD3
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.noise import NormalActionNoise
+
+import sb3_drag
+from sb3_drag import CoverageEvalCallback, DRAGBuffer, LatentGoalWrapper, Representation
+from sb3_drag.goals import GoalStrategy, PriorGoalStrategy
+from sb3_drag.metrics import trustworthiness
+
+
+#: latent maps above this trustworthiness (k = 5) count as faithful (the pixel runs reach 0.90-0.95)
+MIN_TRUSTWORTHINESS = 0.9
+
+
+class EncodedStateGoals(GoalStrategy):
+    """Goals = encodings of a fixed pool of uniformly drawn valid states (the oracle's goals in latent space)."""
+
+    def __init__(self, goal_latents: np.ndarray) -> None:
+        self.goal_latents = goal_latents
+
+    def sample_goals(self, start_latents: np.ndarray) -> np.ndarray:
+        return self.goal_latents[self.rng.integers(0, len(self.goal_latents), len(start_latents))]
+
+
+def pretrained_representation(env_id: str, min_phases: int, max_phases: int, seed: int) -> tuple[Representation, np.ndarray, np.ndarray, int]:
+    """A cpu-scale RIG VAE trained on frames of uniform valid states until its latent map is faithful.
+
+    At least ``min_phases`` phases run, then more until the trustworthiness of the encodings
+    w.r.t. the true states exceeds ``MIN_TRUSTWORTHINESS`` (the escape from the collapsed start
+    happens at a seed-dependent phase) or ``max_phases`` ran. Returns the representation, the states, their frames and the phase count.
+    """
+    maze = gym.make(env_id, image_size=48).unwrapped
+    states = maze.sample_valid_states(20_000, seed)
+    frames = maze.render_states(states)
+    rep = Representation(method="rig", seed=seed)
+    draw = np.random.default_rng(seed)
+    while rep.n_phases < max_phases:
+        rep.train_phase(lambda n: frames[draw.integers(0, len(frames), n)])
+        faithful = trustworthiness(states[:1000], rep.encode(frames[:1000])) > MIN_TRUSTWORTHINESS
+        if rep.n_phases >= min_phases and faithful:
+            break
+    return rep, states, frames, rep.n_phases
+
+
+def run(goals: str, args: argparse.Namespace) -> dict:
+    rep, states, frames, phases = pretrained_representation(args.env, args.min_phases, args.max_phases, args.seed)
+    latents = rep.encode(frames)
+    strategy = EncodedStateGoals(latents) if goals == "valid" else PriorGoalStrategy()
+    venv = make_vec_env(args.env, n_envs=1, seed=args.seed, env_kwargs={"image_size": 48})
+    env = LatentGoalWrapper(venv, rep, strategy, seed=args.seed)
+    model = TD3(
+        "MultiInputPolicy", env, replay_buffer_class=DRAGBuffer, learning_starts=2500, batch_size=256,
+        train_freq=4, gradient_steps=2, gamma=0.98, buffer_size=max(args.steps, 10_000), seed=args.seed,
+        policy_kwargs=dict(net_arch=[256, 256]), action_noise=NormalActionNoise(np.zeros(2), 0.1 * np.ones(2)),
+        device="cpu",
+    )
+    eval_env = make_vec_env(args.env, n_envs=50, seed=args.seed + 1, env_kwargs={"image_size": 48})
+    evaluation = CoverageEvalCallback(eval_env, rep, n_goals=args.eval_goals, eval_freq=args.eval_freq, verbose=0)
+    start = time.perf_counter()
+    model.learn(args.steps, callback=evaluation)
+    return {
+        "goals": goals,
+        "coverage": [round(float(np.mean(s)), 4) for s in evaluation.successes],
+        "timesteps": evaluation.timesteps,
+        "trustworthiness_states": round(trustworthiness(states[:1000], latents[:1000]), 3),
+        "latent_std": latents.std(0).round(2).tolist(),
+        "vae_phases": phases,
+        "minutes": round((time.perf_counter() - start) / 60, 1),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--env", default="sb3_drag/PixelMaze1-v0")
+    parser.add_argument("--steps", type=int, default=50_000)
+    parser.add_argument("--min-phases", type=int, default=10, help="fewest VAE phases on uniform frames before RL")
+    parser.add_argument("--max-phases", type=int, default=30, help="most VAE phases on uniform frames before RL")
+    parser.add_argument("--goals", nargs="+", choices=["valid", "prior"], default=["valid", "prior"])
+    parser.add_argument("--eval-freq", type=int, default=10_000)
+    parser.add_argument("--eval-goals", type=int, default=1000)
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    for goals in args.goals:
+        print(json.dumps(run(goals, args)), flush=True)
+
+
+if __name__ == "__main__":
+    main()
