@@ -1,10 +1,10 @@
 """Every setting of the representation (β-VAE, weighting method, training phase) in one typed config.
 
 The defaults are the *cpu scale*: the paper's algorithm with a smaller network (channels 32-64-128,
-dense 256; DRAG's weighter 16-32-64, dense 128) on 48 px images, β scaled to the pixel count, 10 epochs per phase instead of 50,
-the EMA encoder updated per VAE step and a larger weighter learning rate (a cpu run has ~40x fewer
-phases), with the phase in bfloat16 where the hardware has it, so that a DRAG phase runs in about
-10 s on one CPU core (``benchmarks/representation_speed.py``). The paper scale is
+dense 256; DRAG's weighter 16-32-64, dense 128) on 48 px images, β scaled to the pixel count,
+10 epochs per phase instead of 50, the EMA encoder updated per VAE step and a larger weighter
+learning rate (a cpu run has ~40x fewer phases), with the phase in bfloat16 where the hardware has
+it, so that a DRAG phase runs in about 10 s on one CPU core (``benchmarks/representation_speed.py``). The paper scale is
 :meth:`RepresentationConfig.paper`.
 """
 
@@ -158,10 +158,10 @@ class RepresentationConfig:
     def paper(cls, **overrides: Any) -> RepresentationConfig:
         """The paper's scale: 82 px, channels 32-64-128-256, dense 512-128 (VAE and weighter), β = 2,
         50 epochs, weighter lr 2e-6 (Table 1)."""
-        values: dict[str, Any] = {"image_size": 82, "channels": (32, 64, 128, 256), "dense": (512, 128), "n_epochs": 50,
-                                  "beta": 2.0,
-                                  "weighter_channels": None, "weighter_dense": None, "weighter_lr": 2e-6,
-                                  "ema_per_step": False}
+        values: dict[str, Any] = {
+            "image_size": 82, "channels": (32, 64, 128, 256), "dense": (512, 128), "beta": 2.0, "n_epochs": 50,
+            "weighter_channels": None, "weighter_dense": None, "weighter_lr": 2e-6, "ema_per_step": False,
+        }
         return cls.from_dict({**values, **overrides})
 
     @classmethod

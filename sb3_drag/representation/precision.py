@@ -53,7 +53,12 @@ def autocast(device: torch.device, dtype: torch.dtype | None) -> contextlib.Abst
 
 
 def full_precision(x: torch.Tensor) -> contextlib.AbstractContextManager:
-    """Autocast off on ``x``'s device: the float32 region of heads, likelihoods and losses."""
+    """Autocast off on ``x``'s device: the float32 region of heads, likelihoods and losses.
+
+    A no-op outside autocast, so the per-step encoding pays nothing for it.
+    """
+    if not torch.is_autocast_enabled(x.device.type):
+        return contextlib.nullcontext()
     return torch.autocast(x.device.type, enabled=False)
 
 
