@@ -201,6 +201,27 @@ class DRAGBuffer(HerReplayBuffer):
         flat = np.random.randint(0, self.size() * self.n_envs, size=n)
         return np.unravel_index(flat, (self.size(), self.n_envs))
 
+    def reward_rates(self, n: int) -> tuple[float, float]:
+        """Mean latent reward of ``n`` real and of ``n`` relabelled transitions of finished episodes.
+
+        A rate near 1 for both means the latent reward fires whatever the agent does (a
+        collapsed latent space); near 0 for both, that it never teaches anything (pixel mode only).
+
+        :return: (real mean reward, relabelled mean reward)
+        """
+        finished = np.flatnonzero(self.ep_length[: self.size()].ravel() > 0)  # HER samples finished episodes only
+        if len(finished) == 0:
+            return float("nan"), float("nan")
+        positions, envs = np.unravel_index(finished[np.random.randint(0, len(finished), size=n)], (self.size(), self.n_envs))
+        real = self._get_real_samples(positions, envs).rewards
+        relabelled = self._get_virtual_samples(positions, envs).rewards
+        return float(real.mean()), float(relabelled.mean())
+
+    def latent_std(self) -> float:
+        """Mean over latent dimensions of the std of the stored achieved-goal latents (pixel mode only)."""
+        stored = self.observations["achieved_goal"][: self.size()]
+        return float(stored.reshape(-1, stored.shape[-1]).std(axis=0).mean())
+
     # -- latent refresh ----------------------------------------------------------------------------
     def refresh_latents(self) -> None:
         """Re-encode every stored frame with the current (EMA) encoder, in bounded chunks.

@@ -15,6 +15,7 @@ import numpy as np
 import torch
 
 from sb3_drag.callbacks import CoverageEvalCallback, RepresentationCallback
+from sb3_drag.diagnostics import AgentDiagnosticsCallback
 from sb3_drag.cli.arguments import RunArgs, parse_args
 from sb3_drag.cli.assembly import Training, build_callbacks, build_training, check_env_id, move_callbacks, resolve_device
 from sb3_drag.cli.checkpoint import (
@@ -277,7 +278,7 @@ def run(plan: Plan, command: str) -> int:
 
     stop = StopRequest()
     checkpointer = ResumeCheckpointCallback(write, args.save_freq, stop)
-    callbacks = [checkpointer, plan.rep_callback] + ([plan.eval_callback] if plan.eval_callback is not None else [])
+    callbacks = [checkpointer, plan.rep_callback, AgentDiagnosticsCallback()] + ([plan.eval_callback] if plan.eval_callback is not None else [])
     assert args.n_timesteps is not None, "n_timesteps is resolved by planning"
     start_steps = model.num_timesteps if resumed is not None else 0  # -i restarts the counters (as rl-zoo)
     remaining = args.n_timesteps - start_steps

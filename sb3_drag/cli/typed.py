@@ -99,16 +99,25 @@ def from_mapping(cls: type[T], mapping: Any, where: str) -> T:
 def keyword_parameters(factory: Callable[..., Any], skip: Iterable[str] = ()) -> list[str]:
     """Names of the keyword parameters of ``factory`` (a class: its ``__init__``).
 
+    A class whose ``__init__`` forwards ``**kwargs`` also takes its base classes' parameters.
+
     :param factory: a class or function
     :param skip: names to leave out
     """
     skipped = {"self", *skip}
-    params = inspect.signature(factory).parameters.values()
-    return [
-        p.name
-        for p in params
-        if p.name not in skipped and not p.name.startswith("_") and p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)
-    ]
+    inits = [c.__dict__["__init__"] for c in factory.__mro__ if "__init__" in c.__dict__] if isinstance(factory, type) else [factory]
+    names: list[str] = []
+    for init in inits:
+        params = inspect.signature(init).parameters.values()
+        names += [
+            p.name
+            for p in params
+            if p.name not in skipped and p.name not in names and not p.name.startswith("_")
+            and p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)
+        ]  # fmt: skip
+        if not any(p.kind == p.VAR_KEYWORD for p in params):
+            break
+    return names
 
 
 def to_plain(value: Any) -> Any:

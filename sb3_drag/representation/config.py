@@ -73,6 +73,12 @@ class RepresentationConfig:
     #: The cpu scale has ~40x fewer phases than the paper: once per phase at τ = 0.05 would leave
     #: the acting encoder near its random initialisation for the whole run [paper scale: False]
     ema_per_step: bool = True
+    #: after each phase, rotate (or reflect) the acting encoder's latents onto the previous phase's
+    #: coordinates: the orthogonal map that best carries the new encodings of ``train_size`` buffer
+    #: frames onto their old ones (orthogonal Procrustes). The prior N(0, I) is invariant under it,
+    #: so prior goals stay valid, while the agent's inputs stop jumping between phases [False: not
+    #: in the paper, whose EMA per phase moves the acting encoder slowly]
+    align_latents: bool = True
     #: number N of frames drawn from the buffer at every epoch of a phase [1000]
     train_size: int = 1000
     #: minibatch size n of the weighter and VAE steps [100]
@@ -161,6 +167,7 @@ class RepresentationConfig:
         values: dict[str, Any] = {
             "image_size": 82, "channels": (32, 64, 128, 256), "dense": (512, 128), "beta": 2.0, "n_epochs": 50,
             "weighter_channels": None, "weighter_dense": None, "weighter_lr": 2e-6, "ema_per_step": False,
+            "align_latents": False,
         }
         return cls.from_dict({**values, **overrides})
 

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 import torch
+from scipy.linalg import orthogonal_procrustes
 from torch import nn
 
 from sb3_drag.representation.config import RepresentationConfig
@@ -30,7 +31,7 @@ from sb3_drag.representation.weighting import (
     weighter_loss,
 )
 
-STATE_FORMAT_VERSION = 1
+STATE_FORMAT_VERSION = 2
 #: seed of the (fixed) noise :meth:`Representation.sample_weights` uses, so plots are reproducible
 SAMPLE_WEIGHTS_SEED = 0
 
@@ -111,6 +112,8 @@ class Representation:
         self._generator.manual_seed(self.seed)
         self._np_rng = np.random.default_rng(self.seed)
         self.n_phases = 0
+        #: orthogonal (d, d) map applied to every encoding (``align_latents``; identity otherwise)
+        self.alignment = np.eye(c.latent_dim, dtype=np.float32)
 
     # ----------------------------------------------------------------------------- properties
     @property
@@ -154,7 +157,8 @@ class Representation:
         self._to_input(frames[:0])  # validates dtype and shape, empty batches included
         bs = self.config.encode_batch_size
         chunks = [encoder(frames_to_tensor(frames[i : i + bs], self.device))[0].cpu() for i in range(0, len(frames), bs)]
-        return torch.cat(chunks).numpy() if chunks else np.zeros((0, self.latent_dim), dtype=np.float32)
+        latents = torch.cat(chunks).numpy() if chunks else np.zeros((0, self.latent_dim), dtype=np.float32)
+        return latents @ self.alignment
 
     def encode(self, frames: np.ndarray) -> np.ndarray:
         """Latents of frames under the delayed (EMA) encoder: the posterior mean μ_φ̂(x).
@@ -179,6 +183,7 @@ class Representation:
         if latents.ndim != 2 or latents.shape[1] != self.latent_dim:
             raise ValueError(f"latents must have shape (B, {self.latent_dim}), got {latents.shape}")
         bs = self.config.encode_batch_size
+        latents = np.ascontiguousarray(latents @ self.alignment.T)  # back to the VAE's own coordinates
         frames = [
             tensor_to_frames(self.vae.decode(torch.from_numpy(latents[i : i + bs]).to(self.device)))
             for i in range(0, len(latents), bs)
@@ -268,6 +273,9 @@ class Representation:
         """
         c = self.config
         start = time.perf_counter()
+        if c.align_latents:
+            reference = sample_images(c.train_size)
+            before = self.encode(reference)
         vae_stats: list[torch.Tensor] = []
         weighter_losses: list[torch.Tensor] = []
         for _ in range(c.n_epochs):
@@ -281,6 +289,8 @@ class Representation:
             vae_stats += [self._vae_step(x) for x in minibatches]
         if not c.ema_per_step:
             ema_update(self.ema_encoder, self.vae.encoder, c.tau)  # Eq. (6), once per phase
+        if c.align_latents:
+            self.align(reference, before)
         self.n_phases += 1
         s = torch.stack(vae_stats).cpu()
         stats = {
@@ -300,6 +310,22 @@ class Representation:
         out["phase_time"] = time.perf_counter() - start
         return out
 
+    def align(self, frames: np.ndarray, reference: np.ndarray) -> float:
+        """Set :attr:`alignment` to the orthogonal map R that minimises ``||μ(frames) R - reference||``.
+
+        Orthogonal Procrustes (Schönemann 1966) on the acting encoder's own coordinates μ; R keeps
+        N(0, I) invariant, so the prior's goals mean the same after it.
+
+        :param frames: uint8 (B, H, W, 3), B >= d
+        :param reference: (B, d) latents the frames should keep, e.g. their encodings before a phase
+        :return: the RMS distance between the aligned encodings and ``reference``
+        """
+        self.alignment = np.eye(self.latent_dim, dtype=np.float32)
+        raw = self.encode(frames)
+        rotation, _ = orthogonal_procrustes(raw, np.asarray(reference, dtype=np.float32))
+        self.alignment = rotation.astype(np.float32)
+        return float(np.sqrt(np.mean(np.sum((raw @ self.alignment - reference) ** 2, axis=-1))))
+
     # ----------------------------------------------------------------------------- persistence
     def state_dict(self) -> dict[str, Any]:
         """Everything needed to resume: config, networks, optimisers, phase count and RNG states."""
@@ -316,6 +342,7 @@ class Representation:
             "torch_generator": self._generator.get_state(),
             "generator_device_type": self.device.type,
             "numpy_rng": self._np_rng.bit_generator.state,
+            "alignment": torch.from_numpy(self.alignment.copy()),
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -346,6 +373,7 @@ class Representation:
         else:  # a CPU generator state does not fit a CUDA generator: reseed, reproducibly
             self._generator.manual_seed(self.seed + self.n_phases)
         self._np_rng.bit_generator.state = state["numpy_rng"]
+        self.alignment = state["alignment"].cpu().numpy().astype(np.float32)
 
     def save(self, path: str | os.PathLike[str]) -> None:
         """Write :meth:`state_dict` to ``path`` atomically (temporary file, then ``os.replace``)."""
