@@ -79,6 +79,12 @@ class RepresentationConfig:
     #: so prior goals stay valid, while the agent's inputs stop jumping between phases [False: not
     #: in the paper, whose EMA per phase moves the acting encoder slowly]
     align_latents: bool = True
+    #: after each phase, centre and scale the acting encoder's latents so that ``train_size``
+    #: buffer frames spread with unit RMS (one scale for all dimensions: the map keeps its shape).
+    #: An undertrained VAE squeezes every frame into ~0.01 latent units: the success radius δ then
+    #: covers every state, every hindsight reward fires and prior goals lie outside the data, and
+    #: the agent learns nothing [False: not in the paper, whose VAE trains ~40x more]
+    standardize_latents: bool = True
     #: number N of frames drawn from the buffer at every epoch of a phase [1000]
     train_size: int = 1000
     #: minibatch size n of the weighter and VAE steps [100]
@@ -167,7 +173,7 @@ class RepresentationConfig:
         values: dict[str, Any] = {
             "image_size": 82, "channels": (32, 64, 128, 256), "dense": (512, 128), "beta": 2.0, "n_epochs": 50,
             "weighter_channels": None, "weighter_dense": None, "weighter_lr": 2e-6, "ema_per_step": False,
-            "align_latents": False,
+            "align_latents": False, "standardize_latents": False,
         }
         return cls.from_dict({**values, **overrides})
 

@@ -112,7 +112,8 @@ class Representation:
         self._generator.manual_seed(self.seed)
         self._np_rng = np.random.default_rng(self.seed)
         self.n_phases = 0
-        #: orthogonal (d, d) map applied to every encoding (``align_latents``; identity otherwise)
+        #: the acting coordinates are ``(μ - offset) @ alignment`` (:meth:`fit_coordinates`)
+        self.offset = np.zeros(c.latent_dim, dtype=np.float32)
         self.alignment = np.eye(c.latent_dim, dtype=np.float32)
 
     # ----------------------------------------------------------------------------- properties
@@ -158,7 +159,7 @@ class Representation:
         bs = self.config.encode_batch_size
         chunks = [encoder(frames_to_tensor(frames[i : i + bs], self.device))[0].cpu() for i in range(0, len(frames), bs)]
         latents = torch.cat(chunks).numpy() if chunks else np.zeros((0, self.latent_dim), dtype=np.float32)
-        return latents @ self.alignment
+        return (latents - self.offset) @ self.alignment
 
     def encode(self, frames: np.ndarray) -> np.ndarray:
         """Latents of frames under the delayed (EMA) encoder: the posterior mean μ_φ̂(x).
@@ -183,7 +184,7 @@ class Representation:
         if latents.ndim != 2 or latents.shape[1] != self.latent_dim:
             raise ValueError(f"latents must have shape (B, {self.latent_dim}), got {latents.shape}")
         bs = self.config.encode_batch_size
-        latents = np.ascontiguousarray(latents @ self.alignment.T)  # back to the VAE's own coordinates
+        latents = np.ascontiguousarray(latents @ np.linalg.inv(self.alignment) + self.offset, dtype=np.float32)  # VAE's own
         frames = [
             tensor_to_frames(self.vae.decode(torch.from_numpy(latents[i : i + bs]).to(self.device)))
             for i in range(0, len(latents), bs)
@@ -273,9 +274,9 @@ class Representation:
         """
         c = self.config
         start = time.perf_counter()
-        if c.align_latents:
+        if c.align_latents or c.standardize_latents:
             reference = sample_images(c.train_size)
-            before = self.encode(reference)
+            before = self.encode(reference) if c.align_latents else None
         vae_stats: list[torch.Tensor] = []
         weighter_losses: list[torch.Tensor] = []
         for _ in range(c.n_epochs):
@@ -289,8 +290,8 @@ class Representation:
             vae_stats += [self._vae_step(x) for x in minibatches]
         if not c.ema_per_step:
             ema_update(self.ema_encoder, self.vae.encoder, c.tau)  # Eq. (6), once per phase
-        if c.align_latents:
-            self.align(reference, before)
+        if c.align_latents or c.standardize_latents:
+            self.fit_coordinates(reference, before)
         self.n_phases += 1
         s = torch.stack(vae_stats).cpu()
         stats = {
@@ -310,21 +311,34 @@ class Representation:
         out["phase_time"] = time.perf_counter() - start
         return out
 
-    def align(self, frames: np.ndarray, reference: np.ndarray) -> float:
-        """Set :attr:`alignment` to the orthogonal map R that minimises ``||μ(frames) R - reference||``.
+    def fit_coordinates(self, frames: np.ndarray, reference: np.ndarray | None = None) -> float:
+        """Refit the acting coordinates ``z = (μ - m) / s · R`` of the encoder's means μ on ``frames``.
 
-        Orthogonal Procrustes (Schönemann 1966) on the acting encoder's own coordinates μ; R keeps
-        N(0, I) invariant, so the prior's goals mean the same after it.
+        - ``standardize_latents``: m is the frames' mean latent and s their RMS spread (one scalar
+          for all dimensions, so the latent map keeps its shape): the latents then spread like
+          the prior N(0, I) whatever the VAE's own scale, and δ and prior goals keep their meaning;
+          otherwise m = 0, s = 1.
+        - ``reference`` (``align_latents``): R is the orthogonal map that minimises
+          ``||z(frames) - reference||`` (orthogonal Procrustes, Schönemann 1966), e.g. onto the
+          frames' encodings before a phase; N(0, I) is invariant under R. Otherwise R = I.
 
         :param frames: uint8 (B, H, W, 3), B >= d
-        :param reference: (B, d) latents the frames should keep, e.g. their encodings before a phase
-        :return: the RMS distance between the aligned encodings and ``reference``
+        :param reference: (B, d) latents the frames should keep, or ``None``
+        :return: RMS distance between the new encodings and ``reference`` (0 without one)
         """
-        self.alignment = np.eye(self.latent_dim, dtype=np.float32)
+        d = self.latent_dim
+        self.offset, self.alignment = np.zeros(d, np.float32), np.eye(d, dtype=np.float32)
         raw = self.encode(frames)
-        rotation, _ = orthogonal_procrustes(raw, np.asarray(reference, dtype=np.float32))
-        self.alignment = rotation.astype(np.float32)
-        return float(np.sqrt(np.mean(np.sum((raw @ self.alignment - reference) ** 2, axis=-1))))
+        if self.config.standardize_latents:
+            self.offset = raw.mean(axis=0)
+            spread = float(np.sqrt(np.mean(np.var(raw, axis=0))))
+            self.alignment = self.alignment / max(spread, np.finfo(np.float32).tiny)
+        if reference is None:
+            return 0.0
+        z = self.encode(frames)
+        rotation, _ = orthogonal_procrustes(z, np.asarray(reference, dtype=np.float32))
+        self.alignment = (self.alignment @ rotation).astype(np.float32)
+        return float(np.sqrt(np.mean(np.sum((z @ rotation - reference) ** 2, axis=-1))))
 
     # ----------------------------------------------------------------------------- persistence
     def state_dict(self) -> dict[str, Any]:
@@ -342,6 +356,7 @@ class Representation:
             "torch_generator": self._generator.get_state(),
             "generator_device_type": self.device.type,
             "numpy_rng": self._np_rng.bit_generator.state,
+            "offset": torch.from_numpy(self.offset.copy()),
             "alignment": torch.from_numpy(self.alignment.copy()),
         }
 
@@ -373,6 +388,7 @@ class Representation:
         else:  # a CPU generator state does not fit a CUDA generator: reseed, reproducibly
             self._generator.manual_seed(self.seed + self.n_phases)
         self._np_rng.bit_generator.state = state["numpy_rng"]
+        self.offset = state["offset"].cpu().numpy().astype(np.float32)
         self.alignment = state["alignment"].cpu().numpy().astype(np.float32)
 
     def save(self, path: str | os.PathLike[str]) -> None:
