@@ -15,6 +15,7 @@ phase runs during RL, so the latent coordinates never move.
 
     python benchmarks/latent_oracle.py --steps 50000 --goals valid prior
     python benchmarks/latent_oracle.py --goals valid --min-phases 30 --max-phases 30
+    python benchmarks/latent_oracle.py --steps 100000 --goals prior --rl oracle   # the state oracle's RL settings
 """
 
 from __future__ import annotations
@@ -34,7 +35,17 @@ import sb3_drag  # noqa: F401  (registers the envs)
 from sb3_drag import CoverageEvalCallback, DRAGBuffer, LatentGoalWrapper, Representation
 from sb3_drag.goals import GoalStrategy, PriorGoalStrategy
 from sb3_drag.metrics import trustworthiness
+from sb3_drag.policies import ExplorationPolicy
 
+
+#: RL settings: "pixel" = the pixel runs' (zoo_configs/td3.yml: HER exploration, 0.5 updates per step,
+#: no termination); "oracle" = the state-based oracle's of shared/docs/calibration.md (plain TD3,
+#: 1 update per step, episodes end on success; its -1/0 reward is the 0/1 latent reward here)
+RL_SETTINGS: dict[str, dict] = {
+    "pixel": dict(policy=ExplorationPolicy, policy_kwargs=dict(action_l2=1.0, random_action_prob=0.3),
+                  train_freq=4, gradient_steps=2, terminate_on_success=False),
+    "oracle": dict(policy="MultiInputPolicy", policy_kwargs={}, train_freq=1, gradient_steps=1, terminate_on_success=True),
+}
 
 #: latent maps above this trustworthiness (k = 5) count as faithful (the pixel runs reach 0.90-0.95)
 MIN_TRUSTWORTHINESS = 0.9
@@ -75,19 +86,22 @@ def run(goals: str, args: argparse.Namespace) -> dict:
     latents = rep.encode(frames)
     strategy = EncodedStateGoals(latents) if goals == "valid" else PriorGoalStrategy()
     venv = make_vec_env(args.env, n_envs=1, seed=args.seed, env_kwargs={"image_size": 48})
-    env = LatentGoalWrapper(venv, rep, strategy, seed=args.seed)
+    settings = RL_SETTINGS[args.rl]
+    env = LatentGoalWrapper(venv, rep, strategy, seed=args.seed, terminate_on_success=settings["terminate_on_success"])
     model = TD3(
-        "MultiInputPolicy", env, replay_buffer_class=DRAGBuffer, learning_starts=2500, batch_size=256,
-        train_freq=4, gradient_steps=2, gamma=0.98, buffer_size=max(args.steps, 10_000), seed=args.seed,
-        policy_kwargs=dict(net_arch=[256, 256]), action_noise=NormalActionNoise(np.zeros(2), 0.1 * np.ones(2)),
-        device="cpu",
+        settings["policy"], env, replay_buffer_class=DRAGBuffer, learning_starts=2500, batch_size=256,
+        train_freq=settings["train_freq"], gradient_steps=settings["gradient_steps"], gamma=0.98,
+        buffer_size=max(args.steps, 10_000), seed=args.seed,
+        policy_kwargs=dict(net_arch=[256, 256], **settings["policy_kwargs"]),
+        action_noise=NormalActionNoise(np.zeros(2), 0.1 * np.ones(2)), device="cpu",
     )
     eval_env = make_vec_env(args.env, n_envs=50, seed=args.seed + 1, env_kwargs={"image_size": 48})
-    evaluation = CoverageEvalCallback(eval_env, rep, n_goals=args.eval_goals, eval_freq=args.eval_freq, verbose=0)
+    evaluation = CoverageEvalCallback(eval_env, rep, n_goals=args.eval_goals, eval_freq=args.eval_freq, log_path=args.out, verbose=0)
     start = time.perf_counter()
     model.learn(args.steps, callback=evaluation)
     return {
         "goals": goals,
+        "rl": args.rl,
         "coverage": [round(float(np.mean(s)), 4) for s in evaluation.successes],
         "timesteps": evaluation.timesteps,
         "trustworthiness_states": round(trustworthiness(states[:1000], latents[:1000]), 3),
@@ -107,6 +121,8 @@ def main() -> None:
     parser.add_argument("--eval-freq", type=int, default=10_000)
     parser.add_argument("--eval-goals", type=int, default=1000)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--rl", choices=sorted(RL_SETTINGS), default="pixel", help="RL settings (see RL_SETTINGS)")
+    parser.add_argument("--out", help="write the evaluations.npz of the run here")
     args = parser.parse_args()
     torch.set_num_threads(1)
     for goals in args.goals:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import tempfile
+import dataclasses
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -31,7 +32,9 @@ class RepresentationSchedule:
     :param every: interval until ``until``
     :param until: step after which ``every_after`` applies
     :param every_after: interval after ``until``
-    :param first: step of the first phase (default: ``every``)
+    :param first: step of the first phase; ``None``: the model's ``learning_starts`` (so that
+        its first gradient update sees an encoder trained on the warm-up frames), or ``every``
+        without warm-up steps
     """
 
     every: int = 5_000
@@ -102,6 +105,8 @@ class RepresentationCallback(BaseCallback):
             )
         if buffer.representation is not self.representation:
             raise ValueError("RepresentationCallback got a different Representation than the env's LatentGoalWrapper")
+        if self.schedule.first is None and self.model.learning_starts > 0:
+            self.schedule = dataclasses.replace(self.schedule, first=int(self.model.learning_starts))
         self.buffer = buffer
         self.latent_env: LatentGoalWrapper = buffer._latent_env()
         self.latent_env.goal_strategy.attach_latent_sampler(buffer.sample_latents)

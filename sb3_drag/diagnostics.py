@@ -52,7 +52,7 @@ class AgentDiagnosticsCallback(BaseCallback):
         if not isinstance(buffer, DRAGBuffer) or not buffer.pixel_mode:
             raise ValueError("AgentDiagnosticsCallback needs a DRAGBuffer on a LatentGoalWrapper env")
         self.buffer = buffer
-        self._next_sample = self.model.num_timesteps + self.sample_freq
+        self._next_sample = (self.model.num_timesteps // self.sample_freq + 1) * self.sample_freq  # same on resume
 
     def _on_step(self) -> bool:
         actions = np.asarray(self.locals["buffer_actions"])
@@ -64,7 +64,7 @@ class AgentDiagnosticsCallback(BaseCallback):
             if done:
                 self.logger.record_mean("diagnostics/latent_success", float(info["is_success"]))
         if self.num_timesteps >= self._next_sample:
-            self._next_sample = self.num_timesteps + self.sample_freq
+            self._next_sample = (self.num_timesteps // self.sample_freq + 1) * self.sample_freq
             self.record_buffer_statistics()
         return True
 

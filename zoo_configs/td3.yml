@@ -10,7 +10,9 @@
 
 default: &default
   n_timesteps: 100000
-  policy: MultiInputPolicy
+  # TD3's MultiInputPolicy with the HER reference's exploration (Andrychowicz et al. 2017): a plain
+  # TD3 actor saturates after learning_starts and pins the point to a wall (docs/agent-learning.md)
+  policy: sb3_drag.policies.ExplorationPolicy
   n_envs: 1
   # --- TD3 (SB3 defaults unless noted; calibration.md: train_freq 4 / gradient_steps 2 is 2.2x faster than 1/1)
   learning_rate: 1.0e-3
@@ -29,6 +31,8 @@ default: &default
   policy_kwargs:
     net_arch: [256, 256]
     activation_fn: torch.nn.ReLU
+    action_l2: 1.0             # HER: actor loss + 1.0 * mean(a^2)
+    random_action_prob: 0.3    # HER's random_eps: 30 % uniform actions while training
   # --- replay buffer: one frame per transition, HER "future" with 4 relabelled goals (= 0.8)
   replay_buffer_class: sb3_drag.DRAGBuffer
   replay_buffer_kwargs:

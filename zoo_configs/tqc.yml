@@ -56,6 +56,7 @@ default: &default
     batch_size: 100              # n
     n_epochs: 50
   representation_schedule:       # every 5k agent steps up to 300k, then every 10k
+    first: 5000                  # the paper's first phase (the cpu scale starts at learning_starts)
     every: 5000
     until: 300000
     every_after: 10000
