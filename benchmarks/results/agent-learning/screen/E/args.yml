@@ -1,0 +1,29 @@
+algo: td3
+conf_file: /work/main/zoo_configs/td3.yml
+device: auto
+env: sb3_drag/PixelMaze1-v0
+env_kwargs:
+  image_size: 48
+eval_episodes: 1000
+eval_freq: 5000
+gym_packages: []
+hyperparams:
+  policy: sb3_drag.policies.ExplorationPolicy
+  policy_kwargs.action_l2: 1.0
+  policy_kwargs.random_action_prob: 0.3
+  representation_schedule.first: 2500
+log_folder: /tmp/exp/E
+log_interval: -1
+method: drag
+n_envs: 1
+n_eval_envs: 50
+n_timesteps: 15000
+num_threads: 1
+progress: false
+resume: null
+save_freq: -1
+save_replay_buffer: true
+seed: 0
+tensorboard_log: ''
+trained_agent: null
+verbose: 1
