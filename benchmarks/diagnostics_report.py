@@ -26,8 +26,8 @@ import yaml  # noqa: E402
 PANELS = (
     ("diagnostics/saturated_actions", "saturated action components"),
     ("diagnostics/unchanged_frames", "steps with an unchanged frame"),
+    ("diagnostics/pinned_steps", "unchanged frame despite |a| >= 0.5"),
     ("diagnostics/relabelled_reward", "relabelled latent reward"),
-    ("diagnostics/real_reward", "real (prior-goal) latent reward"),
     ("diagnostics/latent_std", "latent std of the buffer"),
     ("representation/embedding_shift", "embedding shift per phase"),
     ("eval/success_coverage", "success coverage"),

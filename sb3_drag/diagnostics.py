@@ -14,6 +14,9 @@ from sb3_drag.buffer import DRAGBuffer
 
 #: an action component counts as saturated at this fraction of its bound ([-1, 1]-scaled)
 SATURATION = 0.99
+#: a step whose frame did not change counts as pinned when an action component reached this
+#: fraction of its bound (pushing into a wall), not when the agent chose to (nearly) stand still
+PUSH = 0.5
 
 
 class AgentDiagnosticsCallback(BaseCallback):
@@ -23,7 +26,10 @@ class AgentDiagnosticsCallback(BaseCallback):
 
     - ``saturated_actions``: fraction of action components with ``|a| >= 0.99`` of the bound
       (the actions the buffer stores, noise included);
-    - ``unchanged_frames``: fraction of steps whose frame did not change (the point is pinned);
+    - ``unchanged_frames``: fraction of steps whose frame did not change (pinned, or standing
+      still: an action below ~0.1 of the bound moves the point by less than a pixel at 48 px);
+    - ``pinned_steps``: fraction of steps whose frame did not change although an action
+      component reached half its bound (the point pressed against a wall);
     - ``latent_success``: latent success rate of the ended training episodes (prior goals).
 
     Every ``sample_freq`` steps, from the replay buffer:
@@ -58,8 +64,10 @@ class AgentDiagnosticsCallback(BaseCallback):
         actions = np.asarray(self.locals["buffer_actions"])
         self.logger.record_mean("diagnostics/saturated_actions", float(np.mean(np.abs(actions) >= SATURATION)))
         infos = self.locals["infos"]
-        unchanged = [np.array_equal(info["obs_frame"], info["next_frame"]) for info in infos]
+        unchanged = np.array([np.array_equal(info["obs_frame"], info["next_frame"]) for info in infos])
+        pushing = np.abs(actions.reshape(len(infos), -1)).max(axis=1) >= PUSH
         self.logger.record_mean("diagnostics/unchanged_frames", float(np.mean(unchanged)))
+        self.logger.record_mean("diagnostics/pinned_steps", float(np.mean(unchanged & pushing)))
         for done, info in zip(self.locals["dones"], infos):
             if done:
                 self.logger.record_mean("diagnostics/latent_success", float(info["is_success"]))
