@@ -21,6 +21,7 @@ _LAZY = {
     "RepresentationCallback": "sb3_drag.callbacks",
     "CoverageEvalCallback": "sb3_drag.callbacks",
     "RepresentationSchedule": "sb3_drag.callbacks",
+    "AgentDiagnosticsCallback": "sb3_drag.diagnostics",
 }
 
 
