@@ -35,7 +35,8 @@ class DRAGBuffer(HerReplayBuffer):
     - :meth:`refresh_latents` re-encodes every stored frame after a representation phase;
     - the representation is found at run time through the env (it is not pickled).
 
-    Without a LatentGoalWrapper, on a state-based goal env, it is a plain ``HerReplayBuffer``.
+    Without a LatentGoalWrapper, on any goal env (state or image observations), it is a plain
+    ``HerReplayBuffer``.
 
     The constructor arguments are those of ``HerReplayBuffer`` plus:
 
@@ -62,13 +63,13 @@ class DRAGBuffer(HerReplayBuffer):
         prior_goal_fraction: float = 0.0,
         refresh_batch_size: int = 1024,
     ) -> None:
-        if not isinstance(observation_space, spaces.Dict) or any(
-            is_image_space(space, check_channels=False) for space in observation_space.spaces.values()
-        ):
-            raise ValueError(
-                "DRAGBuffer needs goal-conditioned Dict observations of latent vectors, got "
-                f"{observation_space}; wrap your pixel VecEnv first: LatentGoalWrapper(venv, representation)"
+        if not isinstance(observation_space, spaces.Dict):
+            hint = (
+                "wrap your pixel VecEnv first: LatentGoalWrapper(venv, representation)"
+                if is_image_space(observation_space, check_channels=False)
+                else "use a goal-conditioned env (observation, achieved_goal, desired_goal)"
             )
+            raise ValueError(f"DRAGBuffer needs goal-conditioned Dict observations, got {observation_space}; {hint}")
         if not 0.0 <= prior_goal_fraction <= 1.0:
             raise ValueError(f"prior_goal_fraction must be in [0, 1], got {prior_goal_fraction}")
         if refresh_batch_size < 1:

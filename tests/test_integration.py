@@ -120,11 +120,12 @@ def test_success_termination_recomputes_dones() -> None:
     np.testing.assert_array_equal(batch.dones.numpy().ravel(), success.astype(np.float32))
 
 
-def test_drop_in_replacement_for_her_on_a_state_goal_env() -> None:
+@pytest.mark.parametrize("image_obs_space", [False, True], ids=["state", "image"])
+def test_drop_in_replacement_for_her_on_a_goal_env(image_obs_space: bool) -> None:
     """With no LatentGoalWrapper, DRAGBuffer samples exactly what HerReplayBuffer samples."""
     batches = []
     for buffer_class in (HerReplayBuffer, DRAGBuffer):
-        env = BitFlippingEnv(n_bits=6, continuous=True, max_steps=6)
+        env = BitFlippingEnv(n_bits=6, continuous=True, max_steps=6, image_obs_space=image_obs_space)
         model = TD3("MultiInputPolicy", env, replay_buffer_class=buffer_class, learning_starts=50, seed=3,
                     policy_kwargs=dict(net_arch=[16]), buffer_size=1000)
         model.learn(200)
