@@ -40,16 +40,21 @@ def make_agent(method: str, algo=TD3, n_envs: int = 2, seed: int = 0, **wrapper_
 
 
 def assert_latents_fresh(buffer: DRAGBuffer, rep: Representation) -> None:
-    """Stored latents equal a fresh encoding of the stored frames (obs and next obs)."""
+    """Stored latents equal a fresh encoding of the stored frames (obs and next obs).
+
+    Encoding one frame and a batch of frames differ by float rounding (~1e-7 at the VAE's own
+    scale); standardized latents (unit RMS) scale that up by 1 / the VAE's spread, which is ~1e-3
+    for these tiny, briefly trained VAEs, hence 1e-3 (a stale latent is off by O(1)).
+    """
     size = buffer.size()
     fresh = rep.encode(buffer.frames[:size].reshape(-1, *rep.image_shape)).reshape(size, buffer.n_envs, -1)
-    np.testing.assert_allclose(buffer.observations["observation"][:size], fresh, atol=1e-5)
-    np.testing.assert_allclose(buffer.observations["achieved_goal"][:size], fresh, atol=1e-5)
+    np.testing.assert_allclose(buffer.observations["observation"][:size], fresh, atol=1e-3)
+    np.testing.assert_allclose(buffer.observations["achieved_goal"][:size], fresh, atol=1e-3)
     for (pos, env_idx), frame in buffer.terminal_frames.items():
-        np.testing.assert_allclose(buffer.next_observations["achieved_goal"][pos, env_idx], rep.encode(frame[None])[0], atol=1e-5)
+        np.testing.assert_allclose(buffer.next_observations["achieved_goal"][pos, env_idx], rep.encode(frame[None])[0], atol=1e-3)
     continuing = [(p, e) for p in range(size - 1) for e in range(buffer.n_envs) if (p, e) not in buffer.terminal_frames]
     for p, e in continuing:
-        np.testing.assert_allclose(buffer.next_observations["achieved_goal"][p, e], fresh[p + 1, e], atol=1e-5)
+        np.testing.assert_allclose(buffer.next_observations["achieved_goal"][p, e], fresh[p + 1, e], atol=1e-3)
 
 
 @pytest.mark.parametrize("method", ["rig", "skewfit", "drag"])
@@ -79,7 +84,7 @@ def test_td3_end_to_end(method: str, tmp_path) -> None:
 @pytest.mark.parametrize("algo", [SAC, TQC])
 def test_sac_and_tqc_run(algo) -> None:
     rep, env, model = make_agent("drag", algo=algo, n_envs=1)
-    model.learn(500, callback=RepresentationCallback(rep, RepresentationSchedule(every=300), n_shift_states=0))
+    model.learn(500, callback=RepresentationCallback(rep, RepresentationSchedule(every=300, first=300), n_shift_states=0))
     assert rep.n_phases == 1
     assert_latents_fresh(model.replay_buffer, rep)
 
@@ -156,7 +161,7 @@ def test_save_and_load_replay_buffer_keeps_frames(tmp_path) -> None:
     np.testing.assert_array_equal(loaded.terminal_frames[(loaded.pos - 1, 0)], pending[0])
     loaded.refresh_latents()
     np.testing.assert_allclose(loaded.next_observations["achieved_goal"][loaded.pos - 1, 0],
-                               env2.representation.encode(pending)[0], atol=1e-5)
+                               env2.representation.encode(pending)[0], atol=1e-3)
     loaded.sample(32)
 
 
@@ -241,7 +246,7 @@ def test_refresh_after_a_second_learn_keeps_the_last_next_latent() -> None:
     expected = buffer.next_observations["achieved_goal"][last, 0].copy()
     model.learn(0)  # reset_num_timesteps=True resets the env
     buffer.refresh_latents()
-    np.testing.assert_allclose(buffer.next_observations["achieved_goal"][last, 0], expected, atol=1e-5)
+    np.testing.assert_allclose(buffer.next_observations["achieved_goal"][last, 0], expected, atol=1e-3)
 
 
 def test_coverage_start_states_do_not_depend_on_the_number_of_eval_envs(tmp_path) -> None:
