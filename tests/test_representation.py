@@ -216,7 +216,7 @@ def test_train_phase_statistics(method: str) -> None:
         return random_sampler(len(calls))(n)
 
     stats = rep.train_phase(sample)
-    assert calls == [40, 40]  # N frames at each of the n_epochs epochs
+    assert calls == [40, 40, 40]  # N reference frames for the coordinate fit, then N at each of the n_epochs epochs
     assert rep.n_phases == 1 and stats["n_phases"] == 1.0
     assert stats["elbo"] == pytest.approx(-(stats["recon"] + stats["kl"]), rel=1e-5)
     assert stats["weight_mean"] == pytest.approx(1.0, rel=1e-5)

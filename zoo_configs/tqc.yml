@@ -52,6 +52,8 @@ default: &default
     vae_lr: 1.0e-3
     tau: 0.05                    # Eq. (6); App. A.2.2: once per phase
     ema_per_step: false
+    align_latents: false         # cpu-scale fixes (docs/agent-learning.md), not in the paper
+    standardize_latents: false
     train_size: 1000             # N
     batch_size: 100              # n
     n_epochs: 50
