@@ -4,8 +4,7 @@ from __future__ import annotations
 
 import os
 import tempfile
-import dataclasses
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -106,7 +105,7 @@ class RepresentationCallback(BaseCallback):
         if buffer.representation is not self.representation:
             raise ValueError("RepresentationCallback got a different Representation than the env's LatentGoalWrapper")
         if self.schedule.first is None and self.model.learning_starts > 0:
-            self.schedule = dataclasses.replace(self.schedule, first=int(self.model.learning_starts))
+            self.schedule = replace(self.schedule, first=int(self.model.learning_starts))
         self.buffer = buffer
         self.latent_env: LatentGoalWrapper = buffer._latent_env()
         self.latent_env.goal_strategy.attach_latent_sampler(buffer.sample_latents)

@@ -15,7 +15,6 @@ import numpy as np
 import torch
 
 from sb3_drag.callbacks import CoverageEvalCallback, RepresentationCallback
-from sb3_drag.diagnostics import AgentDiagnosticsCallback
 from sb3_drag.cli.arguments import RunArgs, parse_args
 from sb3_drag.cli.assembly import Training, build_callbacks, build_training, check_env_id, move_callbacks, resolve_device
 from sb3_drag.cli.checkpoint import (
@@ -49,6 +48,7 @@ from sb3_drag.cli.run_folder import (
     write_yaml,
 )
 from sb3_drag.cli.signals import stop_on_signals
+from sb3_drag.diagnostics import AgentDiagnosticsCallback
 
 #: flags that define a run; with ``--resume`` they may only repeat the saved value
 RESUME_FIXED = ("algo", "method", "env", "seed", "conf_file", "hyperparams", "env_kwargs", "n_envs",

@@ -388,8 +388,9 @@ class Representation:
         else:  # a CPU generator state does not fit a CUDA generator: reseed, reproducibly
             self._generator.manual_seed(self.seed + self.n_phases)
         self._np_rng.bit_generator.state = state["numpy_rng"]
-        self.offset = state["offset"].cpu().numpy().astype(np.float32)
-        self.alignment = state["alignment"].cpu().numpy().astype(np.float32)
+        if "alignment" in state:  # format 1 (before align/standardize_latents) encoded in the VAE's own coordinates
+            self.offset = state["offset"].cpu().numpy().astype(np.float32)
+            self.alignment = state["alignment"].cpu().numpy().astype(np.float32)
 
     def save(self, path: str | os.PathLike[str]) -> None:
         """Write :meth:`state_dict` to ``path`` atomically (temporary file, then ``os.replace``)."""
