@@ -14,6 +14,7 @@ from stable_baselines3.common.vec_env import VecEnv
 from sb3_drag import metrics
 from sb3_drag.buffer import DRAGBuffer
 from sb3_drag.representation import Representation
+from sb3_drag.threads import torch_threads
 from sb3_drag.wrappers import LatentGoalWrapper
 
 #: k of the trustworthiness logged at evaluation (paper D.2)
@@ -48,6 +49,12 @@ class RepresentationSchedule:
         if self.first is not None and self.first < 1:
             raise ValueError(f"RepresentationSchedule.first must be >= 1, got {self.first}")
 
+    def resolved(self, learning_starts: int) -> RepresentationSchedule:
+        """This schedule with ``first = None`` made explicit for a model with ``learning_starts``."""
+        if self.first is not None or learning_starts <= 0:
+            return self
+        return replace(self, first=int(learning_starts))
+
     def next_after(self, step: int) -> int:
         """The first phase step strictly after ``step``."""
         first = self.first if self.first is not None else self.every
@@ -74,6 +81,8 @@ class RepresentationCallback(BaseCallback):
     :param schedule: phase schedule (default: the paper's)
     :param save_path: folder where ``representation.pt`` is written after every phase
     :param n_shift_states: valid states used for the embedding-shift metric (0 disables it)
+    :param phase_threads: torch threads during a phase and the buffer refresh (large batches);
+        ``None`` keeps the process's count (:mod:`sb3_drag.threads`)
     :param verbose: 1 prints a line per phase
     """
 
@@ -83,6 +92,7 @@ class RepresentationCallback(BaseCallback):
         schedule: RepresentationSchedule | None = None,
         save_path: str | None = None,
         n_shift_states: int = 1000,
+        phase_threads: int | None = None,
         verbose: int = 0,
     ) -> None:
         super().__init__(verbose)
@@ -90,6 +100,9 @@ class RepresentationCallback(BaseCallback):
         self.schedule = schedule if schedule is not None else RepresentationSchedule()
         self.save_path = save_path
         self.n_shift_states = n_shift_states
+        if phase_threads is not None and phase_threads < 1:
+            raise ValueError(f"phase_threads must be >= 1 or None, got {phase_threads}")
+        self.phase_threads = phase_threads
         self.next_phase = self.schedule.next_after(0)
         self._restored = False
         self.last_stats: dict[str, float] = {}
@@ -104,8 +117,7 @@ class RepresentationCallback(BaseCallback):
             )
         if buffer.representation is not self.representation:
             raise ValueError("RepresentationCallback got a different Representation than the env's LatentGoalWrapper")
-        if self.schedule.first is None and self.model.learning_starts > 0:
-            self.schedule = replace(self.schedule, first=int(self.model.learning_starts))
+        self.schedule = self.schedule.resolved(self.model.learning_starts)
         self.buffer = buffer
         self.latent_env: LatentGoalWrapper = buffer._latent_env()
         self.latent_env.goal_strategy.attach_latent_sampler(buffer.sample_latents)
@@ -129,8 +141,9 @@ class RepresentationCallback(BaseCallback):
     def run_phase(self) -> dict[str, float]:
         """One representation phase, buffer refresh and logging; returns the phase statistics."""
         before = self.representation.encode_current(self._shift_frames) if self._shift_frames is not None else None
-        stats = dict(self.representation.train_phase(self.buffer.sample_images))
-        self.buffer.refresh_latents()
+        with torch_threads(self.phase_threads):
+            stats = dict(self.representation.train_phase(self.buffer.sample_images))
+            self.buffer.refresh_latents()
         self.model._last_obs = self.latent_env.reencode()  # type: ignore[assignment]
         if before is not None:
             stats["embedding_shift"] = metrics.embedding_shift(before, self.representation.encode_current(self._shift_frames))
@@ -170,8 +183,10 @@ class CoverageEvalCallback(BaseCallback):
     :param eval_env: a VecEnv of the *pixel* env (not latent-wrapped); more envs = larger batches
     :param representation: the representation used by the agent
     :param n_goals: number K of evaluation goals (paper: 1000)
-    :param eval_freq: evaluate every this many agent steps (<= 0 disables periodic evaluation)
+    :param eval_freq: evaluate at every multiple of this many agent steps (<= 0 disables periodic evaluation)
     :param goal_seed: seed of the goal set and of the evaluation start states
+    :param first_eval: step of an extra first evaluation before ``eval_freq`` (a number within
+        minutes); ``None``: rl-zoo's grid only
     :param log_path: folder for ``evaluations.npz``
     :param best_model_save_path: folder for ``best_model.zip``
     :param deterministic: deterministic policy (paper: yes)
@@ -185,6 +200,7 @@ class CoverageEvalCallback(BaseCallback):
         n_goals: int = 1000,
         eval_freq: int = 10_000,
         goal_seed: int = 0,
+        first_eval: int | None = None,
         log_path: str | None = None,
         best_model_save_path: str | None = None,
         deterministic: bool = True,
@@ -212,7 +228,7 @@ class CoverageEvalCallback(BaseCallback):
         self.horizon = int(eval_env.get_attr("horizon", indices=[0])[0])
         self.goal_states = np.asarray(eval_env.env_method("sample_valid_states", n_goals, goal_seed, indices=[0])[0])
         self.goal_frames = np.asarray(eval_env.env_method("render_states", self.goal_states, indices=[0])[0])
-        self.next_eval = eval_freq
+        self.next_eval = eval_freq if first_eval is None else min(first_eval, eval_freq)
         self.best_coverage = -np.inf
         self.timesteps: list[int] = []
         self.successes: list[np.ndarray] = []
@@ -222,8 +238,7 @@ class CoverageEvalCallback(BaseCallback):
     def _on_step(self) -> bool:
         if self.eval_freq > 0 and self.num_timesteps >= self.next_eval:
             self.evaluate()
-            while self.next_eval <= self.num_timesteps:
-                self.next_eval += self.eval_freq
+            self.next_eval = (self.num_timesteps // self.eval_freq + 1) * self.eval_freq  # the grid after it
         return True
 
     def rollout_goals(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -173,6 +173,14 @@ def test_coverage_with_few_goals_skips_trustworthiness(tmp_path) -> None:
     assert np.load(tmp_path / "evaluations.npz")["successes"].shape == (1, 6)
 
 
+def test_first_eval_comes_early_then_the_grid(tmp_path) -> None:
+    rep, env, model = make_agent("rig", n_envs=2)
+    eval_venv = make_vec_env(ENV_ID, n_envs=4, seed=100, env_kwargs={"image_size": SIZE})
+    eval_cb = CoverageEvalCallback(eval_venv, rep, n_goals=4, eval_freq=300, first_eval=100, log_path=str(tmp_path), verbose=0)
+    model.learn(700, callback=eval_cb)
+    assert np.load(tmp_path / "evaluations.npz")["timesteps"].tolist() == [100, 300, 600]
+
+
 def test_buffer_is_not_pickled_into_the_model_zip(tmp_path) -> None:
     rep, env, model = make_agent("drag", n_envs=1)
     model.save(tmp_path / "model")

@@ -76,6 +76,7 @@ default: &default
     eval_freq: 10000
     goal_seed: 0
     n_eval_envs: 50
+    first_eval: 5000             # one early number (~3 min); then rl-zoo's grid 10k, 20k, ...
   methods:
     rig: {}
     skewfit:

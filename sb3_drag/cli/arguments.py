@@ -9,6 +9,7 @@ from typing import Any, NoReturn
 
 from sb3_drag.cli.errors import UsageError, check_choice
 from sb3_drag.cli.values import parse_key_values
+from sb3_drag.threads import available_cores
 
 ALGOS = ("td3", "sac", "tqc")
 METHODS = ("rig", "skewfit", "drag")
@@ -41,7 +42,10 @@ class RunArgs:
     :param resume: run folder to resume
     :param verbose: 0 quiet, 1 info, 2 debug
     :param log_interval: episodes between log dumps; ``-1``: the algorithm's default
-    :param num_threads: torch threads; ``-1``: torch's default
+    :param num_threads: torch threads of the agent (env steps, encoding, gradient updates);
+        ``-1``: one (:mod:`sb3_drag.threads`)
+    :param phase_threads: torch threads of the representation phases; ``-1``: all cores when
+        ``num_threads`` is ``-1``, else ``num_threads``
     :param gym_packages: modules to import so they register their env ids
     :param given: the destinations given explicitly on the command line
     """
@@ -69,8 +73,16 @@ class RunArgs:
     verbose: int = 1
     log_interval: int = -1
     num_threads: int = -1
+    phase_threads: int = -1
     gym_packages: list[str] = field(default_factory=list)
     given: frozenset[str] = frozenset()
+
+    def thread_counts(self) -> tuple[int, int]:
+        """(agent threads, phase threads) with the ``-1`` defaults resolved on this machine."""
+        agent = self.num_threads if self.num_threads > 0 else 1
+        if self.phase_threads > 0:
+            return agent, self.phase_threads
+        return agent, available_cores() if self.num_threads <= 0 else agent
 
     def to_yaml_dict(self) -> dict[str, Any]:
         """Plain values for ``args.yml`` (``given`` left out)."""
@@ -133,7 +145,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", type=str, metavar="RUN_DIR", help="continue the run in RUN_DIR from its last checkpoint, in the same folder (logs are appended)")
     p.add_argument("--verbose", type=int, help="0 quiet, 1 info, 2 debug" + _default(1))
     p.add_argument("--log-interval", type=int, help="episodes between log dumps, -1 the algorithm's default" + _default(-1))
-    p.add_argument("--num-threads", type=int, help="torch threads, -1 leaves torch's default" + _default(-1))
+    p.add_argument("--num-threads", type=int, help="torch threads of the agent, -1: one" + _default(-1))
+    p.add_argument("--phase-threads", type=int, help="torch threads of the representation phases, -1: all cores, or --num-threads when given" + _default(-1))
     p.add_argument("--gym-packages", nargs="+", metavar="MODULE", help="modules to import to register more env ids")
     return p
 
@@ -161,6 +174,10 @@ def parse_args(argv: list[str] | None) -> RunArgs:
         raise UsageError(f"-n/--n-timesteps must be > 0, got {args.n_timesteps}")
     if args.n_envs is not None and args.n_envs < 1:
         raise UsageError(f"--n-envs must be >= 1, got {args.n_envs}")
+    for flag in ("num_threads", "phase_threads"):
+        value = getattr(args, flag)
+        if value == 0 or value < -1:
+            raise UsageError(f"--{flag.replace('_', '-')} must be -1 (the default) or >= 1, got {value}")
     for flag in ("eval_episodes", "n_eval_envs"):
         value = getattr(args, flag)
         if value is not None and value < 1:

@@ -253,17 +253,22 @@ def load_agent_representation(agent: Path, config: ExperimentConfig, device: str
 
 
 def build_callbacks(
-    training: Training, config: ExperimentConfig, run_dir: Path, verbose: int
+    training: Training, config: ExperimentConfig, run_dir: Path, phase_threads: int | None, verbose: int
 ) -> tuple[RepresentationCallback, CoverageEvalCallback | None]:
     """The representation-phase callback and the coverage evaluation (``None`` when disabled).
 
     :param training: the run's objects
     :param config: the experiment config
     :param run_dir: where ``representation.pt``, ``evaluations.npz`` and ``best_model.zip`` go
+    :param phase_threads: torch threads of the phases (``None``: the process's)
     :param verbose: 1 prints a line per phase and per evaluation
     """
     rep_callback = RepresentationCallback(
-        training.representation, schedule=config.representation_schedule, save_path=str(run_dir), verbose=verbose
+        training.representation,
+        schedule=config.representation_schedule,
+        save_path=str(run_dir),
+        phase_threads=phase_threads,
+        verbose=verbose,
     )
     eval_callback = None
     if training.eval_env is not None:
@@ -275,6 +280,7 @@ def build_callbacks(
                 n_goals=evaluation.n_goals,
                 eval_freq=evaluation.eval_freq,
                 goal_seed=evaluation.goal_seed,
+                first_eval=evaluation.first_eval,
                 log_path=str(run_dir),
                 best_model_save_path=str(run_dir),
                 verbose=verbose,

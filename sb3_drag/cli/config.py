@@ -68,18 +68,23 @@ class EvaluationConfig:
     :param eval_freq: env steps between evaluations (``--eval-freq``); ``<= 0`` disables
     :param goal_seed: seed of the goal set, the same for every run to compare
     :param n_eval_envs: envs evaluated side by side (batched policy and encoder calls; no effect on results)
+    :param first_eval: step of an extra, early first evaluation; ``None``: only rl-zoo's grid of
+        multiples of ``eval_freq``
     """
 
     n_goals: int = 1000
     eval_freq: int = 10_000
     goal_seed: int = 0
     n_eval_envs: int = 20
+    first_eval: int | None = None
 
     def __post_init__(self) -> None:
         if self.n_goals < 1:
             raise ValueError(f"n_goals must be >= 1, got {self.n_goals}")
         if self.n_eval_envs < 1:
             raise ValueError(f"n_eval_envs must be >= 1, got {self.n_eval_envs}")
+        if self.first_eval is not None and self.first_eval < 1:
+            raise ValueError(f"first_eval must be >= 1 or null, got {self.first_eval}")
 
 
 @dataclass

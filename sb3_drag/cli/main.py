@@ -49,6 +49,7 @@ from sb3_drag.cli.run_folder import (
 )
 from sb3_drag.cli.signals import stop_on_signals
 from sb3_drag.diagnostics import AgentDiagnosticsCallback
+from sb3_drag.threads import oversubscription_warning
 
 #: flags that define a run; with ``--resume`` they may only repeat the saved value
 RESUME_FIXED = ("algo", "method", "env", "seed", "conf_file", "hyperparams", "env_kwargs", "n_envs",
@@ -126,7 +127,7 @@ def plan_new_run(args: RunArgs) -> Plan:
     device = resolve_device(args.device)
     training = build_training(config, args.algo, args.env, seed, device, args.verbose, args.trained_agent)
     paths = RunPaths(next_run_dir(args.log_folder, args.algo, env_name(args.env)), env_name(args.env))
-    rep_callback, eval_callback = build_callbacks(training, config, paths.run_dir, args.verbose)
+    rep_callback, eval_callback = build_callbacks(training, config, paths.run_dir, args.thread_counts()[1], args.verbose)
     return Plan(_resolved_args(args, config, seed, conf_file), config, training, rep_callback, eval_callback, paths)
 
 
@@ -182,13 +183,14 @@ def plan_resume(args: RunArgs) -> Plan:
         config = build_experiment_config(section, saved_args.algo)
     except UsageError as e:
         raise UsageError(f"--resume: incompatible config {str(paths.config_file)!r}: {e}") from e
-    run_flags = ("device", "progress", "verbose", "save_freq", "save_replay_buffer", "log_interval", "num_threads", "tensorboard_log")
+    run_flags = ("device", "progress", "verbose", "save_freq", "save_replay_buffer", "log_interval", "num_threads", "phase_threads",
+                 "tensorboard_log")  # fmt: skip
     resolved = dataclasses.replace(
         saved_args, n_timesteps=n_timesteps, resume=str(paths.run_dir), **{k: getattr(args, k) for k in run_flags if k in args.given}
     )
     device = resolve_device(resolved.device)
     training = restore_training(checkpoint, config, resolved.algo, resolved.env, resolved.seed, device, resolved.verbose)
-    rep_callback, eval_callback = build_callbacks(training, config, paths.run_dir, resolved.verbose)
+    rep_callback, eval_callback = build_callbacks(training, config, paths.run_dir, resolved.thread_counts()[1], resolved.verbose)
     restore_callbacks(checkpoint, rep_callback, eval_callback)
     return Plan(resolved, config, training, rep_callback, eval_callback, paths, checkpoint)
 
@@ -239,6 +241,23 @@ def _summary(plan: Plan, paths: RunPaths, steps: int, seconds: float, stop: Stop
     return "\n".join(lines)
 
 
+def _start_line(plan: Plan, paths: RunPaths) -> str:
+    """What the run does and when its first numbers come."""
+    args, model = plan.args, plan.training.model
+    agent_threads, phase_threads = args.thread_counts()
+    if plan.checkpoint is None:
+        phase = plan.rep_callback.schedule.resolved(model.learning_starts).next_after(0)
+    else:
+        phase = plan.rep_callback.next_phase
+    evaluation = "no coverage evaluation" if plan.eval_callback is None else f"first coverage evaluation at step {plan.eval_callback.next_eval}"
+    return (
+        f"{args.algo.upper()} + {args.method} on {args.env}, seed {args.seed}, up to step {args.n_timesteps} "
+        f"({agent_threads} agent / {phase_threads} phase torch threads). Logs: {paths.run_dir}\n"
+        f"First representation phase at step {phase}, {evaluation}. "
+        f"Ctrl-C writes a checkpoint; continue with: python train.py --resume {paths.run_dir}"
+    )
+
+
 def _final_evaluation(eval_callback: CoverageEvalCallback | None, step: int) -> None:
     """Evaluate at the last step when the run was shorter than ``eval_freq`` (so that every run has
     an ``evaluations.npz`` and a final coverage; longer runs keep rl-zoo's grid of evaluations).
@@ -285,6 +304,11 @@ def run(plan: Plan, command: str) -> int:
     learn_kwargs: dict[str, Any] = {"log_interval": args.log_interval} if args.log_interval > 0 else {}
     if resumed is not None:
         restore_rng(resumed.state["rng"], model.action_space)
+    if args.verbose:
+        print(_start_line(plan, paths), flush=True)
+    warning = oversubscription_warning(max(args.thread_counts()))
+    if warning is not None:
+        print(f"train.py: warning: {warning}", file=sys.stderr, flush=True)
     start = time.perf_counter()
     with stop_on_signals(stop):
         model.learn(remaining, callback=callbacks, progress_bar=args.progress, reset_num_timesteps=resumed is None, **learn_kwargs)
@@ -320,11 +344,9 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     try:
         args = parse_args(argv)
-        if args.num_threads > 0:
-            torch.set_num_threads(args.num_threads)
+        torch.set_num_threads(args.thread_counts()[0])
         plan = plan_resume(args) if args.resume is not None else plan_new_run(args)
-        if plan.args.num_threads > 0:
-            torch.set_num_threads(plan.args.num_threads)
+        torch.set_num_threads(plan.args.thread_counts()[0])
     except UsageError as e:
         print(f"train.py: error: {e}", file=sys.stderr)
         return USAGE_EXIT_CODE

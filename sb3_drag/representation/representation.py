@@ -30,6 +30,7 @@ from sb3_drag.representation.weighting import (
     weighted_negative_elbo,
     weighter_loss,
 )
+from sb3_drag.threads import SMALL_BATCH, torch_threads
 
 STATE_FORMAT_VERSION = 2
 #: seed of the (fixed) noise :meth:`Representation.sample_weights` uses, so plots are reproducible
@@ -157,7 +158,8 @@ class Representation:
     def _encode_with(self, encoder: nn.Module, frames: np.ndarray) -> np.ndarray:
         self._to_input(frames[:0])  # validates dtype and shape, empty batches included
         bs = self.config.encode_batch_size
-        chunks = [encoder(frames_to_tensor(frames[i : i + bs], self.device))[0].cpu() for i in range(0, len(frames), bs)]
+        with torch_threads(1 if len(frames) <= SMALL_BATCH else None):  # per-step encoding: sb3_drag.threads
+            chunks = [encoder(frames_to_tensor(frames[i : i + bs], self.device))[0].cpu() for i in range(0, len(frames), bs)]
         latents = torch.cat(chunks).numpy() if chunks else np.zeros((0, self.latent_dim), dtype=np.float32)
         return (latents - self.offset) @ self.alignment
 
