@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import tempfile
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, replace
 from typing import Any
 
@@ -13,7 +14,7 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_drag import metrics
 from sb3_drag.buffer import DRAGBuffer
-from sb3_drag.representation import Representation
+from sb3_drag.representation import PhaseInterrupted, Representation
 from sb3_drag.threads import torch_threads
 from sb3_drag.wrappers import LatentGoalWrapper
 
@@ -83,6 +84,12 @@ class RepresentationCallback(BaseCallback):
     :param n_shift_states: valid states used for the embedding-shift metric (0 disables it)
     :param phase_threads: torch threads during a phase and the buffer refresh (large batches);
         ``None`` keeps the process's count (:mod:`sb3_drag.threads`)
+    :param should_stop: checked between the steps of a phase (``train.py``: a signal). When it
+        returns true the phase stops, the representation and numpy's global RNG are put back as
+        they were before it, the rest of the rollout end (the phase, then the rollout's gradient
+        updates) is kept in :attr:`pending_updates` and ``on_interrupt`` is called; a callback
+        restored from that state finishes it when training starts, so a resumed run is exact
+    :param on_interrupt: called after an interrupted phase (``train.py`` writes its checkpoint)
     :param verbose: 1 prints a line per phase
     """
 
@@ -93,6 +100,8 @@ class RepresentationCallback(BaseCallback):
         save_path: str | None = None,
         n_shift_states: int = 1000,
         phase_threads: int | None = None,
+        should_stop: Callable[[], bool] | None = None,
+        on_interrupt: Callable[[], None] | None = None,
         verbose: int = 0,
     ) -> None:
         super().__init__(verbose)
@@ -103,6 +112,10 @@ class RepresentationCallback(BaseCallback):
         if phase_threads is not None and phase_threads < 1:
             raise ValueError(f"phase_threads must be >= 1 or None, got {phase_threads}")
         self.phase_threads = phase_threads
+        self.should_stop = should_stop
+        self.on_interrupt = on_interrupt
+        #: gradient steps owed by a rollout whose phase was interrupted (``None``: nothing pending)
+        self.pending_updates: int | None = None
         self.next_phase = self.schedule.next_after(0)
         self._restored = False
         self.last_stats: dict[str, float] = {}
@@ -127,6 +140,14 @@ class RepresentationCallback(BaseCallback):
             states = self.latent_env.venv.env_method("sample_valid_states", self.n_shift_states, 0, indices=[0])[0]
             self._shift_frames = self.latent_env.venv.env_method("render_states", states, indices=[0])[0]
 
+    def _on_training_start(self) -> None:
+        if self.pending_updates is None:
+            return
+        if self._interruptible_phase():  # the interrupted rollout end: its phase, then its updates
+            updates, self.pending_updates = self.pending_updates, None
+            if updates > 0:
+                self.model.train(gradient_steps=updates, batch_size=self.model.batch_size)
+
     def _on_step(self) -> bool:
         return True
 
@@ -135,14 +156,30 @@ class RepresentationCallback(BaseCallback):
             self.logger.record_mean(key, value)
         if self.num_timesteps < self.next_phase or self.buffer.size() == 0:
             return
-        self.run_phase()
+        if not self._interruptible_phase():
+            updates = self.model.gradient_steps
+            if updates < 0:  # SB3: as many updates as steps in the rollout
+                updates = int(self.locals["num_collected_steps"]) * self.model.n_envs
+            self.pending_updates = updates if self.num_timesteps > self.model.learning_starts else 0
+            if self.on_interrupt is not None:
+                self.on_interrupt()
+
+    def _interruptible_phase(self) -> bool:
+        """Run the due phase; ``False`` when ``should_stop`` interrupted it (state as before it)."""
+        numpy_state = np.random.get_state()
+        try:
+            self.run_phase()
+        except PhaseInterrupted:
+            np.random.set_state(numpy_state)  # the frames it drew
+            return False
         self.next_phase = self.schedule.next_after(self.num_timesteps)
+        return True
 
     def run_phase(self) -> dict[str, float]:
         """One representation phase, buffer refresh and logging; returns the phase statistics."""
         before = self.representation.encode_current(self._shift_frames) if self._shift_frames is not None else None
         with torch_threads(self.phase_threads):
-            stats = dict(self.representation.train_phase(self.buffer.sample_images))
+            stats = dict(self.representation.train_phase(self.buffer.sample_images, self.should_stop))
             self.buffer.refresh_latents()
         self.model._last_obs = self.latent_env.reencode()  # type: ignore[assignment]
         if before is not None:
@@ -159,11 +196,12 @@ class RepresentationCallback(BaseCallback):
         return stats
 
     def state_dict(self) -> dict[str, Any]:
-        """Schedule position (the representation itself is checkpointed on its own)."""
-        return {"next_phase": self.next_phase, "schedule": asdict(self.schedule)}
+        """Schedule position and an interrupted rollout end (the representation is checkpointed on its own)."""
+        return {"next_phase": self.next_phase, "schedule": asdict(self.schedule), "pending_updates": self.pending_updates}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.next_phase = int(state["next_phase"])
+        self.pending_updates = state.get("pending_updates")
         self._restored = True
 
 

@@ -11,7 +11,7 @@ import torch
 import yaml
 
 import sb3_drag
-from sb3_drag.representation import Representation, RepresentationConfig
+from sb3_drag.representation import PhaseInterrupted, Representation, RepresentationConfig
 from sb3_drag.representation.representation import ema_update
 
 S = 32  # image size of the tests
@@ -281,6 +281,26 @@ def test_save_load_round_trip_gives_identical_next_phase(method: str, tmp_path: 
         assert torch.equal(x, y)
     np.testing.assert_array_equal(loaded.encode(frames), rep.encode(frames))
     np.testing.assert_array_equal(loaded.sample_prior(3), rep.sample_prior(3))
+
+
+@pytest.mark.parametrize("stop_at", [1, 3, 6])  # DRAG phase of 2 epochs x 2 minibatches: weighter steps, then VAE steps
+def test_interrupted_phase_leaves_the_representation_as_before_and_reruns_exactly(stop_at: int) -> None:
+    rep = Representation(method="drag", seed=1, weighter_lr=1e-3, standardize_latents=True, align_latents=True, **SMALL)
+    rep.train_phase(random_sampler(0))
+    twin = Representation(method="drag", seed=1, weighter_lr=1e-3, standardize_latents=True, align_latents=True, **SMALL)
+    twin.load_state_dict(rep.state_dict())
+    checks = iter(range(1, 100))
+    with pytest.raises(PhaseInterrupted, match="phase 2 interrupted"):
+        rep.train_phase(random_sampler(3), should_stop=lambda: next(checks) == stop_at)
+    assert rep.n_phases == 1
+    for (name, x), y in zip(rep.state_dict()["vae"].items(), twin.state_dict()["vae"].values()):
+        assert torch.equal(x, y), name
+    a, b = rep.train_phase(random_sampler(3), should_stop=lambda: False), twin.train_phase(random_sampler(3))
+    a.pop("phase_time"), b.pop("phase_time")
+    assert a == b
+    frames = random_sampler(5)(9)
+    np.testing.assert_array_equal(rep.encode(frames), twin.encode(frames))
+    np.testing.assert_array_equal(rep.sample_weights(frames), twin.sample_weights(frames))
 
 
 def test_state_dict_restores_into_a_fresh_instance() -> None:

@@ -381,6 +381,55 @@ def test_sigterm_writes_a_checkpoint_and_exits_cleanly(tmp_path: Path) -> None:
     assert yaml.safe_load((run / ENV_NAME / "args.yml").read_text())["n_timesteps"] == step + 200
 
 
+def _assert_same_runs(run_a: Path, run_b: Path, steps: int) -> None:
+    a, b = _final_buffer(run_a), _final_buffer(run_b)
+    assert a.size() * a.n_envs == b.size() * b.n_envs == steps
+    rep_a, rep_b = Representation.load(run_a / "representation.pt"), Representation.load(run_b / "representation.pt")
+    assert rep_a.n_phases == rep_b.n_phases == 4
+    np.testing.assert_array_equal(a.frames[:steps], b.frames[:steps])
+    for key in ("observation", "achieved_goal", "desired_goal"):
+        np.testing.assert_allclose(a.observations[key][:steps], b.observations[key][:steps], atol=1e-6)
+        np.testing.assert_allclose(a.next_observations[key][:steps], b.next_observations[key][:steps], atol=1e-6)
+    np.testing.assert_allclose(a.actions[:steps], b.actions[:steps], atol=1e-6)
+    frames = a.frames[:steps, 0]
+    np.testing.assert_allclose(rep_a.encode(frames), rep_b.encode(frames), atol=1e-6)
+    with np.load(run_a / "evaluations.npz") as ea, np.load(run_b / "evaluations.npz") as eb:
+        np.testing.assert_array_equal(ea["timesteps"], eb["timesteps"])
+        np.testing.assert_array_equal(ea["successes"], eb["successes"])
+    assert len(load_results(str(run_a))) == len(load_results(str(run_b))) == steps // 50
+
+
+@pytest.mark.slow
+def test_sigint_during_a_phase_stops_within_a_step_and_resumes_exactly(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    conf = write_tiny_conf(tmp_path)
+    common = ["-conf", str(conf), "--seed", "5", "--save-replay-buffer", "--verbose", "0"]
+    straight = run_train(*common, "-f", "straight", "-n", "800", cwd=tmp_path)
+    assert straight.returncode == 0, straight.stderr
+    # TINY: a phase at steps 100, 300, 500, 700, each 2 weighter + 2 VAE steps; SIGINT during the
+    # first VAE step of the phase at 500, as a Ctrl-C would come
+    vae_step, calls, sent = Representation._vae_step, [0], []
+
+    def vae_step_then_sigint(self: Representation, x: torch.Tensor) -> torch.Tensor:
+        calls[0] += 1
+        if calls[0] == 5:
+            sent.append(time.perf_counter())
+            os.kill(os.getpid(), signal.SIGINT)
+        return vae_step(self, x)
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(Representation, "_vae_step", vae_step_then_sigint)
+    assert main([*common, "-f", "halves", "-n", "800", "--num-threads", "1", "--device", "cpu"]) == 0
+    assert time.perf_counter() - sent[0] < 10
+    monkeypatch.undo()
+    run_a, run_b = (tmp_path / f / "td3" / f"{ENV_NAME}_1" for f in ("straight", "halves"))
+    checkpoint = read_checkpoint(run_b / "checkpoints")
+    assert checkpoint.meta["step"] == 500 and checkpoint.meta["n_phases"] == 2
+    assert checkpoint.state["rep_callback"]["pending_updates"] == 1  # TINY: gradient_steps 1
+    resumed = run_train("--resume", str(run_b), "-n", "800", cwd=tmp_path)
+    assert resumed.returncode == 0, resumed.stderr
+    _assert_same_runs(run_a, run_b, 800)
+
+
 @pytest.mark.slow
 def test_n_steps_equal_half_plus_resumed_half(tmp_path: Path) -> None:
     conf = write_tiny_conf(tmp_path)
@@ -391,19 +440,5 @@ def test_n_steps_equal_half_plus_resumed_half(tmp_path: Path) -> None:
     run_a, run_b = (tmp_path / f / "td3" / f"{ENV_NAME}_1" for f in ("straight", "halves"))
     resumed = run_train("--resume", str(run_b), "-n", "800", cwd=tmp_path)
     assert resumed.returncode == 0, resumed.stderr
-    a, b = _final_buffer(run_a), _final_buffer(run_b)
-    assert a.size() * a.n_envs == b.size() * b.n_envs == 800
-    rep_a, rep_b = Representation.load(run_a / "representation.pt"), Representation.load(run_b / "representation.pt")
-    assert rep_a.n_phases == rep_b.n_phases == 4
-    np.testing.assert_array_equal(a.frames[:800], b.frames[:800])
-    for key in ("observation", "achieved_goal", "desired_goal"):
-        np.testing.assert_allclose(a.observations[key][:800], b.observations[key][:800], atol=1e-6)
-        np.testing.assert_allclose(a.next_observations[key][:800], b.next_observations[key][:800], atol=1e-6)
-    np.testing.assert_allclose(a.actions[:800], b.actions[:800], atol=1e-6)
-    frames = a.frames[:800, 0]
-    np.testing.assert_allclose(rep_a.encode(frames), rep_b.encode(frames), atol=1e-6)
-    with np.load(run_a / "evaluations.npz") as ea, np.load(run_b / "evaluations.npz") as eb:
-        np.testing.assert_array_equal(ea["timesteps"], eb["timesteps"])
-        np.testing.assert_array_equal(ea["successes"], eb["successes"])
-    assert len(load_results(str(run_a))) == len(load_results(str(run_b))) == 800 // 50
+    _assert_same_runs(run_a, run_b, 800)
     assert os.path.getsize(run_b / "progress.csv") > 0

@@ -207,6 +207,12 @@ class ResumeCheckpointCallback(BaseCallback):
             self.write()
             self.last_step = self.num_timesteps
 
+    def stop_now(self) -> None:
+        """Write a checkpoint of the current state now and end training at the next step
+        (after a representation phase was interrupted at a rollout end)."""
+        self.write_now()
+        self.stopped = True
+
     def _on_rollout_start(self) -> None:
         if self.next_save is not None and self.num_timesteps >= self.next_save:
             self.write_now()

@@ -7,6 +7,6 @@
 """
 
 from sb3_drag.representation.config import METHODS, RepresentationConfig
-from sb3_drag.representation.representation import Representation
+from sb3_drag.representation.representation import PhaseInterrupted, Representation
 
-__all__ = ["METHODS", "Representation", "RepresentationConfig"]
+__all__ = ["METHODS", "PhaseInterrupted", "Representation", "RepresentationConfig"]

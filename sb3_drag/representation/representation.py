@@ -37,6 +37,10 @@ STATE_FORMAT_VERSION = 2
 SAMPLE_WEIGHTS_SEED = 0
 
 
+class PhaseInterrupted(Exception):
+    """A representation phase stopped at ``should_stop``; the representation is as before the phase."""
+
+
 @torch.no_grad()
 def ema_update(target: nn.Module, source: nn.Module, tau: float) -> None:
     """φ̂ ← τ·φ + (1 − τ)·φ̂ for every parameter (Eq. 6); τ = 1 copies ``source`` exactly.
@@ -259,7 +263,9 @@ class Representation:
             [-ll.mean(), kl.mean(), (ll - kl).mean(), loss.detach(), r.min(), r.max(), r.mean(), effective_sample_size(r)]
         )
 
-    def train_phase(self, sample_images: Callable[[int], np.ndarray]) -> dict[str, float]:
+    def train_phase(
+        self, sample_images: Callable[[int], np.ndarray], should_stop: Callable[[], bool] | None = None
+    ) -> dict[str, float]:
         """One representation phase of Algorithm 1.
 
         ``n_epochs`` times: draw Γ = ``sample_images(N)``; (DRAG) one weighter step per minibatch
@@ -268,6 +274,9 @@ class Representation:
 
         :param sample_images: ``sample_images(N)`` returns N uint8 frames (N, H, W, 3), e.g.
             uniformly from the replay buffer
+        :param should_stop: checked before every weighter and VAE step; when it returns true the
+            representation is put back as it was before the phase and :class:`PhaseInterrupted`
+            is raised (a Ctrl-C within one step, and the phase can be rerun exactly)
         :return: phase statistics: ``recon`` (mean −log p(x|z), summed over pixels), ``kl``,
             ``elbo`` (mean β = 1 ELBO), ``loss`` (weighted loss of Eq. 5), ``weight_min``,
             ``weight_max``, ``weight_mean``, ``ess`` (mean Kish effective sample size of a
@@ -276,6 +285,13 @@ class Representation:
         """
         c = self.config
         start = time.perf_counter()
+        before_phase = copy.deepcopy(self.state_dict()) if should_stop is not None else None
+
+        def check() -> None:
+            if should_stop is not None and should_stop():
+                self.load_state_dict(before_phase)
+                raise PhaseInterrupted(f"representation phase {self.n_phases + 1} interrupted; the representation is as before it")
+
         if c.align_latents or c.standardize_latents:
             reference = sample_images(c.train_size)
             before = self.encode(reference) if c.align_latents else None
@@ -288,8 +304,12 @@ class Representation:
             gamma = self._to_input(frames)
             minibatches = gamma.split(c.batch_size)
             if self.weighter is not None:
-                weighter_losses += [self._weighter_step(x) for x in minibatches]
-            vae_stats += [self._vae_step(x) for x in minibatches]
+                for x in minibatches:
+                    check()
+                    weighter_losses.append(self._weighter_step(x))
+            for x in minibatches:
+                check()
+                vae_stats.append(self._vae_step(x))
         if not c.ema_per_step:
             ema_update(self.ema_encoder, self.vae.encoder, c.tau)  # Eq. (6), once per phase
         if c.align_latents or c.standardize_latents:
@@ -379,10 +399,12 @@ class Representation:
             )
         self.vae.load_state_dict(state["vae"])
         self.ema_encoder.load_state_dict(state["ema_encoder"])
-        self.vae_optimizer.load_state_dict(state["vae_optimizer"])
+        # deep copies: torch's Optimizer.load_state_dict keeps the given state tensors, which
+        # another live representation's optimiser would otherwise go on updating in place
+        self.vae_optimizer.load_state_dict(copy.deepcopy(state["vae_optimizer"]))
         if self.weighter is not None and self.weighter_optimizer is not None:
             self.weighter.load_state_dict(state["weighter"])
-            self.weighter_optimizer.load_state_dict(state["weighter_optimizer"])
+            self.weighter_optimizer.load_state_dict(copy.deepcopy(state["weighter_optimizer"]))
         self.seed = int(state["seed"])
         self.n_phases = int(state["n_phases"])
         if state["generator_device_type"] == self.device.type:
