@@ -266,18 +266,62 @@ class CoverageEvalCallback(BaseCallback):
         self.horizon = int(eval_env.get_attr("horizon", indices=[0])[0])
         self.goal_states = np.asarray(eval_env.env_method("sample_valid_states", n_goals, goal_seed, indices=[0])[0])
         self.goal_frames = np.asarray(eval_env.env_method("render_states", self.goal_states, indices=[0])[0])
-        self.next_eval = eval_freq if first_eval is None else min(first_eval, eval_freq)
+        self.first_eval = first_eval
+        self.next_eval = self._next_eval_after(0)
+        self._restored = False
         self.best_coverage = -np.inf
         self.timesteps: list[int] = []
         self.successes: list[np.ndarray] = []
         self.ep_lengths: list[np.ndarray] = []
         self.last_coverage = float("nan")
 
+    def _next_eval_after(self, step: int) -> int:
+        """The first evaluation step after ``step``: ``first_eval``, then the multiples of ``eval_freq``."""
+        if self.eval_freq <= 0:
+            return 0
+        if self.first_eval is not None and step < self.first_eval < self.eval_freq:
+            return self.first_eval
+        return (step // self.eval_freq + 1) * self.eval_freq
+
+    def _init_callback(self) -> None:
+        if not self._restored:  # a loaded model goes on from its step: no evaluation at once
+            self.next_eval = self._next_eval_after(self.model.num_timesteps)
+
     def _on_step(self) -> bool:
         if self.eval_freq > 0 and self.num_timesteps >= self.next_eval:
             self.evaluate()
-            self.next_eval = (self.num_timesteps // self.eval_freq + 1) * self.eval_freq  # the grid after it
+            self.next_eval = self._next_eval_after(self.num_timesteps)
         return True
+
+    def load_evaluations(self, path: str | os.PathLike[str] | None = None) -> None:
+        """Continue the coverage history in ``evaluations.npz`` (default: the one in ``log_path``).
+
+        For a run continued from Python (``TD3.load``, ``load_replay_buffer``,
+        ``Representation.load``): later evaluations are appended to the saved ones, the best
+        coverage carries over, and the next evaluation is the one after the last saved step.
+
+        :param path: the ``evaluations.npz`` of the run
+        :raises ValueError: when it was written for another goal set (``n_goals``, ``goal_seed`` or env)
+        """
+        if path is None:
+            if self.log_path is None:
+                raise ValueError("load_evaluations() needs a path, or a callback with log_path")
+            path = os.path.join(self.log_path, "evaluations.npz")
+        with np.load(path) as data:
+            goal_states = data["goal_states"]
+            if goal_states.shape != self.goal_states.shape or not np.allclose(goal_states, self.goal_states):
+                raise ValueError(
+                    f"{os.fspath(path)!r} holds another goal set ({len(goal_states)} goals); build the callback "
+                    "with the run's n_goals, goal_seed and env to continue its history"
+                )
+            self.timesteps = [int(t) for t in data["timesteps"]]
+            self.successes = [np.asarray(row, bool) for row in data["successes"]]
+            self.ep_lengths = [np.asarray(row) for row in data["ep_lengths"]]
+        coverages = [metrics.success_coverage(row) for row in self.successes]
+        self.best_coverage = max(coverages, default=-np.inf)
+        self.last_coverage = coverages[-1] if coverages else float("nan")
+        self.next_eval = self._next_eval_after(self.timesteps[-1] if self.timesteps else 0)
+        self._restored = True
 
     def rollout_goals(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Run the policy once per goal; returns (successes (K,), first-success steps (K,), goal latents)."""
@@ -366,3 +410,4 @@ class CoverageEvalCallback(BaseCallback):
         self.ep_lengths = [np.asarray(s) for s in state["ep_lengths"]]
         if self.successes:
             self.last_coverage = metrics.success_coverage(self.successes[-1])
+        self._restored = True

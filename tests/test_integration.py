@@ -181,6 +181,35 @@ def test_first_eval_comes_early_then_the_grid(tmp_path) -> None:
     assert np.load(tmp_path / "evaluations.npz")["timesteps"].tolist() == [100, 300, 600]
 
 
+def test_continuing_from_python_appends_to_the_evaluation_history(tmp_path) -> None:
+    rep, env, model = make_agent("rig", n_envs=1)
+    eval_venv = make_vec_env(ENV_ID, n_envs=4, seed=100, env_kwargs={"image_size": SIZE})
+    log = str(tmp_path)
+    model.learn(450, callback=CoverageEvalCallback(eval_venv, rep, n_goals=4, eval_freq=200, log_path=log, verbose=0))
+    model.save(tmp_path / "model")
+    model.save_replay_buffer(tmp_path / "buffer.pkl")
+    rep.save(tmp_path / "representation.pt")
+    first = np.load(tmp_path / "evaluations.npz")["successes"]
+
+    rep2 = Representation.load(tmp_path / "representation.pt")
+    env2 = LatentGoalWrapper(make_vec_env(ENV_ID, n_envs=1, seed=1, env_kwargs={"image_size": SIZE}), rep2, seed=1)
+    model2 = TD3.load(tmp_path / "model", env=env2)
+    model2.load_replay_buffer(tmp_path / "buffer.pkl")
+    fresh = CoverageEvalCallback(eval_venv, rep2, n_goals=4, eval_freq=200, verbose=0)
+    model2.learn(10, callback=fresh, reset_num_timesteps=False)
+    assert fresh.timesteps == [], "a loaded model at step 450 is not evaluated at once"
+    evaluation = CoverageEvalCallback(eval_venv, rep2, n_goals=4, eval_freq=200, log_path=log, verbose=0)
+    evaluation.load_evaluations()
+    assert evaluation.next_eval == 600 and evaluation.best_coverage == first.mean(1).max()
+    model2.learn(400, callback=evaluation, reset_num_timesteps=False)
+    with np.load(tmp_path / "evaluations.npz") as data:
+        assert data["timesteps"].tolist() == [200, 400, 600, 800]
+        np.testing.assert_array_equal(data["successes"][:2], first)
+    other_goals = CoverageEvalCallback(eval_venv, rep2, n_goals=4, goal_seed=1, log_path=log, verbose=0)
+    with pytest.raises(ValueError, match="another goal set"):
+        other_goals.load_evaluations()
+
+
 def test_buffer_is_not_pickled_into_the_model_zip(tmp_path) -> None:
     rep, env, model = make_agent("drag", n_envs=1)
     model.save(tmp_path / "model")
