@@ -44,7 +44,7 @@ def torch_threads(n: int | None) -> Iterator[None]:
 
 
 def oversubscription_warning(threads: int, cores: int | None = None, load: float | None = None) -> str | None:
-    """A one-line warning when the other processes' load plus ``threads`` exceeds the cores.
+    """A one-line warning when the other processes' load plus ``threads`` (> 1) exceeds the cores.
 
     :param threads: the most torch threads this process will run at once
     :param cores: cores available (default :func:`available_cores`)
@@ -52,6 +52,8 @@ def oversubscription_warning(threads: int, cores: int | None = None, load: float
     :return: the warning, or ``None`` when the threads fit
     """
     cores = available_cores() if cores is None else cores
+    if threads <= 1:  # one thread is already the least a run can use
+        return None
     if load is None:
         if not hasattr(os, "getloadavg"):
             return None

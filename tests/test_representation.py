@@ -11,6 +11,7 @@ import torch
 import yaml
 
 import sb3_drag
+from sb3_drag.finite import NonFiniteError
 from sb3_drag.representation import PhaseInterrupted, Representation, RepresentationConfig
 from sb3_drag.representation.representation import ema_update
 
@@ -301,6 +302,35 @@ def test_interrupted_phase_leaves_the_representation_as_before_and_reruns_exactl
     frames = random_sampler(5)(9)
     np.testing.assert_array_equal(rep.encode(frames), twin.encode(frames))
     np.testing.assert_array_equal(rep.sample_weights(frames), twin.sample_weights(frames))
+
+
+def test_a_diverging_phase_raises_and_leaves_the_representation_as_before() -> None:
+    rep = Representation(method="drag", seed=1, **SMALL)
+    rep.train_phase(random_sampler(0))
+    before = {k: v.clone() for k, v in rep.state_dict()["vae"].items()}
+    for group in rep.vae_optimizer.param_groups:
+        group["lr"] = 1e30  # as -params representation.vae_lr:1e30 would (the config refuses only non-finite values)
+    with pytest.raises(NonFiniteError, match="phase 2: .*learning rate too large"):
+        rep.train_phase(random_sampler(3))
+    assert rep.n_phases == 1 and not rep.nonfinite_parameters()
+    for name, value in rep.state_dict()["vae"].items():
+        assert torch.equal(value, before[name]), name
+
+
+def test_nan_parameters_and_latents_are_errors_not_silent_garbage() -> None:
+    rep = Representation(method="rig", seed=1, **SMALL)
+    with torch.no_grad():
+        next(rep.ema_encoder.parameters())[0] = float("nan")
+        next(rep.vae.decoder.parameters())[0] = float("nan")
+    assert rep.nonfinite_parameters() == ["vae.decoder.0.weight", "ema_encoder.trunk.0.weight"]
+    with pytest.raises(NonFiniteError, match="non-finite latents; its parameters hold NaN/inf: trunk.0.weight"):
+        rep.encode(random_sampler(0)(2))
+    with pytest.raises(NonFiniteError, match="parameters hold NaN/inf before it"):
+        rep.train_phase(random_sampler(0))
+    with pytest.raises(NonFiniteError, match="latents must be finite"):
+        rep.decode(np.array([[0.0, np.nan]], np.float32))
+    with pytest.raises(ValueError, match="alpha must be a finite number"):
+        Representation(method="skewfit", alpha=float("nan"), **SMALL)
 
 
 def test_state_dict_restores_into_a_fresh_instance() -> None:

@@ -52,7 +52,7 @@ def test_small_batches_encode_on_one_thread_large_ones_on_all(two_threads) -> No
     assert torch.get_num_threads() == 2
 
 
-@pytest.mark.parametrize("load, threads, warns", [(0.1, 2, False), (1.0, 1, False), (1.0, 2, True), (2.0, 1, True)])
+@pytest.mark.parametrize("load, threads, warns", [(0.1, 2, False), (1.0, 1, False), (1.0, 2, True), (3.0, 1, False), (2.0, 2, True)])
 def test_oversubscription_warning(load: float, threads: int, warns: bool) -> None:
     message = oversubscription_warning(threads, cores=2, load=load)
     assert (message is not None) == warns

@@ -268,6 +268,9 @@ BAD_INPUTS = [
     ("lam_not_positive", ["-params", "representation.lam:0"], "lam (λ) must be > 0"),
     ("wrong_type", ["-params", "batch_size:many"], "batch_size: expected int"),
     ("out_of_range", ["-params", "gamma:1.5"], "gamma must be in [0, 1]"),
+    ("infinite_learning_rate", ["-params", "learning_rate:.inf"], "'learning_rate' is inf: every number in the config must be finite"),
+    ("nan_representation_value", ["-params", "representation.alpha:.nan"], "'representation.alpha' is nan"),
+    ("bad_thread_count", ["--phase-threads", "0"], "--phase-threads must be -1"),
     ("unknown_env_kwarg", ["--env-kwargs", "imagesize:48"], "did you mean 'image_size'"),
     ("unknown_buffer_kwarg", ["-params", "replay_buffer_kwargs.n_sampled_goals:4"], "did you mean 'n_sampled_goal'"),
     ("unknown_policy_kwarg", ["-params", "policy_kwargs.netarch:[8]"], "did you mean 'net_arch'"),
@@ -428,6 +431,29 @@ def test_sigint_during_a_phase_stops_within_a_step_and_resumes_exactly(tmp_path:
     resumed = run_train("--resume", str(run_b), "-n", "800", cwd=tmp_path)
     assert resumed.returncode == 0, resumed.stderr
     _assert_same_runs(run_a, run_b, 800)
+
+
+def test_nan_in_the_vae_stops_the_run_with_one_line_and_keeps_the_last_checkpoint(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    conf = write_tiny_conf(tmp_path)
+    train_phase = Representation.train_phase
+
+    def phase_then_nan(self: Representation, *args: object) -> dict[str, float]:
+        stats = train_phase(self, *args)
+        if self.n_phases == 2:  # the phase at step 300 (TINY) leaves NaN in a decoder weight
+            with torch.no_grad():
+                next(self.vae.decoder.parameters()).fill_(float("nan"))
+        return stats
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(Representation, "train_phase", phase_then_nan)
+    argv = ["-conf", str(conf), "--seed", "3", "--save-freq", "200", "--verbose", "0", "--num-threads", "1", "--device", "cpu"]
+    assert main(argv) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("train.py: error: the run diverged:") and "NaN" in err
+    checkpoint = read_checkpoint(tmp_path / "logs" / "td3" / f"{ENV_NAME}_1" / "checkpoints")
+    assert checkpoint.meta["step"] == 200 and checkpoint.meta["n_phases"] == 1
 
 
 @pytest.mark.slow

@@ -32,6 +32,7 @@ from sb3_drag.cli.logs import ProgressCSVOutputFormat, load_monitor_state, monit
 from sb3_drag.cli.resolve import resolve_dotted
 from sb3_drag.cli.rng import capture_rng
 from sb3_drag.cli.run_folder import read_yaml, write_yaml
+from sb3_drag.finite import NonFiniteError, describe, nonfinite_tensors
 from sb3_drag.representation import Representation
 
 FORMAT_VERSION = 1
@@ -88,6 +89,13 @@ def write_checkpoint(
     """
     model = training.model
     step = int(model.num_timesteps)
+    broken = [f"policy.{name}" for name in nonfinite_tensors(model.policy)] + training.representation.nonfinite_parameters()
+    if broken:
+        kept = latest_checkpoint_step(checkpoints_dir)
+        raise NonFiniteError(
+            f"not writing the checkpoint at step {step}: parameters hold NaN/inf ({describe(broken)}); "
+            + ("no earlier checkpoint exists" if kept is None else f"the checkpoint at step {kept} is kept")
+        )
     checkpoints_dir.mkdir(exist_ok=True)
     final = checkpoints_dir / f"step_{step:010d}"
     tmp = checkpoints_dir / f".tmp_step_{step:010d}_{os.getpid()}"
@@ -214,6 +222,12 @@ class ResumeCheckpointCallback(BaseCallback):
         self.stopped = True
 
     def _on_rollout_start(self) -> None:
+        broken = nonfinite_tensors(self.model.policy)
+        if broken:  # the gradient updates just before diverged
+            raise NonFiniteError(
+                f"the agent's parameters hold NaN/inf after the gradient updates before step {self.num_timesteps} "
+                f"({describe(broken)}); usual cause: a learning rate too large (learning_rate={self.model.learning_rate})"
+            )
         if self.next_save is not None and self.num_timesteps >= self.next_save:
             self.write_now()
             self.next_save = (self.num_timesteps // self.save_freq + 1) * self.save_freq

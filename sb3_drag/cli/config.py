@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import copy
 import inspect
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -221,6 +222,7 @@ def build_experiment_config(section: dict[str, Any], algo: str) -> ExperimentCon
     :raises UsageError: unknown key (closest suggested), wrong type, invalid value
     """
     algo_class = resolve_dotted(ALGO_CLASSES[algo], "--algo")
+    _check_finite(section, "")
     for key, flag in _SET_BY_TRAIN.items():
         if key in section:
             raise UsageError(f"key {key!r} cannot be set in the yml: train.py sets it from {flag}; remove it")
@@ -239,6 +241,22 @@ def build_experiment_config(section: dict[str, Any], algo: str) -> ExperimentCon
     config = from_mapping(ExperimentConfig, {**own, "algo_kwargs": algo_kwargs}, "")
     _check_image_size(config)
     return config
+
+
+#: the one key where an infinite value has a meaning (λ → inf: uniform weights, RIG)
+_INFINITE_ALLOWED = ("representation.lam",)
+
+
+def _check_finite(value: Any, key: str) -> None:
+    """Every number of the section is finite (a NaN or inf learning rate would only show up as NaN losses)."""
+    if isinstance(value, dict):
+        for k, v in value.items():
+            _check_finite(v, f"{key}.{k}" if key else str(k))
+    elif isinstance(value, (list, tuple)):
+        for i, v in enumerate(value):
+            _check_finite(v, f"{key}[{i}]")
+    elif isinstance(value, float) and not math.isfinite(value) and not (key in _INFINITE_ALLOWED and value == math.inf):
+        raise UsageError(f"key {key!r} is {value}: every number in the config must be finite; set a finite value")
 
 
 #: ranges of algorithm settings that SB3 would only trip over during training

@@ -49,6 +49,7 @@ from sb3_drag.cli.run_folder import (
 )
 from sb3_drag.cli.signals import stop_on_signals
 from sb3_drag.diagnostics import AgentDiagnosticsCallback
+from sb3_drag.finite import NonFiniteError
 from sb3_drag.threads import oversubscription_warning
 
 #: flags that define a run; with ``--resume`` they may only repeat the saved value
@@ -339,7 +340,8 @@ def main(argv: list[str] | None = None) -> int:
     """Run ``train.py`` with ``argv`` (default ``sys.argv[1:]``); returns the exit status.
 
     Bad input: one line on stderr, exit status 2, nothing written. SIGINT/SIGTERM: a
-    checkpoint is written and the status is 0.
+    checkpoint is written and the status is 0. A diverged run (NaN/inf parameters or losses):
+    one line, exit status 1, and no checkpoint of the diverged state.
 
     :param argv: the command-line arguments
     """
@@ -357,6 +359,9 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     try:
         return run(plan, shlex.join(["python", "train.py", *argv]))
+    except NonFiniteError as e:
+        print(f"train.py: error: the run diverged: {e}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt as e:
         print(f"train.py: {e or 'interrupted'}: exiting without a new checkpoint (the last one is kept)", file=sys.stderr)
         return 130

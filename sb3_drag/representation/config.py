@@ -132,6 +132,10 @@ class RepresentationConfig:
         return channels, self.dense if self.weighter_dense is None else self.weighter_dense
 
     def _validate(self) -> None:
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, float) and not math.isfinite(value) and not (f.name == "lam" and value == math.inf):
+                raise ValueError(f"{f.name} must be a finite number, got {value}; e.g. {f.name}={f.default!r}")
         if self.method not in METHODS:
             raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
         if self.training_precision not in PRECISIONS:

@@ -30,6 +30,7 @@ from sb3_drag.representation.weighting import (
     weighted_negative_elbo,
     weighter_loss,
 )
+from sb3_drag.finite import NonFiniteError, describe, nonfinite_tensors
 from sb3_drag.threads import SMALL_BATCH, torch_threads
 
 STATE_FORMAT_VERSION = 2
@@ -165,6 +166,10 @@ class Representation:
         with torch_threads(1 if len(frames) <= SMALL_BATCH else None):  # per-step encoding: sb3_drag.threads
             chunks = [encoder(frames_to_tensor(frames[i : i + bs], self.device))[0].cpu() for i in range(0, len(frames), bs)]
         latents = torch.cat(chunks).numpy() if chunks else np.zeros((0, self.latent_dim), dtype=np.float32)
+        if not np.isfinite(latents).all():
+            raise NonFiniteError(
+                f"the encoder gave non-finite latents; its parameters hold NaN/inf: {describe(nonfinite_tensors(encoder))}"
+            )
         return (latents - self.offset) @ self.alignment
 
     def encode(self, frames: np.ndarray) -> np.ndarray:
@@ -189,6 +194,8 @@ class Representation:
         latents = np.asarray(latents, dtype=np.float32)
         if latents.ndim != 2 or latents.shape[1] != self.latent_dim:
             raise ValueError(f"latents must have shape (B, {self.latent_dim}), got {latents.shape}")
+        if not np.isfinite(latents).all():
+            raise NonFiniteError("latents must be finite, got NaN or inf")
         bs = self.config.encode_batch_size
         latents = np.ascontiguousarray(latents @ np.linalg.inv(self.alignment) + self.offset, dtype=np.float32)  # VAE's own
         frames = [
@@ -219,6 +226,11 @@ class Representation:
         generator = torch.Generator(device=self.device)
         generator.manual_seed(SAMPLE_WEIGHTS_SEED)
         return self._minibatch_weights(self._to_input(frames), generator).double().cpu().numpy()
+
+    def nonfinite_parameters(self) -> list[str]:
+        """Names of the networks' parameters (VAE, delayed encoder, weighter) that hold NaN or inf."""
+        modules = {"vae": self.vae, "ema_encoder": self.ema_encoder, "weighter": self.weighter}
+        return [f"{prefix}.{name}" for prefix, module in modules.items() if module is not None for name in nonfinite_tensors(module)]
 
     # ----------------------------------------------------------------------------- training
     @torch.no_grad()
@@ -277,6 +289,8 @@ class Representation:
         :param should_stop: checked before every weighter and VAE step; when it returns true the
             representation is put back as it was before the phase and :class:`PhaseInterrupted`
             is raised (a Ctrl-C within one step, and the phase can be rerun exactly)
+        :raises NonFiniteError: when the parameters hold NaN/inf before the phase, or a step
+            gives a non-finite loss or weight; the representation is then left as before the phase
         :return: phase statistics: ``recon`` (mean −log p(x|z), summed over pixels), ``kl``,
             ``elbo`` (mean β = 1 ELBO), ``loss`` (weighted loss of Eq. 5), ``weight_min``,
             ``weight_max``, ``weight_mean``, ``ess`` (mean Kish effective sample size of a
@@ -285,12 +299,25 @@ class Representation:
         """
         c = self.config
         start = time.perf_counter()
-        before_phase = copy.deepcopy(self.state_dict()) if should_stop is not None else None
+        phase = self.n_phases + 1
+        broken = self.nonfinite_parameters()
+        if broken:
+            raise NonFiniteError(f"representation phase {phase}: the parameters hold NaN/inf before it ({describe(broken)})")
+        before_phase = copy.deepcopy(self.state_dict())
 
         def check() -> None:
             if should_stop is not None and should_stop():
                 self.load_state_dict(before_phase)
-                raise PhaseInterrupted(f"representation phase {self.n_phases + 1} interrupted; the representation is as before it")
+                raise PhaseInterrupted(f"representation phase {phase} interrupted; the representation is as before it")
+
+        def check_finite(values: torch.Tensor, step: str) -> None:
+            if not bool(torch.isfinite(values).all()):
+                self.load_state_dict(before_phase)
+                raise NonFiniteError(
+                    f"representation phase {phase}: non-finite loss or weights at its {step}; the representation is left "
+                    f"as before the phase. Usual cause: a learning rate too large (vae_lr={c.vae_lr:g}"
+                    + (f", weighter_lr={c.weighter_lr:g})" if self.weighter is not None else ")")
+                )
 
         if c.align_latents or c.standardize_latents:
             reference = sample_images(c.train_size)
@@ -307,11 +334,20 @@ class Representation:
                 for x in minibatches:
                     check()
                     weighter_losses.append(self._weighter_step(x))
+                    check_finite(weighter_losses[-1], f"weighter step {len(weighter_losses)}")
             for x in minibatches:
                 check()
                 vae_stats.append(self._vae_step(x))
+                check_finite(vae_stats[-1], f"VAE step {len(vae_stats)}")
         if not c.ema_per_step:
             ema_update(self.ema_encoder, self.vae.encoder, c.tau)  # Eq. (6), once per phase
+        broken = self.nonfinite_parameters()
+        if broken:
+            self.load_state_dict(before_phase)
+            raise NonFiniteError(
+                f"representation phase {phase}: its last step left non-finite parameters ({describe(broken)}); the "
+                f"representation is left as before the phase. Usual cause: a learning rate too large (vae_lr={c.vae_lr:g})"
+            )
         if c.align_latents or c.standardize_latents:
             self.fit_coordinates(reference, before)
         self.n_phases += 1
