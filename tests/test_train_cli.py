@@ -6,6 +6,7 @@ killed and resumed are marked slow.
 
 from __future__ import annotations
 
+import errno
 import os
 import pickle
 import shutil
@@ -25,7 +26,7 @@ from stable_baselines3.common.monitor import load_results
 
 from sb3_drag import Representation, RepresentationSchedule
 from sb3_drag.cli import main
-from sb3_drag.cli.checkpoint import read_checkpoint
+from sb3_drag.cli.checkpoint import read_checkpoint, verify_checkpoint
 from sb3_drag.cli.config import ConfigOverrides, load_experiment_config, resolve_section
 from sb3_drag.cli.errors import UsageError
 from sb3_drag.cli.logs import ProgressCSVOutputFormat
@@ -218,7 +219,8 @@ def test_default_run_writes_the_rl_zoo_layout(finished_run: Path) -> None:
     assert Representation.load(run / "representation.pt").n_phases == 3
     checkpoint = read_checkpoint(run / "checkpoints")
     assert checkpoint.meta["step"] == 1500 and checkpoint.meta["buffer_transitions"] == 1500
-    assert [p.name for p in (run / "checkpoints").iterdir() if p.is_dir()] == ["step_0000001500"]
+    assert sorted(p.name for p in (run / "checkpoints").iterdir()) == ["latest.yml", "step_0000001000", "step_0000001500"]
+    assert verify_checkpoint(run / "checkpoints" / "step_0000001500") is None
     assert list((run.parents[2] / "tb" / ENV_NAME / "TD3_1").glob("events.out.tfevents.*"))
 
 
@@ -304,6 +306,80 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(
     assert err.count("\n") == 1 and err.startswith("train.py: error: ") and "Traceback" not in err
     assert message in err
     assert {p: p.stat().st_mtime_ns for p in tmp_path.rglob("*")} == before  # nothing created or changed
+
+
+def _damage(path: Path, how: str) -> None:
+    data = path.read_bytes()
+    if how == "truncated":
+        path.write_bytes(data[: len(data) // 2])
+    elif how == "garbled":  # same size, 64 bytes flipped in the middle
+        middle = len(data) // 2
+        path.write_bytes(data[:middle] + bytes(b ^ 0xFF for b in data[middle : middle + 64]) + data[middle + 64 :])
+    elif how == "emptied":
+        path.write_bytes(b"")
+    else:  # binary
+        path.write_bytes(bytes(range(256)) * 4)
+
+
+CHECKPOINT_FILES = ["model.zip", "replay_buffer.pkl", "state.pt", "meta.yml", "manifest.yml"]
+
+
+@pytest.mark.parametrize("how", ["truncated", "garbled", "emptied"])
+@pytest.mark.parametrize("name", CHECKPOINT_FILES)
+def test_a_damaged_newest_checkpoint_falls_back_to_the_one_before(finished_run: Path, tmp_path: Path, name: str, how: str) -> None:
+    run = _resume_copy(finished_run, tmp_path, "copy")
+    _damage(run / "checkpoints" / "step_0000001500" / name, how)
+    checkpoint = read_checkpoint(run / "checkpoints")
+    assert checkpoint.meta["step"] == 1000
+    assert len(checkpoint.skipped) == 1 and checkpoint.skipped[0].startswith("step_0000001500: ")
+
+
+@pytest.mark.parametrize("how", ["truncated", "emptied", "binary"])
+def test_a_damaged_pointer_does_not_matter(finished_run: Path, tmp_path: Path, how: str) -> None:
+    run = _resume_copy(finished_run, tmp_path, "copy")
+    _damage(run / "checkpoints" / "latest.yml", how)
+    assert read_checkpoint(run / "checkpoints").meta["step"] == 1500
+
+
+def test_resume_falls_back_in_one_line_and_refuses_when_nothing_is_intact(
+    finished_run: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    run = _resume_copy(finished_run, tmp_path, "copy")
+    _damage(run / "checkpoints" / "step_0000001500" / "replay_buffer.pkl", "garbled")
+    monkeypatch.chdir(tmp_path)
+    assert main(["--resume", str(run), "-n", "1600", "--num-threads", "1", "--verbose", "0"]) == 0
+    err = capsys.readouterr().err
+    assert err.splitlines() == [err.strip()] and "replay_buffer.pkl does not match its checksum" in err
+    assert "resuming from step_0000001000" in err
+    assert load_model(run / f"{ENV_NAME}.zip").num_timesteps == 1600
+    for folder in (run / "checkpoints").glob("step_*"):
+        _damage(folder / "state.pt", "truncated")
+    assert main(["--resume", str(run), "-n", "1700", "--num-threads", "1"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "no intact checkpoint" in err
+
+
+def test_a_full_disk_is_one_line_and_leaves_no_temporary_folder(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    conf = write_tiny_conf(tmp_path)
+    save_replay_buffer = TD3.save_replay_buffer
+    calls = [0]
+
+    def full_disk_on_second_checkpoint(self: TD3, path: object) -> None:
+        calls[0] += 1
+        if calls[0] == 2:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        save_replay_buffer(self, path)
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(TD3, "save_replay_buffer", full_disk_on_second_checkpoint)
+    argv = ["-conf", str(conf), "--seed", "3", "--save-freq", "200", "--verbose", "0", "--num-threads", "1", "--device", "cpu"]
+    assert main(argv) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "No space left on device" in err and "the checkpoint at step 200 is kept" in err
+    checkpoints = tmp_path / "logs" / "td3" / f"{ENV_NAME}_1" / "checkpoints"
+    assert sorted(p.name for p in checkpoints.iterdir()) == ["latest.yml", "step_0000000200"]
 
 
 def test_bad_input_in_a_real_process(tmp_path: Path) -> None:

@@ -2,9 +2,11 @@
 
 A checkpoint is one folder ``<run>/checkpoints/step_<N>/`` holding ``model.zip``,
 ``replay_buffer.pkl``, ``state.pt`` (representation, env, callbacks, monitor, RNG states) and
-``meta.yml``. It is written under a temporary name, fsynced, renamed into place; then the
-pointer ``checkpoints/latest.yml`` is replaced atomically and older checkpoints are removed.
-A crash at any moment leaves the previous checkpoint reachable and intact.
+``meta.yml``, and last ``manifest.yml`` (size and sha256 of each file). It is written under a
+temporary name, fsynced, renamed into place; then the pointer ``checkpoints/latest.yml`` is
+replaced atomically and all but the two newest checkpoints are removed. A crash at any moment
+leaves an intact checkpoint, and ``--resume`` takes the newest one whose files match their
+manifest, falling back to the one before when the newest is damaged.
 
 Checkpoints are taken at the start of a rollout, after the previous rollout's gradient
 updates: the one point where nothing is half done, so a resumed run makes exactly the same
@@ -13,15 +15,17 @@ steps as an uninterrupted one.
 
 from __future__ import annotations
 
+import hashlib
 import os
 import shutil
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import torch
+import yaml
 from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_drag.callbacks import CoverageEvalCallback, RepresentationCallback
@@ -37,7 +41,10 @@ from sb3_drag.representation import Representation
 
 FORMAT_VERSION = 1
 LATEST = "latest.yml"
+MANIFEST = "manifest.yml"
 FILES = ("model.zip", "replay_buffer.pkl", "state.pt", "meta.yml")
+#: checkpoints kept: the newest, and one to fall back on when it is damaged
+KEEP = 2
 
 
 @dataclass
@@ -47,11 +54,13 @@ class Checkpoint:
     :param path: its folder
     :param meta: ``meta.yml`` (step, algo, method, env, ...)
     :param state: ``state.pt``
+    :param skipped: newer checkpoints that were damaged, with the reason (``"step_…: why"``)
     """
 
     path: Path
     meta: dict[str, Any]
     state: dict[str, Any]
+    skipped: list[str] = field(default_factory=list)
 
     @property
     def model_file(self) -> Path:
@@ -70,6 +79,18 @@ def _fsync(path: Path) -> None:
         os.close(fd)
 
 
+def _sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with path.open("rb") as f:
+        for block in iter(lambda: f.read(1 << 22), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+class CheckpointWriteError(RuntimeError):
+    """A checkpoint could not be written (full disk, I/O error); nothing half-written is left."""
+
+
 def write_checkpoint(
     checkpoints_dir: Path,
     training: Training,
@@ -77,8 +98,13 @@ def write_checkpoint(
     eval_callback: CoverageEvalCallback | None,
     progress_csv: ProgressCSVOutputFormat,
     meta: dict[str, Any],
+    keep: int = KEEP,
 ) -> Path:
     """Write a checkpoint of the run's current state atomically; returns its folder.
+
+    The files, then ``manifest.yml`` (size and sha256 of each, written last), go to a temporary
+    folder that is renamed into place; then ``latest.yml`` points at it and all but the ``keep``
+    newest checkpoints are removed.
 
     :param checkpoints_dir: ``<run>/checkpoints``
     :param training: the run's objects
@@ -86,6 +112,9 @@ def write_checkpoint(
     :param eval_callback: its coverage history is saved (``None`` when evaluation is off)
     :param progress_csv: the rows of ``progress.csv`` written so far are recorded
     :param meta: run identity (algo, method, env, config) stored in ``meta.yml``/``state.pt``
+    :param keep: checkpoints kept (the newest ones), >= 1
+    :raises NonFiniteError: when parameters hold NaN/inf (nothing is written)
+    :raises CheckpointWriteError: when the disk is full or unwritable (the temporary folder is removed)
     """
     model = training.model
     step = int(model.num_timesteps)
@@ -96,13 +125,46 @@ def write_checkpoint(
             f"not writing the checkpoint at step {step}: parameters hold NaN/inf ({describe(broken)}); "
             + ("no earlier checkpoint exists" if kept is None else f"the checkpoint at step {kept} is kept")
         )
-    checkpoints_dir.mkdir(exist_ok=True)
     final = checkpoints_dir / f"step_{step:010d}"
     tmp = checkpoints_dir / f".tmp_step_{step:010d}_{os.getpid()}"
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir()
-    model.save(tmp / "model.zip")
-    model.save_replay_buffer(tmp / "replay_buffer.pkl")
+    try:
+        checkpoints_dir.mkdir(exist_ok=True)
+        shutil.rmtree(tmp, ignore_errors=True)
+        tmp.mkdir()
+        _write_files(tmp, training, rep_callback, eval_callback, progress_csv, meta, step)
+        if final.exists():  # the same step again (a stop right after a periodic checkpoint)
+            shutil.rmtree(final)
+        os.replace(tmp, final)
+        write_yaml(checkpoints_dir / LATEST, {"checkpoint": final.name, "step": step})
+        _fsync(checkpoints_dir)
+    except (OSError, RuntimeError) as e:  # torch.save reports a full disk as a RuntimeError
+        shutil.rmtree(tmp, ignore_errors=True)
+        kept = latest_checkpoint_step(checkpoints_dir)
+        reason = e.strerror if isinstance(e, OSError) and e.strerror else str(e).splitlines()[0]
+        raise CheckpointWriteError(
+            f"cannot write the checkpoint at step {step} in {str(checkpoints_dir)!r} ({reason}); "
+            + ("no earlier checkpoint exists" if kept is None else f"the checkpoint at step {kept} is kept")
+            + ": free disk space, then resume"
+        ) from e
+    for old in _checkpoint_folders(checkpoints_dir)[keep:]:
+        shutil.rmtree(old, ignore_errors=True)
+    for stray in checkpoints_dir.glob(".tmp_step_*"):  # left by a process killed while writing
+        shutil.rmtree(stray, ignore_errors=True)
+    return final
+
+
+def _write_files(
+    folder: Path,
+    training: Training,
+    rep_callback: RepresentationCallback,
+    eval_callback: CoverageEvalCallback | None,
+    progress_csv: ProgressCSVOutputFormat,
+    meta: dict[str, Any],
+    step: int,
+) -> None:
+    model = training.model
+    model.save(folder / "model.zip")
+    model.save_replay_buffer(folder / "replay_buffer.pkl")
     state = {
         "format_version": FORMAT_VERSION,
         "num_timesteps": step,
@@ -115,7 +177,7 @@ def write_checkpoint(
         "rng": capture_rng(model.action_space),
         "config": meta["config"],
     }
-    torch.save(state, tmp / "state.pt")
+    torch.save(state, folder / "state.pt")
     summary = {k: v for k, v in meta.items() if k != "config"}
     summary.update(
         step=step,
@@ -123,19 +185,41 @@ def write_checkpoint(
         buffer_transitions=int(model.replay_buffer.size() * model.replay_buffer.n_envs),
         written_at=time.strftime("%Y-%m-%d %H:%M:%S"),
     )
-    write_yaml(tmp / "meta.yml", summary)
+    write_yaml(folder / "meta.yml", summary)
     for name in FILES:
-        _fsync(tmp / name)
-    _fsync(tmp)
-    if final.exists():  # the same step again (a stop right after a periodic checkpoint)
-        shutil.rmtree(final)
-    os.replace(tmp, final)
-    write_yaml(checkpoints_dir / LATEST, {"checkpoint": final.name, "step": step})
-    _fsync(checkpoints_dir)
-    for old in checkpoints_dir.iterdir():
-        if old.is_dir() and old.name != final.name:
-            shutil.rmtree(old, ignore_errors=True)
-    return final
+        _fsync(folder / name)
+    manifest = {name: {"size": (folder / name).stat().st_size, "sha256": _sha256(folder / name)} for name in FILES}
+    write_yaml(folder / MANIFEST, {"format_version": FORMAT_VERSION, "files": manifest})
+    _fsync(folder / MANIFEST)
+    _fsync(folder)
+
+
+def _checkpoint_folders(checkpoints_dir: Path) -> list[Path]:
+    """The ``step_*`` folders, newest first."""
+    if not checkpoints_dir.is_dir():
+        return []
+    return sorted((p for p in checkpoints_dir.glob("step_*") if p.is_dir()), key=lambda p: p.name, reverse=True)
+
+
+def verify_checkpoint(path: Path) -> str | None:
+    """Why the checkpoint in ``path`` cannot be trusted (one phrase), or ``None`` when every file
+    matches the size and sha256 of its ``manifest.yml``."""
+    try:
+        files = yaml.safe_load((path / MANIFEST).read_text())["files"]
+    except FileNotFoundError:
+        return f"no {MANIFEST} (its write did not finish)"
+    except Exception:  # truncated, binary or not the expected mapping
+        return f"{MANIFEST} is unreadable"
+    for name in FILES:
+        entry = files.get(name) if isinstance(files, dict) else None
+        file = path / name
+        if not isinstance(entry, dict) or not file.is_file():
+            return f"{name} is missing"
+        if file.stat().st_size != entry.get("size"):
+            return f"{name} has {file.stat().st_size} bytes, its manifest says {entry.get('size')}"
+        if _sha256(file) != entry.get("sha256"):
+            return f"{name} does not match its checksum"
+    return None
 
 
 def latest_checkpoint_step(checkpoints_dir: Path) -> int | None:
@@ -144,32 +228,47 @@ def latest_checkpoint_step(checkpoints_dir: Path) -> int | None:
     :param checkpoints_dir: ``<run>/checkpoints``
     """
     pointer = checkpoints_dir / LATEST
-    return int(read_yaml(pointer)["step"]) if pointer.is_file() else None
+    try:
+        return int(read_yaml(pointer)["step"]) if pointer.is_file() else None
+    except Exception:  # a damaged pointer: the folders still tell
+        folders = _checkpoint_folders(checkpoints_dir)
+        return int(folders[0].name.split("_")[1]) if folders else None
 
 
 def read_checkpoint(checkpoints_dir: Path) -> Checkpoint:
-    """Read the latest checkpoint of a run.
+    """Read the newest intact checkpoint of a run.
+
+    Every ``step_*`` folder is a candidate, newest first (``latest.yml`` is not needed). A
+    checkpoint is used only when all its files match its manifest and ``state.pt`` loads; damaged
+    newer ones are skipped and named in :attr:`Checkpoint.skipped`.
 
     :param checkpoints_dir: ``<run>/checkpoints``
-    :raises UsageError: when the run has no complete checkpoint or it is unreadable
+    :raises UsageError: when the run has no checkpoint, or none is intact
     """
-    pointer = checkpoints_dir / LATEST
-    if not pointer.is_file():
+    folders = _checkpoint_folders(checkpoints_dir)
+    if not folders:
         raise UsageError(
-            f"--resume: {str(checkpoints_dir.parent)!r} has no checkpoint ({LATEST} missing); checkpoints are "
+            f"--resume: {str(checkpoints_dir.parent)!r} has no checkpoint; checkpoints are "
             "written every --save-freq steps and on SIGINT/SIGTERM: start a new run, with --save-freq N"
         )
-    path = checkpoints_dir / str(read_yaml(pointer).get("checkpoint"))
-    missing = [name for name in FILES if not (path / name).is_file()]
-    if missing:
-        raise UsageError(f"--resume: checkpoint {str(path)!r} is incomplete (missing {', '.join(missing)}); the run folder is damaged")
-    try:
-        state = torch.load(path / "state.pt", map_location="cpu", weights_only=False)
-    except Exception as e:  # a corrupt file is a user-facing problem, not a crash
-        raise UsageError(f"--resume: cannot read {str(path / 'state.pt')!r}: {e}") from e
-    if state.get("format_version") != FORMAT_VERSION:
-        raise UsageError(f"--resume: checkpoint format {state.get('format_version')} is not {FORMAT_VERSION}; resume it with the sb3_drag version that wrote it")
-    return Checkpoint(path, read_yaml(path / "meta.yml"), state)
+    skipped: list[str] = []
+    for path in folders:
+        problem = verify_checkpoint(path)
+        if problem is None:
+            try:
+                state = torch.load(path / "state.pt", map_location="cpu", weights_only=False)
+                meta = read_yaml(path / "meta.yml")
+            except Exception as e:  # verified, yet unreadable: written by something else
+                problem = f"state.pt or meta.yml is unreadable ({type(e).__name__})"
+            else:
+                if state.get("format_version") != FORMAT_VERSION:
+                    raise UsageError(
+                        f"--resume: checkpoint format {state.get('format_version')} is not {FORMAT_VERSION}; "
+                        "resume it with the sb3_drag version that wrote it"
+                    )
+                return Checkpoint(path, meta, state, skipped)
+        skipped.append(f"{path.name}: {problem}")
+    raise UsageError(f"--resume: no intact checkpoint in {str(checkpoints_dir)!r} ({'; '.join(skipped)}); start a new run")
 
 
 class StopRequest:

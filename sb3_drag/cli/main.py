@@ -19,6 +19,7 @@ from sb3_drag.cli.arguments import RunArgs, parse_args
 from sb3_drag.cli.assembly import Training, build_callbacks, build_training, check_env_id, move_callbacks, resolve_device
 from sb3_drag.cli.checkpoint import (
     Checkpoint,
+    CheckpointWriteError,
     ResumeCheckpointCallback,
     StopRequest,
     read_checkpoint,
@@ -165,6 +166,9 @@ def plan_resume(args: RunArgs) -> Plan:
     _import_gym_packages(saved_args.gym_packages)
     check_env_id(saved_args.env)
     checkpoint = read_checkpoint(paths.checkpoints_dir)
+    if checkpoint.skipped:
+        print(f"train.py: warning: damaged newer checkpoint(s) skipped ({'; '.join(checkpoint.skipped)}); "
+              f"resuming from {checkpoint.path.name}", file=sys.stderr, flush=True)  # fmt: skip
     for key in ("algo", "method", "env"):
         if checkpoint.meta.get(key) != getattr(saved_args, key):
             raise UsageError(f"--resume: incompatible checkpoint: its {key} is {checkpoint.meta.get(key)!r}, args.yml says {getattr(saved_args, key)!r}")
@@ -361,6 +365,9 @@ def main(argv: list[str] | None = None) -> int:
         return run(plan, shlex.join(["python", "train.py", *argv]))
     except NonFiniteError as e:
         print(f"train.py: error: the run diverged: {e}", file=sys.stderr)
+        return 1
+    except CheckpointWriteError as e:
+        print(f"train.py: error: {e}", file=sys.stderr)
         return 1
     except KeyboardInterrupt as e:
         print(f"train.py: {e or 'interrupted'}: exiting without a new checkpoint (the last one is kept)", file=sys.stderr)
