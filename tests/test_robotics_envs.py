@@ -7,6 +7,7 @@ and only a few tests step the pixel env.
 
 from __future__ import annotations
 
+import subprocess
 import sys
 import warnings
 
@@ -463,3 +464,12 @@ def test_short_drag_training_run(env_id: str, tmp_path) -> None:
     assert 0.0 <= eval_cb.last_coverage <= 1.0
     goal_states = np.load(tmp_path / "evaluations.npz")["goal_states"]
     assert goal_states.shape[-1] == state_dim
+
+
+def test_import_and_an_unclosed_env_print_nothing() -> None:
+    """No gymnasium-robotics notice on import, no GL traceback at exit for an env left open."""
+    code = ("import gymnasium as gym, sb3_drag; env = gym.make('sb3_drag/PixelPointMaze-UMaze-v0', image_size=32); "
+            "env.reset(seed=0); print('ok')")  # fmt: skip
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and out.stdout == "ok\n"
+    assert out.stderr == ""

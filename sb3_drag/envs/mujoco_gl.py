@@ -25,12 +25,14 @@ Example (the decision alone, with a fake environment):
 
 from __future__ import annotations
 
+import atexit
 import ctypes.util
 import os
 import platform
 import shutil
 import sys
 import warnings
+import weakref
 from collections.abc import Callable, Mapping, MutableMapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -157,6 +159,27 @@ class FreeCamera:
     orthographic: bool = False
 
 
+def silence_robotics_notice() -> None:
+    """Drop the notice gymnasium-robotics prints on stderr at import (about its Adroit envs'
+    rewards, which sb3_drag does not use), before it is imported."""
+    try:
+        from farama_notifications import notifications
+    except ImportError:
+        return
+    notifications.pop("gymnasium_robotics", None)
+
+
+#: renderers not closed yet: closed at interpreter exit, while the GL bindings still exist (an env
+#: left open would otherwise print "Exception ignored in ... __del__" tracebacks at exit)
+_OPEN_RENDERERS: weakref.WeakSet[OffscreenRenderer] = weakref.WeakSet()
+
+
+@atexit.register
+def _close_open_renderers() -> None:
+    for renderer in list(_OPEN_RENDERERS):
+        renderer.close()
+
+
 class OffscreenRenderer:
     """Renders square uint8 RGB frames of a MuJoCo model from a fixed free camera, offscreen.
 
@@ -184,6 +207,7 @@ class OffscreenRenderer:
             self._gl.make_current()
         except Exception as e:  # the backends raise many types (ImportError, RuntimeError, GLError...)
             raise _missing_library_error(backend if backend in INSTALL_HINTS else "glfw", f"{type(e).__name__}: {e}") from e
+        _OPEN_RENDERERS.add(self)
         self._model = model
         # the offscreen buffer is sized from the model when the context is made: exactly the frame,
         # since multisampled frames are resolved over the whole buffer (the model's values are restored)

@@ -11,9 +11,10 @@ from __future__ import annotations
 
 from typing import Any
 
-from sb3_drag.envs.mujoco_gl import FreeCamera, OffscreenRenderer, configure_mujoco_gl
+from sb3_drag.envs.mujoco_gl import FreeCamera, OffscreenRenderer, configure_mujoco_gl, silence_robotics_notice
 
 configure_mujoco_gl()  # before mujoco and gymnasium_robotics are imported
+silence_robotics_notice()
 
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
