@@ -359,6 +359,23 @@ def test_resume_falls_back_in_one_line_and_refuses_when_nothing_is_intact(
     assert err.count("\n") == 1 and "no intact checkpoint" in err
 
 
+def test_resume_of_a_run_killed_during_its_final_saves_only_writes_them(
+    finished_run: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    run = _resume_copy(finished_run, tmp_path, "copy")
+    final = run / f"{ENV_NAME}.zip"
+    final.write_bytes(final.read_bytes()[:100])  # a partial zip, as a kill during model.save leaves
+    (run / ".tmp_representation_x.pt").write_bytes(b"partial")
+    monkeypatch.chdir(tmp_path)
+    assert main(["--resume", str(run), "--num-threads", "1", "--verbose", "0"]) == 0
+    assert "This session: 0 env steps" in capsys.readouterr().out
+    assert load_model(final).num_timesteps == 1500 and not list(run.glob(".tmp_*"))
+    with np.load(run / "evaluations.npz") as data:
+        assert data["timesteps"].tolist() == [750, 1500]
+    assert main(["--resume", str(run), "--num-threads", "1"]) == 2  # now complete: nothing left to do
+    assert "nothing left to train" in capsys.readouterr().err
+
+
 def test_a_full_disk_is_one_line_and_leaves_no_temporary_folder(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:

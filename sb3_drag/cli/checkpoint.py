@@ -19,6 +19,7 @@ import hashlib
 import os
 import shutil
 import time
+import zipfile
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -35,7 +36,7 @@ from sb3_drag.cli.errors import UsageError, user_errors
 from sb3_drag.cli.logs import ProgressCSVOutputFormat, load_monitor_state, monitor_state
 from sb3_drag.cli.resolve import resolve_dotted
 from sb3_drag.cli.rng import capture_rng
-from sb3_drag.cli.run_folder import read_yaml, write_yaml
+from sb3_drag.cli.run_folder import RunPaths, read_yaml, write_yaml
 from sb3_drag.finite import NonFiniteError, describe, nonfinite_tensors
 from sb3_drag.representation import Representation
 
@@ -269,6 +270,28 @@ def read_checkpoint(checkpoints_dir: Path) -> Checkpoint:
                 return Checkpoint(path, meta, state, skipped)
         skipped.append(f"{path.name}: {problem}")
     raise UsageError(f"--resume: no intact checkpoint in {str(checkpoints_dir)!r} ({'; '.join(skipped)}); start a new run")
+
+
+def write_final_files(training: Training, paths: RunPaths, with_replay_buffer: bool) -> None:
+    """The run's end-of-training files, each written to a temporary name and renamed into place.
+
+    :param training: the run's objects
+    :param paths: the run folder
+    :param with_replay_buffer: also ``replay_buffer.pkl`` (``--save-replay-buffer``)
+    """
+    model = training.model
+    training.representation.save(paths.representation_file)  # atomic itself
+    writers = [(paths.final_model, model.save)] + ([(paths.replay_buffer_file, model.save_replay_buffer)] if with_replay_buffer else [])
+    for path, write in writers:
+        tmp = path.with_name(f".tmp_{os.getpid()}_{path.name}")
+        write(tmp)
+        os.replace(tmp, path)
+
+
+def final_files_complete(paths: RunPaths, with_replay_buffer: bool) -> bool:
+    """Whether a run's end-of-training files all exist (the model as a whole zip)."""
+    files = [paths.representation_file] + ([paths.replay_buffer_file] if with_replay_buffer else [])
+    return zipfile.is_zipfile(paths.final_model) and all(f.is_file() for f in files)
 
 
 class StopRequest:

@@ -22,10 +22,12 @@ from sb3_drag.cli.checkpoint import (
     CheckpointWriteError,
     ResumeCheckpointCallback,
     StopRequest,
+    final_files_complete,
     read_checkpoint,
     restore_callbacks,
     restore_training,
     write_checkpoint,
+    write_final_files,
 )
 from sb3_drag.cli.config import (
     ConfigOverrides,
@@ -175,7 +177,8 @@ def plan_resume(args: RunArgs) -> Plan:
     section = dict(select_section(read_yaml(paths.config_file), saved_args.env, paths.config_file))
     n_timesteps = args.n_timesteps if args.n_timesteps is not None else int(section["n_timesteps"])
     step = int(checkpoint.state["num_timesteps"])
-    if n_timesteps <= step:
+    unfinished = n_timesteps == step and not final_files_complete(paths, bool(args.save_replay_buffer or saved.get("save_replay_buffer")))
+    if n_timesteps <= step and not unfinished:  # (an unfinished run only writes its final files)
         raise UsageError(f"--resume: the checkpoint is at step {step}, nothing left to train up to {n_timesteps}; pass -n/--n-timesteps > {step}")
     section["n_timesteps"] = n_timesteps
     changed = sorted(k for k in {*section, *checkpoint.state["config"]} if k != "n_timesteps" and section.get(k) != checkpoint.state["config"].get(k))
@@ -216,6 +219,8 @@ def _open_run_folder(plan: Plan, command: str) -> RunPaths:
         write_yaml(paths.config_file, plan.config.to_section())
     else:
         paths = plan.paths
+        for stray in paths.run_dir.glob(".tmp_*"):  # final files of a process killed while writing them
+            stray.unlink()
         config = read_yaml(paths.config_file)
         if config.get("n_timesteps") != args.n_timesteps:
             write_yaml(paths.config_file, {**config, "n_timesteps": args.n_timesteps})
@@ -327,10 +332,7 @@ def run(plan: Plan, command: str) -> int:
             if args.save_freq > 0:
                 checkpointer.write_now()
             _final_evaluation(plan.eval_callback, model.num_timesteps)
-        model.save(paths.final_model)
-        training.representation.save(paths.representation_file)
-        if args.save_replay_buffer:
-            model.save_replay_buffer(paths.replay_buffer_file)
+        write_final_files(training, paths, args.save_replay_buffer)
     logger.close()
     training.monitor.close()
     if training.eval_env is not None:
