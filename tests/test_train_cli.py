@@ -273,6 +273,11 @@ BAD_INPUTS = [
     ("infinite_learning_rate", ["-params", "learning_rate:.inf"], "'learning_rate' is inf: every number in the config must be finite"),
     ("nan_representation_value", ["-params", "representation.alpha:.nan"], "'representation.alpha' is nan"),
     ("bad_thread_count", ["--phase-threads", "0"], "--phase-threads must be -1"),
+    ("negative_seed", ["--seed", "-5"], "--seed must be >= 0, or -1"),
+    ("zero_width_network", ["-params", "policy_kwargs.net_arch:[0]"], "net_arch must list layer widths >= 1"),
+    ("buffer_smaller_than_an_episode", ["-params", "buffer_size:10"], "cannot hold one whole episode (50 steps)"),
+    ("binary_config_file", ["-conf", "a_zip.yml"], "is not a text file"),
+    ("tensorboard_log_is_a_file", ["-tb", "a_file/tb"], "-tb/--tensorboard-log: "),
     ("unknown_env_kwarg", ["--env-kwargs", "imagesize:48"], "did you mean 'image_size'"),
     ("unknown_buffer_kwarg", ["-params", "replay_buffer_kwargs.n_sampled_goals:4"], "did you mean 'n_sampled_goal'"),
     ("unknown_policy_kwarg", ["-params", "policy_kwargs.netarch:[8]"], "did you mean 'net_arch'"),
@@ -295,6 +300,7 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(
     argv: list[str], message: str, finished_run: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
     (tmp_path / "a_file").write_text("not a folder")
+    (tmp_path / "a_zip.yml").write_bytes(bytes(range(256)))
     argv = [str(_resume_copy(finished_run, tmp_path, a.split(":", 1)[1])) if a.startswith("RUN:") else a for a in argv]
     if "AGENT" in argv:  # a model without its representation.pt
         (tmp_path / "agent").mkdir()

@@ -174,6 +174,8 @@ def parse_args(argv: list[str] | None) -> RunArgs:
         raise UsageError(f"-n/--n-timesteps must be > 0, got {args.n_timesteps}")
     if args.n_envs is not None and args.n_envs < 1:
         raise UsageError(f"--n-envs must be >= 1, got {args.n_envs}")
+    if args.seed < -1:
+        raise UsageError(f"--seed must be >= 0, or -1 to draw one, got {args.seed}")
     for flag in ("num_threads", "phase_threads"):
         value = getattr(args, flag)
         if value == 0 or value < -1:

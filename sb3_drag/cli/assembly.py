@@ -6,6 +6,7 @@ surfaces before the run folder exists.
 
 from __future__ import annotations
 
+import inspect
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -189,6 +190,20 @@ def build_envs(
     return latent_env, monitor, eval_env
 
 
+def _default(algo_class: type, name: str) -> Any:
+    return inspect.signature(algo_class).parameters[name].default
+
+
+def _check_buffer_holds_an_episode(buffer_size: int, venv: VecEnv) -> None:
+    """HER samples finished episodes only: each env's share of the buffer must hold a whole one."""
+    horizon = int(venv.get_attr("horizon", indices=[0])[0])
+    if buffer_size // venv.num_envs < horizon:
+        raise UsageError(
+            f"buffer_size {buffer_size} cannot hold one whole episode ({horizon} steps) per env ({venv.num_envs} envs), "
+            f"which hindsight relabelling needs; set buffer_size >= {horizon * venv.num_envs}"
+        )
+
+
 def build_training(
     config: ExperimentConfig,
     algo: str,
@@ -218,6 +233,7 @@ def build_training(
     latent_env, monitor, eval_env = build_envs(config, env_id, seed, representation)
     algo_class = resolve_dotted(ALGO_CLASSES[algo], "--algo")
     arguments = _algo_arguments(config, algo_class, int(np.prod(monitor.action_space.shape)))
+    _check_buffer_holds_an_episode(arguments.get("buffer_size", _default(algo_class, "buffer_size")), latent_env.venv)
     if trained_agent is None:
         with user_errors("algorithm settings"):
             model = algo_class(_policy(config), monitor, seed=seed, device=device, verbose=verbose, **arguments)

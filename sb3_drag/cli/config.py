@@ -237,10 +237,19 @@ def build_experiment_config(section: dict[str, Any], algo: str) -> ExperimentCon
         own["representation"] = RepresentationConfig.from_dict(section["representation"])
     except (ValueError, TypeError) as e:
         raise UsageError(f"representation: {e}") from e
+    _check_net_arch(section.get("policy_kwargs") or {})
     algo_kwargs = _check_algo_kwargs(algo_class, {key: value for key, value in section.items() if key in algo_keys})
     config = from_mapping(ExperimentConfig, {**own, "algo_kwargs": algo_kwargs}, "")
     _check_image_size(config)
     return config
+
+
+def _check_net_arch(policy_kwargs: dict[str, Any]) -> None:
+    """``net_arch`` layers must have >= 1 unit (SB3 would build zero-width networks)."""
+    arch = policy_kwargs.get("net_arch")
+    layers = [v for part in arch.values() for v in part] if isinstance(arch, dict) else list(arch or [])
+    if any(not isinstance(v, int) or v < 1 for v in layers):
+        raise UsageError(f"policy_kwargs.net_arch must list layer widths >= 1, got {arch!r}; e.g. net_arch: [256, 256]")
 
 
 #: the one key where an infinite value has a meaning (λ → inf: uniform weights, RIG)

@@ -127,6 +127,8 @@ def plan_new_run(args: RunArgs) -> Plan:
     conf_file = Path(args.conf_file) if args.conf_file is not None else default_conf_file(args.algo)
     config = load_experiment_config(conf_file, args.env, args.algo, args.method, _overrides(args))
     check_writable(args.log_folder, "-f/--log-folder")
+    if args.tensorboard_log:
+        check_writable(args.tensorboard_log, "-tb/--tensorboard-log")
     seed = args.seed if args.seed >= 0 else int(np.random.SeedSequence().generate_state(1)[0] >> 1)
     device = resolve_device(args.device)
     training = build_training(config, args.algo, args.env, seed, device, args.verbose, args.trained_agent)
@@ -196,6 +198,8 @@ def plan_resume(args: RunArgs) -> Plan:
     resolved = dataclasses.replace(
         saved_args, n_timesteps=n_timesteps, resume=str(paths.run_dir), **{k: getattr(args, k) for k in run_flags if k in args.given}
     )
+    if resolved.tensorboard_log:
+        check_writable(resolved.tensorboard_log, "-tb/--tensorboard-log")
     device = resolve_device(resolved.device)
     training = restore_training(checkpoint, config, resolved.algo, resolved.env, resolved.seed, device, resolved.verbose)
     rep_callback, eval_callback = build_callbacks(training, config, paths.run_dir, resolved.thread_counts()[1], resolved.verbose)

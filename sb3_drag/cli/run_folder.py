@@ -121,8 +121,10 @@ def check_writable(folder: str | Path, flag: str) -> None:
         probe = probe.parent
     if not probe.is_dir():
         raise UsageError(f"{flag}: {str(probe)!r} is a file, not a folder; choose another log folder")
-    if not os.access(probe, os.W_OK | os.X_OK):
-        raise UsageError(f"{flag}: cannot write to {str(probe)!r} (permission denied); choose a writable log folder with -f")
+    try:  # os.access says yes to root everywhere: create (and remove) a folder to know
+        os.rmdir(tempfile.mkdtemp(prefix=".sb3_drag_probe_", dir=probe))
+    except OSError as e:
+        raise UsageError(f"{flag}: cannot write to {str(probe)!r} ({e.strerror or e}); choose a writable folder") from e
 
 
 def create_run_dir(log_folder: str | Path, algo: str, name: str) -> RunPaths:

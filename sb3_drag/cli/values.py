@@ -36,8 +36,10 @@ def load_yaml(path: str | Path, what: str) -> Any:
     try:
         with path.open() as f:
             return yaml.load(f, Loader=ConfigLoader)  # noqa: S506 (a SafeLoader subclass)
+    except UnicodeDecodeError as e:
+        raise UsageError(f"{what}: {str(path)!r} is not a text file (a binary or zip?); give a .yml file") from e
     except (OSError, yaml.YAMLError) as e:
-        raise UsageError(f"{what}: cannot read {str(path)!r}: {e}") from e
+        raise UsageError(f"{what}: cannot read {str(path)!r}: {' '.join(str(e).split())}") from e
 
 
 def _dict_call(text: str) -> dict[str, Any] | None:
