@@ -66,6 +66,11 @@ class LatentGoalWrapper(VecEnvWrapper):
         terminate_on_success: bool = False,
         seed: int | None = None,
     ) -> None:
+        if not isinstance(venv, VecEnv):
+            raise TypeError(
+                f"LatentGoalWrapper wraps a VecEnv, got {type(venv).__name__}; "
+                "use make_vec_env(env_id, n_envs=1) or DummyVecEnv([lambda: env])"
+            )
         frame_space = venv.observation_space
         if not (isinstance(frame_space, spaces.Box) and frame_space.dtype == np.uint8 and len(frame_space.shape) == 3):
             raise ValueError(

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 
+import gymnasium as gym
 import numpy as np
 import pytest
 import torch
@@ -224,6 +225,12 @@ def test_frame_shape_mismatch_is_a_clear_error() -> None:
         LatentGoalWrapper(venv, rep)
 
 
+def test_wrapping_a_plain_gym_env_is_a_clear_error() -> None:
+    rep = Representation(method="rig", seed=0, **TINY_REP)
+    with pytest.raises(TypeError, match="LatentGoalWrapper wraps a VecEnv, got TimeLimit; use make_vec_env"):
+        LatentGoalWrapper(gym.make(ENV_ID, image_size=SIZE), rep)
+
+
 def test_dragbuffer_on_a_pixel_env_without_wrapper_is_a_clear_error() -> None:
     venv = make_vec_env(ENV_ID, n_envs=1, env_kwargs={"image_size": SIZE})
     with pytest.raises(ValueError, match="LatentGoalWrapper"):
@@ -332,7 +339,6 @@ def test_reencode_moves_the_episode_start_latents_to_the_new_encoder() -> None:
 
 def test_success_termination_encodes_each_frame_once() -> None:
     """One env ends at its time limit while two end on latent success in the same step."""
-    import gymnasium as gym
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv
 

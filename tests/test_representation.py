@@ -155,6 +155,14 @@ def test_encode_decode_shapes_chunking_and_errors() -> None:
         rep.decode(np.zeros((2, 2)))
 
 
+def test_encode_names_the_real_shape_and_takes_flipped_views() -> None:
+    rep = Representation(method="rig", seed=0, **SMALL)
+    frames = random_sampler(0)(4)
+    np.testing.assert_allclose(rep.encode(frames[:, ::-1]), rep.encode(np.ascontiguousarray(frames[:, ::-1])), atol=1e-6)
+    with pytest.raises(TypeError, match=r"dtype=float64 and shape=\(4, 32, 32, 3\)"):
+        rep.encode(frames.astype(np.float64))
+
+
 def test_seed_fixes_initialisation_and_prior_samples() -> None:
     frames = random_sampler(1)(4)
     a, b = Representation(image_size=S, seed=3), Representation(image_size=S, seed=3)

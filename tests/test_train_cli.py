@@ -274,6 +274,7 @@ BAD_INPUTS = [
     ("nan_representation_value", ["-params", "representation.alpha:.nan"], "'representation.alpha' is nan"),
     ("bad_thread_count", ["--phase-threads", "0"], "--phase-threads must be -1"),
     ("negative_seed", ["--seed", "-5"], "--seed must be >= 0, or -1"),
+    ("not_a_pixel_env", ["--env", "CartPole-v1"], "CartPole-v1 is not a pixel env"),
     ("zero_width_network", ["-params", "policy_kwargs.net_arch:[0]"], "net_arch must list layer widths >= 1"),
     ("buffer_smaller_than_an_episode", ["-params", "buffer_size:10"], "cannot hold one whole episode (50 steps)"),
     ("binary_config_file", ["-conf", "a_zip.yml"], "is not a text file"),

@@ -82,7 +82,13 @@ def _check_env_kwargs(env_id: str, env_kwargs: dict[str, Any]) -> None:
     entry_point = gym.spec(env_id).entry_point
     factory = resolve_dotted(entry_point, f"entry point of {env_id}") if isinstance(entry_point, str) else entry_point
     if callable(factory):
-        check_keys("env_kwargs", env_kwargs, keyword_parameters(factory))
+        parameters = keyword_parameters(factory)
+        if "image_size" in env_kwargs and "image_size" not in parameters:
+            raise UsageError(
+                f"--env {env_id} is not a pixel env (it takes no image_size): train.py needs an env whose "
+                "observations are frames, e.g. sb3_drag/PixelMaze1-v0 (list: sb3_drag.envs)"
+            )
+        check_keys("env_kwargs", env_kwargs, parameters)
 
 
 def make_pixel_venv(env_id: str, n_envs: int, seed: int, env_kwargs: dict[str, Any]) -> VecEnv:

@@ -150,18 +150,26 @@ class Representation:
         )
 
     # ----------------------------------------------------------------------------- inference
-    def _to_input(self, frames: np.ndarray) -> torch.Tensor:
-        x = frames_to_tensor(frames, self.device)
+    def _check_frames(self, frames: np.ndarray) -> None:
+        """TypeError for anything but uint8 (B, H, W, 3) arrays, ValueError for another frame size."""
+        if not isinstance(frames, np.ndarray) or frames.dtype != np.uint8 or frames.ndim != 4:
+            raise TypeError(
+                "frames must be a uint8 numpy array of shape (B, H, W, 3), got "
+                f"{type(frames).__name__} with dtype={getattr(frames, 'dtype', None)} and shape={getattr(frames, 'shape', None)}"
+            )
         if tuple(frames.shape[1:]) != self.image_shape:
             raise ValueError(
                 f"frames must have shape (B, {', '.join(map(str, self.image_shape))}) for this representation "
                 f"(image_size={self.config.image_size}), got {frames.shape}; render the env at that size"
             )
-        return x
+
+    def _to_input(self, frames: np.ndarray) -> torch.Tensor:
+        self._check_frames(frames)
+        return frames_to_tensor(frames, self.device)
 
     @torch.no_grad()
     def _encode_with(self, encoder: nn.Module, frames: np.ndarray) -> np.ndarray:
-        self._to_input(frames[:0])  # validates dtype and shape, empty batches included
+        self._check_frames(frames)
         bs = self.config.encode_batch_size
         with torch_threads(1 if len(frames) <= SMALL_BATCH else None):  # per-step encoding: sb3_drag.threads
             chunks = [encoder(frames_to_tensor(frames[i : i + bs], self.device))[0].cpu() for i in range(0, len(frames), bs)]
