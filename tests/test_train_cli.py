@@ -247,6 +247,11 @@ def _resume_copy(finished_run: Path, tmp: Path, edit: str) -> Path:
         shutil.copytree(finished_run, run)
     if edit == "no_checkpoint":
         shutil.rmtree(run / "checkpoints")
+    elif edit == "truncated_monitor":
+        monitor = run / "0.monitor.csv"
+        monitor.write_bytes(monitor.read_bytes()[:200])
+    elif edit == "truncated_args":
+        (run / ENV_NAME / "args.yml").write_text("algo: td3\n")
     elif edit == "edited_config":
         config_file = run / ENV_NAME / "config.yml"
         config = yaml.safe_load(config_file.read_text())
@@ -291,6 +296,8 @@ BAD_INPUTS = [
     ("resume_edited_config", ["--resume", "RUN:edited_config", "-n", "3000"], "incompatible config"),
     ("resume_other_method", ["--resume", "RUN:copy", "--method", "rig", "-n", "3000"], "incompatible --method"),
     ("resume_finished_run", ["--resume", "RUN:copy"], "nothing left to train"),
+    ("resume_truncated_monitor", ["--resume", "RUN:truncated_monitor", "-n", "3000"], "episodes were lost"),
+    ("resume_truncated_args", ["--resume", "RUN:truncated_args", "-n", "3000"], "args.yml' is damaged (no method, env, seed)"),
     ("trained_agent_missing", ["-i", "agent.zip"], "no such model file"),
     ("trained_agent_without_representation", ["-i", "AGENT"], "no representation.pt beside"),
 ]

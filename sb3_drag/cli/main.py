@@ -165,11 +165,21 @@ def plan_resume(args: RunArgs) -> Plan:
     assert args.resume is not None, "plan_resume needs --resume"
     paths = RunPaths.of_existing(args.resume)
     saved = read_yaml(paths.args_file)
+    missing = [name for name in ("algo", "method", "env", "seed") if not isinstance(saved, dict) or name not in saved]
+    if missing:
+        raise UsageError(f"--resume: {str(paths.args_file)!r} is damaged (no {', '.join(missing)}); restore it or start a new run")
     _check_resume_flags(args, saved)
     saved_args = RunArgs(**{f.name: saved[f.name] for f in dataclasses.fields(RunArgs) if f.name in saved})
     _import_gym_packages(saved_args.gym_packages)
     check_env_id(saved_args.env)
     checkpoint = read_checkpoint(paths.checkpoints_dir)
+    offset = checkpoint.state["monitor"]["offset"]
+    size = paths.monitor_file.stat().st_size if paths.monitor_file.is_file() else 0
+    if offset is not None and size < offset:
+        raise UsageError(
+            f"--resume: {str(paths.monitor_file)!r} holds {size} bytes, {offset} at the checkpoint: episodes were lost "
+            "(truncated or deleted file); restore it or start a new run"
+        )
     if checkpoint.skipped:
         print(f"train.py: warning: damaged newer checkpoint(s) skipped ({'; '.join(checkpoint.skipped)}); "
               f"resuming from {checkpoint.path.name}", file=sys.stderr, flush=True)  # fmt: skip
