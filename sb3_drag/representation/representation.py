@@ -336,8 +336,8 @@ class Representation:
             frames = sample_images(c.train_size)
             if len(frames) != c.train_size:
                 raise ValueError(f"sample_images({c.train_size}) returned {len(frames)} frames")
-            gamma = self._to_input(frames)
-            minibatches = gamma.split(c.batch_size)
+            epoch_frames = self._to_input(frames)  # Γ of Algorithm 1
+            minibatches = epoch_frames.split(c.batch_size)
             if self.weighter is not None:
                 for x in minibatches:
                     check()
