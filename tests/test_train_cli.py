@@ -491,11 +491,11 @@ def test_sigterm_writes_a_checkpoint_and_exits_cleanly(tmp_path: Path) -> None:
     assert yaml.safe_load((run / ENV_NAME / "args.yml").read_text())["n_timesteps"] == step + 200
 
 
-def _assert_same_runs(run_a: Path, run_b: Path, steps: int) -> None:
+def _assert_same_runs(run_a: Path, run_b: Path, steps: int, n_phases: int = 4) -> None:
     a, b = _final_buffer(run_a), _final_buffer(run_b)
     assert a.size() * a.n_envs == b.size() * b.n_envs == steps
     rep_a, rep_b = Representation.load(run_a / "representation.pt"), Representation.load(run_b / "representation.pt")
-    assert rep_a.n_phases == rep_b.n_phases == 4
+    assert rep_a.n_phases == rep_b.n_phases == n_phases
     np.testing.assert_array_equal(a.frames[:steps], b.frames[:steps])
     for key in ("observation", "achieved_goal", "desired_goal"):
         np.testing.assert_allclose(a.observations[key][:steps], b.observations[key][:steps], atol=1e-6)
@@ -507,6 +507,39 @@ def _assert_same_runs(run_a: Path, run_b: Path, steps: int) -> None:
         np.testing.assert_array_equal(ea["timesteps"], eb["timesteps"])
         np.testing.assert_array_equal(ea["successes"], eb["successes"])
     assert len(load_results(str(run_a))) == len(load_results(str(run_b))) == steps // 50
+
+
+@pytest.mark.slow
+def test_sigkill_at_twenty_moments_still_gives_the_uninterrupted_run(tmp_path: Path) -> None:
+    """Kill a tiny run 20 times at random moments (start-up, steps, phases, checkpoint writes,
+    evaluations, final saves), resume after each kill: the finished run equals one never killed."""
+    conf = write_tiny_conf(tmp_path)
+    common = ["-conf", str(conf), "--seed", "7", "--save-replay-buffer", "--save-freq", "100", "--verbose", "0"]
+    straight = run_train(*common, "-f", "straight", "-n", "1600", cwd=tmp_path)
+    assert straight.returncode == 0, straight.stderr
+    run = tmp_path / "killed" / "td3" / f"{ENV_NAME}_1"
+    base = [sys.executable, str(TRAIN), "--num-threads", "1", "--device", "cpu"]
+    first = subprocess.Popen([*base, *common, "-f", "killed", "-n", "1600"], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    _wait_for_checkpoint(first, run / "checkpoints", 100)
+    first.kill()
+    first.communicate()
+    rng = np.random.default_rng(0)
+    kills, finished = 1, False
+    while kills < 20 and not finished:
+        process = subprocess.Popen([*base, "--resume", str(run), "-n", "1600"], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            _, err = process.communicate(timeout=float(rng.uniform(2.0, 9.0)))
+            assert process.returncode == 0 or "nothing left to train" in err, err
+            finished = True
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.communicate()
+            kills += 1
+    if not finished:
+        result = run_train("--resume", str(run), "-n", "1600", cwd=tmp_path)
+        assert result.returncode == 0 or "nothing left to train" in result.stderr, result.stderr
+    assert kills == 20, f"the run finished after {kills} kills: give it more steps"
+    _assert_same_runs(tmp_path / "straight" / "td3" / f"{ENV_NAME}_1", run, 1600, n_phases=8)
 
 
 @pytest.mark.slow
