@@ -270,6 +270,7 @@ BAD_INPUTS = [
     ("params_without_colon", ["-params", "batch_size"], "malformed item"),
     ("missing_config_file", ["-conf", "nowhere.yml"], "no such file"),
     ("unwritable_log_folder", ["-f", "a_file/logs"], "is a file, not a folder"),
+    ("log_folder_nothing_can_be_created_in", ["-f", "/proc/sb3_drag_logs"], "-f/--log-folder: cannot write to '/proc'"),
     ("vae_image_size", ["--env-kwargs", "image_size:16", "-params", "representation.image_size:16"], "too small"),
     ("env_and_vae_sizes_differ", ["--env-kwargs", "image_size:64"], "image_size is 64 but representation.image_size is 48"),
     ("lam_not_positive", ["-params", "representation.lam:0"], "lam (λ) must be > 0"),
