@@ -106,6 +106,16 @@ def train_command(preset: Preset, task: Task, out: Path, num_threads: int) -> li
     ]  # fmt: skip
 
 
+def shown(command: Sequence[str]) -> str:
+    """A command as typed in the repository: ``python train.py ...`` with paths relative to it."""
+
+    def relative(arg: str) -> str:
+        path = Path(arg)
+        return str(path.relative_to(REPO)) if path.is_absolute() and path.is_relative_to(REPO) else arg
+
+    return shlex.join(["python", *(relative(arg) for arg in command[1:])])
+
+
 def run_tasks(preset: Preset, tasks: Sequence[Task], out: Path, jobs: int) -> dict[str, dict[str, Any]]:
     """Run every task, ``jobs`` at a time; returns ``task name -> {wall_s, returncode, command}``.
 
@@ -121,11 +131,11 @@ def run_tasks(preset: Preset, tasks: Sequence[Task], out: Path, jobs: int) -> di
         command = train_command(preset, task, out, num_threads)
         start = time.perf_counter()
         with open(out / "logs" / f"{task.name}.txt", "w") as log:
-            log.write(shlex.join(command) + "\n")
+            log.write(shown(command) + "\n")
             log.flush()
             returncode = subprocess.run(command, cwd=REPO, stdout=log, stderr=subprocess.STDOUT, env=child_env).returncode
         wall_s = time.perf_counter() - start
-        timings[task.name] = {"wall_s": wall_s, "returncode": returncode, "command": shlex.join(command), **asdict(task)}
+        timings[task.name] = {"wall_s": wall_s, "returncode": returncode, "command": shown(command), **asdict(task)}
         timings_file.write_text(json.dumps(timings, indent=1))
         print(f"{task.name}: exit {returncode} after {wall_s / 60:.1f} min", flush=True)
 
