@@ -5,7 +5,7 @@ phase at ``learning_starts``, a phase every ``--phase-every`` steps with ``--epo
 evaluation — once per thread setting, first alone, then with ``--load`` busy processes (a
 ``while True`` loop each) on the machine. Prints steps/s (train.py's own summary line: the whole
 ``learn()``, phases included) and each setting's ratio to ``--num-threads 1 --phase-threads 1``
-in the same mode.
+(the default) in the same mode.
 
     python benchmarks/threads.py                 # ~12 min on 2 cores
     python benchmarks/threads.py --load 1 2 --steps 3000
@@ -23,7 +23,7 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 SETTINGS = {
-    "default (1 agent / all-core phases)": [],
+    "--phase-threads 2 (agent 1)": ["--phase-threads", "2"],
     "--num-threads 1 --phase-threads 1": ["--num-threads", "1", "--phase-threads", "1"],
     "--num-threads 2 (2 everywhere)": ["--num-threads", "2"],
 }

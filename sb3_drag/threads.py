@@ -1,10 +1,11 @@
-"""Torch thread counts on a shared CPU: one thread for small batches, more for representation phases.
+"""Torch thread counts on a shared CPU: one thread for small batches, a count of their own for phases.
 
 A tiny matrix product split over several threads spends its time waiting for them; when another
-process holds the cores, each step waits for a descheduled thread and runs 10-20x slower
-(``benchmarks/results/throughput.md``). Large batches (a phase's minibatches, re-encoding the
-buffer) do gain from more threads. So small-batch inference runs on one thread whatever the
-process's count (:data:`SMALL_BATCH`), and ``train.py`` gives phases their own count.
+process holds the cores, each step waits for a descheduled thread and runs many times slower.
+Large batches (a phase's minibatches, re-encoding the buffer) gain from more threads on an idle
+machine only (``benchmarks/results/throughput.md``). So small-batch inference runs on one thread
+whatever the process's count (:data:`SMALL_BATCH`), and ``train.py`` gives phases their own count
+(``--phase-threads``).
 """
 
 from __future__ import annotations

@@ -11,7 +11,7 @@ from stable_baselines3.common.env_util import make_vec_env
 from sb3_drag import DRAGBuffer, LatentGoalWrapper, Representation, RepresentationCallback, RepresentationSchedule
 from sb3_drag.cli.arguments import parse_args
 from sb3_drag.cli.errors import UsageError
-from sb3_drag.threads import SMALL_BATCH, available_cores, oversubscription_warning, torch_threads
+from sb3_drag.threads import SMALL_BATCH, oversubscription_warning, torch_threads
 
 SIZE = 48
 TINY_REP = dict(image_size=SIZE, channels=(8, 16, 32), dense=(64,), train_size=100, batch_size=50, n_epochs=1)
@@ -76,7 +76,7 @@ def test_phase_runs_with_phase_threads(two_threads) -> None:
 
 @pytest.mark.parametrize(
     "flags, expected",
-    [([], (1, available_cores())), (["--num-threads", "2"], (2, 2)), (["--phase-threads", "3"], (1, 3)),
+    [([], (1, 1)), (["--num-threads", "2"], (2, 2)), (["--phase-threads", "3"], (1, 3)),
      (["--num-threads", "1", "--phase-threads", "1"], (1, 1))],
 )  # fmt: skip
 def test_thread_defaults(flags: list[str], expected: tuple[int, int]) -> None:

@@ -9,7 +9,6 @@ from typing import Any, NoReturn
 
 from sb3_drag.cli.errors import UsageError, check_choice
 from sb3_drag.cli.values import parse_key_values
-from sb3_drag.threads import available_cores
 
 ALGOS = ("td3", "sac", "tqc")
 METHODS = ("rig", "skewfit", "drag")
@@ -44,8 +43,9 @@ class RunArgs:
     :param log_interval: episodes between log dumps; ``-1``: the algorithm's default
     :param num_threads: torch threads of the agent (env steps, encoding, gradient updates);
         ``-1``: one (:mod:`sb3_drag.threads`)
-    :param phase_threads: torch threads of the representation phases; ``-1``: all cores when
-        ``num_threads`` is ``-1``, else ``num_threads``
+    :param phase_threads: torch threads of the representation phases; ``-1``: as ``num_threads``
+        (one by default: 2 phase threads were 1.2x faster alone but 1.9x slower beside one busy
+        process on 2 cores, ``benchmarks/results/throughput.md``)
     :param gym_packages: modules to import so they register their env ids
     :param given: the destinations given explicitly on the command line
     """
@@ -80,9 +80,7 @@ class RunArgs:
     def thread_counts(self) -> tuple[int, int]:
         """(agent threads, phase threads) with the ``-1`` defaults resolved on this machine."""
         agent = self.num_threads if self.num_threads > 0 else 1
-        if self.phase_threads > 0:
-            return agent, self.phase_threads
-        return agent, available_cores() if self.num_threads <= 0 else agent
+        return agent, self.phase_threads if self.phase_threads > 0 else agent
 
     def to_yaml_dict(self) -> dict[str, Any]:
         """Plain values for ``args.yml`` (``given`` left out)."""
@@ -146,7 +144,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--verbose", type=int, help="0 quiet, 1 info, 2 debug" + _default(1))
     p.add_argument("--log-interval", type=int, help="episodes between log dumps, -1 the algorithm's default" + _default(-1))
     p.add_argument("--num-threads", type=int, help="torch threads of the agent, -1: one" + _default(-1))
-    p.add_argument("--phase-threads", type=int, help="torch threads of the representation phases, -1: all cores, or --num-threads when given" + _default(-1))
+    p.add_argument("--phase-threads", type=int, help="torch threads of the representation phases, -1: as --num-threads; more only on an idle machine" + _default(-1))
     p.add_argument("--gym-packages", nargs="+", metavar="MODULE", help="modules to import to register more env ids")
     return p
 
