@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import torch
 from sb3_contrib import TQC
-from stable_baselines3 import SAC, TD3, HerReplayBuffer
+from stable_baselines3 import DDPG, DQN, SAC, TD3, HerReplayBuffer
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.envs import BitFlippingEnv
 
@@ -126,20 +126,26 @@ def test_success_termination_recomputes_dones() -> None:
     np.testing.assert_array_equal(batch.dones.numpy().ravel(), success.astype(np.float32))
 
 
+@pytest.mark.parametrize("n_envs", [1, 2])
+@pytest.mark.parametrize("algo", [SAC, TD3, DDPG, DQN], ids=lambda a: a.__name__)
 @pytest.mark.parametrize("image_obs_space", [False, True], ids=["state", "image"])
-def test_drop_in_replacement_for_her_on_a_goal_env(image_obs_space: bool) -> None:
-    """With no LatentGoalWrapper, DRAGBuffer samples exactly what HerReplayBuffer samples."""
+def test_drop_in_replacement_for_her_on_a_goal_env(image_obs_space: bool, algo, n_envs: int) -> None:
+    """With no LatentGoalWrapper, DRAGBuffer trains and samples exactly as HerReplayBuffer does."""
     batches = []
     for buffer_class in (HerReplayBuffer, DRAGBuffer):
-        env = BitFlippingEnv(n_bits=6, continuous=True, max_steps=6, image_obs_space=image_obs_space)
-        model = TD3("MultiInputPolicy", env, replay_buffer_class=buffer_class, learning_starts=50, seed=3,
-                    policy_kwargs=dict(net_arch=[16]), buffer_size=1000)
-        model.learn(200)
+        env = make_vec_env(
+            lambda: BitFlippingEnv(n_bits=6, continuous=algo is not DQN, max_steps=6, image_obs_space=image_obs_space),
+            n_envs=n_envs, seed=3,
+        )  # fmt: skip
+        model = algo("MultiInputPolicy", env, replay_buffer_class=buffer_class, learning_starts=50, seed=3, batch_size=16,
+                     policy_kwargs=dict(net_arch=[16]), buffer_size=1000)  # fmt: skip
+        model.learn(100)
         np.random.seed(7)
         batches.append(model.replay_buffer.sample(64))
     her, drag = batches
     for key in her.observations:
         assert torch.equal(her.observations[key], drag.observations[key])
+    assert torch.equal(her.actions, drag.actions)
     assert torch.equal(her.rewards, drag.rewards) and torch.equal(her.dones, drag.dones)
 
 
