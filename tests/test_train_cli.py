@@ -597,6 +597,27 @@ def test_nan_in_the_vae_stops_the_run_with_one_line_and_keeps_the_last_checkpoin
     assert checkpoint.meta["step"] == 200 and checkpoint.meta["n_phases"] == 1
 
 
+def test_a_nan_loss_in_the_gradient_updates_stops_the_run_with_one_line(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    conf = write_tiny_conf(tmp_path)
+    train = TD3.train
+
+    def train_then_nan(self: TD3, gradient_steps: int, batch_size: int = 100) -> None:
+        train(self, gradient_steps, batch_size)
+        if self.num_timesteps >= 300:
+            self.logger.record("train/critic_loss", float("nan"))
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(TD3, "train", train_then_nan)
+    argv = ["-conf", str(conf), "--seed", "3", "--save-freq", "200", "--verbose", "0", "--num-threads", "1", "--device", "cpu"]
+    assert main(argv) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "gave non-finite train/critic_loss" in err
+    checkpoint = read_checkpoint(tmp_path / "logs" / "td3" / f"{ENV_NAME}_1" / "checkpoints")
+    assert checkpoint.meta["step"] == 200
+
+
 @pytest.mark.slow
 def test_n_steps_equal_half_plus_resumed_half(tmp_path: Path) -> None:
     conf = write_tiny_conf(tmp_path)

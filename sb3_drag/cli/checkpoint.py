@@ -16,6 +16,8 @@ steps as an uninterrupted one.
 from __future__ import annotations
 
 import hashlib
+import math
+import numbers
 import os
 import shutil
 import time
@@ -121,10 +123,8 @@ def write_checkpoint(
     step = int(model.num_timesteps)
     broken = [f"policy.{name}" for name in nonfinite_tensors(model.policy)] + training.representation.nonfinite_parameters()
     if broken:
-        kept = latest_checkpoint_step(checkpoints_dir)
         raise NonFiniteError(
-            f"not writing the checkpoint at step {step}: parameters hold NaN/inf ({describe(broken)}); "
-            + ("no earlier checkpoint exists" if kept is None else f"the checkpoint at step {kept} is kept")
+            f"not writing the checkpoint at step {step}: parameters hold NaN/inf ({describe(broken)}); {_kept(checkpoints_dir)}"
         )
     final = checkpoints_dir / f"step_{step:010d}"
     tmp = checkpoints_dir / f".tmp_step_{step:010d}_{os.getpid()}"
@@ -140,18 +140,22 @@ def write_checkpoint(
         _fsync(checkpoints_dir)
     except (OSError, RuntimeError) as e:  # torch.save reports a full disk as a RuntimeError
         shutil.rmtree(tmp, ignore_errors=True)
-        kept = latest_checkpoint_step(checkpoints_dir)
         reason = e.strerror if isinstance(e, OSError) and e.strerror else str(e).splitlines()[0]
         raise CheckpointWriteError(
             f"cannot write the checkpoint at step {step} in {str(checkpoints_dir)!r} ({reason}); "
-            + ("no earlier checkpoint exists" if kept is None else f"the checkpoint at step {kept} is kept")
-            + ": free disk space, then resume"
+            f"{_kept(checkpoints_dir)}: free disk space, then resume"
         ) from e
     for old in _checkpoint_folders(checkpoints_dir)[keep:]:
         shutil.rmtree(old, ignore_errors=True)
     for stray in checkpoints_dir.glob(".tmp_step_*"):  # left by a process killed while writing
         shutil.rmtree(stray, ignore_errors=True)
     return final
+
+
+def _kept(checkpoints_dir: Path) -> str:
+    """Which checkpoint survives a failed write, for the error message."""
+    kept = latest_checkpoint_step(checkpoints_dir)
+    return "no earlier checkpoint exists" if kept is None else f"the checkpoint at step {kept} is kept"
 
 
 def _write_files(
@@ -344,11 +348,12 @@ class ResumeCheckpointCallback(BaseCallback):
         self.stopped = True
 
     def _on_rollout_start(self) -> None:
-        broken = nonfinite_tensors(self.model.policy)
-        if broken:  # the gradient updates just before diverged
+        # the losses the gradient updates just logged (O(1); the parameters are checked at each checkpoint)
+        broken = [k for k, v in self.logger.name_to_value.items() if k.startswith("train/") and isinstance(v, numbers.Real) and not math.isfinite(v)]
+        if broken:
             raise NonFiniteError(
-                f"the agent's parameters hold NaN/inf after the gradient updates before step {self.num_timesteps} "
-                f"({describe(broken)}); usual cause: a learning rate too large (learning_rate={self.model.learning_rate})"
+                f"the agent's gradient updates before step {self.num_timesteps} gave non-finite {', '.join(sorted(broken))}; "
+                f"usual cause: a learning rate too large (learning_rate={self.model.learning_rate})"
             )
         if self.next_save is not None and self.num_timesteps >= self.next_save:
             self.write_now()

@@ -18,9 +18,10 @@ import torch
 from scipy.linalg import orthogonal_procrustes
 from torch import nn
 
+from sb3_drag.finite import NonFiniteError, describe, nonfinite_tensors
 from sb3_drag.representation.config import RepresentationConfig
 from sb3_drag.representation.precision import autocast, training_dtype
-from sb3_drag.representation.vae import ConvBetaVAE, frames_to_tensor, tensor_to_frames
+from sb3_drag.representation.vae import ConvBetaVAE, check_frame_batch, frames_to_tensor, tensor_to_frames
 from sb3_drag.representation.weighting import (
     DROWeighter,
     drag_weights,
@@ -30,7 +31,6 @@ from sb3_drag.representation.weighting import (
     weighted_negative_elbo,
     weighter_loss,
 )
-from sb3_drag.finite import NonFiniteError, describe, nonfinite_tensors
 from sb3_drag.threads import SMALL_BATCH, torch_threads
 
 STATE_FORMAT_VERSION = 2
@@ -152,11 +152,7 @@ class Representation:
     # ----------------------------------------------------------------------------- inference
     def _check_frames(self, frames: np.ndarray) -> None:
         """TypeError for anything but uint8 (B, H, W, 3) arrays, ValueError for another frame size."""
-        if not isinstance(frames, np.ndarray) or frames.dtype != np.uint8 or frames.ndim != 4:
-            raise TypeError(
-                "frames must be a uint8 numpy array of shape (B, H, W, 3), got "
-                f"{type(frames).__name__} with dtype={getattr(frames, 'dtype', None)} and shape={getattr(frames, 'shape', None)}"
-            )
+        check_frame_batch(frames)
         if tuple(frames.shape[1:]) != self.image_shape:
             raise ValueError(
                 f"frames must have shape (B, {', '.join(map(str, self.image_shape))}) for this representation "

@@ -29,6 +29,16 @@ STRIDE = 2
 LIKELIHOODS = ("bernoulli", "gaussian")
 
 
+def check_frame_batch(frames: np.ndarray) -> None:
+    """TypeError unless ``frames`` is a uint8 numpy array of shape (B, H, W, C)."""
+    if not isinstance(frames, np.ndarray) or frames.dtype != np.uint8 or frames.ndim != 4:
+        raise TypeError(
+            "frames must be a uint8 numpy array of shape (B, H, W, 3), got "
+            f"{type(frames).__name__} with dtype={getattr(frames, 'dtype', None)} "
+            f"and shape={getattr(frames, 'shape', None)}"
+        )
+
+
 def frames_to_tensor(frames: np.ndarray, device: str | torch.device = "cpu") -> torch.Tensor:
     """Convert uint8 frames (B, H, W, 3) to the float input of the networks: (B, 3, H, W) in [0, 1].
 
@@ -38,12 +48,7 @@ def frames_to_tensor(frames: np.ndarray, device: str | torch.device = "cpu") -> 
     :param device: torch device of the result
     :return: float32 tensor (B, C, H, W)
     """
-    if not isinstance(frames, np.ndarray) or frames.dtype != np.uint8 or frames.ndim != 4:
-        raise TypeError(
-            "frames must be a uint8 numpy array of shape (B, H, W, 3), got "
-            f"{type(frames).__name__} with dtype={getattr(frames, 'dtype', None)} "
-            f"and shape={getattr(frames, 'shape', None)}"
-        )
+    check_frame_batch(frames)
     x = torch.from_numpy(np.ascontiguousarray(frames)).to(device)
     return x.permute(0, 3, 1, 2).float().div_(255.0)
 
