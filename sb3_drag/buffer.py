@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -224,25 +225,29 @@ class DRAGBuffer(HerReplayBuffer):
         return float(stored.reshape(-1, stored.shape[-1]).std(axis=0).mean())
 
     # -- latent refresh ----------------------------------------------------------------------------
-    def refresh_latents(self) -> None:
+    def refresh_latents(self, should_stop: Callable[[], bool] | None = None) -> bool:
         """Re-encode every stored frame with the current (EMA) encoder, in bounded chunks.
 
         Observation and achieved-goal latents come from the frames; next latents are the
         following transition's, the episode's terminal frame, or, for the latest transition of
         each env, its stored next frame. Desired goals are latent codes with no frame and stay
         as drawn.
+
+        :param should_stop: checked before every chunk; when it returns true the refresh stops
+            and the buffer is left as it was (a Ctrl-C within one chunk)
+        :return: ``False`` when ``should_stop`` stopped it, else ``True``
         """
         if not self.pixel_mode or self.size() == 0:
-            return
+            return True
         representation = self.representation
         upper = self.size()
         flat_frames = self.frames[:upper].reshape(upper * self.n_envs, *self.frames.shape[2:])
-        latents = np.concatenate(
-            [
-                representation.encode(flat_frames[start : start + self.refresh_batch_size])
-                for start in range(0, len(flat_frames), self.refresh_batch_size)
-            ]
-        ).reshape(upper, self.n_envs, -1)
+        chunks = []
+        for start in range(0, len(flat_frames), self.refresh_batch_size):
+            if should_stop is not None and should_stop():
+                return False
+            chunks.append(representation.encode(flat_frames[start : start + self.refresh_batch_size]))
+        latents = np.concatenate(chunks).reshape(upper, self.n_envs, -1)
         next_latents = np.roll(latents, -1, axis=0)  # transition t continues at t + 1 (same env)
         last_written = (self.pos - 1) % self.buffer_size
         next_latents[last_written] = representation.encode(self.last_next_frames)
@@ -254,6 +259,7 @@ class DRAGBuffer(HerReplayBuffer):
         for key in ("observation", "achieved_goal"):
             self.observations[key][:upper] = latents
             self.next_observations[key][:upper] = next_latents
+        return True
 
     # -- sampling --------------------------------------------------------------------------------
     def _get_real_samples(  # type: ignore[override]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import os
 import tempfile
 from collections.abc import Callable
@@ -84,7 +85,8 @@ class RepresentationCallback(BaseCallback):
     :param n_shift_states: valid states used for the embedding-shift metric (0 disables it)
     :param phase_threads: torch threads during a phase and the buffer refresh (large batches);
         ``None`` keeps the process's count (:mod:`sb3_drag.threads`)
-    :param should_stop: checked between the steps of a phase (``train.py``: a signal). When it
+    :param should_stop: checked between the steps of a phase and the chunks of the buffer refresh
+        (``train.py``: a signal). When it
         returns true the phase stops, the representation and numpy's global RNG are put back as
         they were before it, the rest of the rollout end (the phase, then the rollout's gradient
         updates) is kept in :attr:`pending_updates` and ``on_interrupt`` is called; a callback
@@ -178,9 +180,12 @@ class RepresentationCallback(BaseCallback):
     def run_phase(self) -> dict[str, float]:
         """One representation phase, buffer refresh and logging; returns the phase statistics."""
         before = self.representation.encode_current(self._shift_frames) if self._shift_frames is not None else None
+        before_phase = copy.deepcopy(self.representation.state_dict()) if self.should_stop is not None else None
         with torch_threads(self.phase_threads):
             stats = dict(self.representation.train_phase(self.buffer.sample_images, self.should_stop))
-            self.buffer.refresh_latents()
+            if not self.buffer.refresh_latents(self.should_stop):  # the buffer is unchanged: undo the phase too
+                self.representation.load_state_dict(before_phase)
+                raise PhaseInterrupted(f"the buffer refresh after representation phase {self.representation.n_phases + 1} was interrupted")
         self.model._last_obs = self.latent_env.reencode()  # type: ignore[assignment]
         if before is not None:
             stats["embedding_shift"] = metrics.embedding_shift(before, self.representation.encode_current(self._shift_frames))
@@ -203,6 +208,10 @@ class RepresentationCallback(BaseCallback):
         self.next_phase = int(state["next_phase"])
         self.pending_updates = state.get("pending_updates")
         self._restored = True
+
+
+class EvaluationInterrupted(RuntimeError):
+    """Raised inside :meth:`CoverageEvalCallback.rollout_goals` when its ``should_stop`` returns true."""
 
 
 class CoverageEvalCallback(BaseCallback):
@@ -228,6 +237,10 @@ class CoverageEvalCallback(BaseCallback):
     :param log_path: folder for ``evaluations.npz``
     :param best_model_save_path: folder for ``best_model.zip``
     :param deterministic: deterministic policy (paper: yes)
+    :param should_stop: checked before every evaluation step (``train.py``: a signal). When it
+        returns true the evaluation is dropped and stays due: it runs when training starts
+        again (a resumed run), on the agent as it is then. The evaluation never touches the
+        training envs or RNGs, so training stays exact.
     :param verbose: 1 prints a line per evaluation
     """
 
@@ -242,6 +255,7 @@ class CoverageEvalCallback(BaseCallback):
         log_path: str | None = None,
         best_model_save_path: str | None = None,
         deterministic: bool = True,
+        should_stop: Callable[[], bool] | None = None,
         verbose: int = 1,
     ) -> None:
         super().__init__(verbose)
@@ -262,6 +276,7 @@ class CoverageEvalCallback(BaseCallback):
         self.log_path = log_path
         self.best_model_save_path = best_model_save_path
         self.deterministic = deterministic
+        self.should_stop = should_stop
         self.threshold = float(eval_env.get_attr("success_threshold", indices=[0])[0])
         self.horizon = int(eval_env.get_attr("horizon", indices=[0])[0])
         self.goal_states = np.asarray(eval_env.env_method("sample_valid_states", n_goals, goal_seed, indices=[0])[0])
@@ -287,9 +302,15 @@ class CoverageEvalCallback(BaseCallback):
         if not self._restored:  # a loaded model goes on from its step: no evaluation at once
             self.next_eval = self._next_eval_after(self.model.num_timesteps)
 
+    def _on_training_start(self) -> None:
+        self._on_step()  # an evaluation that a signal interrupted before the checkpoint
+
     def _on_step(self) -> bool:
         if self.eval_freq > 0 and self.num_timesteps >= self.next_eval:
-            self.evaluate()
+            try:
+                self.evaluate()
+            except EvaluationInterrupted:
+                return True  # still due
             self.next_eval = self._next_eval_after(self.num_timesteps)
         return True
 
@@ -324,7 +345,10 @@ class CoverageEvalCallback(BaseCallback):
         self._restored = True
 
     def rollout_goals(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Run the policy once per goal; returns (successes (K,), first-success steps (K,), goal latents)."""
+        """Run the policy once per goal; returns (successes (K,), first-success steps (K,), goal latents).
+
+        :raises EvaluationInterrupted: when ``should_stop`` returns true
+        """
         goal_latents = self.representation.encode(self.goal_frames)
         n_envs = self.eval_env.num_envs
         successes = np.zeros(self.n_goals, bool)
@@ -339,6 +363,8 @@ class CoverageEvalCallback(BaseCallback):
             alive = np.ones(n_envs, bool)  # only the first episode of each env counts
             first = np.full(n_envs, self.horizon, np.int64)
             for t in range(self.horizon):
+                if self.should_stop is not None and self.should_stop():
+                    raise EvaluationInterrupted(f"the coverage evaluation at step {self.num_timesteps} was interrupted")
                 z = self.representation.encode(frames)
                 obs = {"observation": z, "achieved_goal": z, "desired_goal": goals}
                 actions, _ = self.model.predict(obs, deterministic=self.deterministic)

@@ -299,6 +299,55 @@ def test_refresh_after_a_second_learn_keeps_the_last_next_latent() -> None:
     np.testing.assert_allclose(buffer.next_observations["achieved_goal"][last, 0], expected, atol=1e-3)
 
 
+def test_a_stopped_refresh_leaves_the_buffer_as_it_was() -> None:
+    rep, env, model = make_agent("rig", n_envs=1)
+    model.learn(300)
+    buffer = model.replay_buffer
+    stored = {key: value.copy() for key, value in buffer.observations.items()}
+    rep.train_phase(buffer.sample_images)
+    buffer.refresh_batch_size, calls = 100, []
+    assert not buffer.refresh_latents(lambda: calls.append(1) or len(calls) > 1)  # stops before its 2nd chunk
+    for key, value in stored.items():
+        np.testing.assert_array_equal(buffer.observations[key], value)
+    assert buffer.refresh_latents(lambda: False)
+    assert not np.allclose(buffer.observations["observation"][:300], stored["observation"][:300])
+
+
+def test_a_stop_during_the_refresh_undoes_the_phase_and_keeps_it_pending() -> None:
+    rep, env, model = make_agent("drag", n_envs=1)
+    model.learn(150)
+    stop = []
+    callback = RepresentationCallback(rep, RepresentationSchedule(first=100, every=100), n_shift_states=0,
+                                      should_stop=lambda: bool(stop), on_interrupt=lambda: None)
+    before = copy.deepcopy(rep.state_dict())
+    refresh = model.replay_buffer.refresh_latents
+
+    def stop_then_refresh(should_stop=None):
+        stop.append(1)  # a signal arrives after the phase's last step
+        return refresh(should_stop)
+
+    model.replay_buffer.refresh_latents = stop_then_refresh
+    model.learn(60, callback=callback, reset_num_timesteps=False)  # the phase at step 200
+    assert callback.pending_updates is not None and rep.n_phases == 0
+    for key, value in rep.state_dict()["vae"].items():
+        torch.testing.assert_close(value, before["vae"][key])
+
+
+def test_an_interrupted_evaluation_stays_due_and_runs_when_training_starts_again(tmp_path) -> None:
+    rep, env, model = make_agent("rig", n_envs=1)
+    eval_venv = make_vec_env(ENV_ID, n_envs=4, seed=100, env_kwargs={"image_size": SIZE})
+    stop = [False]
+    cb = CoverageEvalCallback(eval_venv, rep, n_goals=4, eval_freq=200, log_path=str(tmp_path), should_stop=lambda: stop[0], verbose=0)
+    model.learn(196, callback=cb)
+    stop[0] = True
+    model.learn(10, callback=cb, reset_num_timesteps=False)
+    assert cb.timesteps == [] and cb.next_eval == 200 and not (tmp_path / "evaluations.npz").exists()
+    resumed = CoverageEvalCallback(eval_venv, rep, n_goals=4, eval_freq=200, log_path=str(tmp_path), verbose=0)
+    resumed.load_state_dict(cb.state_dict())  # as train.py --resume does from the checkpoint
+    model.learn(0, callback=resumed, reset_num_timesteps=False)  # on training start, before any step
+    assert resumed.timesteps == [model.num_timesteps] and model.num_timesteps > 200 and resumed.next_eval == 400
+
+
 def test_coverage_start_states_do_not_depend_on_the_number_of_eval_envs(tmp_path) -> None:
     rep, env, model = make_agent("rig", n_envs=1)
     coverage = []

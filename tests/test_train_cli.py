@@ -14,6 +14,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -24,7 +25,7 @@ from stable_baselines3 import TD3
 from stable_baselines3.common.logger import CSVOutputFormat
 from stable_baselines3.common.monitor import load_results
 
-from sb3_drag import Representation, RepresentationSchedule
+from sb3_drag import CoverageEvalCallback, DRAGBuffer, Representation, RepresentationSchedule
 from sb3_drag.cli import main
 from sb3_drag.cli.checkpoint import read_checkpoint, verify_checkpoint
 from sb3_drag.cli.config import ConfigOverrides, load_experiment_config, resolve_section
@@ -492,7 +493,7 @@ def test_sigterm_writes_a_checkpoint_and_exits_cleanly(tmp_path: Path) -> None:
     assert yaml.safe_load((run / ENV_NAME / "args.yml").read_text())["n_timesteps"] == step + 200
 
 
-def _assert_same_runs(run_a: Path, run_b: Path, steps: int, n_phases: int = 4) -> None:
+def _assert_same_runs(run_a: Path, run_b: Path, steps: int, n_phases: int = 4, same_evaluations: bool = True) -> None:
     a, b = _final_buffer(run_a), _final_buffer(run_b)
     assert a.size() * a.n_envs == b.size() * b.n_envs == steps
     rep_a, rep_b = Representation.load(run_a / "representation.pt"), Representation.load(run_b / "representation.pt")
@@ -506,7 +507,8 @@ def _assert_same_runs(run_a: Path, run_b: Path, steps: int, n_phases: int = 4) -
     np.testing.assert_allclose(rep_a.encode(frames), rep_b.encode(frames), atol=1e-6)
     with np.load(run_a / "evaluations.npz") as ea, np.load(run_b / "evaluations.npz") as eb:
         np.testing.assert_array_equal(ea["timesteps"], eb["timesteps"])
-        np.testing.assert_array_equal(ea["successes"], eb["successes"])
+        if same_evaluations:
+            np.testing.assert_array_equal(ea["successes"], eb["successes"])
     assert len(load_results(str(run_a))) == len(load_results(str(run_b))) == steps // 50
 
 
@@ -572,6 +574,74 @@ def test_sigint_during_a_phase_stops_within_a_step_and_resumes_exactly(tmp_path:
     resumed = run_train("--resume", str(run_b), "-n", "800", cwd=tmp_path)
     assert resumed.returncode == 0, resumed.stderr
     _assert_same_runs(run_a, run_b, 800)
+
+
+def _sigint(sent: list[float]) -> None:
+    sent.append(time.perf_counter())
+    os.kill(os.getpid(), signal.SIGINT)
+
+
+def _sigint_in_third_refresh(sent: list[float], monkeypatch: pytest.MonkeyPatch) -> None:
+    """SIGINT as the buffer refresh after the phase at 500 (TINY) starts."""
+    refresh, calls = DRAGBuffer.refresh_latents, [0]
+
+    def sigint_then_refresh(self: DRAGBuffer, *args: object) -> bool:
+        calls[0] += 1
+        if calls[0] == 3:
+            _sigint(sent)
+        return refresh(self, *args)
+
+    monkeypatch.setattr(DRAGBuffer, "refresh_latents", sigint_then_refresh)
+
+
+def _sigint_in_second_evaluation(sent: list[float], monkeypatch: pytest.MonkeyPatch) -> None:
+    """SIGINT at the 20th of the 50 steps of the evaluation at 600 (TINY)."""
+    rollout, calls = CoverageEvalCallback.rollout_goals, [0]
+
+    def rollout_with_sigint(self: CoverageEvalCallback) -> object:
+        calls[0] += 1
+        if calls[0] == 2:
+            step, steps = self.eval_env.step, [0]
+
+            def step_then_sigint(actions: np.ndarray) -> object:
+                steps[0] += 1
+                if steps[0] == 20:
+                    _sigint(sent)
+                return step(actions)
+
+            monkeypatch.setattr(self.eval_env, "step", step_then_sigint)
+        return rollout(self)
+
+    monkeypatch.setattr(CoverageEvalCallback, "rollout_goals", rollout_with_sigint)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("send", "step", "pending_eval"),
+    [(_sigint_in_third_refresh, 500, False), (_sigint_in_second_evaluation, 600, True)],
+)
+def test_sigint_during_a_refresh_or_an_evaluation_stops_within_seconds_and_resumes(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, send: Callable[..., None], step: int, pending_eval: bool
+) -> None:
+    conf = write_tiny_conf(tmp_path)
+    common = ["-conf", str(conf), "--seed", "5", "--save-replay-buffer", "--verbose", "0"]
+    straight = run_train(*common, "-f", "straight", "-n", "800", cwd=tmp_path)
+    assert straight.returncode == 0, straight.stderr
+    sent: list[float] = []
+    monkeypatch.chdir(tmp_path)
+    send(sent, monkeypatch)
+    assert main([*common, "-f", "halves", "-n", "800", "--num-threads", "1", "--device", "cpu"]) == 0
+    assert time.perf_counter() - sent[0] < 10
+    monkeypatch.undo()
+    run_a, run_b = (tmp_path / f / "td3" / f"{ENV_NAME}_1" for f in ("straight", "halves"))
+    checkpoint = read_checkpoint(run_b / "checkpoints")
+    assert checkpoint.meta["step"] == step
+    assert (checkpoint.state["eval_callback"]["next_eval"] == step) is pending_eval
+    assert (checkpoint.state["rep_callback"]["pending_updates"] is not None) is not pending_eval
+    resumed = run_train("--resume", str(run_b), "-n", "800", cwd=tmp_path)
+    assert resumed.returncode == 0, resumed.stderr
+    # training is exact; an interrupted evaluation reruns after its rollout's gradient update
+    _assert_same_runs(run_a, run_b, 800, same_evaluations=not pending_eval)
 
 
 def test_nan_in_the_vae_stops_the_run_with_one_line_and_keeps_the_last_checkpoint(

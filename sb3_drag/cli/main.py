@@ -323,6 +323,8 @@ def run(plan: Plan, command: str) -> int:
     checkpointer = ResumeCheckpointCallback(write, args.save_freq, stop)
     plan.rep_callback.should_stop = lambda: stop.requested  # a signal stops a phase within one step
     plan.rep_callback.on_interrupt = checkpointer.stop_now
+    if plan.eval_callback is not None:  # and an evaluation within one step; it runs again on resume
+        plan.eval_callback.should_stop = plan.rep_callback.should_stop
     callbacks = [checkpointer, plan.rep_callback, AgentDiagnosticsCallback()] + ([plan.eval_callback] if plan.eval_callback is not None else [])
     assert args.n_timesteps is not None, "n_timesteps is resolved by planning"
     start_steps = model.num_timesteps if resumed is not None else 0  # -i restarts the counters (as rl-zoo)
