@@ -186,20 +186,13 @@ def test_bootstrap_is_reproducible_and_separates_methods() -> None:
     assert first["drag"]["iqm"].low > first["rig"]["iqm"].high
 
 
-def test_intervals_agree_with_rliable_library_when_it_runs() -> None:
-    try:
-        from rliable import library
-    except Exception as e:  # arch 7.x fails to import under pandas 3 (TypeError in its decorators)
-        pytest.skip(f"rliable.library does not import here: {type(e).__name__}: {e}")
+def test_intervals_agree_with_rliable_library() -> None:
+    from rliable import library  # imports with pandas < 3 (setup.cfg: arch 7 breaks under pandas 3)
+
     rng = np.random.default_rng(7)
     scores = {"drag": rng.uniform(0.3, 0.9, size=(8, 2))}
     np.random.seed(0)  # rliable's stratified bootstrap draws from numpy's global RNG
-    try:
-        _, intervals = library.get_interval_estimates(
-            scores, lambda x: np.array([rly_metrics.aggregate_mean(x)]), reps=4000
-        )
-    except TypeError as e:  # arch >= 8 no longer accepts rliable's random_state keyword
-        pytest.skip(f"rliable.library.get_interval_estimates is broken with the installed arch: {e}")
+    _, intervals = library.get_interval_estimates(scores, lambda x: np.array([rly_metrics.aggregate_mean(x)]), reps=4000)
     ours = aggregate_scores(scores, reps=4000)["drag"]["mean"]
     assert ours.low == pytest.approx(intervals["drag"][0, 0], abs=0.01)
     assert ours.high == pytest.approx(intervals["drag"][1, 0], abs=0.01)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import collections
+import pickle
 import subprocess
 import sys
 from pathlib import Path
@@ -283,6 +284,33 @@ def test_command_line_writes_every_figure_as_png_and_pdf(log_folder: Path, tmp_p
     for stem in stems:
         assert (out / f"{stem}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
         assert (out / f"{stem}.pdf").read_bytes()[:5] == b"%PDF-"
+
+
+def test_rl_zoo_plot_scripts_read_the_run_folders(log_folder: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """rl-zoo's ``all_plots -k successes`` and ``plot_train -y success`` on train.py's folders."""
+    pytest.importorskip("rl_zoo3", reason="rl_zoo3 is in the tests extra")
+    import matplotlib.pyplot as plt
+    from rl_zoo3.plots.all_plots import all_plots
+    from rl_zoo3.plots.plot_train import plot_train
+
+    runs = plots.find_runs([log_folder])
+    monkeypatch.setattr(sys, "argv", ["all_plots", "-a", "td3", "-e", "PixelMaze1", "-f", str(log_folder), "-l", "all",
+                                      "-k", "successes", "--no-million", "--no-display", "-o", str(tmp_path / "zoo")])
+    all_plots()
+    with open(tmp_path / "zoo.pkl", "rb") as file:
+        curve = pickle.load(file)["PixelMaze1"]["TD3-all"]  # rl-zoo upper-cases the algorithm
+    np.testing.assert_array_equal(curve["timesteps"], runs[0].timesteps)
+    np.testing.assert_allclose(curve["mean"], np.mean([run.successes.mean(axis=1) for run in runs], axis=0))
+
+    shown = []
+    monkeypatch.setattr(plt, "show", lambda: shown.append([line.get_xydata() for line in plt.gca().get_lines()]))
+    monkeypatch.setattr(sys, "argv", ["plot_train", "-a", "td3", "-e", "PixelMaze1", "-f", str(log_folder), "-y", "success", "-w", "1"])
+    plot_train()
+    lines = shown[0]
+    assert len(lines) == len(runs)
+    for xy in lines:  # every episode's success flag, at its last step
+        assert xy[-1, 0] == TINY_CONFIG["default"]["n_timesteps"] and set(np.unique(xy[:, 1])) <= {0.0, 1.0}
+    plt.close("all")
 
 
 def test_module_entry_point_runs() -> None:
