@@ -1,10 +1,13 @@
-"""The comparison script records the commands a user would type, with repository-relative paths."""
+"""The benchmark scripts: the comparison records the commands a user would type; the imagination benchmark measures what it claims."""
 
 from __future__ import annotations
 
 import importlib.util
 import sys
 from pathlib import Path
+
+import numpy as np
+import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -27,3 +30,77 @@ def test_recorded_train_commands_are_relative_to_the_repository() -> None:
     assert shown.startswith("python train.py --algo td3 --method drag") and str(REPO) not in shown
     assert "-f benchmarks/results/x/runs/drag" in shown
     assert compare.shown([sys.executable, "/elsewhere/train.py"]) == "python /elsewhere/train.py"
+
+
+def load_benchmark(name: str):
+    spec = importlib.util.spec_from_file_location(name, REPO / "benchmarks" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module  # dataclasses look their module up by name
+    spec.loader.exec_module(module)
+    return module
+
+
+def maze(image_size: int = 48):
+    import gymnasium as gym
+
+    import sb3_drag  # noqa: F401
+
+    return gym.make("sb3_drag/PixelMaze1-v0", image_size=image_size).unwrapped
+
+
+def test_imagination_reads_the_agent_position_off_a_frame() -> None:
+    imagination, env = load_benchmark("imagination"), maze()
+    states = env.sample_valid_states(500, seed=3)
+    frames = env.render_states(states)
+    found, shows_agent = imagination.locate_agent(frames, env.canvas)
+    assert shows_agent.all() and np.abs(found - states).max() < 0.2  # 2 px at 48 px
+    assert (env.geometry.cell_index_of(found) == env.cell_index_of(states)).mean() > 0.95
+    blank = np.full_like(frames[:2], 255)
+    blank[1, ..., 1:] = 200  # a pale pink, not the agent's red
+    assert not imagination.locate_agent(blank, env.canvas)[1].any()
+
+
+def test_imagination_skews_and_measures() -> None:
+    imagination, env = load_benchmark("imagination"), maze()
+    job = imagination.Job("rig", 0, "sb3_drag/PixelMaze1-v0", "bfs", 1, 100, 1.0, 0.01, 10)
+    states = imagination.skewed_states(env, job, np.random.default_rng(0))
+    share = np.bincount(env.cell_index_of(states), minlength=25) / len(states)
+    distance = env.cell_distance_from_start
+    assert share[distance == 0].sum() > share[distance == 1].sum() / 2 > share[distance >= 3].sum()
+    rollouts = imagination.skewed_states(env, imagination.Job(**{**job.__dict__, "skew": "rollouts", "episodes": 4}), np.random.default_rng(0))
+    assert len(rollouts) == 4 * env.horizon and (env.cell_index_of(rollouts[:: env.horizon]) == env.cell_index_of(env.geometry.start_cell[None])[0]).all()
+    assert imagination.cell_entropy(np.arange(25), 25) == pytest.approx(np.log(25))
+    assert imagination.cell_entropy(np.zeros(7, int), 25) == 0.0
+    assert imagination.parse_variant("drag:lam=30,weighter_lr=1e-4") == ("drag", {"lam": 30.0, "weighter_lr": 1e-4})
+    assert imagination.sweep_key(["drag:lam=3", "drag:lam=30"]) == "lam"
+    assert imagination.sweep_key(["rig", "drag"]) is None
+    with pytest.raises(SystemExit, match="expected key=value"):
+        imagination.parse_variant("drag:lam")
+    assert imagination.representation_config("sb3_drag/PixelMaze1-v0", "skewfit:alpha=-0.1").alpha == -0.1
+
+
+#: seeds and sizes of the mechanism test (``benchmarks/imagination.py`` defaults but a smaller pool)
+MECHANISM_SEEDS = (0, 1, 2)
+
+
+def decoded_rare_shares(imagination, variant: str, **sizes: float) -> np.ndarray:
+    jobs = [imagination.Job(variant, seed, "sb3_drag/PixelMaze1-v0", "rollouts", **sizes) for seed in MECHANISM_SEEDS]
+    return np.array([imagination.run_job(job)["rare_share_decoder"] for job in jobs])
+
+
+@pytest.mark.slow
+def test_drags_imagined_goals_reach_the_rare_cells_that_rigs_squeeze_out(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Paper §3: on the same skewed pool, DRAG's decoded prior samples land in rarely seen cells
+    more often than RIG's, in every seed; with DRAG's weights forced to 1 the margin is gone."""
+    import torch
+
+    from sb3_drag import Representation
+
+    imagination = load_benchmark("imagination")
+    sizes = dict(phases=6, episodes=100, tau=2.0, rare=0.01, prior_samples=1000)
+    rig = decoded_rare_shares(imagination, "rig", **sizes)
+    drag = decoded_rare_shares(imagination, "drag", **sizes)
+    assert (drag - rig).min() > MECHANISM_MARGIN, (rig, drag)
+    monkeypatch.setattr(Representation, "_minibatch_weights", lambda self, x, generator: torch.ones(x.shape[0]))
+    unweighted = decoded_rare_shares(imagination, "drag", **sizes)
+    assert not (unweighted - rig).min() > MECHANISM_MARGIN, (rig, unweighted)

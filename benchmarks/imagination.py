@@ -1,0 +1,331 @@
+"""The paper's mechanism without RL: where each method's prior N(0, I) lands after training on skewed frames.
+
+Paper: Castanet et al. 2025 (DRAG), §3 and Fig. 1. Trained on the frames of an exploring agent's
+buffer, which over-represent the start, RIG's β-VAE gives the rarely visited states a sliver of the
+latent space, so goals drawn from the prior land near the start. DRAG's weighter up-weights the
+frames the VAE models worst (Eq. 5), so the prior keeps covering the frontier. Skew-Fit weights by
+p_θ(x)^α.
+
+Each job trains one method's :class:`~sb3_drag.Representation` (the settings of
+``zoo_configs/td3.yml`` for that method, plus the variant's overrides) for ``--phases`` phases
+with the public ``train_phase`` on a fixed pool of frames whose states follow a skewed distribution:
+
+- ``rollouts``: the states of ``--episodes`` random-action episodes from the start (T = 50), like
+  the warm-up part of an agent's buffer;
+- ``bfs``: a cell drawn with probability ∝ exp(−d / τ), d its BFS distance from the start cell,
+  then a point uniform in it.
+
+Then it draws ``--prior-samples`` goals z ~ N(0, I) in the agent's latent coordinates and reads
+where they land on the maze in two ways: through the encoder (the valid state whose encoding is
+nearest) and through the decoder (the valid state whose frame is nearest to the decoded image).
+Per job it reports the prior's share in the rare cells (those holding < ``--rare`` of the pool),
+the entropy of its distribution over cells, the encoder's trustworthiness (k = 5) on uniform
+valid states, and the mean effective sample size of the phases' weights. Seeds are aggregated
+with 95 % t-intervals. Variants name a method and overrides: ``drag``, ``drag:lam=30``,
+``skewfit:alpha=-0.1``.
+
+    python benchmarks/imagination.py                                   # 3 methods x 3 seeds, PixelMaze1
+    python benchmarks/imagination.py --env sb3_drag/PixelMaze3-v0 --out benchmarks/results/imagination/maze3
+    python benchmarks/imagination.py --variants drag:lam=3 drag:lam=10 drag:lam=30 drag:lam=100 drag:lam=300 \\
+        --out benchmarks/results/imagination/lam
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import multiprocessing
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch
+from scipy import stats
+
+import sb3_drag  # noqa: F401  (registers the envs)
+from sb3_drag import Representation, RepresentationConfig
+from sb3_drag.cli.config import ConfigOverrides, default_conf_file, load_experiment_config
+from sb3_drag.envs.maze import MazeCanvas, PixelMazeEnv
+from sb3_drag.metrics import trustworthiness
+
+REPO = Path(__file__).resolve().parents[1]
+#: valid states that stand for the whole maze when prior samples are read back
+N_REFERENCE = 4000
+#: seed of those reference states (the same for every job)
+REFERENCE_SEED = 12345
+#: the metrics of one job, in table order
+METRICS = ("rare_share_encoder", "rare_share_decoder", "entropy_encoder", "entropy_decoder", "decoded_agent", "trustworthiness", "ess")
+#: a decoded frame shows an agent when some pixel is at least this red (R − max(G, B), of 255)
+MIN_REDNESS = 64
+
+
+@dataclass(frozen=True)
+class Job:
+    """One representation trained on one pool and measured."""
+
+    variant: str
+    seed: int
+    env_id: str
+    skew: str
+    phases: int
+    episodes: int
+    tau: float
+    rare: float
+    prior_samples: int
+
+
+def parse_variant(variant: str) -> tuple[str, dict[str, Any]]:
+    """``"drag:lam=30,weighter_lr=1e-4"`` -> ``("drag", {"lam": 30.0, "weighter_lr": 1e-4})``."""
+    method, _, rest = variant.partition(":")
+    overrides: dict[str, Any] = {}
+    for item in filter(None, rest.split(",")):
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise SystemExit(f"imagination.py: error: variant {variant!r}: expected key=value after ':', got {item!r}")
+        overrides[key] = float(value)
+    return method, overrides
+
+
+def representation_config(env_id: str, variant: str) -> RepresentationConfig:
+    """The representation settings train.py uses for this method (``zoo_configs/td3.yml``), with the overrides."""
+    method, overrides = parse_variant(variant)
+    config = load_experiment_config(default_conf_file("td3"), env_id, "td3", method, ConfigOverrides()).representation
+    return replace(config, **overrides)
+
+
+def skewed_states(env: PixelMazeEnv, job: Job, rng: np.random.Generator) -> np.ndarray:
+    """The pool's states: random-action episodes from the start, or cells weighted by exp(−BFS distance / τ)."""
+    if job.skew == "rollouts":
+        states = []
+        for episode in range(job.episodes):
+            _, info = env.reset(seed=int(rng.integers(2**31)))
+            states.append(info["state"])
+            for _ in range(env.horizon - 1):
+                _, _, _, _, info = env.step(rng.uniform(-1.0, 1.0, 2))
+                states.append(info["state"])
+        return np.array(states)
+    weights = np.exp(-env.cell_distance_from_start / job.tau)
+    cells = env.cells[rng.choice(len(env.cells), size=job.episodes * env.horizon, p=weights / weights.sum())]
+    return env.geometry.sample_in_cells(cells, env.valid_margin, rng)
+
+
+def cell_entropy(cells: np.ndarray, n_cells: int) -> float:
+    """Entropy (nats) of the distribution of ``cells`` over ``n_cells`` cells; log(n_cells) is uniform."""
+    if len(cells) == 0:
+        return 0.0
+    p = np.bincount(cells, minlength=n_cells) / len(cells)
+    return float(-(p[p > 0] * np.log(p[p > 0])).sum())
+
+
+def nearest(queries: np.ndarray, references: np.ndarray) -> np.ndarray:
+    """Index of the nearest reference row (Euclidean) for every query row (the encoder view)."""
+    queries, references = queries.astype(np.float32), references.astype(np.float32)
+    distances = (queries**2).sum(1)[:, None] - 2 * queries @ references.T + (references**2).sum(1)[None]
+    return distances.argmin(axis=1)
+
+
+def locate_agent(frames: np.ndarray, canvas: MazeCanvas) -> tuple[np.ndarray, np.ndarray]:
+    """Where decoded frames show the agent: the centroid of their reddest pixels, in maze coordinates.
+
+    Redness is R − max(G, B): 255 on the red square, 0 on the white floor and black walls.
+
+    :param frames: uint8 (B, H, W, 3)
+    :param canvas: the env's drawing
+    :return: states (B, 2) and whether a frame shows an agent at all (redness ≥ ``MIN_REDNESS`` somewhere)
+    """
+    frames = frames.astype(np.float32)
+    redness = np.clip(frames[..., 0] - frames[..., 1:].max(axis=-1), 0, None)
+    peak = redness.reshape(len(frames), -1).max(axis=1)
+    mass = redness * (redness >= 0.5 * peak[:, None, None])
+    total = mass.sum(axis=(1, 2)) + 1e-9
+    rows, cols = np.arange(frames.shape[1]) + 0.5, np.arange(frames.shape[2]) + 0.5
+    row = (mass.sum(axis=2) * rows).sum(axis=1) / total
+    col = (mass.sum(axis=1) * cols).sum(axis=1) / total
+    # the square's corner is floored (MazeCanvas.agent_corner): its centre sits half a pixel before the state
+    states = np.stack([canvas.low_x + (col + 0.5) / canvas.scale_x, canvas.high_y - (row + 0.5) / canvas.scale_y], axis=1)
+    return states, peak >= MIN_REDNESS
+
+
+def run_job(job: Job) -> dict[str, Any]:
+    """Train the variant's representation on the job's skewed pool and measure its prior."""
+    torch.set_num_threads(1)
+    start = time.perf_counter()
+    config = representation_config(job.env_id, job.variant)
+    env: PixelMazeEnv = gym.make(job.env_id, image_size=config.image_size).unwrapped
+    rng = np.random.default_rng(job.seed)
+    pool_states = skewed_states(env, job, rng)
+    pool = env.render_states(pool_states)
+    n_cells = len(env.cells)
+    pool_share = np.bincount(env.cell_index_of(pool_states), minlength=n_cells) / len(pool_states)
+    rare = pool_share < job.rare
+
+    representation = Representation(config, seed=job.seed)
+    phases = [representation.train_phase(lambda n: pool[rng.integers(len(pool), size=n)]) for _ in range(job.phases)]
+
+    reference_states = env.sample_valid_states(N_REFERENCE, REFERENCE_SEED)
+    reference_frames = env.render_states(reference_states)
+    reference_latents = representation.encode(reference_frames)
+    prior = np.random.default_rng(job.seed + 1).standard_normal((job.prior_samples, representation.latent_dim)).astype(np.float32)
+    by_encoder = reference_states[nearest(prior, reference_latents)]
+    by_decoder, shows_agent = locate_agent(representation.decode(prior), env.canvas)
+    cells_encoder = env.cell_index_of(by_encoder)
+    cells_decoder = env.geometry.cell_index_of(by_decoder[shows_agent])
+    n_trust = 1000
+    return {
+        **asdict(job),
+        "method": config.method,
+        "rare_cells": int(rare.sum()),
+        "rare_area": float(rare.mean()),
+        "pool_share": pool_share.tolist(),
+        "rare_share_encoder": float(rare[cells_encoder].mean()),
+        "rare_share_decoder": float(rare[cells_decoder].sum() / job.prior_samples),  # no agent drawn: not rare
+        "decoded_agent": float(shows_agent.mean()),
+        "entropy_encoder": cell_entropy(cells_encoder, n_cells),
+        "entropy_decoder": cell_entropy(cells_decoder, n_cells),
+        "trustworthiness": trustworthiness(reference_states[:n_trust], reference_latents[:n_trust]),
+        "ess": float(np.mean([p["ess"] for p in phases])) / config.batch_size,
+        "recon": float(phases[-1]["recon"]),
+        "seconds": time.perf_counter() - start,
+        "by_encoder": by_encoder.tolist(),
+    }
+
+
+def t_interval(values: list[float], confidence: float = 0.95) -> tuple[float, float, float]:
+    """Mean and the two ends of its Student-t confidence interval (the mean twice for one value)."""
+    values_ = np.asarray(values, dtype=np.float64)
+    mean = float(values_.mean())
+    if len(values_) < 2:
+        return mean, mean, mean
+    half = float(stats.t.ppf(0.5 + confidence / 2, len(values_) - 1) * values_.std(ddof=1) / math.sqrt(len(values_)))
+    return mean, mean - half, mean + half
+
+
+def summarise(results: list[dict[str, Any]], variants: list[str]) -> str:
+    """A markdown table: per variant, each metric's mean [95 % CI] over seeds."""
+    lines = [
+        "| variant | seeds | " + " | ".join(METRICS) + " | s / job |",
+        "|---|---|" + "---|" * len(METRICS) + "---|",
+    ]
+    for variant in variants:
+        rows = [r for r in results if r["variant"] == variant]
+        cells = []
+        for key in METRICS:
+            mean, low, high = t_interval([r[key] for r in rows])
+            cells.append(f"{mean:.3f} [{low:.3f}, {high:.3f}]")
+        lines.append(f"| {variant} | {len(rows)} | " + " | ".join(cells) + f" | {np.mean([r['seconds'] for r in rows]):.0f} |")
+    first = results[0]
+    lines.append("")
+    lines.append(
+        f"Rare cells: {first['rare_cells']} of {len(first['pool_share'])} (pool share < {first['rare']:g}; "
+        f"uniform goals would put {first['rare_area']:.3f} of their mass there, seed {first['seed']}'s pool)."
+    )
+    return "\n".join(lines)
+
+
+def plot(results: list[dict[str, Any]], variants: list[str], env_id: str, out: Path) -> None:
+    """One panel per variant (first seed): pool density per cell (grey) and the prior read through the encoder."""
+    from matplotlib.figure import Figure
+
+    from sb3_drag.plots import _draw_walls, save_figure
+
+    env: PixelMazeEnv = gym.make(env_id, image_size=48).unwrapped
+    fig = Figure(figsize=(3.4 * len(variants), 3.4), layout="constrained")
+    axes = fig.subplots(1, len(variants), squeeze=False)[0]
+    for ax, variant in zip(axes, variants):
+        run = min((r for r in results if r["variant"] == variant), key=lambda r: r["seed"])
+        share = np.asarray(run["pool_share"])
+        for centre, value in zip(env.cells, share):
+            shade = 1.0 - min(1.0, value / share.max()) * 0.6
+            ax.add_patch(_square(centre, (shade, shade, shade)))
+        points = np.asarray(run["by_encoder"])
+        ax.scatter(points[:, 0], points[:, 1], s=3, c="tab:red", alpha=0.5, linewidths=0)
+        _draw_walls(ax, env, points)
+        ax.set_title(f"{variant}\nrare share {run['rare_share_encoder']:.2f}, entropy {run['entropy_encoder']:.2f}", fontsize=9)
+    save_figure(fig, out, "prior_on_maze")
+
+
+def sweep_key(variants: list[str]) -> str | None:
+    """The one override key that all variants set, on one method (a sweep); ``None`` otherwise."""
+    parsed = [parse_variant(v) for v in variants]
+    keys = {tuple(overrides) for _, overrides in parsed}
+    if len(variants) < 2 or len({m for m, _ in parsed}) != 1 or len(keys) != 1 or len(next(iter(keys))) != 1:
+        return None
+    return next(iter(keys))[0]
+
+
+def plot_sweep(results: list[dict[str, Any]], variants: list[str], key: str, out: Path) -> None:
+    """Each metric (mean and 95 % CI over seeds) against the swept setting."""
+    from matplotlib.figure import Figure
+
+    from sb3_drag.plots import save_figure
+
+    values = [parse_variant(v)[1][key] for v in variants]
+    fig = Figure(figsize=(3.2 * len(METRICS), 3.0), layout="constrained")
+    for ax, metric in zip(fig.subplots(1, len(METRICS)), METRICS):
+        intervals = np.array([t_interval([r[metric] for r in results if r["variant"] == v]) for v in variants])
+        ax.errorbar(np.abs(values), intervals[:, 0], yerr=[intervals[:, 0] - intervals[:, 1], intervals[:, 2] - intervals[:, 0]],
+                    marker="o", capsize=3)
+        ax.set_xscale("log")
+        ax.set_xlabel(f"|{key}|" if min(values) < 0 else key)
+        ax.set_title(metric, fontsize=9)
+    save_figure(fig, out, f"sweep_{key}")
+
+
+def _square(centre: np.ndarray, colour: tuple[float, float, float]) -> Any:
+    from matplotlib.patches import Rectangle
+
+    return Rectangle((centre[0] - 0.5, centre[1] - 0.5), 1.0, 1.0, facecolor=colour, edgecolor="none", zorder=0)
+
+
+def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--env", default="sb3_drag/PixelMaze1-v0")
+    parser.add_argument("--variants", nargs="+", default=["rig", "skewfit", "drag"])
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument("--skew", choices=["rollouts", "bfs"], default="rollouts")
+    parser.add_argument("--episodes", type=int, default=200, help="pool size in episodes of 50 states")
+    parser.add_argument("--tau", type=float, default=2.0, help="bfs skew: temperature of exp(-d / tau)")
+    parser.add_argument("--phases", type=int, default=10, help="representation phases per job")
+    parser.add_argument("--rare", type=float, default=0.01, help="a cell is rare when it holds less than this share of the pool")
+    parser.add_argument("--prior-samples", type=int, default=1000)
+    parser.add_argument("--jobs", type=int, default=max(1, min(2, os.cpu_count() or 1)), help="processes, 1 torch thread each")
+    parser.add_argument("--out", type=Path, default=REPO / "benchmarks" / "results" / "imagination" / "maze1")
+    args = parser.parse_args(argv)
+    for variant in args.variants:  # fail before any job starts
+        representation_config(args.env, variant)
+    jobs = [
+        Job(variant, seed, args.env, args.skew, args.phases, args.episodes, args.tau, args.rare, args.prior_samples)
+        for seed in args.seeds
+        for variant in args.variants
+    ]
+    start = time.perf_counter()
+    with ProcessPoolExecutor(args.jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+        results = list(pool.map(run_job, jobs))
+    wall = time.perf_counter() - start
+    table = summarise(results, args.variants)
+    key = sweep_key(args.variants)
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "results.json").write_text(json.dumps(results))
+    plot(results, args.variants, args.env, args.out)
+    if key is not None:
+        plot_sweep(results, args.variants, key, args.out)
+    command = " ".join(["python benchmarks/imagination.py", *(argv if argv is not None else sys.argv[1:])])
+    (args.out / "report.md").write_text(
+        f"# Imagination benchmark: {args.env}, skew {args.skew}\n\n`{command}`\n\n{table}\n\n"
+        f"Wall time: {wall / 60:.1f} min with {args.jobs} processes ({len(jobs)} jobs).\n\n![prior](prior_on_maze.png)\n"
+        + (f"\n![sweep](sweep_{key}.png)\n" if key is not None else "")
+    )
+    print(table)
+    print(f"wall time {wall / 60:.1f} min ({len(jobs)} jobs, {args.jobs} processes); report in {args.out}")
+    return results
+
+
+if __name__ == "__main__":
+    main()
