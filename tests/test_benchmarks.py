@@ -81,6 +81,8 @@ def test_imagination_skews_and_measures() -> None:
 
 #: seeds and sizes of the mechanism test (``benchmarks/imagination.py`` defaults but a smaller pool)
 MECHANISM_SEEDS = (0, 1, 2)
+#: DRAG's decoded prior puts at least this much more of its mass on rare cells than RIG's, per seed
+MECHANISM_MARGIN = 0.01
 
 
 def decoded_rare_shares(imagination, variant: str, **sizes: float) -> np.ndarray:
