@@ -89,7 +89,10 @@ def parse_variant(variant: str) -> tuple[str, dict[str, Any]]:
         key, sep, value = item.partition("=")
         if not sep:
             raise SystemExit(f"imagination.py: error: variant {variant!r}: expected key=value after ':', got {item!r}")
-        overrides[key] = float(value)
+        try:
+            overrides[key] = float(value)
+        except ValueError:
+            raise SystemExit(f"imagination.py: error: variant {variant!r}: {key}={value!r} is not a number") from None
     return method, overrides
 
 
@@ -97,14 +100,17 @@ def representation_config(env_id: str, variant: str) -> RepresentationConfig:
     """The representation settings train.py uses for this method (``zoo_configs/td3.yml``), with the overrides."""
     method, overrides = parse_variant(variant)
     config = load_experiment_config(default_conf_file("td3"), env_id, "td3", method, ConfigOverrides()).representation
-    return replace(config, **overrides)
+    try:
+        return replace(config, **overrides)
+    except (TypeError, ValueError) as e:
+        raise SystemExit(f"imagination.py: error: variant {variant!r}: {e}") from None
 
 
 def skewed_states(env: PixelMazeEnv, job: Job, rng: np.random.Generator) -> np.ndarray:
     """The pool's states: random-action episodes from the start, or cells weighted by exp(−BFS distance / τ)."""
     if job.skew == "rollouts":
         states = []
-        for episode in range(job.episodes):
+        for _ in range(job.episodes):
             _, info = env.reset(seed=int(rng.integers(2**31)))
             states.append(info["state"])
             for _ in range(env.horizon - 1):

@@ -77,6 +77,9 @@ def test_imagination_skews_and_measures() -> None:
     with pytest.raises(SystemExit, match="expected key=value"):
         imagination.parse_variant("drag:lam")
     assert imagination.representation_config("sb3_drag/PixelMaze1-v0", "skewfit:alpha=-0.1").alpha == -0.1
+    for variant, match in [("drag:lamb=3", "unexpected keyword argument 'lamb'"), ("drag:lam=x", "not a number"), ("drag:lam=-1", "must be > 0")]:
+        with pytest.raises(SystemExit, match=match):
+            imagination.representation_config("sb3_drag/PixelMaze1-v0", variant)
 
 
 #: seeds and sizes of the mechanism test (``benchmarks/imagination.py`` defaults but a smaller pool)
