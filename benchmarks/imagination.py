@@ -200,6 +200,7 @@ def run_job(job: Job) -> dict[str, Any]:
         "recon": float(phases[-1]["recon"]),
         "seconds": time.perf_counter() - start,
         "by_encoder": by_encoder.tolist(),
+        "by_decoder": by_decoder[shows_agent].tolist(),
     }
 
 
@@ -236,24 +237,28 @@ def summarise(results: list[dict[str, Any]], variants: list[str]) -> str:
 
 
 def plot(results: list[dict[str, Any]], variants: list[str], env_id: str, out: Path) -> None:
-    """One panel per variant (first seed): pool density per cell (grey) and the prior read through the encoder."""
+    """Per variant (first seed), the pool's density per cell (grey) and where the prior samples land:
+    through the encoder (top row) and through the decoder (bottom row; decodes that show an agent)."""
     from matplotlib.figure import Figure
 
     from sb3_drag.plots import _draw_walls, save_figure
 
     env: PixelMazeEnv = gym.make(env_id, image_size=48).unwrapped
-    fig = Figure(figsize=(3.4 * len(variants), 3.4), layout="constrained")
-    axes = fig.subplots(1, len(variants), squeeze=False)[0]
-    for ax, variant in zip(axes, variants):
+    fig = Figure(figsize=(3.4 * len(variants), 6.8), layout="constrained")
+    axes = fig.subplots(2, len(variants), squeeze=False)
+    for column, variant in enumerate(variants):
         run = min((r for r in results if r["variant"] == variant), key=lambda r: r["seed"])
         share = np.asarray(run["pool_share"])
-        for centre, value in zip(env.cells, share):
-            shade = 1.0 - min(1.0, value / share.max()) * 0.6
-            ax.add_patch(_square(centre, (shade, shade, shade)))
-        points = np.asarray(run["by_encoder"])
-        ax.scatter(points[:, 0], points[:, 1], s=3, c="tab:red", alpha=0.5, linewidths=0)
-        _draw_walls(ax, env, points)
-        ax.set_title(f"{variant}\nrare share {run['rare_share_encoder']:.2f}, entropy {run['entropy_encoder']:.2f}", fontsize=9)
+        for row, view in enumerate(("encoder", "decoder")):
+            ax = axes[row, column]
+            for centre, value in zip(env.cells, share):
+                shade = 1.0 - min(1.0, value / share.max()) * 0.6
+                ax.add_patch(_square(centre, (shade, shade, shade)))
+            points = np.asarray(run[f"by_{view}"]).reshape(-1, 2)
+            ax.scatter(points[:, 0], points[:, 1], s=3, c="tab:red", alpha=0.5, linewidths=0)
+            _draw_walls(ax, env, env.cells)
+            ax.set_title(f"{variant}, seed {run['seed']}, via the {view}\nrare share {run[f'rare_share_{view}']:.3f}, "
+                         f"entropy {run[f'entropy_{view}']:.2f}", fontsize=9)
     save_figure(fig, out, "prior_on_maze")
 
 
