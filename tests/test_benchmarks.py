@@ -82,10 +82,11 @@ def test_imagination_skews_and_measures() -> None:
             imagination.representation_config("sb3_drag/PixelMaze1-v0", variant)
 
 
-#: seeds and sizes of the mechanism test (``benchmarks/imagination.py`` defaults but a smaller pool)
+#: seeds of the mechanism test (``benchmarks/imagination.py``'s defaults: about 15 min on one core)
 MECHANISM_SEEDS = (0, 1, 2)
 #: DRAG's decoded prior puts at least this much more of its mass on rare cells than RIG's, per seed
-MECHANISM_MARGIN = 0.01
+#: (measured: 0.043-0.081, benchmarks/results/imagination/maze1)
+MECHANISM_MARGIN = 0.02
 
 
 def decoded_rare_shares(imagination, variant: str, **sizes: float) -> np.ndarray:
@@ -102,7 +103,7 @@ def test_drags_imagined_goals_reach_the_rare_cells_that_rigs_squeeze_out(monkeyp
     from sb3_drag import Representation
 
     imagination = load_benchmark("imagination")
-    sizes = dict(phases=6, episodes=100, tau=2.0, rare=0.01, prior_samples=1000)
+    sizes = dict(phases=10, episodes=200, tau=2.0, rare=0.01, prior_samples=1000)  # the benchmark's defaults
     rig = decoded_rare_shares(imagination, "rig", **sizes)
     drag = decoded_rare_shares(imagination, "drag", **sizes)
     assert (drag - rig).min() > MECHANISM_MARGIN, (rig, drag)

@@ -47,9 +47,9 @@ def skewed_sampler(seed: int, p_rare: float = 0.05) -> Callable[[int], np.ndarra
 # --------------------------------------------------------------------------- config
 def test_config_defaults_are_the_cpu_scale_and_paper_is_available() -> None:
     c = RepresentationConfig()
-    assert (c.image_size, c.channels, c.lam, c.alpha, c.tau, c.n_importance_samples) == (48, (32, 64, 128), 100.0, -1.0, 0.05, 1)
+    assert (c.image_size, c.channels, c.lam, c.alpha, c.tau, c.n_importance_samples) == (48, (32, 64, 128), 100.0, -0.01, 0.05, 1)
     p = RepresentationConfig.paper(method="rig")
-    assert (p.image_size, p.channels, p.dense, p.n_epochs, p.method) == (82, (32, 64, 128, 256), (512, 128), 50, "rig")
+    assert (p.image_size, p.channels, p.dense, p.n_epochs, p.method, p.alpha) == (82, (32, 64, 128, 256), (512, 128), 50, "rig", -1.0)
 
 
 def test_weighter_architecture_defaults_to_the_encoders() -> None:

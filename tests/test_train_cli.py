@@ -124,8 +124,8 @@ def test_shipped_configs_load_for_every_method(algo: str, method: str) -> None:
         if method == "drag":
             # the paper's 2e-6 at the paper scale; the cpu scale has ~200x fewer weighter steps
             assert (rep.lam, rep.weighter_lr) == (100.0, 2e-6 if algo == "tqc" else 1e-4)
-        if method == "skewfit":
-            assert rep.alpha == -1.0
+        if method == "skewfit":  # the paper's α; −1/λ at the cpu scale, where −1 collapses the VAE
+            assert rep.alpha == (-1.0 if algo == "tqc" else -0.01)
 
 
 def test_tqc_config_is_the_paper_scale_and_td3_the_cpu_scale() -> None:

@@ -81,7 +81,7 @@ default: &default
     rig: {}
     skewfit:
       representation:
-        alpha: -1.0              # paper: best of {-100, ..., -0.1}
+        alpha: -0.01             # = -1/λ; paper: -1, which collapses the VAE here (docs/imagination.md)
     drag:
       representation:
         lam: 100.0               # paper App. D.3.1 (λ for log-likelihoods summed over pixels)

@@ -58,8 +58,10 @@ class RepresentationConfig:
     method: str = "drag"
     #: DRO temperature λ > 0 of DRAG, for log-likelihoods summed over pixels [100, see paper-notes §3.3]
     lam: float = 100.0
-    #: Skew-Fit exponent α <= 0 [-1]
-    alpha: float = -1.0
+    #: Skew-Fit exponent α <= 0 [-1]. The cpu scale uses α = −0.01 = −1/λ, DRAG's temperature: with
+    #: pixel-summed log-likelihoods α = −1 ... −0.03 let one frame take a minibatch's weight and the
+    #: VAE collapse (``benchmarks/results/imagination/alpha``, docs/imagination.md)
+    alpha: float = -0.01
     #: number M >= 1 of importance samples of the log p(x) estimate L̃ [1]
     n_importance_samples: int = 1
     #: Adam learning rate of the VAE [1e-3]
@@ -173,9 +175,9 @@ class RepresentationConfig:
     @classmethod
     def paper(cls, **overrides: Any) -> RepresentationConfig:
         """The paper's scale: 82 px, channels 32-64-128-256, dense 512-128 (VAE and weighter), β = 2,
-        50 epochs, weighter lr 2e-6 (Table 1)."""
+        50 epochs, weighter lr 2e-6, Skew-Fit α = −1 (Table 1)."""
         values: dict[str, Any] = {
-            "image_size": 82, "channels": (32, 64, 128, 256), "dense": (512, 128), "beta": 2.0, "n_epochs": 50,
+            "image_size": 82, "channels": (32, 64, 128, 256), "dense": (512, 128), "beta": 2.0, "n_epochs": 50, "alpha": -1.0,
             "weighter_channels": None, "weighter_dense": None, "weighter_lr": 2e-6, "ema_per_step": False,
             "align_latents": False, "standardize_latents": False,
         }
