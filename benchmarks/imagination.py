@@ -272,19 +272,20 @@ def sweep_key(variants: list[str]) -> str | None:
 
 
 def plot_sweep(results: list[dict[str, Any]], variants: list[str], key: str, out: Path) -> None:
-    """Each metric (mean and 95 % CI over seeds) against the swept setting."""
+    """Each metric against the swept setting: every seed as a dot, the mean over seeds as a line."""
     from matplotlib.figure import Figure
 
     from sb3_drag.plots import save_figure
 
-    values = [parse_variant(v)[1][key] for v in variants]
+    values = np.abs([parse_variant(v)[1][key] for v in variants])
     fig = Figure(figsize=(3.2 * len(METRICS), 3.0), layout="constrained")
     for ax, metric in zip(fig.subplots(1, len(METRICS)), METRICS):
-        intervals = np.array([t_interval([r[metric] for r in results if r["variant"] == v]) for v in variants])
-        ax.errorbar(np.abs(values), intervals[:, 0], yerr=[intervals[:, 0] - intervals[:, 1], intervals[:, 2] - intervals[:, 0]],
-                    marker="o", capsize=3)
+        per_seed = [[r[metric] for r in results if r["variant"] == v] for v in variants]
+        for value, points in zip(values, per_seed):
+            ax.scatter([value] * len(points), points, s=12, c="tab:blue", alpha=0.6)
+        ax.plot(values, [np.mean(points) for points in per_seed], c="tab:blue")
         ax.set_xscale("log")
-        ax.set_xlabel(f"|{key}|" if min(values) < 0 else key)
+        ax.set_xlabel(f"|{key}|" if key == "alpha" else key)
         ax.set_title(metric, fontsize=9)
     save_figure(fig, out, f"sweep_{key}")
 
