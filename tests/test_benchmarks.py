@@ -82,7 +82,7 @@ def test_imagination_skews_and_measures() -> None:
             imagination.representation_config("sb3_drag/PixelMaze1-v0", variant)
 
 
-#: seeds of the mechanism test (``benchmarks/imagination.py``'s defaults: about 15 min on one core)
+#: seeds of the mechanism test (``benchmarks/imagination.py``'s defaults: 20.5 min in one process beside another)
 MECHANISM_SEEDS = (0, 1, 2)
 #: DRAG's decoded prior puts at least this much more of its mass on rare cells than RIG's, per seed
 #: (measured: 0.043-0.081, benchmarks/results/imagination/maze1)
