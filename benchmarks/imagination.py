@@ -62,6 +62,8 @@ N_REFERENCE = 4000
 REFERENCE_SEED = 12345
 #: the metrics of one job, in table order
 METRICS = ("rare_share_encoder", "rare_share_decoder", "entropy_encoder", "entropy_decoder", "decoded_agent", "trustworthiness", "ess")
+#: the metrics the report also gives seed by seed (the issue's criteria hold per seed)
+PER_SEED = ("rare_share_decoder", "trustworthiness", "ess")
 #: a decoded frame shows an agent when some pixel is at least this red (R − max(G, B), of 255)
 MIN_REDNESS = 64
 
@@ -227,6 +229,13 @@ def summarise(results: list[dict[str, Any]], variants: list[str]) -> str:
             mean, low, high = t_interval([r[key] for r in rows])
             cells.append(f"{mean:.3f} [{low:.3f}, {high:.3f}]")
         lines.append(f"| {variant} | {len(rows)} | " + " | ".join(cells) + f" | {np.mean([r['seconds'] for r in rows]):.0f} |")
+    seeds = sorted({r["seed"] for r in results})
+    lines += ["", "Per seed (" + ", ".join(f"seed {s}" for s in seeds) + "):", "",
+              "| variant | " + " | ".join(PER_SEED) + " |", "|---|" + "---|" * len(PER_SEED)]
+    for variant in variants:
+        by_seed = {r["seed"]: r for r in results if r["variant"] == variant}
+        cells = [" / ".join(f"{by_seed[s][key]:.3f}" if s in by_seed else "-" for s in seeds) for key in PER_SEED]
+        lines.append(f"| {variant} | " + " | ".join(cells) + " |")
     first = results[0]
     lines.append("")
     lines.append(
@@ -317,6 +326,7 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
         for seed in args.seeds
         for variant in args.variants
     ]
+    jobs.sort(key=lambda job: parse_variant(job.variant)[0] != "drag")  # the longest (a weighter too) first
     start = time.perf_counter()
     with ProcessPoolExecutor(args.jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
         results = list(pool.map(run_job, jobs))

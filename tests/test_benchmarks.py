@@ -82,6 +82,17 @@ def test_imagination_skews_and_measures() -> None:
             imagination.representation_config("sb3_drag/PixelMaze1-v0", variant)
 
 
+def test_imagination_report_gives_each_seed() -> None:
+    imagination = load_benchmark("imagination")
+    metrics = {key: 0.5 for key in imagination.METRICS}
+    common = dict(rare_cells=17, pool_share=[0.5, 0.5], rare=0.01, rare_area=0.68, seconds=1.0)
+    results = [{**common, **metrics, "variant": v, "seed": seed, "rare_share_decoder": value}
+               for v, seed, value in [("drag", 1, 0.133), ("drag", 0, 0.06), ("rig", 0, 0.017)]]
+    table = imagination.summarise(results, ["rig", "drag"])
+    assert "| drag | 2 | " in table and "0.097 [" in table  # mean of 0.06 and 0.133
+    assert "| drag | 0.060 / 0.133 | 0.500 / 0.500 |" in table and "| rig | 0.017 / - |" in table
+
+
 #: seeds of the mechanism test (``benchmarks/imagination.py``'s defaults: 20.5 min in one process beside another)
 MECHANISM_SEEDS = (0, 1, 2)
 #: DRAG's decoded prior puts at least this much more of its mass on rare cells than RIG's, per seed
