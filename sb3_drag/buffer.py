@@ -297,7 +297,8 @@ class DRAGBuffer(HerReplayBuffer):
         next_obs = {key: values[batch_indices, env_indices] for key, values in self.next_observations.items()}
         if new_goals is not None:
             obs["desired_goal"] = new_goals
-            next_obs["desired_goal"] = new_goals
+        # the target bootstraps on the transition's goal, also where the wrapper drew a new one
+        next_obs["desired_goal"] = obs["desired_goal"]
         latent_env = self._latent_env()
         # the reward of (s, a, s') for goal g depends on the *next* achieved goal
         rewards = latent_env.compute_reward(next_obs["achieved_goal"], obs["desired_goal"])

@@ -32,7 +32,7 @@ class LatentGoalWrapper(VecEnvWrapper):
     - ``"obs_frame"``: the uint8 frame of the observation the action was taken in;
     - ``"next_frame"``: the frame after the step (the terminal frame when the episode ends);
     - ``"is_success"``: **latent** success — whether ``z`` came within ``δ`` of ``z_g`` at any
-      step of the episode so far. Training goals are latent codes with no true state, so this
+      step of the episode so far (with ``new_goal_on_success``: of the current goal). Training goals are latent codes with no true state, so this
       is not the paper's success coverage (see ``CoverageEvalCallback``);
     - ``"latent_distance"``: ``||z' - z_g||``;
     - ``"terminal_observation"`` (on episode end): the latent Dict observation of the last frame.
@@ -53,6 +53,9 @@ class LatentGoalWrapper(VecEnvWrapper):
     :param distance_threshold: latent success threshold δ (paper precursor: 0.15)
     :param reward_type: ``"sparse"`` (paper) or ``"dense"``
     :param terminate_on_success: end the episode at the first latent success
+    :param new_goal_on_success: draw a new goal from the goal strategy, from the state where the
+        agent is, whenever it reaches its goal, so that it goes on exploring instead of holding
+        still for the rest of the episode (not in the paper; excludes ``terminate_on_success``)
     :param seed: seed of the goal-sampling random generator
     """
 
@@ -64,6 +67,7 @@ class LatentGoalWrapper(VecEnvWrapper):
         distance_threshold: float = 0.15,
         reward_type: str = "sparse",
         terminate_on_success: bool = False,
+        new_goal_on_success: bool = False,
         seed: int | None = None,
     ) -> None:
         if not isinstance(venv, VecEnv):
@@ -85,6 +89,10 @@ class LatentGoalWrapper(VecEnvWrapper):
             )
         if reward_type not in REWARD_TYPES:
             raise ValueError(f"reward_type must be one of {REWARD_TYPES}, got {reward_type!r}")
+        if terminate_on_success and new_goal_on_success:
+            raise ValueError(
+                "terminate_on_success and new_goal_on_success both act on a latent success; set one of them"
+            )
         if not distance_threshold > 0:
             raise ValueError(f"distance_threshold must be > 0, got {distance_threshold}")
         d = representation.latent_dim
@@ -95,6 +103,7 @@ class LatentGoalWrapper(VecEnvWrapper):
         self.distance_threshold = float(distance_threshold)
         self.reward_type = reward_type
         self.terminate_on_success = terminate_on_success
+        self.new_goal_on_success = new_goal_on_success
         self.rng = np.random.default_rng(seed)
         self.goal_strategy = goal_strategy if goal_strategy is not None else PriorGoalStrategy()
         self.goal_strategy.setup(d, self.rng)
@@ -172,12 +181,15 @@ class LatentGoalWrapper(VecEnvWrapper):
                     "desired_goal": self._goals[i].copy(),
                 }
                 self.goal_strategy.observe_episode(self._start_latents[i], self._goals[i], bool(self._reached[i]))
+        renewed = np.flatnonzero(self._reached & ~dones) if self.new_goal_on_success else ended[:0]
+        for i in renewed:
+            self.goal_strategy.observe_episode(self._start_latents[i], self._goals[i], True)
 
         self._frames = frames
         self._latents = next_latents.copy()
-        if len(ended):
-            self._latents[ended] = reset_latents
-            self._start_episodes(ended)
+        self._latents[ended] = reset_latents
+        if len(ended) or len(renewed):  # a renewed goal starts from the frame the agent is in
+            self._start_episodes(np.union1d(ended, renewed))
         self.num_steps += self.num_envs
         self.goal_stats = self.goal_strategy.on_step(self.num_steps) or self.goal_stats
         return self._observation(), rewards, dones, infos

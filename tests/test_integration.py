@@ -126,6 +126,29 @@ def test_success_termination_recomputes_dones() -> None:
     np.testing.assert_array_equal(batch.dones.numpy().ravel(), success.astype(np.float32))
 
 
+def test_new_goal_on_success_draws_a_goal_from_where_the_agent_is() -> None:
+    """With δ huge every step succeeds: each step draws a new goal, the episode goes on, and the
+    buffer's targets bootstrap on the goal the transition was taken for."""
+    rep, env, model = make_agent("rig", n_envs=2, new_goal_on_success=True, distance_threshold=1e6)
+    obs = env.reset()
+    goals = [obs["desired_goal"]]
+    for _ in range(3):
+        obs, rewards, dones, infos = env.step(np.zeros((2, 2), np.float32))
+        goals.append(obs["desired_goal"])
+        assert not dones.any() and rewards.tolist() == [1.0, 1.0] and all(info["is_success"] for info in infos)
+        np.testing.assert_allclose(env._start_latents, obs["observation"])
+    assert all(not np.isclose(a, b).any() for a, b in zip(goals, goals[1:]))
+    model.learn(300)
+    batch = model.replay_buffer.sample(256)
+    np.testing.assert_array_equal(batch.next_observations["desired_goal"].numpy(), batch.observations["desired_goal"].numpy())
+
+
+def test_new_goal_on_success_excludes_termination() -> None:
+    venv = make_vec_env(ENV_ID, n_envs=1, env_kwargs={"image_size": SIZE})
+    with pytest.raises(ValueError, match="set one of them"):
+        LatentGoalWrapper(venv, Representation(**TINY_REP), terminate_on_success=True, new_goal_on_success=True)
+
+
 @pytest.mark.parametrize("n_envs", [1, 2])
 @pytest.mark.parametrize("algo", [SAC, TD3, DDPG, DQN], ids=lambda a: a.__name__)
 @pytest.mark.parametrize("image_obs_space", [False, True], ids=["state", "image"])

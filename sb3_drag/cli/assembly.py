@@ -184,6 +184,7 @@ def build_envs(
             distance_threshold=reward.distance_threshold,
             reward_type=reward.reward_type,
             terminate_on_success=reward.terminate_on_success,
+            new_goal_on_success=reward.new_goal_on_success,
             seed=seed,
         )
     with warnings.catch_warnings():  # make_vec_env's per-env Monitor is expected under the VecMonitor

@@ -54,11 +54,13 @@ class LatentRewardConfig:
     :param distance_threshold: latent δ (the paper's code uses 0.15)
     :param reward_type: ``"sparse"`` (0 / -1) or what the wrapper accepts
     :param terminate_on_success: end the episode at the first latent success
+    :param new_goal_on_success: draw a new goal at each latent success (docs/agent-learning.md)
     """
 
     distance_threshold: float = 0.15
     reward_type: str = "sparse"
     terminate_on_success: bool = False
+    new_goal_on_success: bool = False
 
 
 @dataclass
