@@ -9,12 +9,12 @@ eval_freq: 10000
 gym_packages: []
 hyperparams:
   representation.beta: 2.0
-log_folder: /tmp/runs/beta2_s1
+log_folder: /tmp/runs/beta2_100k_s1
 log_interval: -1
 method: drag
 n_envs: 1
 n_eval_envs: 50
-n_timesteps: 40000
+n_timesteps: 100000
 num_threads: 1
 phase_threads: -1
 progress: false

@@ -19,7 +19,7 @@ latent_reward:
 learning_rate: 0.001
 learning_starts: 2500
 n_envs: 1
-n_timesteps: 40000
+n_timesteps: 100000
 noise_std: 0.1
 noise_type: normal
 policy: sb3_drag.policies.ExplorationPolicy
