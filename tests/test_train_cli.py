@@ -119,7 +119,8 @@ def test_shipped_configs_load_for_every_method(algo: str, method: str) -> None:
         first = 5000 if algo == "tqc" else None  # the paper's first phase; the cpu scale's comes at learning_starts
         assert config.representation_schedule == RepresentationSchedule(every=5000, until=300_000, every_after=10_000, first=first)
         assert rep.align_latents == rep.standardize_latents == (algo != "tqc")  # cpu-scale fixes, off at the paper scale
-        assert (rep.beta, rep.tau, rep.n_importance_samples, rep.train_size, rep.batch_size) == (2.0, 0.05, 1, 1000, 100)
+        beta = 2.0 if algo == "tqc" else 0.7  # the paper's β at 82 px; scaled to the pixel count at 48 px
+        assert (rep.beta, rep.tau, rep.n_importance_samples, rep.train_size, rep.batch_size) == (beta, 0.05, 1, 1000, 100)
         if method == "drag":
             # the paper's 2e-6 at the paper scale; the cpu scale has ~200x fewer weighter steps
             assert (rep.lam, rep.weighter_lr) == (100.0, 2e-6 if algo == "tqc" else 1e-4)

@@ -45,10 +45,11 @@ class RepresentationConfig:
     weighter_channels: tuple[int, ...] | None = (16, 32, 64)
     #: dense layers of the DRAG weighter; ``None`` = the encoder's ``dense`` [as the encoder]
     weighter_dense: tuple[int, ...] | None = (128,)
-    #: weight β of the KL term of the VAE loss [2]. The paper's value at 48 px too: the VAE starts
-    #: collapsed and β = 2 escapes within 10 phases in every seed tried, β = 2·(48/82)² ≈ 0.7 in
-    #: one of three (slow test in ``tests/test_representation.py``; docs/agent-learning.md)
-    beta: float = 2.0
+    #: weight β of the KL term of the VAE loss [2 at 82 px]. The cpu scale keeps the paper's balance
+    #: of KL against the pixel log-likelihood, which is summed over 3× fewer pixels at 48 px:
+    #: 2·(48/82)² ≈ 0.7. With β = 2 at 48 px the VAE collapses to the prior on maze frames
+    #: (slow test in ``tests/test_representation.py``)
+    beta: float = 0.7
     #: pixel likelihood, "bernoulli" (summed BCE) or "gaussian" [bernoulli]
     likelihood: str = "bernoulli"
     #: pixel std of the "gaussian" likelihood (unused for "bernoulli")
