@@ -355,28 +355,3 @@ def test_load_state_dict_rejects_another_config() -> None:
     state = Representation(method="rig", seed=0, **SMALL).state_dict()
     with pytest.raises(ValueError, match=r"different config .*'method': \('rig', 'drag'\)"):
         Representation(method="drag", seed=0, **SMALL).load_state_dict(state)
-
-
-@pytest.mark.slow
-def test_cpu_scale_beta_escapes_the_collapse_the_paper_beta_hits_at_48px() -> None:
-    """10 cpu-scale RIG phases on uniformly drawn PixelMaze1 frames at 48 px.
-
-    The paper's β = 2 (for 82 px) leaves the VAE at the posterior-collapse minimum (KL < 1 nat,
-    latents that do not separate the cells); the cpu scale's β = 2·(48/82)² learns the layout.
-    """
-    import gymnasium as gym
-
-    from sb3_drag.metrics import trustworthiness
-
-    maze = gym.make("sb3_drag/PixelMaze1-v0", image_size=48).unwrapped
-    states = maze.sample_valid_states(5000, 0)
-    frames = maze.render_states(states)
-    results = {}
-    for beta in (2.0, RepresentationConfig().beta):
-        rep = Representation(method="rig", beta=beta, seed=0)
-        draw = np.random.default_rng(0)
-        kl = [rep.train_phase(lambda n: frames[draw.integers(0, len(frames), n)])["kl"] for _ in range(10)][-1]
-        results[beta] = (kl, trustworthiness(states[:1000], rep.encode(frames[:1000])))
-    (kl_paper, trust_paper), (kl_cpu, trust_cpu) = results.values()
-    assert kl_paper < 1.0 and trust_paper < 0.85, results
-    assert kl_cpu > 5.0 and trust_cpu > 0.9, results

@@ -43,7 +43,7 @@ default: &default
     dense: [256]                 # paper: [512, 128]
     weighter_channels: [16, 32, 64]  # DRAG's weighter; paper: as the encoder (null = the encoder's)
     weighter_dense: [128]
-    beta: 0.7                    # paper: 2 at 82 px; 2*(48/82)^2 keeps its KL/likelihood balance (2 collapses at 48 px)
+    beta: 0.7                    # paper: 2 at 82 px; 2*(48/82)^2 keeps its KL/likelihood balance (2 can collapse online)
     likelihood: bernoulli
     n_importance_samples: 1      # M
     vae_lr: 1.0e-3

@@ -47,8 +47,8 @@ class RepresentationConfig:
     weighter_dense: tuple[int, ...] | None = (128,)
     #: weight β of the KL term of the VAE loss [2 at 82 px]. The cpu scale keeps the paper's balance
     #: of KL against the pixel log-likelihood, which is summed over 3× fewer pixels at 48 px:
-    #: 2·(48/82)² ≈ 0.7. With β = 2 at 48 px the VAE collapses to the prior on maze frames
-    #: (slow test in ``tests/test_representation.py``)
+    #: 2·(48/82)² ≈ 0.7. With β = 2 at 48 px the online VAE can collapse to the prior (RIG seed 0:
+    #: KL < 0.01 nats for a whole run; slow test in ``tests/test_agent_learning.py``)
     beta: float = 0.7
     #: pixel likelihood, "bernoulli" (summed BCE) or "gaussian" [bernoulli]
     likelihood: str = "bernoulli"
