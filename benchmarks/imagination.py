@@ -51,7 +51,7 @@ from scipy import stats
 
 import sb3_drag  # noqa: F401  (registers the envs)
 from sb3_drag import Representation, RepresentationConfig
-from sb3_drag.cli.config import ConfigOverrides, default_conf_file, load_experiment_config
+from sb3_drag.config import default_conf_file, load_experiment_config
 from sb3_drag.envs.maze import MazeCanvas, PixelMazeEnv
 from sb3_drag.metrics import trustworthiness
 
@@ -101,7 +101,7 @@ def parse_variant(variant: str) -> tuple[str, dict[str, Any]]:
 def representation_config(env_id: str, variant: str) -> RepresentationConfig:
     """The representation settings train.py uses for this method (``zoo_configs/td3.yml``), with the overrides."""
     method, overrides = parse_variant(variant)
-    config = load_experiment_config(default_conf_file("td3"), env_id, "td3", method, ConfigOverrides()).representation
+    config = load_experiment_config(default_conf_file("td3"), env_id, "td3", method).representation
     try:
         return replace(config, **overrides)
     except (TypeError, ValueError) as e:

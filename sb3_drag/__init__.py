@@ -20,7 +20,7 @@ _LAZY = {
     "LatentGoalWrapper": "sb3_drag.wrappers",
     "RepresentationCallback": "sb3_drag.callbacks",
     "CoverageEvalCallback": "sb3_drag.callbacks",
-    "RepresentationSchedule": "sb3_drag.callbacks",
+    "RepresentationSchedule": "sb3_drag.schedule",
     "AgentDiagnosticsCallback": "sb3_drag.diagnostics",
 }
 

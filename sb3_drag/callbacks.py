@@ -6,7 +6,7 @@ import copy
 import os
 import tempfile
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict
 from typing import Any
 
 import numpy as np
@@ -16,6 +16,7 @@ from stable_baselines3.common.vec_env import VecEnv
 from sb3_drag import metrics
 from sb3_drag.buffer import DRAGBuffer
 from sb3_drag.representation import PhaseInterrupted, Representation
+from sb3_drag.schedule import RepresentationSchedule
 from sb3_drag.threads import torch_threads
 from sb3_drag.wrappers import LatentGoalWrapper
 
@@ -23,49 +24,6 @@ from sb3_drag.wrappers import LatentGoalWrapper
 TRUSTWORTHINESS_NEIGHBORS = 5
 #: evaluation start seeds are kept apart from the goal-set seed
 START_SEED_OFFSET = 1_000_000
-
-
-@dataclass(frozen=True)
-class RepresentationSchedule:
-    """When representation phases run, in agent steps (all envs counted).
-
-    Paper (App. A.2.1): every 5k steps for the first 300k, then every 10k.
-
-    :param every: interval until ``until``
-    :param until: step after which ``every_after`` applies
-    :param every_after: interval after ``until``
-    :param first: step of the first phase; ``None``: the model's ``learning_starts`` (so that
-        its first gradient update sees an encoder trained on the warm-up frames), or ``every``
-        without warm-up steps
-    """
-
-    every: int = 5_000
-    until: int = 300_000
-    every_after: int = 10_000
-    first: int | None = None
-
-    def __post_init__(self) -> None:
-        for name in ("every", "every_after"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"RepresentationSchedule.{name} must be >= 1, got {getattr(self, name)}")
-        if self.first is not None and self.first < 1:
-            raise ValueError(f"RepresentationSchedule.first must be >= 1, got {self.first}")
-
-    def resolved(self, learning_starts: int) -> RepresentationSchedule:
-        """This schedule with ``first = None`` made explicit for a model with ``learning_starts``."""
-        if self.first is not None or learning_starts <= 0:
-            return self
-        return replace(self, first=int(learning_starts))
-
-    def next_after(self, step: int) -> int:
-        """The first phase step strictly after ``step``."""
-        first = self.first if self.first is not None else self.every
-        if step < first:
-            return first
-        last_early = first + max(0, (self.until - first) // self.every) * self.every
-        if step < last_early:
-            return first + ((step - first) // self.every + 1) * self.every
-        return last_early + ((step - last_early) // self.every_after + 1) * self.every_after
 
 
 class RepresentationCallback(BaseCallback):
@@ -261,6 +219,8 @@ class CoverageEvalCallback(BaseCallback):
         super().__init__(verbose)
         if n_goals < 1:
             raise ValueError(f"n_goals must be >= 1, got {n_goals}")
+        if first_eval is not None and first_eval < 1:
+            raise ValueError(f"first_eval must be >= 1 or None, got {first_eval}")
         if isinstance(eval_env, LatentGoalWrapper) or tuple(eval_env.observation_space.shape or ()) != tuple(
             representation.image_shape
         ):

@@ -114,9 +114,9 @@ def test_rig_accepts_infinite_lam() -> None:
 
 
 def test_from_dict_rejects_unknown_keys_with_a_suggestion() -> None:
-    with pytest.raises(ValueError, match="unknown representation setting 'lamda'. Did you mean 'lam'"):
+    with pytest.raises(ValueError, match="unknown representation setting .lamda.; did you mean .lam."):
         RepresentationConfig.from_dict({"lamda": 10.0})
-    with pytest.raises(ValueError, match="Did you mean 'n_epochs'"):
+    with pytest.raises(ValueError, match="did you mean .n_epochs."):
         Representation(n_epoch=3)
 
 

@@ -22,8 +22,8 @@ import yaml
 
 from sb3_drag.cli.arguments import parse_args
 from sb3_drag.cli.checkpoint import latest_checkpoint_step
-from sb3_drag.cli.config import ZOO_CONFIGS
-from sb3_drag.cli.values import parse_value
+from sb3_drag.config import ZOO_CONFIGS
+from sb3_drag.yml import parse_value
 from sb3_drag.sweep import TrialError, TrialState, load_sweep, parse_sweep, run_trial, trial_state
 from sb3_drag.sweep.main import main as sweep_main
 from sb3_drag.sweep.ray_tune import require_ray
@@ -146,7 +146,7 @@ def test_invalid_sweep_files_are_rejected(entries: dict[str, Any], match: str) -
     ("entries", "match"),
     [
         ({"methods": ["drag"], "grid": {"representation.lam": [10, float("inf")]}}, r"variant 'drag_lam.inf'.*lam=inf.*method='rig'"),
-        ({"methods": ["drag"], "hyperparams": {"representation.lamda": 10}}, r"-params representation.lamda:10\).*Did you mean 'lam'"),
+        ({"methods": ["drag"], "hyperparams": {"representation.lamda": 10}}, r"-params representation.lamda:10\).*did you mean 'lam'"),
         ({"methods": ["rig"], "envs": ["sb3_drag/PixelMaze9-v0"]}, "unknown env id 'sb3_drag/PixelMaze9-v0'"),
     ],
 )

@@ -26,12 +26,13 @@ from stable_baselines3.common.logger import CSVOutputFormat
 from stable_baselines3.common.monitor import load_results
 
 from sb3_drag import CoverageEvalCallback, DRAGBuffer, Representation, RepresentationSchedule
+from sb3_drag.checks import UsageError
 from sb3_drag.cli import main
+from sb3_drag.cli.arguments import parse_args
 from sb3_drag.cli.checkpoint import read_checkpoint, verify_checkpoint
-from sb3_drag.cli.config import ConfigOverrides, load_experiment_config, resolve_section
-from sb3_drag.cli.errors import UsageError
 from sb3_drag.cli.logs import ProgressCSVOutputFormat
-from sb3_drag.cli.values import parse_key_values, parse_value
+from sb3_drag.config import load_experiment_config, resolve_section
+from sb3_drag.yml import parse_key_values, parse_value
 
 REPO = Path(__file__).resolve().parents[1]
 TRAIN = REPO / "train.py"
@@ -113,9 +114,9 @@ def test_shipped_configs_load_for_every_method(algo: str, method: str) -> None:
         config = load_experiment_config(REPO / "zoo_configs" / f"{algo}.yml", env_id, algo, method)
         rep = config.representation
         assert rep.method == method and rep.latent_dim == latent_dim
-        assert config.env_kwargs["image_size"] == rep.image_size
+        assert "image_size" not in config.env_kwargs and config.pixel_env_kwargs["image_size"] == rep.image_size
         assert config.replay_buffer_class == "sb3_drag.DRAGBuffer"
-        assert config.latent_reward.distance_threshold == 0.15 and config.goal_strategy == "prior"
+        assert config.latent_reward["distance_threshold"] == 0.15 and config.goal_strategy == "prior"
         first = 5000 if algo == "tqc" else None  # the paper's first phase; the cpu scale's comes at learning_starts
         assert config.representation_schedule == RepresentationSchedule(every=5000, until=300_000, every_after=10_000, first=first)
         assert rep.align_latents == rep.standardize_latents == (algo != "tqc")  # cpu-scale fixes, off at the paper scale
@@ -150,14 +151,14 @@ def test_method_block_then_params_then_flags_override_the_section() -> None:
         "representation": {"image_size": 48, "lam": 1.0},
         "methods": {"drag": {"representation": {"lam": 50.0}}, "rig": {"batch_size": 7}},
     }
-    resolved = resolve_section(section, "drag", ConfigOverrides())
+    resolved = resolve_section(section, "drag")
     assert resolved["representation"] == {"image_size": 48, "lam": 50.0, "method": "drag"} and "methods" not in resolved
     assert "batch_size" not in resolved
-    overrides = ConfigOverrides(hyperparams={"representation.lam": 3.0}, n_timesteps=99, env_kwargs={"image_size": 48})
-    resolved = resolve_section(section, "drag", overrides)
-    assert resolved["representation"]["lam"] == 3.0 and resolved["n_timesteps"] == 99
-    assert resolved["env_kwargs"] == {"image_size": 48}
-    assert resolve_section(section, "rig", ConfigOverrides())["batch_size"] == 7
+    args = parse_args(["-params", "representation.lam:3.0", "n_timesteps:5", "-n", "99", "--env-kwargs", "image_size:48", "--eval-episodes", "7"])
+    resolved = resolve_section(section, "drag", args.overrides())
+    assert resolved["representation"]["lam"] == 3.0 and resolved["n_timesteps"] == 99  # the flag after -params
+    assert resolved["env_kwargs"] == {"image_size": 48} and resolved["evaluation"] == {"n_goals": 7}
+    assert resolve_section(section, "rig")["batch_size"] == 7
 
 
 def test_progress_csv_resume_keeps_the_rows_before_the_checkpoint(tmp_path: Path) -> None:
@@ -266,7 +267,7 @@ BAD_INPUTS = [
     ("unknown_method", ["--method", "drog"], "did you mean 'drag'"),
     ("unknown_env", ["--env", "sb3_drag/PixelMaze7-v0"], "unknown env id"),
     ("unknown_yml_key", ["-params", "learning_rat:0.01"], "did you mean 'learning_rate'"),
-    ("unknown_representation_key", ["-params", "representation.lamda:3"], "Did you mean 'lam'"),
+    ("unknown_representation_key", ["-params", "representation.lamda:3"], "did you mean 'lam'"),
     ("malformed_params", ["-params", "policy_kwargs:{net_arch: [64"], "malformed value"),
     ("params_without_colon", ["-params", "batch_size"], "malformed item"),
     ("missing_config_file", ["-conf", "nowhere.yml"], "no such file"),
@@ -275,7 +276,7 @@ BAD_INPUTS = [
     ("vae_image_size", ["--env-kwargs", "image_size:16", "-params", "representation.image_size:16"], "too small"),
     ("env_and_vae_sizes_differ", ["--env-kwargs", "image_size:64"], "image_size is 64 but representation.image_size is 48"),
     ("lam_not_positive", ["-params", "representation.lam:0"], "lam (λ) must be > 0"),
-    ("wrong_type", ["-params", "batch_size:many"], "batch_size: expected int"),
+    ("wrong_type", ["-params", "batch_size:many"], "batch_size must be an integer, got 'many'"),
     ("out_of_range", ["-params", "gamma:1.5"], "gamma must be in [0, 1]"),
     ("infinite_learning_rate", ["-params", "learning_rate:.inf"], "'learning_rate' is inf: every number in the config must be finite"),
     ("nan_representation_value", ["-params", "representation.alpha:.nan"], "'representation.alpha' is nan"),

@@ -26,62 +26,15 @@ default: &default
   policy_kwargs:
     net_arch: [256, 256]
     activation_fn: torch.nn.ReLU
-  # --- replay buffer: one frame per transition, HER "future" with 4 relabelled goals (= 0.8)
-  replay_buffer_class: sb3_drag.DRAGBuffer
-  replay_buffer_kwargs:
-    n_sampled_goal: 4
-    goal_selection_strategy: future
-    prior_goal_fraction: 0.0
-  # --- env: the frames must have the representation's image size
-  env_kwargs:
-    image_size: 48
-  # --- representation (sb3_drag.RepresentationConfig; paper values in docs/command-line.md)
-  representation: &representation
-    image_size: 48
-    latent_dim: 2                # paper Table 1: 2 for the mazes
-    channels: [32, 64, 128]      # paper: [32, 64, 128, 256] at 82 px; 16-32-64 collapses to the prior at 48 px
-    dense: [256]                 # paper: [512, 128]
-    weighter_channels: [16, 32, 64]  # DRAG's weighter; paper: as the encoder (null = the encoder's)
-    weighter_dense: [128]
-    beta: 0.7                    # paper: 2 at 82 px; 2*(48/82)^2 keeps its KL/likelihood balance (2 collapses at 48 px)
-    likelihood: bernoulli
-    n_importance_samples: 1      # M
-    vae_lr: 1.0e-3
-    tau: 0.05                    # EMA of the delayed encoder, Eq. (6)
-    ema_per_step: true           # Alg. 1 l. 16; per phase (paper scale) lags ~20 phases, more than a cpu run has
-    train_size: 1000             # N frames per epoch
-    batch_size: 100              # n
-    n_epochs: 10                 # paper: 50
-    training_precision: auto     # bfloat16 phases where the CPU/GPU has it natively, else float32
-  representation_schedule:       # paper App. A.2.1: every 5k steps up to 300k, then every 10k
-    every: 5000
-    until: 300000
-    every_after: 10000
-  # --- training goals: z_g ~ N(0, I) (paper §4.1); mega, lge, goid, svgg in §4.2
-  goal_strategy: prior
-  goal_strategy_kwargs: {}
-  latent_reward:
-    distance_threshold: 0.15     # latent δ of the paper's code
-    reward_type: sparse
-    terminate_on_success: false
+  # --- sb3_drag settings: only what differs from the defaults of the classes they configure
+  # (DRAGBuffer: HER "future" with 4 relabelled goals; RepresentationConfig: the cpu-scale beta-VAE
+  # and DRAG/Skew-Fit settings, docs/command-line.md; RepresentationSchedule: the paper's; the latent
+  # reward: LatentGoalWrapper's; evaluation: CoverageEvalCallback's). The frames' size is representation.image_size.
   evaluation:                    # success coverage on a fixed set of valid goal states (paper §4)
-    n_goals: 1000
-    eval_freq: 10000
-    goal_seed: 0
     n_eval_envs: 50
     first_eval: 5000             # one early number; then rl-zoo's grid 10k, 20k, ...
-  methods:
-    rig: {}
-    skewfit:
-      representation:
-        alpha: -0.01             # = -1/λ; paper: -1, which collapses the VAE here (docs/imagination.md)
-    drag:
-      representation:
-        lam: 100.0               # paper App. D.3.1 (λ for log-likelihoods summed over pixels)
-        weighter_lr: 1.0e-4      # paper 2e-6 over ~200x more weighter steps (4M steps, 50 epochs); see docs
 
 sb3_drag/PixelReachHardWalls-v0:
   <<: *default
   representation:
-    <<: *representation
     latent_dim: 3                # paper Table 1: 3 for the arm

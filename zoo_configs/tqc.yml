@@ -31,57 +31,32 @@ default: &default
     activation_fn: torch.nn.ReLU
     n_critics: 5                 # XPAG TQC default (the paper's code)
     n_quantiles: 25
-  replay_buffer_class: sb3_drag.DRAGBuffer
-  replay_buffer_kwargs:
-    n_sampled_goal: 4            # HER "future" with probability 0.8 (the paper's code)
-    goal_selection_strategy: future
-    prior_goal_fraction: 0.0
-  env_kwargs:
-    image_size: 82
+  # --- sb3_drag settings: only what differs from the defaults of the classes they configure (the
+  # cpu scale, docs/command-line.md). The frames' size is representation.image_size.
   # --- representation (paper Table 1, App. A.2)
   representation: &representation
     image_size: 82
-    latent_dim: 2                # 2 for the mazes, 3 for the arm
     channels: [32, 64, 128, 256]
     dense: [512, 128]
     weighter_channels: null      # DRAG's weighter: the encoder's architecture (Table 1)
     weighter_dense: null
     beta: 2.0
-    likelihood: bernoulli
-    n_importance_samples: 1      # M = 1 in all main experiments
-    vae_lr: 1.0e-3
-    tau: 0.05                    # Eq. (6); App. A.2.2: once per phase
-    ema_per_step: false
+    ema_per_step: false          # Eq. (6); App. A.2.2: once per phase
     align_latents: false         # cpu-scale fixes (docs/agent-learning.md), not in the paper
     standardize_latents: false
-    train_size: 1000             # N
-    batch_size: 100              # n
     n_epochs: 50
   representation_schedule:       # every 5k agent steps up to 300k, then every 10k
     first: 5000                  # the paper's first phase (the cpu scale starts at learning_starts)
-    every: 5000
-    until: 300000
-    every_after: 10000
-  goal_strategy: prior           # z_g ~ N(0, I); §4.2 strategies: mega, lge, goid, svgg (Table 3 defaults)
-  goal_strategy_kwargs: {}
-  latent_reward:
-    distance_threshold: 0.15
-    reward_type: sparse
-    terminate_on_success: false
   evaluation:
-    n_goals: 1000
     eval_freq: 5000              # the paper's code evaluates every 5k steps
-    goal_seed: 0
     n_eval_envs: 100
   methods:
-    rig: {}
     skewfit:
       representation:
         alpha: -1.0
     drag:
       representation:
-        lam: 100.0               # App. D.3.1; Table 1 prints 0.01 = 1/λ (paper-notes §3.3)
-        weighter_lr: 2.0e-6
+        weighter_lr: 2.0e-6      # lam: 100, App. D.3.1; Table 1 prints 0.01 = 1/λ (paper-notes §3.3)
 
 sb3_drag/PixelReachHardWalls-v0:
   <<: *default

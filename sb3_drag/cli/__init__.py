@@ -1,6 +1,6 @@
 """The rl-zoo style command line of sb3_drag (``python train.py ...``).
 
-- :mod:`~sb3_drag.cli.arguments`: flags; :mod:`~sb3_drag.cli.config`: yml -> typed config;
+- :mod:`~sb3_drag.cli.arguments`: flags, as dotted overrides of the yml (:mod:`sb3_drag.config`);
 - :mod:`~sb3_drag.cli.assembly`: envs, representation, model and callbacks from the config;
 - :mod:`~sb3_drag.cli.run_folder`, :mod:`~sb3_drag.cli.logs`: the rl-zoo log layout;
 - :mod:`~sb3_drag.cli.checkpoint`, :mod:`~sb3_drag.cli.signals`: crash-safe checkpoints and resume;

@@ -7,12 +7,21 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any, NoReturn
 
-from sb3_drag.cli.errors import UsageError, check_choice
-from sb3_drag.cli.values import parse_key_values
+from sb3_drag.checks import UsageError, check_choice
+from sb3_drag.config import ALGO_CLASSES
+from sb3_drag.representation import METHODS
+from sb3_drag.yml import get_dotted, parse_key_values
 
-ALGOS = ("td3", "sac", "tqc")
-METHODS = ("rig", "skewfit", "drag")
+ALGOS = tuple(ALGO_CLASSES)
 DEFAULT_ENV = "sb3_drag/PixelMaze1-v0"
+#: flags that set a config key: the same dotted keys as ``-params`` (applied after it)
+FLAG_KEYS = {
+    "n_timesteps": "n_timesteps",
+    "n_envs": "n_envs",
+    "eval_freq": "evaluation.eval_freq",
+    "eval_episodes": "evaluation.n_goals",
+    "n_eval_envs": "evaluation.n_eval_envs",
+}
 
 
 @dataclass
@@ -81,6 +90,21 @@ class RunArgs:
         """(agent threads, phase threads) with the ``-1`` defaults resolved on this machine."""
         agent = self.num_threads if self.num_threads > 0 else 1
         return agent, self.phase_threads if self.phase_threads > 0 else agent
+
+    def overrides(self) -> dict[str, Any]:
+        """The command line's changes to the yml section as dotted keys: ``-params``, then the flags
+        of :data:`FLAG_KEYS`, then ``--env-kwargs``."""
+        flags = {key: getattr(self, flag) for flag, key in FLAG_KEYS.items() if getattr(self, flag) is not None}
+        return {**self.hyperparams, **flags, **{f"env_kwargs.{key}": value for key, value in self.env_kwargs.items()}}
+
+    def resolved(self, section: dict[str, Any], **changes: Any) -> RunArgs:
+        """A copy whose config flags hold the values of the resolved ``section`` (what ``args.yml`` records).
+
+        :param section: the resolved yml section (:meth:`ExperimentConfig.to_section`)
+        :param changes: further fields to set (``seed``, ``conf_file``)
+        """
+        flags = {flag: get_dotted(section, key) for flag, key in FLAG_KEYS.items()}
+        return dataclasses.replace(self, env_kwargs=dict(section["env_kwargs"]), **flags, **changes)
 
     def to_yaml_dict(self) -> dict[str, Any]:
         """Plain values for ``args.yml`` (``given`` left out)."""
@@ -178,8 +202,4 @@ def parse_args(argv: list[str] | None) -> RunArgs:
         value = getattr(args, flag)
         if value == 0 or value < -1:
             raise UsageError(f"--{flag.replace('_', '-')} must be -1 (the default) or >= 1, got {value}")
-    for flag in ("eval_episodes", "n_eval_envs"):
-        value = getattr(args, flag)
-        if value is not None and value < 1:
-            raise UsageError(f"--{flag.replace('_', '-')} must be >= 1, got {value}")
     return args

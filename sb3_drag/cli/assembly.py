@@ -23,11 +23,9 @@ from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 
 from sb3_drag.buffer import DRAGBuffer
 from sb3_drag.callbacks import CoverageEvalCallback, RepresentationCallback
-from sb3_drag.cli.config import ALGO_CLASSES, ExperimentConfig
-from sb3_drag.cli.errors import UsageError, did_you_mean, user_errors
+from sb3_drag.checks import UsageError, check_keys, did_you_mean, keyword_parameters, resolve_dotted, user_errors
 from sb3_drag.cli.logs import MONITOR_INFO_KEYWORDS
-from sb3_drag.cli.resolve import resolve_dotted
-from sb3_drag.cli.typed import check_keys, keyword_parameters
+from sb3_drag.config import ALGO_CLASSES, ExperimentConfig
 from sb3_drag.envs import get_pixel_env
 from sb3_drag.goals import make_goal_strategy
 from sb3_drag.representation import Representation
@@ -172,28 +170,17 @@ def build_envs(
     :param representation: the representation the wrapper encodes with
     :return: (latent env, its VecMonitor, evaluation env or ``None`` when evaluation is off)
     """
-    venv = make_pixel_venv(env_id, config.n_envs, seed, config.env_kwargs)
+    venv = make_pixel_venv(env_id, config.n_envs, seed, config.pixel_env_kwargs)
     with user_errors("goal_strategy"):
         strategy = make_goal_strategy(config.goal_strategy, **config.goal_strategy_kwargs)
-    reward = config.latent_reward
     with user_errors("latent_reward"):
-        latent_env = LatentGoalWrapper(
-            venv,
-            representation,
-            goal_strategy=strategy,
-            distance_threshold=reward.distance_threshold,
-            reward_type=reward.reward_type,
-            terminate_on_success=reward.terminate_on_success,
-            new_goal_on_success=reward.new_goal_on_success,
-            seed=seed,
-        )
+        latent_env = LatentGoalWrapper(venv, representation, goal_strategy=strategy, seed=seed, **config.latent_reward)
     with warnings.catch_warnings():  # make_vec_env's per-env Monitor is expected under the VecMonitor
         warnings.filterwarnings("ignore", message="The environment is already wrapped with a `Monitor`")
         monitor = VecMonitor(latent_env, info_keywords=MONITOR_INFO_KEYWORDS)
-    evaluation = config.evaluation
     eval_env = None
-    if evaluation.eval_freq > 0:
-        eval_env = make_pixel_venv(env_id, evaluation.n_eval_envs, seed + 10_000, config.env_kwargs)
+    if config.evaluation["eval_freq"] > 0:
+        eval_env = make_pixel_venv(env_id, config.evaluation["n_eval_envs"], seed + 10_000, config.pixel_env_kwargs)
     return latent_env, monitor, eval_env
 
 
@@ -295,19 +282,12 @@ def build_callbacks(
     )
     eval_callback = None
     if training.eval_env is not None:
-        evaluation = config.evaluation
+        evaluation = {key: value for key, value in config.evaluation.items() if key != "n_eval_envs"}
         with user_errors("evaluation"):
             eval_callback = CoverageEvalCallback(
-                training.eval_env,
-                training.representation,
-                n_goals=evaluation.n_goals,
-                eval_freq=evaluation.eval_freq,
-                goal_seed=evaluation.goal_seed,
-                first_eval=evaluation.first_eval,
-                log_path=str(run_dir),
-                best_model_save_path=str(run_dir),
-                verbose=verbose,
-            )
+                training.eval_env, training.representation, log_path=str(run_dir), best_model_save_path=str(run_dir),
+                verbose=verbose, **evaluation,
+            )  # fmt: skip
     return rep_callback, eval_callback
 
 

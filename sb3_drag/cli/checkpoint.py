@@ -32,13 +32,12 @@ import yaml
 from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_drag.callbacks import CoverageEvalCallback, RepresentationCallback
+from sb3_drag.checks import UsageError, resolve_dotted, user_errors
 from sb3_drag.cli.assembly import Training, build_envs
-from sb3_drag.cli.config import ALGO_CLASSES, ExperimentConfig
-from sb3_drag.cli.errors import UsageError, user_errors
 from sb3_drag.cli.logs import ProgressCSVOutputFormat, load_monitor_state, monitor_state
-from sb3_drag.cli.resolve import resolve_dotted
 from sb3_drag.cli.rng import capture_rng
 from sb3_drag.cli.run_folder import RunPaths, read_yaml, write_yaml
+from sb3_drag.config import ALGO_CLASSES, ExperimentConfig
 from sb3_drag.finite import NonFiniteError, describe, nonfinite_tensors
 from sb3_drag.representation import Representation
 

@@ -15,6 +15,7 @@ import numpy as np
 import torch
 
 from sb3_drag.callbacks import CoverageEvalCallback, RepresentationCallback
+from sb3_drag.checks import USAGE_EXIT_CODE, UsageError
 from sb3_drag.cli.arguments import RunArgs, parse_args
 from sb3_drag.cli.assembly import Training, build_callbacks, build_training, check_env_id, move_callbacks, resolve_device
 from sb3_drag.cli.checkpoint import (
@@ -29,15 +30,6 @@ from sb3_drag.cli.checkpoint import (
     write_checkpoint,
     write_final_files,
 )
-from sb3_drag.cli.config import (
-    ConfigOverrides,
-    ExperimentConfig,
-    build_experiment_config,
-    default_conf_file,
-    load_experiment_config,
-    select_section,
-)
-from sb3_drag.cli.errors import USAGE_EXIT_CODE, UsageError
 from sb3_drag.cli.logs import attach_monitor_file, build_logger
 from sb3_drag.cli.rng import restore_rng
 from sb3_drag.cli.run_folder import (
@@ -51,6 +43,7 @@ from sb3_drag.cli.run_folder import (
     write_yaml,
 )
 from sb3_drag.cli.signals import stop_on_signals
+from sb3_drag.config import ExperimentConfig, build_experiment_config, default_conf_file, load_experiment_config, select_section
 from sb3_drag.diagnostics import AgentDiagnosticsCallback
 from sb3_drag.finite import NonFiniteError
 from sb3_drag.threads import oversubscription_warning
@@ -90,30 +83,16 @@ def _import_gym_packages(modules: list[str]) -> None:
             raise UsageError(f"--gym-packages: cannot import {module!r}: {e}") from e
 
 
-def _resolved_args(args: RunArgs, config: ExperimentConfig, seed: int, conf_file: Path) -> RunArgs:
-    return dataclasses.replace(
-        args,
-        seed=seed,
-        conf_file=str(conf_file),
-        n_timesteps=config.n_timesteps,
-        n_envs=config.n_envs,
-        env_kwargs=dict(config.env_kwargs),
-        eval_freq=config.evaluation.eval_freq,
-        eval_episodes=config.evaluation.n_goals,
-        n_eval_envs=config.evaluation.n_eval_envs,
-    )
+def load_run_config(args: RunArgs) -> tuple[ExperimentConfig, Path]:
+    """The checked configuration of a new run, and its yml file (``--gym-packages`` imported, ``--env`` checked).
 
-
-def _overrides(args: RunArgs) -> ConfigOverrides:
-    return ConfigOverrides(
-        hyperparams=args.hyperparams,
-        n_timesteps=args.n_timesteps,
-        n_envs=args.n_envs,
-        env_kwargs=args.env_kwargs,
-        eval_freq=args.eval_freq,
-        n_goals=args.eval_episodes,
-        n_eval_envs=args.n_eval_envs,
-    )
+    :param args: the parsed command line
+    :raises UsageError: for any bad input in the flags or the yml
+    """
+    _import_gym_packages(args.gym_packages)
+    check_env_id(args.env)
+    conf_file = Path(args.conf_file) if args.conf_file is not None else default_conf_file(args.algo)
+    return load_experiment_config(conf_file, args.env, args.algo, args.method, args.overrides()), conf_file
 
 
 def plan_new_run(args: RunArgs) -> Plan:
@@ -122,10 +101,7 @@ def plan_new_run(args: RunArgs) -> Plan:
     :param args: the parsed command line
     :raises UsageError: for any bad input
     """
-    _import_gym_packages(args.gym_packages)
-    check_env_id(args.env)
-    conf_file = Path(args.conf_file) if args.conf_file is not None else default_conf_file(args.algo)
-    config = load_experiment_config(conf_file, args.env, args.algo, args.method, _overrides(args))
+    config, conf_file = load_run_config(args)
     check_writable(args.log_folder, "-f/--log-folder")
     if args.tensorboard_log:
         check_writable(args.tensorboard_log, "-tb/--tensorboard-log")
@@ -134,7 +110,8 @@ def plan_new_run(args: RunArgs) -> Plan:
     training = build_training(config, args.algo, args.env, seed, device, args.verbose, args.trained_agent)
     paths = RunPaths(next_run_dir(args.log_folder, args.algo, env_name(args.env)), env_name(args.env))
     rep_callback, eval_callback = build_callbacks(training, config, paths.run_dir, args.thread_counts()[1], args.verbose)
-    return Plan(_resolved_args(args, config, seed, conf_file), config, training, rep_callback, eval_callback, paths)
+    resolved = args.resolved(config.to_section(), seed=seed, conf_file=str(conf_file))
+    return Plan(resolved, config, training, rep_callback, eval_callback, paths)
 
 
 def _check_resume_flags(args: RunArgs, saved: dict[str, Any]) -> None:

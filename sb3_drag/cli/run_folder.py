@@ -11,7 +11,7 @@ from typing import Any
 
 import yaml
 
-from sb3_drag.cli.errors import UsageError
+from sb3_drag.checks import UsageError
 
 
 def env_name(env_id: str) -> str:

@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-import difflib
 import inspect
 from typing import Any
 
+from sb3_drag.checks import did_you_mean
 from sb3_drag.goals.base import GoalStrategy, LatentSampler, PriorGoalStrategy
 from sb3_drag.goals.density import LatentDensity
 from sb3_drag.goals.predictor import SuccessPredictor
@@ -38,11 +38,6 @@ def _parameters(cls: type) -> list[str]:
     return [name for name in inspect.signature(cls).parameters if name != "self"]
 
 
-def _did_you_mean(value: str, valid: list[str]) -> str:
-    close = difflib.get_close_matches(value, valid, n=1)
-    return f"; did you mean {close[0]!r}?" if close else ""
-
-
 def make_goal_strategy(name: str, **kwargs: Any) -> GoalStrategy:
     """Build a goal strategy from its registry name and flat settings, as written in a yml file.
 
@@ -66,7 +61,7 @@ def make_goal_strategy(name: str, **kwargs: Any) -> GoalStrategy:
     if not isinstance(name, str):
         raise TypeError(f"goal_strategy must be a string, one of {sorted(GOAL_STRATEGIES)}; got {name!r}")
     if name not in GOAL_STRATEGIES:
-        hint = _did_you_mean(name, list(GOAL_STRATEGIES))
+        hint = did_you_mean(name, list(GOAL_STRATEGIES))
         raise ValueError(f"unknown goal_strategy {name!r}; choose one of {sorted(GOAL_STRATEGIES)}{hint}")
     cls = GOAL_STRATEGIES[name]
     slot = next((s for family, s in _MODEL_SLOTS.items() if issubclass(cls, family)), None)
@@ -75,7 +70,7 @@ def make_goal_strategy(name: str, **kwargs: Any) -> GoalStrategy:
     valid = own + model_settings
     for key in kwargs:
         if key not in valid:
-            hint = _did_you_mean(key, valid)
+            hint = did_you_mean(key, valid)
             raise ValueError(f"unknown setting {key!r} for goal_strategy {name!r}; valid settings: {valid}{hint}")
     if slot is not None:
         argument, model_cls = slot

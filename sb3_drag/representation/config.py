@@ -11,12 +11,11 @@ it, so that a DRAG phase runs in about 10 s on one CPU core (``benchmarks/repres
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import math
-import numbers
 from dataclasses import dataclass
 from typing import Any
 
+from sb3_drag.checks import check_fields, did_you_mean
 from sb3_drag.representation.precision import PRECISIONS
 from sb3_drag.representation.vae import LIKELIHOODS, conv_spatial_sizes
 
@@ -103,29 +102,8 @@ class RepresentationConfig:
     training_precision: str = "auto"
 
     def __post_init__(self) -> None:
-        self._check_types()
-        # yaml gives lists; keep tuples so the config stays hashable and immutable
-        for name in ("channels", "dense", "weighter_channels", "weighter_dense"):
-            if getattr(self, name) is not None:
-                object.__setattr__(self, name, tuple(int(v) for v in getattr(self, name)))
+        check_fields(self)  # a TypeError naming the field and an example; lists become tuples
         self._validate()
-
-    def _check_types(self) -> None:
-        """A TypeError that names the field and an example value, for values of the wrong type."""
-        for f in dataclasses.fields(self):
-            value, kind = getattr(self, f.name), str(f.type)
-            if kind.endswith("| None") and value is None:
-                continue
-            if kind.startswith("tuple"):
-                ok = isinstance(value, (list, tuple)) and all(_is_int(v) for v in value)
-                expected = "a list of integers"
-            else:
-                ok = {"int": _is_int, "float": _is_number, "bool": lambda v: isinstance(v, bool),
-                      "str": lambda v: isinstance(v, str)}[kind](value)
-                expected = {"int": "an integer", "float": "a number", "bool": "true or false", "str": "a string"}[kind]
-            if not ok:
-                default = list(f.default) if isinstance(f.default, tuple) else f.default
-                raise TypeError(f"{f.name} must be {expected}, got {value!r} ({type(value).__name__}); e.g. {f.name}={default!r}")
 
     @property
     def weighter_architecture(self) -> tuple[tuple[int, ...], tuple[int, ...]]:
@@ -193,9 +171,7 @@ class RepresentationConfig:
         names = [f.name for f in dataclasses.fields(cls)]
         for key in d:
             if key not in names:
-                close = difflib.get_close_matches(str(key), names, n=1)
-                hint = f" Did you mean {close[0]!r}?" if close else ""
-                raise ValueError(f"unknown representation setting {key!r}.{hint} Valid settings: {', '.join(names)}")
+                raise ValueError(f"unknown representation setting {key!r}{did_you_mean(str(key), names)} (valid settings: {', '.join(names)})")
         return cls(**d)
 
     def replace(self, **overrides: Any) -> RepresentationConfig:
@@ -205,14 +181,6 @@ class RepresentationConfig:
     def to_dict(self) -> dict[str, Any]:
         """Plain, yaml-safe dict of every field (tuples as lists)."""
         return {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(self).items()}
-
-
-def _is_int(value: Any) -> bool:
-    return isinstance(value, numbers.Integral) and not isinstance(value, bool)
-
-
-def _is_number(value: Any) -> bool:
-    return isinstance(value, numbers.Real) and not isinstance(value, bool)
 
 
 __all__ = ["METHODS", "RepresentationConfig"]

@@ -22,22 +22,20 @@ launched, so a typo or an invalid value (``lam: .inf`` with DRAG) fails at once.
 
 from __future__ import annotations
 
-import importlib
 import itertools
 import re
-from collections.abc import Iterable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
 import yaml
 
-from sb3_drag.cli.arguments import ALGOS, METHODS
-from sb3_drag.cli.assembly import check_env_id
-from sb3_drag.cli.config import ConfigOverrides, default_conf_file, load_experiment_config
-from sb3_drag.cli.errors import UsageError, did_you_mean
+from sb3_drag.checks import UsageError, check_choice, check_keys
+from sb3_drag.cli.arguments import ALGOS, parse_args
+from sb3_drag.cli.main import load_run_config
 from sb3_drag.cli.run_folder import env_name
-from sb3_drag.cli.values import load_yaml
+from sb3_drag.representation import METHODS
+from sb3_drag.yml import load_yaml
 
 #: flags a trial's train.py command gets from the sweep (``train_args`` may not repeat them)
 SWEEP_FLAGS = (
@@ -173,16 +171,11 @@ class SweepSpec:
 
         :raises ValueError: naming the variant, env and algo whose configuration train.py would reject
         """
-        for module in self.gym_packages:
-            try:
-                importlib.import_module(module)
-            except ImportError as e:
-                raise ValueError(f"gym_packages: cannot import {module!r} ({e}); install it or fix the name") from e
         trials = []
         for algo, env, variant in itertools.product(self.algos, self.envs, self.variants):
-            n_timesteps = self._check_run(algo, env, variant)
-            save_freq = self.save_freq if self.save_freq is not None else max(1, n_timesteps // 10)
             log_folder = self.out.absolute() / "runs" / variant.name
+            n_timesteps = self._check_run(algo, env, variant, self._train_flags(algo, env, variant, self.seeds[0], log_folder))
+            save_freq = self.save_freq if self.save_freq is not None else max(1, n_timesteps // 10)
             for seed in self.seeds:
                 trials.append(
                     Trial(
@@ -195,23 +188,12 @@ class SweepSpec:
                 )  # fmt: skip
         return trials
 
-    def _overrides(self, variant: Variant) -> ConfigOverrides:
-        return ConfigOverrides(
-            hyperparams={**self.hyperparams, **variant.hyperparams},
-            n_timesteps=self.n_timesteps,
-            env_kwargs=dict(self.env_kwargs),
-            eval_freq=self.eval_freq,
-            n_goals=self.eval_episodes,
-        )
-
-    def _check_run(self, algo: str, env: str, variant: Variant) -> int:
-        """Resolve the run's configuration with train.py's own checks; returns its n_timesteps."""
-        conf_file = self.conf_file if self.conf_file is not None else default_conf_file(algo)
+    def _check_run(self, algo: str, env: str, variant: Variant, flags: list[str]) -> int:
+        """Resolve the run's configuration from its train.py flags with train.py's own checks; returns its n_timesteps."""
         try:
-            check_env_id(env)
-            config = load_experiment_config(conf_file, env, algo, variant.method, self._overrides(variant))
+            config, _ = load_run_config(parse_args(flags))
         except UsageError as e:
-            params = " ".join(_key_values(self._overrides(variant).hyperparams)) or "none"
+            params = " ".join(_key_values({**self.hyperparams, **variant.hyperparams})) or "none"
             raise ValueError(
                 f"sweep {self.name!r}: variant {variant.name!r} (method {variant.method}, -params {params}) on {env} "
                 f"with {algo}: {e}; fix the sweep file"
@@ -222,12 +204,12 @@ class SweepSpec:
         flags = ["--algo", algo, "--method", variant.method, "--env", env, "--seed", str(seed), "-f", str(log_folder)]
         if self.conf_file is not None:
             flags += ["-conf", str(self.conf_file.absolute())]
-        overrides = self._overrides(variant)
-        for flag, value in (("-n", overrides.n_timesteps), ("--eval-freq", self.eval_freq), ("--eval-episodes", self.eval_episodes)):
+        for flag, value in (("-n", self.n_timesteps), ("--eval-freq", self.eval_freq), ("--eval-episodes", self.eval_episodes)):
             if value is not None:
                 flags += [flag, str(value)]
-        if overrides.hyperparams:
-            flags += ["-params", *_key_values(overrides.hyperparams)]
+        hyperparams = {**self.hyperparams, **variant.hyperparams}
+        if hyperparams:
+            flags += ["-params", *_key_values(hyperparams)]
         if self.env_kwargs:
             flags += ["--env-kwargs", *_key_values(self.env_kwargs)]
         if self.gym_packages:
@@ -244,26 +226,12 @@ _KEYS = (
 _VARIANT_KEYS = ("name", "method", "hyperparams")
 
 
-def _unknown_keys(where: str, keys: Iterable[str], allowed: Iterable[str]) -> None:
-    allowed = sorted(allowed)
-    for key in keys:
-        if key not in allowed:
-            raise ValueError(f"{where}: unknown key {key!r}{did_you_mean(str(key), allowed)} (valid keys: {', '.join(allowed)})")
-
-
 def _strings(where: str, value: Any, example: str) -> tuple[str, ...]:
     """A string or a non-empty list of strings."""
     values = [value] if isinstance(value, str) else value
     if not isinstance(values, list) or not values or not all(isinstance(v, str) for v in values):
         raise ValueError(f"{where} must be a string or a non-empty list of strings, e.g. {example}; got {value!r}")
     return tuple(values)
-
-
-def _choices(where: str, values: tuple[str, ...], allowed: Iterable[str]) -> None:
-    allowed = tuple(allowed)
-    for value in values:
-        if value not in allowed:
-            raise ValueError(f"{where}: unknown value {value!r}{did_you_mean(value, allowed)} (choose from {', '.join(allowed)})")
 
 
 def _mapping(where: str, value: Any) -> dict[str, Any]:
@@ -316,8 +284,8 @@ def _listed_variants(value: Any) -> list[Variant]:
     for i, item in enumerate(value):
         if not isinstance(item, dict) or "method" not in item:
             raise ValueError(f"variants[{i}] must be a mapping with a 'method' (and optional 'name', 'hyperparams'), got {item!r}")
-        _unknown_keys(f"variants[{i}]", item, _VARIANT_KEYS)
-        _choices(f"variants[{i}].method", (item["method"],), METHODS)
+        check_keys(f"variants[{i}]", item, _VARIANT_KEYS)
+        check_choice(f"variants[{i}].method", item["method"], METHODS)
         hyperparams = _mapping(f"variants[{i}].hyperparams", item.get("hyperparams"))
         name = item.get("name") or Variant.default_name(item["method"], hyperparams)
         if not isinstance(name, str) or _NAME_CHARS.search(name):
@@ -367,7 +335,7 @@ def parse_sweep(data: Any, name: str, out: str | Path | None = None) -> SweepSpe
     """
     if not isinstance(data, dict):
         raise ValueError(f"a sweep file must hold a mapping (envs, methods, seeds, ...), got {type(data).__name__}")
-    _unknown_keys("sweep file", data, _KEYS)
+    check_keys("", data, _KEYS)
     for key in ("envs", "seeds"):
         if key not in data:
             raise ValueError(f"sweep file: missing key {key!r}, e.g. envs: [sb3_drag/PixelMaze1-v0], seeds: 6")
@@ -375,9 +343,11 @@ def parse_sweep(data: Any, name: str, out: str | Path | None = None) -> SweepSpe
     if not isinstance(name, str) or not name or _NAME_CHARS.search(name):
         raise ValueError(f"name must use letters, digits and ._=+- only, got {name!r}")
     algos = _strings("algos", data.get("algos", "td3"), "algos: tqc")
-    _choices("algos", algos, ALGOS)
+    for algo in algos:
+        check_choice("algos", algo, ALGOS)
     methods = _strings("methods", data["methods"], "methods: [rig, skewfit, drag]") if "methods" in data else ()
-    _choices("methods", methods, METHODS)
+    for method in methods:
+        check_choice("methods", method, METHODS)
     variants = _grid_variants(methods, _mapping("grid", data.get("grid"))) + _listed_variants(data.get("variants"))
     if not variants:
         raise ValueError("sweep file: no variant to run; give methods: [...] (with an optional grid) and/or variants: [...]")
@@ -428,11 +398,7 @@ def load_sweep(path: str | Path, out: str | Path | None = None) -> SweepSpec:
 
     :param path: the ``.yml`` file
     :param out: output folder overriding the file's ``out``
-    :raises ValueError: for a missing file or an invalid sweep
+    :raises ValueError: for a missing file or an invalid sweep (a :class:`~sb3_drag.checks.UsageError`)
     """
     path = Path(path)
-    try:
-        data = load_yaml(path, "sweep file")
-    except UsageError as e:
-        raise ValueError(str(e)) from e
-    return parse_sweep(data, path.stem, out)
+    return parse_sweep(load_yaml(path, "sweep file"), path.stem, out)

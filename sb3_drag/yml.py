@@ -1,4 +1,4 @@
-"""Reading yml files and ``key:value`` command-line settings safely (never ``eval``)."""
+"""yml files, ``key:value`` command-line values and dotted keys, read safely (never ``eval``)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from typing import Any
 
 import yaml
 
-from sb3_drag.cli.errors import UsageError
+from sb3_drag.checks import UsageError
 
 
 class ConfigLoader(yaml.SafeLoader):
@@ -119,6 +119,18 @@ def set_dotted(mapping: dict[str, Any], dotted_key: str, value: Any) -> None:
             raise UsageError(f"cannot set {dotted_key!r}: {prefix!r} is {child!r}, not a mapping")
         node = child
     node[last] = value
+
+
+def get_dotted(mapping: dict[str, Any], dotted_key: str) -> Any:
+    """``get_dotted(d, "a.b")`` is ``d["a"]["b"]``; ``None`` where a key is missing.
+
+    :param mapping: the nested dict
+    :param dotted_key: ``"a.b.c"``
+    """
+    node: Any = mapping
+    for part in dotted_key.split("."):
+        node = node.get(part) if isinstance(node, dict) else None
+    return node
 
 
 def deep_merge(base: dict[str, Any], override: dict[str, Any]) -> dict[str, Any]:

@@ -1,6 +1,9 @@
-"""The experiment configuration: one yml section, resolved into typed dataclasses.
+"""The experiment configuration: one yml section, resolved into one typed :class:`ExperimentConfig`.
 
-A yml file (``zoo_configs/<algo>.yml``) has one section per env id plus ``default``
+Each setting has one default, in the class it configures: the representation's in
+:class:`~sb3_drag.RepresentationConfig`, the latent reward's in :class:`~sb3_drag.LatentGoalWrapper`,
+the evaluation's in :class:`~sb3_drag.CoverageEvalCallback`, the algorithm's in its SB3 class;
+a yml file sets only what differs. A yml file (``zoo_configs/<algo>.yml``) has one section per env id plus ``default``
 (rl-zoo's lookup: the exact id, else ``default``). A section's ``methods:`` block holds
 per-method overrides, merged key by key over the section for the chosen ``--method``.
 ``-params`` overrides come last. Top-level keys that are not sb3_drag settings go to the
@@ -16,13 +19,23 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from sb3_drag.callbacks import RepresentationSchedule
-from sb3_drag.cli.arguments import METHODS
-from sb3_drag.cli.errors import UsageError
-from sb3_drag.cli.resolve import resolve_dotted
-from sb3_drag.cli.typed import check_keys, coerce, from_mapping, keyword_parameters, to_plain
-from sb3_drag.cli.values import deep_merge, load_yaml, set_dotted
-from sb3_drag.representation import RepresentationConfig
+from sb3_drag.callbacks import CoverageEvalCallback
+from sb3_drag.checks import (
+    UsageError,
+    check_fields,
+    check_keys,
+    coerce,
+    from_mapping,
+    keyword_parameters,
+    resolve_dotted,
+    signature_kwargs,
+    to_plain,
+    user_errors,
+)
+from sb3_drag.representation import METHODS, RepresentationConfig
+from sb3_drag.schedule import RepresentationSchedule
+from sb3_drag.wrappers import LatentGoalWrapper
+from sb3_drag.yml import deep_merge, load_yaml, set_dotted
 
 #: ``--algo`` -> dotted class
 ALGO_CLASSES: dict[str, str] = {
@@ -44,50 +57,21 @@ _SET_BY_TRAIN: dict[str, str] = {
 NOISE_TYPES = ("normal", "ornstein-uhlenbeck")
 
 #: repository folder holding the shipped yml files
-ZOO_CONFIGS = Path(__file__).resolve().parents[2] / "zoo_configs"
+ZOO_CONFIGS = Path(__file__).resolve().parents[1] / "zoo_configs"
 
 
-@dataclass
-class LatentRewardConfig:
-    """The latent reward of ``LatentGoalWrapper`` (paper §1.2: r = 1[||z_x - z_g|| < δ]).
-
-    :param distance_threshold: latent δ (the paper's code uses 0.15)
-    :param reward_type: ``"sparse"`` (0 / -1) or what the wrapper accepts
-    :param terminate_on_success: end the episode at the first latent success
-    :param new_goal_on_success: draw a new goal at each latent success (docs/agent-learning.md)
-    """
-
-    distance_threshold: float = 0.15
-    reward_type: str = "sparse"
-    terminate_on_success: bool = False
-    new_goal_on_success: bool = False
-
-
-@dataclass
-class EvaluationConfig:
-    """Success-coverage evaluation (paper §4): a fixed set of valid goal states.
-
-    :param n_goals: number of goal states (``--eval-episodes``)
-    :param eval_freq: env steps between evaluations (``--eval-freq``); ``<= 0`` disables
-    :param goal_seed: seed of the goal set, the same for every run to compare
-    :param n_eval_envs: envs evaluated side by side (batched policy and encoder calls; no effect on results)
-    :param first_eval: step of an extra, early first evaluation; ``None``: only rl-zoo's grid of
-        multiples of ``eval_freq``
-    """
-
-    n_goals: int = 1000
-    eval_freq: int = 10_000
-    goal_seed: int = 0
-    n_eval_envs: int = 20
-    first_eval: int | None = None
-
-    def __post_init__(self) -> None:
-        if self.n_goals < 1:
-            raise ValueError(f"n_goals must be >= 1, got {self.n_goals}")
-        if self.n_eval_envs < 1:
-            raise ValueError(f"n_eval_envs must be >= 1, got {self.n_eval_envs}")
-        if self.first_eval is not None and self.first_eval < 1:
-            raise ValueError(f"first_eval must be >= 1 or null, got {self.first_eval}")
+#: the evaluation setting that is not :class:`~sb3_drag.CoverageEvalCallback`'s: envs run side by side
+#: (batched policy and encoder calls; no effect on the results)
+N_EVAL_ENVS = 20
+#: yml blocks of keyword arguments -> (the class they configure, its parameters set by train.py, further keys)
+SIGNATURE_BLOCKS: dict[str, tuple[type, tuple[str, ...], dict[str, Any]]] = {
+    "latent_reward": (LatentGoalWrapper, ("venv", "representation", "goal_strategy", "seed"), {}),
+    "evaluation": (
+        CoverageEvalCallback,
+        ("eval_env", "representation", "log_path", "best_model_save_path", "should_stop", "verbose"),
+        {"n_eval_envs": N_EVAL_ENVS},
+    ),
+}
 
 
 @dataclass
@@ -99,7 +83,7 @@ class ExperimentConfig:
     :param representation_schedule: when the VAE is refitted (``RepresentationSchedule``)
     :param policy: SB3 policy name or dotted class
     :param n_envs: number of training envs
-    :param env_kwargs: kwargs of the env (``image_size`` must equal the representation's)
+    :param env_kwargs: kwargs of the env; its frame size is ``representation.image_size`` (:attr:`pixel_env_kwargs`)
     :param policy_kwargs: SB3 ``policy_kwargs``; ``activation_fn`` and ``*_class`` values are dotted names
     :param replay_buffer_class: dotted class of the replay buffer
     :param replay_buffer_kwargs: its kwargs (``n_sampled_goal``, ``prior_goal_fraction``, ...)
@@ -107,8 +91,10 @@ class ExperimentConfig:
     :param noise_std: its standard deviation in the [-1, 1]-scaled action space
     :param goal_strategy: ``make_goal_strategy`` name (``prior``, ``mega``, ``lge``, ``goid``, ``svgg``)
     :param goal_strategy_kwargs: its kwargs
-    :param latent_reward: the latent reward
-    :param evaluation: the coverage evaluation
+    :param latent_reward: keyword arguments of :class:`~sb3_drag.LatentGoalWrapper` (the latent reward),
+        completed with its defaults
+    :param evaluation: keyword arguments of :class:`~sb3_drag.CoverageEvalCallback`, completed with its
+        defaults, and ``n_eval_envs``
     :param algo_kwargs: the remaining top-level keys, passed to the algorithm's constructor
     """
 
@@ -125,11 +111,12 @@ class ExperimentConfig:
     noise_std: float = 0.1
     goal_strategy: str = "prior"
     goal_strategy_kwargs: dict[str, Any] = field(default_factory=dict)
-    latent_reward: LatentRewardConfig = field(default_factory=LatentRewardConfig)
-    evaluation: EvaluationConfig = field(default_factory=EvaluationConfig)
+    latent_reward: dict[str, Any] = field(default_factory=dict)
+    evaluation: dict[str, Any] = field(default_factory=dict)
     algo_kwargs: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        check_fields(self)
         if self.n_timesteps <= 0:
             raise ValueError(f"n_timesteps must be > 0, got {self.n_timesteps}")
         if self.n_envs < 1:
@@ -138,6 +125,11 @@ class ExperimentConfig:
             raise ValueError(f"noise_type must be one of {NOISE_TYPES} or null, got {self.noise_type!r}")
         if self.noise_std < 0:
             raise ValueError(f"noise_std must be >= 0, got {self.noise_std}")
+
+    @property
+    def pixel_env_kwargs(self) -> dict[str, Any]:
+        """The env's kwargs: ``env_kwargs`` with the frames of ``representation.image_size`` (their one source)."""
+        return {**self.env_kwargs, "image_size": self.representation.image_size}
 
     def to_section(self) -> dict[str, Any]:
         """The resolved yml section (algorithm kwargs at the top level, as in the input)."""
@@ -148,12 +140,6 @@ class ExperimentConfig:
 
 #: keys of a section that are sb3_drag settings (the rest are algorithm kwargs)
 _OWN_KEYS = [name for name in ExperimentConfig.__dataclass_fields__ if name != "algo_kwargs"]
-#: sub-blocks read into their own dataclass
-_BLOCKS: dict[str, type] = {
-    "latent_reward": LatentRewardConfig,
-    "evaluation": EvaluationConfig,
-    "representation_schedule": RepresentationSchedule,
-}
 
 
 def default_conf_file(algo: str) -> Path:
@@ -233,12 +219,13 @@ def build_experiment_config(section: dict[str, Any], algo: str) -> ExperimentCon
     if "n_timesteps" not in section:
         raise UsageError("missing key 'n_timesteps' in the yml section; add it or pass -n")
     own = {key: value for key, value in section.items() if key in _OWN_KEYS}
-    for key, block in _BLOCKS.items():
-        own[key] = from_mapping(block, own.get(key), key)
-    try:
+    own["representation_schedule"] = from_mapping(RepresentationSchedule, own.get("representation_schedule"), "representation_schedule")
+    for key, (cls, set_by_train, extra) in SIGNATURE_BLOCKS.items():
+        own[key] = signature_kwargs(cls, own.get(key), key, keyword_parameters(cls, set_by_train), extra)
+    if own["evaluation"]["n_eval_envs"] < 1:
+        raise UsageError(f"evaluation.n_eval_envs must be >= 1, got {own['evaluation']['n_eval_envs']}")
+    with user_errors("representation"):
         own["representation"] = RepresentationConfig.from_dict(section["representation"])
-    except (ValueError, TypeError) as e:
-        raise UsageError(f"representation: {e}") from e
     _check_net_arch(section.get("policy_kwargs") or {})
     algo_kwargs = _check_algo_kwargs(algo_class, {key: value for key, value in section.items() if key in algo_keys})
     config = from_mapping(ExperimentConfig, {**own, "algo_kwargs": algo_kwargs}, "")
@@ -302,7 +289,8 @@ def _check_algo_kwargs(algo_class: type, kwargs: dict[str, Any]) -> dict[str, An
             expected = type(default)
         else:
             expected = Any
-        checked[key] = coerce(key, value, expected)
+        with user_errors(""):
+            checked[key] = coerce(key, value, expected)
         if key in _ALGO_RANGES and isinstance(checked[key], (int, float, tuple)):
             valid, text = _ALGO_RANGES[key]
             if not valid(checked[key]):
@@ -311,64 +299,30 @@ def _check_algo_kwargs(algo_class: type, kwargs: dict[str, Any]) -> dict[str, An
 
 
 def _check_image_size(config: ExperimentConfig) -> None:
-    env_size = config.env_kwargs.get("image_size")
-    rep_size = getattr(config.representation, "image_size", None)
-    if env_size is not None and rep_size is not None and env_size != rep_size:
+    """The frame size is set by ``representation.image_size``; an ``env_kwargs.image_size`` may only repeat it."""
+    env_size, rep_size = config.env_kwargs.get("image_size"), config.representation.image_size
+    if env_size is not None and env_size != rep_size:
         raise UsageError(
             f"env_kwargs.image_size is {env_size} but representation.image_size is {rep_size}; "
-            "the VAE must see the env's frames: set both to the same value"
+            "the VAE must see the env's frames: set representation.image_size only (the env gets it from there)"
         )
 
 
-@dataclass
-class ConfigOverrides:
-    """What the command line changes in the yml section.
-
-    :param hyperparams: ``-params`` (dotted keys allowed)
-    :param n_timesteps: ``-n``
-    :param n_envs: ``--n-envs``
-    :param env_kwargs: ``--env-kwargs``, merged over the yml's
-    :param eval_freq: ``--eval-freq``
-    :param n_goals: ``--eval-episodes``
-    :param n_eval_envs: ``--n-eval-envs``
-    """
-
-    hyperparams: dict[str, Any] = field(default_factory=dict)
-    n_timesteps: int | None = None
-    n_envs: int | None = None
-    env_kwargs: dict[str, Any] = field(default_factory=dict)
-    eval_freq: int | None = None
-    n_goals: int | None = None
-    n_eval_envs: int | None = None
-
-
-def resolve_section(section: dict[str, Any], method: str, overrides: ConfigOverrides) -> dict[str, Any]:
-    """Apply the method block, then ``-params``, then the flags, to a yml section.
+def resolve_section(section: dict[str, Any], method: str, overrides: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Apply the method block, then the dotted-key overrides in their order, to a yml section.
 
     :param section: the yml section (not changed)
     :param method: the representation method
-    :param overrides: the command line's changes
+    :param overrides: dotted key -> value (``-params``, then the flags, as :meth:`RunArgs.overrides`)
     """
     resolved = apply_method(section, method)
-    for key, value in overrides.hyperparams.items():
+    for key, value in (overrides or {}).items():
         set_dotted(resolved, key, value)
-    flags = {
-        "n_timesteps": overrides.n_timesteps,
-        "n_envs": overrides.n_envs,
-        "evaluation.eval_freq": overrides.eval_freq,
-        "evaluation.n_goals": overrides.n_goals,
-        "evaluation.n_eval_envs": overrides.n_eval_envs,
-    }
-    for key, value in flags.items():
-        if value is not None:
-            set_dotted(resolved, key, value)
-    for key, value in overrides.env_kwargs.items():
-        set_dotted(resolved, f"env_kwargs.{key}", value)
     return resolved
 
 
 def load_experiment_config(
-    path: str | Path, env_id: str, algo: str, method: str, overrides: ConfigOverrides | None = None
+    path: str | Path, env_id: str, algo: str, method: str, overrides: dict[str, Any] | None = None
 ) -> ExperimentConfig:
     """Read, resolve and check the configuration of one run.
 
@@ -376,8 +330,8 @@ def load_experiment_config(
     :param env_id: the env id (selects the section)
     :param algo: the algorithm
     :param method: the representation method (selects the ``methods`` override)
-    :param overrides: the command line's changes
+    :param overrides: dotted key -> value, applied in order after the method block
     :raises UsageError: for every problem with the file or the values
     """
     section = select_section(load_yaml(path, "--conf-file"), env_id, path)
-    return build_experiment_config(resolve_section(section, method, overrides or ConfigOverrides()), algo)
+    return build_experiment_config(resolve_section(section, method, overrides), algo)
