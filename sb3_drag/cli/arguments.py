@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 from typing import Any, NoReturn
 
 from sb3_drag.checks import UsageError, check_choice
-from sb3_drag.config import ALGO_CLASSES
+from sb3_drag.config import ALGO_CLASSES, ExperimentConfig
 from sb3_drag.representation import METHODS
 from sb3_drag.yml import get_dotted, parse_key_values
 
@@ -97,14 +97,15 @@ class RunArgs:
         flags = {key: getattr(self, flag) for flag, key in FLAG_KEYS.items() if getattr(self, flag) is not None}
         return {**self.hyperparams, **flags, **{f"env_kwargs.{key}": value for key, value in self.env_kwargs.items()}}
 
-    def resolved(self, section: dict[str, Any], **changes: Any) -> RunArgs:
-        """A copy whose config flags hold the values of the resolved ``section`` (what ``args.yml`` records).
+    def resolved(self, config: ExperimentConfig, **changes: Any) -> RunArgs:
+        """A copy whose config flags hold the run's values (what ``args.yml`` records).
 
-        :param section: the resolved yml section (:meth:`ExperimentConfig.to_section`)
+        :param config: the run's configuration
         :param changes: further fields to set (``seed``, ``conf_file``)
         """
+        section = config.to_section()
         flags = {flag: get_dotted(section, key) for flag, key in FLAG_KEYS.items()}
-        return dataclasses.replace(self, env_kwargs=dict(section["env_kwargs"]), **flags, **changes)
+        return dataclasses.replace(self, env_kwargs=config.pixel_env_kwargs, **flags, **changes)
 
     def to_yaml_dict(self) -> dict[str, Any]:
         """Plain values for ``args.yml`` (``given`` left out)."""

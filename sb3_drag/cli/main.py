@@ -110,7 +110,7 @@ def plan_new_run(args: RunArgs) -> Plan:
     training = build_training(config, args.algo, args.env, seed, device, args.verbose, args.trained_agent)
     paths = RunPaths(next_run_dir(args.log_folder, args.algo, env_name(args.env)), env_name(args.env))
     rep_callback, eval_callback = build_callbacks(training, config, paths.run_dir, args.thread_counts()[1], args.verbose)
-    resolved = args.resolved(config.to_section(), seed=seed, conf_file=str(conf_file))
+    resolved = args.resolved(config, seed=seed, conf_file=str(conf_file))
     return Plan(resolved, config, training, rep_callback, eval_callback, paths)
 
 
