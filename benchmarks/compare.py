@@ -41,7 +41,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from sb3_drag import metrics, plots
+from sb3_drag import metrics, plots, results
 
 REPO = Path(__file__).resolve().parents[1]
 METHODS = ("rig", "skewfit", "drag")
@@ -144,9 +144,9 @@ def run_tasks(preset: Preset, tasks: Sequence[Task], out: Path, jobs: int) -> di
     return timings
 
 
-def representation_scores(run: plots.Run) -> dict[str, float]:
+def representation_scores(run: results.Run) -> dict[str, float]:
     """Trustworthiness (k = 5) of the final encoder on the evaluation goals, w.r.t. true states and pixels."""
-    if not (run.path / plots.REPRESENTATION_FILE).is_file():
+    if not (run.path / results.REPRESENTATION_FILE).is_file():
         return {"trustworthiness_states": float("nan"), "trustworthiness_pixels": float("nan")}
     latents = run.representation.encode(run.goal_frames)
     return {
@@ -158,7 +158,7 @@ def representation_scores(run: plots.Run) -> dict[str, float]:
 def collect(out: Path, timings: dict[str, dict[str, Any]], steps: int) -> list[dict[str, Any]]:
     """One row of numbers per finished run folder under ``out/runs``."""
     rows = []
-    for run in plots.find_runs([out / "runs"]):
+    for run in results.find_runs([out / "runs"]):
         task = Task(run.method, run.env_id, run.seed)
         timing = timings.get(task.name, {})
         wall_s = float(timing.get("wall_s", float("nan")))
@@ -223,7 +223,7 @@ def report_markdown(rows: list[dict[str, Any]], command: str, preset: Preset, ti
                 f"| {col('last_evals_coverage', 100)} | {col('trustworthiness_states', 100)} | {col('trustworthiness_pixels', 100)} "
                 f"| {col('wall_s', 1 / 60)} | {col('steps_per_s', 1.0, 0)} |"
             )
-    runs = plots.find_runs([out / "runs"])
+    runs = results.find_runs([out / "runs"])
     try:
         estimates = metrics.aggregate_scores(plots.final_scores(runs))
     except ValueError as e:

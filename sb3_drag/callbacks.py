@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import copy
 import os
-import tempfile
 from collections.abc import Callable
 from dataclasses import asdict
 from typing import Any
@@ -16,6 +15,7 @@ from stable_baselines3.common.vec_env import VecEnv
 from sb3_drag import metrics
 from sb3_drag.buffer import DRAGBuffer
 from sb3_drag.representation import PhaseInterrupted, Representation
+from sb3_drag.results import EVALUATIONS_FILE, REPRESENTATION_FILE, atomic_path
 from sb3_drag.schedule import RepresentationSchedule
 from sb3_drag.threads import torch_threads
 from sb3_drag.wrappers import LatentGoalWrapper
@@ -151,7 +151,7 @@ class RepresentationCallback(BaseCallback):
             self.logger.record(f"representation/{key}", value)
         if self.save_path is not None:
             os.makedirs(self.save_path, exist_ok=True)
-            self.representation.save(os.path.join(self.save_path, "representation.pt"))
+            self.representation.save(os.path.join(self.save_path, REPRESENTATION_FILE))
         if self.verbose:
             print(f"representation phase {self.representation.n_phases} at step {self.num_timesteps}: "
                   + ", ".join(f"{k}={v:.4g}" for k, v in stats.items()))
@@ -287,7 +287,7 @@ class CoverageEvalCallback(BaseCallback):
         if path is None:
             if self.log_path is None:
                 raise ValueError("load_evaluations() needs a path, or a callback with log_path")
-            path = os.path.join(self.log_path, "evaluations.npz")
+            path = os.path.join(self.log_path, EVALUATIONS_FILE)
         with np.load(path) as data:
             goal_states = data["goal_states"]
             if goal_states.shape != self.goal_states.shape or not np.allclose(goal_states, self.goal_states):
@@ -353,21 +353,21 @@ class CoverageEvalCallback(BaseCallback):
             pixels = self.goal_frames.reshape(self.n_goals, -1).astype(np.float32)
             self.logger.record("eval/trustworthiness_pixels", metrics.trustworthiness(pixels, goal_latents))
         if self.log_path is not None:
-            self._save_evaluations()
+            self._save_evaluations(self.log_path)
         if coverage > self.best_coverage:
             self.best_coverage = coverage
             if self.best_model_save_path is not None:
-                self.model.save(os.path.join(self.best_model_save_path, "best_model"))
+                with atomic_path(os.path.join(self.best_model_save_path, "best_model.zip")) as tmp:
+                    self.model.save(tmp)
         if self.verbose:
             print(f"Eval num_timesteps={self.num_timesteps}, success coverage={coverage:.3f}")
         self.logger.dump(self.num_timesteps)
         return coverage
 
-    def _save_evaluations(self) -> None:
-        os.makedirs(self.log_path, exist_ok=True)
+    def _save_evaluations(self, log_path: str) -> None:
+        os.makedirs(log_path, exist_ok=True)
         successes = np.array(self.successes, dtype=np.float64)
-        path = os.path.join(self.log_path, "evaluations.npz")
-        with tempfile.NamedTemporaryFile(dir=self.log_path, suffix=".npz", delete=False) as tmp:
+        with atomic_path(os.path.join(log_path, EVALUATIONS_FILE)) as tmp:
             np.savez(
                 tmp,
                 timesteps=np.array(self.timesteps),
@@ -376,7 +376,6 @@ class CoverageEvalCallback(BaseCallback):
                 successes=successes,
                 goal_states=self.goal_states,
             )
-        os.replace(tmp.name, path)
 
     def state_dict(self) -> dict[str, Any]:
         """Coverage history and schedule position."""

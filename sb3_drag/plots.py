@@ -1,9 +1,7 @@
 """Paper figures from rl-zoo style run folders: coverage curves, rliable aggregates, latent, weight and prior maps.
 
-A run folder is ``<log_folder>/<algo>/<EnvName>_<id>/`` holding ``evaluations.npz`` (written by
-:class:`~sb3_drag.CoverageEvalCallback`), ``representation.pt`` (written by
-:class:`~sb3_drag.RepresentationCallback`) and ``<EnvName>/args.yml`` (``algo``, ``method``,
-``env``, ``seed``, ``env_kwargs``). Every ``plot_*`` function returns a matplotlib
+The runs are read by :mod:`sb3_drag.results` (:class:`~sb3_drag.results.Run`); this module only
+draws. Every ``plot_*`` function returns a matplotlib
 :class:`~matplotlib.figure.Figure` built without pyplot, so importing this module changes no
 global backend; :func:`save_figure` writes it as PNG and PDF.
 
@@ -18,13 +16,11 @@ import argparse
 import os
 from collections import defaultdict
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
-import yaml
+import torch
 from matplotlib import colormaps, colors
 from matplotlib.axes import Axes
 from matplotlib.cm import ScalarMappable
@@ -33,165 +29,14 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 
 from sb3_drag import metrics
-from sb3_drag.envs import PixelEnv, get_pixel_env
-from sb3_drag.representation import Representation
+from sb3_drag.envs import PixelEnv
+from sb3_drag.representation.weighting import effective_sample_size
+from sb3_drag.results import REPRESENTATION_FILE, Run, find_runs
 
 #: methods in the paper's order, with their display names and colours
 METHOD_LABELS: dict[str, str] = {"rig": "RIG", "skewfit": "Skew-Fit", "drag": "DRAG"}
 METHOD_COLOURS: dict[str, str] = {"rig": "tab:blue", "skewfit": "tab:orange", "drag": "tab:green"}
 AGGREGATE_LABELS: dict[str, str] = {"median": "Median", "iqm": "IQM", "mean": "Mean", "optimality_gap": "Optimality Gap"}
-EVALUATIONS_FILE = "evaluations.npz"
-REPRESENTATION_FILE = "representation.pt"
-
-
-# ------------------------------------------------------------------------------------- run folders
-class _ArgsLoader(yaml.SafeLoader):
-    """Safe YAML loader that also reads rl-zoo's ``!!python/object/apply:collections.OrderedDict`` args."""
-
-
-def _ordered_dict(loader: yaml.SafeLoader, node: yaml.SequenceNode) -> dict[str, Any]:
-    """``OrderedDict([[key, value], ...])`` as a plain dict: the node's only argument is the list of pairs."""
-    return dict(loader.construct_sequence(node.value[0], deep=True))
-
-
-_ArgsLoader.add_constructor("tag:yaml.org,2002:python/object/apply:collections.OrderedDict", _ordered_dict)
-
-
-def read_args(path: str | os.PathLike[str]) -> dict[str, Any]:
-    """Read an rl-zoo ``args.yml`` (plain mapping or rl-zoo's OrderedDict dump) without executing code.
-
-    :param path: the ``args.yml`` file
-    :return: the arguments as a dict
-    """
-    with open(path) as f:
-        args = yaml.load(f, Loader=_ArgsLoader)  # noqa: S506 - a SafeLoader subclass
-    if not isinstance(args, dict):
-        raise ValueError(f"{path} must hold a mapping of training arguments, got {type(args).__name__}")
-    return args
-
-
-@dataclass
-class Run:
-    """One training run read from its rl-zoo folder.
-
-    :param path: the run folder ``<log_folder>/<algo>/<EnvName>_<id>``
-    :param args: its ``args.yml``
-    :param timesteps: evaluation steps (E,)
-    :param successes: per-goal success at each evaluation (E, K)
-    :param goal_states: the K evaluation goal states (K, state_dim)
-    """
-
-    path: Path
-    args: dict[str, Any]
-    timesteps: np.ndarray
-    successes: np.ndarray
-    goal_states: np.ndarray
-    _cache: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
-
-    @classmethod
-    def from_folder(cls, path: str | os.PathLike[str]) -> Run:
-        """Load a run folder (``evaluations.npz`` plus ``args.yml`` in it or one level below).
-
-        :param path: the run folder
-        """
-        path = Path(path)
-        evaluations = path / EVALUATIONS_FILE
-        candidates = sorted([*path.glob("args.yml"), *path.glob("*/args.yml")])
-        if not evaluations.is_file() or not candidates:
-            raise FileNotFoundError(
-                f"{path} is not a run folder: it needs {EVALUATIONS_FILE} and <EnvName>/args.yml "
-                f"(as written by train.py); found evaluations={evaluations.is_file()}, args.yml={bool(candidates)}"
-            )
-        args = read_args(candidates[0])
-        for key in ("method", "env", "seed"):
-            if key not in args:
-                raise ValueError(f"{candidates[0]} has no {key!r} entry; it must come from sb3_drag's train.py")
-        with np.load(evaluations) as data:
-            missing = {"timesteps", "successes", "goal_states"} - set(data.files)
-            if missing:
-                raise ValueError(f"{evaluations} lacks {sorted(missing)}; write it with sb3_drag.CoverageEvalCallback")
-            timesteps, successes, goal_states = data["timesteps"], data["successes"], data["goal_states"]
-        if successes.ndim != 2 or successes.shape != (len(timesteps), len(goal_states)):
-            raise ValueError(
-                f"{evaluations}: successes must have shape (n_evals, n_goals) = ({len(timesteps)}, {len(goal_states)}), "
-                f"got {successes.shape}"
-            )
-        return cls(path, args, np.asarray(timesteps), np.asarray(successes, dtype=np.float64), np.asarray(goal_states))
-
-    @property
-    def method(self) -> str:
-        """``rig``, ``skewfit`` or ``drag``."""
-        return str(self.args["method"])
-
-    @property
-    def env_id(self) -> str:
-        """The gym id the run trained on."""
-        return str(self.args["env"])
-
-    @property
-    def seed(self) -> int:
-        """The run's seed."""
-        return int(self.args["seed"])
-
-    @property
-    def coverage(self) -> np.ndarray:
-        """Success coverage at each evaluation (E,)."""
-        return np.array([metrics.success_coverage(s) for s in self.successes])
-
-    @property
-    def final_coverage(self) -> float:
-        """Success coverage at the last evaluation (nan when there was none)."""
-        return float(self.coverage[-1]) if len(self.timesteps) else float("nan")
-
-    @property
-    def representation(self) -> Representation:
-        """The final representation, loaded from ``representation.pt`` on the CPU."""
-        if "representation" not in self._cache:
-            path = self.path / REPRESENTATION_FILE
-            if not path.is_file():
-                raise FileNotFoundError(f"{path} not found: the run saved no representation (RepresentationCallback save_path)")
-            self._cache["representation"] = Representation.load(path)
-        return self._cache["representation"]
-
-    @property
-    def pixel_env(self) -> PixelEnv:
-        """The run's env, re-created from ``args.yml`` (``env``, ``env_kwargs``)."""
-        if "pixel_env" not in self._cache:
-            env = gym.make(self.env_id, **(self.args.get("env_kwargs") or {}))
-            self._cache["pixel_env"] = get_pixel_env(env)
-        return self._cache["pixel_env"]
-
-    @property
-    def goal_frames(self) -> np.ndarray:
-        """The evaluation goals rendered by the run's env, uint8 (K, H, W, 3)."""
-        if "goal_frames" not in self._cache:
-            frames = self.pixel_env.render_states(self.goal_states)
-            expected = tuple(self.representation.image_shape)
-            if tuple(frames.shape[1:]) != expected:
-                raise ValueError(
-                    f"{self.path}: the env renders {frames.shape[1:]} frames but the representation takes {expected}; "
-                    f"args.yml env_kwargs must give the image size used in training"
-                )
-            self._cache["goal_frames"] = frames
-        return self._cache["goal_frames"]
-
-
-def find_runs(log_dirs: Iterable[str | os.PathLike[str]]) -> list[Run]:
-    """Every run folder (one holding ``evaluations.npz``) under the given folders, sorted by path.
-
-    :param log_dirs: rl-zoo log folders, algo folders or run folders
-    :return: the runs
-    """
-    folders: set[Path] = set()
-    for log_dir in log_dirs:
-        log_dir = Path(log_dir)
-        if not log_dir.is_dir():
-            raise FileNotFoundError(f"log folder {log_dir} does not exist")
-        folders.update(p.parent for p in log_dir.rglob(EVALUATIONS_FILE))
-    runs = [Run.from_folder(folder) for folder in sorted(folders)]
-    if not runs:
-        raise FileNotFoundError(f"no {EVALUATIONS_FILE} under {[str(d) for d in log_dirs]}: train with an eval frequency first")
-    return runs
 
 
 def ordered_methods(methods: Iterable[str]) -> list[str]:
@@ -419,12 +264,6 @@ def plot_latent_map(run: Run) -> Figure:
     return fig
 
 
-def effective_sample_size(weights: np.ndarray) -> float:
-    """Kish's effective sample size (Σw)² / Σw² of non-negative weights: n for uniform, 1 for one-hot."""
-    weights = np.asarray(weights, dtype=np.float64)
-    return float(weights.sum() ** 2 / np.sum(weights**2))
-
-
 #: lowest weight on the weight-map colour scale (relative to the batch mean 1); lower is shown as this
 MIN_SHOWN_WEIGHT = 1e-2
 
@@ -448,7 +287,7 @@ def plot_weight_map(runs: Sequence[Run]) -> Figure:
         shown = np.clip(w[order], MIN_SHOWN_WEIGHT, None)
         mappable = ax.scatter(run.goal_states[order, 0], run.goal_states[order, 1], c=shown, cmap="magma", norm=norm, s=10)
         _draw_walls(ax, run.pixel_env, run.goal_states)
-        ax.set_title(f"{_label(run.method)}: ESS {effective_sample_size(w) / len(w):.0%} of {len(w)}")
+        ax.set_title(f"{_label(run.method)}: ESS {float(effective_sample_size(torch.as_tensor(w))) / len(w):.0%} of {len(w)}")
     if mappable is not None:
         fig.colorbar(mappable, ax=axes, label="sample weight (batch mean 1)")
     return fig

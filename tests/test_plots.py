@@ -10,13 +10,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 import yaml
 from matplotlib.collections import PathCollection
 from matplotlib.patches import Rectangle
 
-from sb3_drag import metrics, plots
+from sb3_drag import metrics, plots, results
+from sb3_drag.checks import UsageError
 from sb3_drag.cli import main as train_main
 from sb3_drag.envs import PixelEnv
+from sb3_drag.representation.weighting import effective_sample_size
 
 ENV_ID = "sb3_drag/PixelMaze1-v0"
 SIZE = 32
@@ -54,18 +57,18 @@ def log_folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 @pytest.fixture(scope="module")
-def runs(log_folder: Path) -> list[plots.Run]:
-    return plots.find_runs([log_folder])
+def runs(log_folder: Path) -> list[results.Run]:
+    return results.find_runs([log_folder])
 
 
-def by_method(runs: list[plots.Run], method: str) -> list[plots.Run]:
+def by_method(runs: list[results.Run], method: str) -> list[results.Run]:
     return [r for r in runs if r.method == method]
 
 
 # --- reading run folders ---------------------------------------------------------------------
 
 
-def test_find_runs_reads_the_rl_zoo_layout(runs: list[plots.Run], log_folder: Path) -> None:
+def test_find_runs_reads_the_rl_zoo_layout(runs: list[results.Run], log_folder: Path) -> None:
     assert sorted((r.method, r.seed) for r in runs) == sorted(RUNS)
     for run in runs:
         assert run.env_id == ENV_ID and run.path.parent == log_folder / "td3"
@@ -75,8 +78,8 @@ def test_find_runs_reads_the_rl_zoo_layout(runs: list[plots.Run], log_folder: Pa
             assert run.final_coverage == pytest.approx(data["successes"][-1].mean())
         assert run.goal_frames.shape == (N_GOALS, SIZE, SIZE, 3)
     # a run folder or its algo folder works as well as the log folder
-    assert len(plots.find_runs([runs[0].path])) == 1
-    assert len(plots.find_runs([log_folder / "td3"])) == len(RUNS)
+    assert len(results.find_runs([runs[0].path])) == 1
+    assert len(results.find_runs([log_folder / "td3"])) == len(RUNS)
 
 
 def test_read_args_reads_rl_zoo_ordered_dict_dump_safely(tmp_path: Path) -> None:
@@ -84,29 +87,29 @@ def test_read_args_reads_rl_zoo_ordered_dict_dump_safely(tmp_path: Path) -> None
     path = tmp_path / "args.yml"
     path.write_text(yaml.dump(collections.OrderedDict([("algo", "td3"), ("env", ENV_ID), ("env_kwargs", {"image_size": 48})])))
     assert "OrderedDict" in path.read_text()
-    assert plots.read_args(path) == {"algo": "td3", "env": ENV_ID, "env_kwargs": {"image_size": 48}}
+    assert results.read_yaml(path) == {"algo": "td3", "env": ENV_ID, "env_kwargs": {"image_size": 48}}
     path.write_text("!!python/object/apply:os.system ['echo unsafe']\n")
-    with pytest.raises(yaml.constructor.ConstructorError):
-        plots.read_args(path)
+    with pytest.raises(UsageError, match="could not determine a constructor for the tag .*os.system"):
+        results.read_yaml(path)
 
 
-def test_run_folder_errors_say_what_is_missing(tmp_path: Path, runs: list[plots.Run]) -> None:
+def test_run_folder_errors_say_what_is_missing(tmp_path: Path, runs: list[results.Run]) -> None:
     with pytest.raises(FileNotFoundError, match="is not a run folder"):
-        plots.Run.from_folder(tmp_path)
+        results.Run.from_folder(tmp_path)
     with pytest.raises(FileNotFoundError, match="no evaluations.npz"):
-        plots.find_runs([tmp_path])
+        results.find_runs([tmp_path])
     run_dir = tmp_path / "run"
     (run_dir / "Env").mkdir(parents=True)
     (run_dir / "evaluations.npz").write_bytes((runs[0].path / "evaluations.npz").read_bytes())
     (run_dir / "Env" / "args.yml").write_text(yaml.safe_dump({"env": ENV_ID, "seed": 0}))
     with pytest.raises(ValueError, match="'method'"):
-        plots.Run.from_folder(run_dir)
+        results.Run.from_folder(run_dir)
 
 
 # --- coverage curves and aggregates ----------------------------------------------------------
 
 
-def test_coverage_curves_show_mean_and_std_across_seeds(runs: list[plots.Run]) -> None:
+def test_coverage_curves_show_mean_and_std_across_seeds(runs: list[results.Run]) -> None:
     fig = plots.plot_coverage_curves(runs)
     (ax,) = fig.axes
     lines = {line.get_label(): line for line in ax.lines}
@@ -122,14 +125,14 @@ def test_coverage_curves_show_mean_and_std_across_seeds(runs: list[plots.Run]) -
     assert ax.get_xlabel() == "environment steps" and ax.get_ylabel() == "success coverage"
 
 
-def test_final_scores_make_full_rliable_matrices(runs: list[plots.Run]) -> None:
+def test_final_scores_make_full_rliable_matrices(runs: list[results.Run]) -> None:
     scores = plots.final_scores(runs)
     assert list(scores) == ["rig", "skewfit", "drag"]  # paper order
     assert scores["drag"].shape == (2, 1) and scores["rig"].shape == (1, 1)
     np.testing.assert_allclose(scores["drag"][:, 0], [r.final_coverage for r in by_method(runs, "drag")])
 
 
-def test_aggregates_plot_draws_rliable_intervals(runs: list[plots.Run]) -> None:
+def test_aggregates_plot_draws_rliable_intervals(runs: list[results.Run]) -> None:
     fig = plots.plot_aggregates(runs, reps=200, seed=3)
     expected = metrics.aggregate_scores(plots.final_scores(runs), reps=200, seed=3)
     assert [ax.get_title() for ax in fig.axes] == ["Median", "IQM", "Mean", "Optimality Gap"]
@@ -144,7 +147,7 @@ def test_aggregates_plot_draws_rliable_intervals(runs: list[plots.Run]) -> None:
 # --- latent, weight and prior pictures -------------------------------------------------------
 
 
-def test_latent_map_shows_encodings_in_position_colours(runs: list[plots.Run]) -> None:
+def test_latent_map_shows_encodings_in_position_colours(runs: list[results.Run]) -> None:
     run = by_method(runs, "drag")[0]
     fig = plots.plot_latent_map(run)
     ax_true, ax_latent, ax_success = fig.axes[:3]
@@ -158,7 +161,7 @@ def test_latent_map_shows_encodings_in_position_colours(runs: list[plots.Run]) -
     assert f"{metrics.trustworthiness(run.goal_states, run.representation.encode(run.goal_frames)):.3f}" in ax_latent.get_title()
 
 
-def test_success_heatmap_colours_each_cell_by_its_success_rate(runs: list[plots.Run]) -> None:
+def test_success_heatmap_colours_each_cell_by_its_success_rate(runs: list[results.Run]) -> None:
     run = by_method(runs, "rig")[0]
     ax_success = plots.plot_latent_map(run).axes[2]
     cells = [p for p in ax_success.patches if isinstance(p, Rectangle)]
@@ -173,7 +176,7 @@ def test_success_heatmap_colours_each_cell_by_its_success_rate(runs: list[plots.
         np.testing.assert_allclose(patch.get_facecolor()[:3], expected, atol=1e-3)
 
 
-def test_weight_map_draws_each_methods_sample_weights(runs: list[plots.Run]) -> None:
+def test_weight_map_draws_each_methods_sample_weights(runs: list[results.Run]) -> None:
     shown = [by_method(runs, m)[0] for m in ("rig", "skewfit", "drag")]
     fig = plots.plot_weight_map(shown)
     for ax, run in zip(fig.axes, shown):
@@ -182,17 +185,11 @@ def test_weight_map_draws_each_methods_sample_weights(runs: list[plots.Run]) -> 
         order = np.argsort(weights)
         np.testing.assert_allclose(dots.get_offsets(), run.goal_states[order])
         np.testing.assert_allclose(dots.get_array(), np.clip(weights[order], plots.MIN_SHOWN_WEIGHT, None))
-        assert f"{plots.effective_sample_size(weights) / N_GOALS:.0%}" in ax.get_title()
+        assert f"{float(effective_sample_size(torch.as_tensor(weights))) / N_GOALS:.0%}" in ax.get_title()
     assert fig.axes[0].get_title() == f"RIG: ESS 100% of {N_GOALS}"  # uniform weights
 
 
-def test_effective_sample_size_closed_forms() -> None:
-    assert plots.effective_sample_size(np.ones(10)) == pytest.approx(10.0)
-    assert plots.effective_sample_size(np.array([0.0, 0.0, 3.0])) == pytest.approx(1.0)
-    assert plots.effective_sample_size(np.array([1.0, 1.0, 0.0, 0.0])) == pytest.approx(2.0)
-
-
-def test_prior_samples_are_decoded_prior_draws(runs: list[plots.Run]) -> None:
+def test_prior_samples_are_decoded_prior_draws(runs: list[results.Run]) -> None:
     run = by_method(runs, "skewfit")[0]
     fig = plots.plot_prior_samples([run], n=9, seed=5)
     shown = fig.axes[0].images[0].get_array()
@@ -293,7 +290,7 @@ def test_rl_zoo_plot_scripts_read_the_run_folders(log_folder: Path, tmp_path: Pa
     from rl_zoo3.plots.all_plots import all_plots
     from rl_zoo3.plots.plot_train import plot_train
 
-    runs = plots.find_runs([log_folder])
+    runs = results.find_runs([log_folder])
     monkeypatch.setattr(sys, "argv", ["all_plots", "-a", "td3", "-e", "PixelMaze1", "-f", str(log_folder), "-l", "all",
                                       "-k", "successes", "--no-million", "--no-display", "-o", str(tmp_path / "zoo")])
     all_plots()

@@ -173,6 +173,7 @@ def test_drag_weights_are_a_minibatch_softmax() -> None:
 def test_effective_sample_size() -> None:
     assert effective_sample_size(torch.ones(40)).item() == pytest.approx(40.0)
     assert effective_sample_size(torch.tensor([0.0, 0.0, 3.0])).item() == pytest.approx(1.0)
+    assert effective_sample_size(torch.tensor([1.0, 1.0, 0.0, 0.0])).item() == pytest.approx(2.0)
 
 
 # --------------------------------------------------------------------------- DRAG's weighter loss

@@ -36,7 +36,7 @@ from sb3_drag.checks import UsageError, resolve_dotted, user_errors
 from sb3_drag.cli.assembly import Training, build_envs
 from sb3_drag.cli.logs import ProgressCSVOutputFormat, load_monitor_state, monitor_state
 from sb3_drag.cli.rng import capture_rng
-from sb3_drag.cli.run_folder import RunPaths, read_yaml, write_yaml
+from sb3_drag.results import RunPaths, atomic_path, read_yaml, write_yaml
 from sb3_drag.config import ALGO_CLASSES, ExperimentConfig
 from sb3_drag.finite import NonFiniteError, describe, nonfinite_tensors
 from sb3_drag.representation import Representation
@@ -286,9 +286,8 @@ def write_final_files(training: Training, paths: RunPaths, with_replay_buffer: b
     training.representation.save(paths.representation_file)  # atomic itself
     writers = [(paths.final_model, model.save)] + ([(paths.replay_buffer_file, model.save_replay_buffer)] if with_replay_buffer else [])
     for path, write in writers:
-        tmp = path.with_name(f".tmp_{os.getpid()}_{path.name}")
-        write(tmp)
-        os.replace(tmp, path)
+        with atomic_path(path) as tmp:
+            write(tmp)
 
 
 def final_files_complete(paths: RunPaths, with_replay_buffer: bool) -> bool:

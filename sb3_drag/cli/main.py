@@ -32,7 +32,7 @@ from sb3_drag.cli.checkpoint import (
 )
 from sb3_drag.cli.logs import attach_monitor_file, build_logger
 from sb3_drag.cli.rng import restore_rng
-from sb3_drag.cli.run_folder import (
+from sb3_drag.results import (
     RunPaths,
     append_command,
     check_writable,

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import copy
 import os
-import tempfile
 import time
 from collections.abc import Callable
 from typing import Any
@@ -18,6 +17,7 @@ import torch
 from scipy.linalg import orthogonal_procrustes
 from torch import nn
 
+from sb3_drag.results import atomic_path
 from sb3_drag.finite import NonFiniteError, describe, nonfinite_tensors
 from sb3_drag.representation.config import RepresentationConfig
 from sb3_drag.representation.precision import autocast, training_dtype
@@ -457,18 +457,9 @@ class Representation:
             self.alignment = state["alignment"].cpu().numpy().astype(np.float32)
 
     def save(self, path: str | os.PathLike[str]) -> None:
-        """Write :meth:`state_dict` to ``path`` atomically (temporary file, then ``os.replace``)."""
-        path = os.fspath(path)
-        directory = os.path.dirname(os.path.abspath(path))
-        fd, tmp = tempfile.mkstemp(dir=directory, prefix=".tmp_representation_", suffix=".pt")
-        try:
-            with os.fdopen(fd, "wb") as f:
-                torch.save(self.state_dict(), f)
-            os.replace(tmp, path)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.remove(tmp)
-            raise
+        """Write :meth:`state_dict` to ``path`` atomically (:func:`sb3_drag.results.atomic_path`)."""
+        with atomic_path(path) as tmp:
+            torch.save(self.state_dict(), tmp)
 
     @classmethod
     def load(cls, path: str | os.PathLike[str], device: str | torch.device = "cpu") -> Representation:

@@ -9,7 +9,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from sb3_drag.cli.run_folder import write_text_atomic
+from sb3_drag.results import write_text_atomic
 from sb3_drag.sweep.report import SWEEP_FILE, write_report
 from sb3_drag.sweep.spec import SweepSpec, Trial, load_sweep, parse_resources
 from sb3_drag.sweep.trial import TrialState, blocked_message, train_command, trial_state

@@ -1,6 +1,6 @@
 """A sweep's report: ``python -m sb3_drag.sweep report OUT`` writes ``OUT/report.md``, ``results.json``, ``plots/``.
 
-The numbers are read from the run folders (``evaluations.npz`` through :mod:`sb3_drag.plots`)
+The numbers are read from the run folders (``evaluations.npz`` through :mod:`sb3_drag.results`)
 of the trials listed in ``OUT/sweep.json``; a variant is one row per env, its seeds averaged.
 Figures: when every variant is a plain method (the main comparison) they are exactly
 ``python -m sb3_drag.plots``'s; otherwise (a hyperparameter sweep) coverage curves and rliable
@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from sb3_drag import metrics, plots
+from sb3_drag.results import EVALUATIONS_FILE, Run, write_text_atomic
 from sb3_drag.sweep.spec import Trial
 from sb3_drag.sweep.trial import read_record, trial_state
 
@@ -43,7 +44,7 @@ def _label(trial: Trial, algos: set[str]) -> str:
     return trial.variant if len(algos) == 1 else f"{trial.variant} ({trial.algo})"
 
 
-def collect(out: Path) -> tuple[list[dict[str, Any]], list[plots.Run]]:
+def collect(out: Path) -> tuple[list[dict[str, Any]], list[Run]]:
     """One row per trial, and the finished runs relabelled by variant (``method`` = the variant's label).
 
     :param out: the sweep output folder
@@ -63,8 +64,8 @@ def collect(out: Path) -> tuple[list[dict[str, Any]], list[plots.Run]]:
             "run_dir": None if state.run_dir is None else str(state.run_dir.relative_to(root)),
             "final_coverage": float("nan"), "last_evals_coverage": float("nan"), "best_coverage": float("nan"),
         }  # fmt: skip
-        if state.run_dir is not None and (state.run_dir / plots.EVALUATIONS_FILE).is_file():
-            run = plots.Run.from_folder(state.run_dir)
+        if state.run_dir is not None and (state.run_dir / EVALUATIONS_FILE).is_file():
+            run = Run.from_folder(state.run_dir)
             if len(run.timesteps):
                 coverage = run.coverage
                 row.update(
@@ -103,7 +104,7 @@ def _summary(rows: list[dict[str, Any]]) -> list[str]:
     return lines
 
 
-def _aggregates(runs: list[plots.Run]) -> list[str]:
+def _aggregates(runs: list[Run]) -> list[str]:
     try:
         estimates = metrics.aggregate_scores(plots.final_scores(runs))
     except (ValueError, ImportError) as e:
@@ -118,7 +119,7 @@ def _aggregates(runs: list[plots.Run]) -> list[str]:
     return lines
 
 
-def make_plots(out: Path, rows: list[dict[str, Any]], runs: list[plots.Run]) -> list[Path]:
+def make_plots(out: Path, rows: list[dict[str, Any]], runs: list[Run]) -> list[Path]:
     """The sweep's figures in ``OUT/plots`` (see the module docstring); ``[]`` when no run has evaluations."""
     if not runs:
         return []
@@ -144,7 +145,7 @@ def write_report(out: str | Path) -> Path:
     out = Path(out)
     sweep = read_sweep(out)
     rows, runs = collect(out)
-    (out / "results.json").write_text(json.dumps(rows, indent=1) + "\n")
+    write_text_atomic(out / "results.json", json.dumps(rows, indent=1) + "\n")
     figures = [p for p in make_plots(out, rows, runs) if p.suffix == ".png"]
     finished = sum(r["status"] == "finished" for r in rows)
     lines = [
@@ -192,5 +193,5 @@ def write_report(out: str | Path) -> Path:
         "",
     ]
     path = out / "report.md"
-    path.write_text("\n".join(lines))
+    write_text_atomic(path, "\n".join(lines))
     return path

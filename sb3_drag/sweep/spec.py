@@ -33,7 +33,7 @@ import yaml
 from sb3_drag.checks import UsageError, check_choice, check_keys
 from sb3_drag.cli.arguments import ALGOS, parse_args
 from sb3_drag.cli.main import load_run_config
-from sb3_drag.cli.run_folder import env_name
+from sb3_drag.results import env_name
 from sb3_drag.representation import METHODS
 from sb3_drag.yml import load_yaml
 

@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import Any, IO
 
 from sb3_drag.cli.checkpoint import latest_checkpoint_step
-from sb3_drag.cli.run_folder import env_name, read_yaml, write_text_atomic, write_yaml
+from sb3_drag.results import env_name, read_yaml, write_text_atomic, write_yaml
 from sb3_drag.sweep.spec import Trial
 
 #: written into a run folder once its run reached ``n_timesteps``

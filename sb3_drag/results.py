@@ -1,0 +1,371 @@
+"""Run folders, read and written in one place: rl-zoo's ``<log_folder>/<algo>/<EnvName>_<id>/``.
+
+The callbacks, ``train.py``, the sweeps, the plots and ``benchmarks/compare.py`` write and read
+runs through this module. Every file is written atomically (:func:`atomic_path`): a crash leaves
+the old file or the new one, never half of one.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import tempfile
+from collections.abc import Iterable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import gymnasium as gym
+import numpy as np
+import yaml
+
+from sb3_drag import metrics
+from sb3_drag.checks import UsageError
+from sb3_drag.envs import PixelEnv, get_pixel_env
+
+if TYPE_CHECKING:
+    from sb3_drag.representation import Representation
+
+EVALUATIONS_FILE = "evaluations.npz"
+REPRESENTATION_FILE = "representation.pt"
+
+
+def env_name(env_id: str) -> str:
+    """rl-zoo's ``EnvironmentName``: the id without a ``module:`` prefix, ``/`` replaced by ``-``.
+
+    :param env_id: a Gymnasium id, e.g. ``"sb3_drag/PixelMaze1-v0"`` -> ``"sb3_drag-PixelMaze1-v0"``
+    """
+    return env_id.split(":")[-1].replace("/", "-")
+
+
+@dataclass(frozen=True)
+class RunPaths:
+    """Where everything of one run lives.
+
+    :param run_dir: ``<log_folder>/<algo>/<EnvName>_<id>``
+    :param env_name: ``EnvName``; the run's description files are in ``run_dir/EnvName/``
+    """
+
+    run_dir: Path
+    env_name: str
+
+    @property
+    def meta_dir(self) -> Path:
+        """``<run>/<EnvName>/`` holding ``config.yml``, ``args.yml`` and ``command.txt``."""
+        return self.run_dir / self.env_name
+
+    @property
+    def config_file(self) -> Path:
+        return self.meta_dir / "config.yml"
+
+    @property
+    def args_file(self) -> Path:
+        return self.meta_dir / "args.yml"
+
+    @property
+    def command_file(self) -> Path:
+        return self.meta_dir / "command.txt"
+
+    @property
+    def final_model(self) -> Path:
+        """``<run>/<EnvName>.zip``: the model at the end of training."""
+        return self.run_dir / f"{self.env_name}.zip"
+
+    @property
+    def representation_file(self) -> Path:
+        return self.run_dir / REPRESENTATION_FILE
+
+    @property
+    def replay_buffer_file(self) -> Path:
+        return self.run_dir / "replay_buffer.pkl"
+
+    @property
+    def monitor_file(self) -> Path:
+        """``<run>/0.monitor.csv``: one row per training episode (all envs)."""
+        return self.run_dir / "0.monitor.csv"
+
+    @property
+    def checkpoints_dir(self) -> Path:
+        return self.run_dir / "checkpoints"
+
+    @property
+    def run_id(self) -> int:
+        return int(self.run_dir.name.rsplit("_", 1)[1])
+
+    @classmethod
+    def of_existing(cls, run_dir: str | Path) -> RunPaths:
+        """The paths of an existing run folder (found through its ``<EnvName>/args.yml``).
+
+        :raises UsageError: when the folder is missing or is not a ``train.py`` run folder
+        """
+        run_dir = Path(run_dir)
+        if not run_dir.is_dir():
+            raise UsageError(f"--resume: no such run folder {str(run_dir)!r}; give a folder like logs/td3/<EnvName>_1")
+        candidates = sorted(p.parent.name for p in run_dir.glob("*/args.yml"))
+        if len(candidates) != 1:
+            raise UsageError(
+                f"--resume: {str(run_dir)!r} is not a train.py run folder (expected one <EnvName>/args.yml inside, "
+                f"found {len(candidates)})"
+            )
+        return cls(run_dir, candidates[0])
+
+
+def next_run_dir(log_folder: str | Path, algo: str, name: str) -> Path:
+    """``<log_folder>/<algo>/<name>_<latest id + 1>`` (rl-zoo's ``get_latest_run_id`` + 1); nothing is created.
+
+    :param log_folder: the log root
+    :param algo: the algorithm
+    :param name: the ``EnvName``
+    """
+    root = Path(log_folder) / algo
+    pattern = re.compile(rf"^{re.escape(name)}_(\d+)$")
+    ids = [int(m.group(1)) for p in root.glob(f"{name}_*") if (m := pattern.match(p.name))] if root.is_dir() else []
+    return root / f"{name}_{max(ids, default=0) + 1}"
+
+
+def check_writable(folder: str | Path, flag: str) -> None:
+    """Raise :class:`UsageError` unless ``folder`` exists as a writable directory or can be created.
+
+    Nothing is created: the nearest existing ancestor is checked instead.
+
+    :param folder: the log folder
+    :param flag: the flag that gave it, for the error message
+    """
+    path = Path(folder).absolute()
+    probe = path
+    while not probe.exists():
+        probe = probe.parent
+    if not probe.is_dir():
+        raise UsageError(f"{flag}: {str(probe)!r} is a file, not a folder; choose another log folder")
+    try:  # os.access says yes to root everywhere: create (and remove) a folder to know
+        os.rmdir(tempfile.mkdtemp(prefix=".sb3_drag_probe_", dir=probe))
+    except OSError as e:
+        raise UsageError(f"{flag}: cannot write to {str(probe)!r} ({e.strerror or e}); choose a writable folder") from e
+
+
+def create_run_dir(log_folder: str | Path, algo: str, name: str) -> RunPaths:
+    """Create the next free run folder and its ``<EnvName>/`` subfolder (safe against concurrent runs).
+
+    :param log_folder: the log root
+    :param algo: the algorithm
+    :param name: the ``EnvName``
+    """
+    while True:
+        run_dir = next_run_dir(log_folder, algo, name)
+        try:
+            run_dir.mkdir(parents=True, exist_ok=False)
+        except FileExistsError:
+            continue
+        paths = RunPaths(run_dir, name)
+        paths.meta_dir.mkdir()
+        return paths
+
+
+@contextmanager
+def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
+    """A temporary path beside ``path`` to write to; on success it is fsynced and renamed onto ``path``.
+
+    The temporary name keeps the file's suffix (``np.savez`` and ``model.save`` would add theirs).
+    On an error (or an interrupt) it is removed and ``path`` is left as it was.
+
+    >>> with atomic_path(Path(tempfile.mkdtemp()) / "note.txt") as tmp:
+    ...     _ = tmp.write_text("written")
+
+    :param path: the file to write
+    """
+    path = Path(path)
+    fd, name = tempfile.mkstemp(dir=path.parent, prefix=".tmp_", suffix=f"_{path.name}")
+    os.close(fd)
+    tmp = Path(name)
+    try:
+        yield tmp
+        with tmp.open("rb") as f:
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def write_text_atomic(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` atomically (:func:`atomic_path`).
+
+    :param path: the file
+    :param text: its new content
+    """
+    with atomic_path(path) as tmp:
+        tmp.write_text(text)
+
+
+def write_yaml(path: Path, data: dict[str, Any]) -> None:
+    """Write a plain dict as sorted yml, atomically.
+
+    :param path: the file
+    :param data: plain values only (``yaml.safe_dump``)
+    """
+    write_text_atomic(path, yaml.safe_dump(data, sort_keys=True, default_flow_style=False))
+
+
+class _YamlLoader(yaml.SafeLoader):
+    """Safe YAML loader that also reads rl-zoo's ``!!python/object/apply:collections.OrderedDict`` args."""
+
+
+def _ordered_dict(loader: yaml.SafeLoader, node: yaml.SequenceNode) -> dict[str, Any]:
+    """``OrderedDict([[key, value], ...])`` as a plain dict: the node's only argument is the list of pairs."""
+    return dict(loader.construct_sequence(node.value[0], deep=True))
+
+
+_YamlLoader.add_constructor("tag:yaml.org,2002:python/object/apply:collections.OrderedDict", _ordered_dict)
+
+
+def read_yaml(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """Read a mapping written by :func:`write_yaml` or by rl-zoo (its ``OrderedDict`` dump), never running code.
+
+    :param path: the file
+    :raises UsageError: when it is unreadable or holds no mapping (the run folder is damaged)
+    """
+    try:
+        with open(path) as f:
+            data = yaml.load(f, Loader=_YamlLoader)  # noqa: S506 - a SafeLoader subclass
+    except (OSError, yaml.YAMLError) as e:
+        raise UsageError(f"cannot read {str(path)!r}: {' '.join(str(e).split())}; the run folder is damaged") from e
+    if not isinstance(data, dict):
+        raise UsageError(f"{str(path)!r} does not hold a mapping; the run folder is damaged")
+    return data
+
+
+def append_command(paths: RunPaths, command: str) -> None:
+    """Add one command line to ``command.txt`` (the first run and every resume).
+
+    :param paths: the run
+    :param command: the shell command
+    """
+    with paths.command_file.open("a") as f:
+        f.write(command + "\n")
+
+
+@dataclass
+class Run:
+    """One training run read from its rl-zoo folder.
+
+    :param path: the run folder ``<log_folder>/<algo>/<EnvName>_<id>``
+    :param args: its ``args.yml``
+    :param timesteps: evaluation steps (E,)
+    :param successes: per-goal success at each evaluation (E, K)
+    :param goal_states: the K evaluation goal states (K, state_dim)
+    """
+
+    path: Path
+    args: dict[str, Any]
+    timesteps: np.ndarray
+    successes: np.ndarray
+    goal_states: np.ndarray
+    _cache: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
+
+    @classmethod
+    def from_folder(cls, path: str | os.PathLike[str]) -> Run:
+        """Load a run folder (``evaluations.npz`` plus ``args.yml`` in it or one level below).
+
+        :param path: the run folder
+        """
+        path = Path(path)
+        evaluations = path / EVALUATIONS_FILE
+        candidates = sorted([*path.glob("args.yml"), *path.glob("*/args.yml")])
+        if not evaluations.is_file() or not candidates:
+            raise FileNotFoundError(
+                f"{path} is not a run folder: it needs {EVALUATIONS_FILE} and <EnvName>/args.yml "
+                f"(as written by train.py); found evaluations={evaluations.is_file()}, args.yml={bool(candidates)}"
+            )
+        args = read_yaml(candidates[0])
+        for key in ("method", "env", "seed"):
+            if key not in args:
+                raise ValueError(f"{candidates[0]} has no {key!r} entry; it must come from sb3_drag's train.py")
+        with np.load(evaluations) as data:
+            missing = {"timesteps", "successes", "goal_states"} - set(data.files)
+            if missing:
+                raise ValueError(f"{evaluations} lacks {sorted(missing)}; write it with sb3_drag.CoverageEvalCallback")
+            timesteps, successes, goal_states = data["timesteps"], data["successes"], data["goal_states"]
+        if successes.ndim != 2 or successes.shape != (len(timesteps), len(goal_states)):
+            raise ValueError(
+                f"{evaluations}: successes must have shape (n_evals, n_goals) = ({len(timesteps)}, {len(goal_states)}), "
+                f"got {successes.shape}"
+            )
+        return cls(path, args, np.asarray(timesteps), np.asarray(successes, dtype=np.float64), np.asarray(goal_states))
+
+    @property
+    def method(self) -> str:
+        """``rig``, ``skewfit`` or ``drag``."""
+        return str(self.args["method"])
+
+    @property
+    def env_id(self) -> str:
+        """The gym id the run trained on."""
+        return str(self.args["env"])
+
+    @property
+    def seed(self) -> int:
+        """The run's seed."""
+        return int(self.args["seed"])
+
+    @property
+    def coverage(self) -> np.ndarray:
+        """Success coverage at each evaluation (E,)."""
+        return np.array([metrics.success_coverage(s) for s in self.successes])
+
+    @property
+    def final_coverage(self) -> float:
+        """Success coverage at the last evaluation (nan when there was none)."""
+        return float(self.coverage[-1]) if len(self.timesteps) else float("nan")
+
+    @property
+    def representation(self) -> Representation:
+        """The final representation, loaded from ``representation.pt`` on the CPU."""
+        if "representation" not in self._cache:
+            path = self.path / REPRESENTATION_FILE
+            if not path.is_file():
+                raise FileNotFoundError(f"{path} not found: the run saved no representation (RepresentationCallback save_path)")
+            from sb3_drag.representation import Representation  # here: representation.py saves through this module
+
+            self._cache["representation"] = Representation.load(path)
+        return self._cache["representation"]
+
+    @property
+    def pixel_env(self) -> PixelEnv:
+        """The run's env, re-created from ``args.yml`` (``env``, ``env_kwargs``)."""
+        if "pixel_env" not in self._cache:
+            env = gym.make(self.env_id, **(self.args.get("env_kwargs") or {}))
+            self._cache["pixel_env"] = get_pixel_env(env)
+        return self._cache["pixel_env"]
+
+    @property
+    def goal_frames(self) -> np.ndarray:
+        """The evaluation goals rendered by the run's env, uint8 (K, H, W, 3)."""
+        if "goal_frames" not in self._cache:
+            frames = self.pixel_env.render_states(self.goal_states)
+            expected = tuple(self.representation.image_shape)
+            if tuple(frames.shape[1:]) != expected:
+                raise ValueError(
+                    f"{self.path}: the env renders {frames.shape[1:]} frames but the representation takes {expected}; "
+                    f"args.yml env_kwargs must give the image size used in training"
+                )
+            self._cache["goal_frames"] = frames
+        return self._cache["goal_frames"]
+
+
+def find_runs(log_dirs: Iterable[str | os.PathLike[str]]) -> list[Run]:
+    """Every run folder (one holding ``evaluations.npz``) under the given folders, sorted by path.
+
+    :param log_dirs: rl-zoo log folders, algo folders or run folders
+    :return: the runs
+    """
+    folders: set[Path] = set()
+    for log_dir in log_dirs:
+        log_dir = Path(log_dir)
+        if not log_dir.is_dir():
+            raise FileNotFoundError(f"log folder {log_dir} does not exist")
+        folders.update(p.parent for p in log_dir.rglob(EVALUATIONS_FILE))
+    runs = [Run.from_folder(folder) for folder in sorted(folders)]
+    if not runs:
+        raise FileNotFoundError(f"no {EVALUATIONS_FILE} under {[str(d) for d in log_dirs]}: train with an eval frequency first")
+    return runs
