@@ -104,7 +104,7 @@ class DRAGBuffer(HerReplayBuffer):
         self.latent_env = latent_env
         self.pixel_mode = latent_env is not None
         if self.pixel_mode:
-            frame_shape = latent_env.representation.image_shape
+            frame_shape = self.latent_wrapper.representation.image_shape
             self.frames = np.zeros((self.buffer_size, self.n_envs, *frame_shape), dtype=np.uint8)
             #: frame after the last transition of an episode, keyed by (position, env index)
             self.terminal_frames: dict[tuple[int, int], np.ndarray] = {}
@@ -148,9 +148,11 @@ class DRAGBuffer(HerReplayBuffer):
     @property
     def representation(self) -> Representation:
         """The representation of the env's LatentGoalWrapper (pixel mode only)."""
-        return self._latent_env().representation
+        return self.latent_wrapper.representation
 
-    def _latent_env(self) -> LatentGoalWrapper:
+    @property
+    def latent_wrapper(self) -> LatentGoalWrapper:
+        """The env's :class:`~sb3_drag.LatentGoalWrapper` (pixel mode only): it encodes, rewards and draws goals."""
         if self.latent_env is None:
             raise RuntimeError("DRAGBuffer has no LatentGoalWrapper attached; call set_env(env) after loading")
         return self.latent_env
@@ -201,7 +203,8 @@ class DRAGBuffer(HerReplayBuffer):
         if self.size() == 0:
             raise RuntimeError("the replay buffer is empty: collect transitions before sampling frames")
         flat = np.random.randint(0, self.size() * self.n_envs, size=n)
-        return np.unravel_index(flat, (self.size(), self.n_envs))
+        positions, envs = np.unravel_index(flat, (self.size(), self.n_envs))
+        return positions, envs
 
     def reward_rates(self, n: int) -> tuple[float, float]:
         """Mean latent reward of ``n`` real and of ``n`` relabelled transitions of finished episodes.
@@ -299,7 +302,7 @@ class DRAGBuffer(HerReplayBuffer):
             obs["desired_goal"] = new_goals
         # the target bootstraps on the transition's goal, also where the wrapper drew a new one
         next_obs["desired_goal"] = obs["desired_goal"]
-        latent_env = self._latent_env()
+        latent_env = self.latent_wrapper
         # the reward of (s, a, s') for goal g depends on the *next* achieved goal
         rewards = latent_env.compute_reward(next_obs["achieved_goal"], obs["desired_goal"])
         if latent_env.terminate_on_success:
@@ -309,6 +312,7 @@ class DRAGBuffer(HerReplayBuffer):
             dones = stored.astype(np.float32)
         obs_n = self._normalize_obs(obs, env)  # type: ignore[arg-type]
         next_obs_n = self._normalize_obs(next_obs, env)  # type: ignore[arg-type]
+        assert isinstance(obs_n, dict) and isinstance(next_obs_n, dict), "dict observations stay dicts"
         return DictReplayBufferSamples(
             observations={key: self.to_torch(value) for key, value in obs_n.items()},
             actions=self.to_torch(self.actions[batch_indices, env_indices]),

@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_drag import metrics
@@ -53,6 +54,8 @@ class RepresentationCallback(BaseCallback):
     :param verbose: 1 prints a line per phase
     """
 
+    model: OffPolicyAlgorithm  # the buffer's phases need SB3's off-policy algorithms
+
     def __init__(
         self,
         representation: Representation,
@@ -92,7 +95,7 @@ class RepresentationCallback(BaseCallback):
             raise ValueError("RepresentationCallback got a different Representation than the env's LatentGoalWrapper")
         self.schedule = self.schedule.resolved(self.model.learning_starts)
         self.buffer = buffer
-        self.latent_env: LatentGoalWrapper = buffer._latent_env()
+        self.latent_env: LatentGoalWrapper = buffer.latent_wrapper
         self.latent_env.goal_strategy.attach_latent_sampler(buffer.sample_latents)
         if not self._restored:  # self.num_timesteps is only set after _init_callback
             self.next_phase = self.schedule.next_after(self.model.num_timesteps)
@@ -137,16 +140,19 @@ class RepresentationCallback(BaseCallback):
 
     def run_phase(self) -> dict[str, float]:
         """One representation phase, buffer refresh and logging; returns the phase statistics."""
-        before = self.representation.encode_current(self._shift_frames) if self._shift_frames is not None else None
+        shift_frames = self._shift_frames
+        before = self.representation.encode_current(shift_frames) if shift_frames is not None else None
         before_phase = copy.deepcopy(self.representation.state_dict()) if self.should_stop is not None else None
         with torch_threads(self.phase_threads):
             stats = dict(self.representation.train_phase(self.buffer.sample_images, self.should_stop))
             if not self.buffer.refresh_latents(self.should_stop):  # the buffer is unchanged: undo the phase too
+                assert before_phase is not None, "only should_stop interrupts a refresh"
                 self.representation.load_state_dict(before_phase)
                 raise PhaseInterrupted(f"the buffer refresh after representation phase {self.representation.n_phases + 1} was interrupted")
+        # SB3 has no setter for the observation the next step acts on: it must be in the new latent space
         self.model._last_obs = self.latent_env.reencode()  # type: ignore[assignment]
-        if before is not None:
-            stats["embedding_shift"] = metrics.embedding_shift(before, self.representation.encode_current(self._shift_frames))
+        if before is not None and shift_frames is not None:
+            stats["embedding_shift"] = metrics.embedding_shift(before, self.representation.encode_current(shift_frames))
         for key, value in stats.items():
             self.logger.record(f"representation/{key}", value)
         if self.save_path is not None:
@@ -318,7 +324,7 @@ class CoverageEvalCallback(BaseCallback):
             goals, targets = goal_latents[index], self.goal_states[index]
             # goal k always starts from seed START_SEED_OFFSET + goal_seed + k, whatever the batching
             self.eval_env.seed(START_SEED_OFFSET + self.goal_seed + start)
-            frames = self.eval_env.reset()
+            frames = np.asarray(self.eval_env.reset())  # pixel frames (checked at construction)
             reached = np.zeros(n_envs, bool)
             alive = np.ones(n_envs, bool)  # only the first episode of each env counts
             first = np.full(n_envs, self.horizon, np.int64)
@@ -328,7 +334,8 @@ class CoverageEvalCallback(BaseCallback):
                 z = self.representation.encode(frames)
                 obs = {"observation": z, "achieved_goal": z, "desired_goal": goals}
                 actions, _ = self.model.predict(obs, deterministic=self.deterministic)
-                frames, _, dones, infos = self.eval_env.step(actions)
+                observations, _, dones, infos = self.eval_env.step(actions)
+                frames = np.asarray(observations)
                 states = np.stack([info["state"] for info in infos])
                 hit = alive & (np.linalg.norm(states - targets, axis=-1) < self.threshold)
                 first[hit & ~reached] = t + 1

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
 from sb3_drag.buffer import DRAGBuffer
 
@@ -44,6 +45,8 @@ class AgentDiagnosticsCallback(BaseCallback):
     :param sample_freq: agent steps between two buffer statistics
     :param n_samples: transitions drawn for the reward rates
     """
+
+    model: OffPolicyAlgorithm  # it reads the replay buffer
 
     def __init__(self, sample_freq: int = 1000, n_samples: int = 1024, verbose: int = 0) -> None:
         super().__init__(verbose)

@@ -189,7 +189,7 @@ def _draw_walls(ax: Axes, env: PixelEnv, states: np.ndarray) -> None:
     """Draw the env's walls (when it has any), fix the axes to the area, label them."""
     walls = getattr(env, "walls", None)
     if walls is not None:
-        ax.add_collection(LineCollection(np.asarray(walls), colors="black", linewidths=2.0))
+        ax.add_collection(LineCollection(list(np.asarray(walls)), colors="black", linewidths=2.0))
     low, high = _area(env, states)
     pad = 0.02 * (high - low)
     ax.set_xlim(low[0] - pad[0], high[0] + pad[0])
@@ -215,7 +215,7 @@ def _draw_success(ax: Axes, env: PixelEnv, states: np.ndarray, success: np.ndarr
     cells, cell_of = getattr(env, "cells", None), getattr(env, "cell_of", None)
     norm = colors.Normalize(0.0, 1.0)
     if cells is None or cell_of is None:
-        mappable = ax.scatter(states[:, 0], states[:, 1], c=success, cmap="viridis", norm=norm, s=10)
+        mappable: ScalarMappable = ax.scatter(states[:, 0], states[:, 1], c=success, cmap="viridis", norm=norm, s=10)
     else:
         cells = np.asarray(cells, dtype=np.float64)
         goal_cells = np.asarray(cell_of(states), dtype=np.float64)

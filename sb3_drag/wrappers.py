@@ -146,7 +146,7 @@ class LatentGoalWrapper(VecEnvWrapper):
         frames = np.asarray(frames, dtype=np.uint8)
         dones = np.asarray(dones, dtype=bool).copy()
         next_frames = frames.copy()
-        for i in np.flatnonzero(dones):
+        for i in np.flatnonzero(dones).tolist():
             next_frames[i] = infos[i]["terminal_observation"]
         # one encoder pass for the frames after the step and the reset frames of ended episodes
         ended = np.flatnonzero(dones)
@@ -158,8 +158,8 @@ class LatentGoalWrapper(VecEnvWrapper):
 
         if self.terminate_on_success:
             newly_done = np.flatnonzero(self._reached & ~dones)
-            for i in newly_done:
-                frames[i] = self._reset_one(int(i))
+            for i in newly_done.tolist():
+                frames[i] = self._reset_one(i)
                 infos[i]["TimeLimit.truncated"] = False
             if len(newly_done):  # encode only the new reset frames, then merge in env order
                 first_latents = np.zeros_like(next_latents)

@@ -226,7 +226,7 @@ def build_training(
         representation = load_agent_representation(Path(trained_agent), config, device)
     latent_env, monitor, eval_env = build_envs(config, env_id, seed, representation)
     algo_class = resolve_dotted(ALGO_CLASSES[algo], "--algo")
-    arguments = _algo_arguments(config, algo_class, int(np.prod(monitor.action_space.shape)))
+    arguments = _algo_arguments(config, algo_class, int(np.prod(monitor.action_space.shape or ())))
     _check_buffer_holds_an_episode(arguments.get("buffer_size", _default(algo_class, "buffer_size")), latent_env.venv)
     if trained_agent is None:
         with user_errors("algorithm settings"):

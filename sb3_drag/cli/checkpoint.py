@@ -186,7 +186,7 @@ def _write_files(
     summary.update(
         step=step,
         n_phases=training.representation.n_phases,
-        buffer_transitions=int(model.replay_buffer.size() * model.replay_buffer.n_envs),
+        buffer_transitions=int(model.replay_buffer.size() * model.replay_buffer.n_envs),  # type: ignore[union-attr]
         written_at=time.strftime("%Y-%m-%d %H:%M:%S"),
     )
     write_yaml(folder / "meta.yml", summary)

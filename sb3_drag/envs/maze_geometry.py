@@ -30,7 +30,7 @@ MAX_BOUNCES = 3
 @cache
 def load_layouts() -> dict[str, dict[str, Any]]:
     """The maze layouts shipped in ``sb3_drag/envs/data/mazes.json``, keyed by name."""
-    text = resources.files("sb3_drag.envs").joinpath("data", "mazes.json").read_text()
+    text = (resources.files("sb3_drag.envs") / "data" / "mazes.json").read_text()
     return json.loads(text)
 
 
@@ -143,7 +143,7 @@ class MazeGeometry:
             a = queue.popleft()
             for b in np.flatnonzero(self.cell_adjacency[a] & (distance < 0)):
                 distance[b] = distance[a] + 1
-                queue.append(b)
+                queue.append(int(b))
         return distance
 
     # ------------------------------------------------------------------ dynamics

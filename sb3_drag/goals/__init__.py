@@ -28,7 +28,7 @@ GOAL_STRATEGIES: dict[str, type[GoalStrategy]] = {
 }
 
 #: strategy family -> (constructor argument, model class) whose settings ``make_goal_strategy`` accepts flat
-_MODEL_SLOTS: dict[type[GoalStrategy], tuple[str, type]] = {
+_MODEL_SLOTS: dict[type, tuple[str, type]] = {
     DensityGoalStrategy: ("density", LatentDensity),
     PredictorGoalStrategy: ("predictor", SuccessPredictor),
 }

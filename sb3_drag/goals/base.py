@@ -29,6 +29,7 @@ class GoalStrategy(ABC):
 
     latent_dim: int
     rng: np.random.Generator
+    latent_sampler: LatentSampler | None = None
 
     def setup(self, latent_dim: int, rng: np.random.Generator) -> None:
         """Bind the strategy to a latent space and a random generator."""

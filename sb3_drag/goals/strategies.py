@@ -131,7 +131,6 @@ class DensityGoalStrategy(CandidateGoalStrategy, ABC):
     """
 
     stat_key = "goals/log_density"
-    latent_sampler: LatentSampler | None
 
     def __init__(self, n_candidates: int = 100, density: LatentDensity | None = None) -> None:
         super().__init__(n_candidates)

@@ -394,7 +394,7 @@ class Representation:
         if self.config.standardize_latents:
             self.offset = raw.mean(axis=0)
             spread = float(np.sqrt(np.mean(np.var(raw, axis=0))))
-            self.alignment = self.alignment / max(spread, np.finfo(np.float32).tiny)
+            self.alignment = self.alignment / max(spread, float(np.finfo(np.float32).tiny))
         if reference is None:
             return 0.0
         z = self.encode(frames)
