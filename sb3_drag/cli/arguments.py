@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import typing
 from dataclasses import dataclass, field
 from typing import Any, NoReturn
 
@@ -24,66 +25,56 @@ FLAG_KEYS = {
 }
 
 
+def _flag(names: str, help: str, default: Any = None, **options: Any) -> Any:
+    """A :class:`RunArgs` field that is a ``train.py`` flag: its names, ``--help`` text and argparse options."""
+    metadata = {"names": names.split(), "help": help, "options": options}
+    if isinstance(default, (dict, list)):
+        return field(default_factory=type(default), metadata=metadata)
+    return field(default=default, metadata=metadata)
+
+
 @dataclass
 class RunArgs:
-    """The parsed command line. ``None`` means "not given: use the yml value" where noted.
+    """The parsed command line: one field per flag, its ``--help`` text in the field's metadata.
 
-    :param algo: RL algorithm (``td3``, ``sac``, ``tqc``)
-    :param method: representation-learning method (``rig``, ``skewfit``, ``drag``)
-    :param env: Gymnasium id of a pixel env
-    :param n_timesteps: total env steps; ``None``: the yml's ``n_timesteps``
-    :param seed: seed of everything; ``-1`` draws one (written to ``args.yml``)
-    :param log_folder: root of the log tree ``<log_folder>/<algo>/<EnvName>_<id>``
-    :param eval_freq: env steps between coverage evaluations; ``None``: yml; ``< 0`` disables
-    :param eval_episodes: number of coverage goals; ``None``: yml
-    :param n_eval_envs: evaluation envs run side by side; ``None``: yml
-    :param save_freq: env steps between checkpoints; ``<= 0`` disables periodic checkpoints
-    :param save_replay_buffer: also write ``replay_buffer.pkl`` at the end
-    :param hyperparams: ``-params`` overrides, dotted keys allowed
-    :param conf_file: yml file; ``None``: ``zoo_configs/<algo>.yml``
-    :param env_kwargs: overrides of the yml's ``env_kwargs``
-    :param n_envs: number of training envs; ``None``: yml
-    :param device: torch device of the model and the representation
-    :param tensorboard_log: tensorboard root, ``""`` for none
-    :param progress: show a progress bar
-    :param trained_agent: ``.zip`` of a model to continue training in a new run
-    :param resume: run folder to resume
-    :param verbose: 0 quiet, 1 info, 2 debug
-    :param log_interval: episodes between log dumps; ``-1``: the algorithm's default
-    :param num_threads: torch threads of the agent (env steps, encoding, gradient updates);
-        ``-1``: one (:mod:`sb3_drag.threads`)
-    :param phase_threads: torch threads of the representation phases; ``-1``: as ``num_threads``
-        (one by default: 2 phase threads were 1.2x faster alone but 1.9x slower beside one busy
-        process on 2 cores, ``benchmarks/results/throughput.md``)
-    :param gym_packages: modules to import so they register their env ids
-    :param given: the destinations given explicitly on the command line
+    ``None`` means "not given: use the yml value". ``given`` holds the fields given explicitly.
     """
 
-    algo: str = "td3"
-    method: str = "drag"
-    env: str = DEFAULT_ENV
-    n_timesteps: int | None = None
-    seed: int = -1
-    log_folder: str = "logs"
-    eval_freq: int | None = None
-    eval_episodes: int | None = None
-    n_eval_envs: int | None = None
-    save_freq: int = -1
-    save_replay_buffer: bool = False
-    hyperparams: dict[str, Any] = field(default_factory=dict)
-    conf_file: str | None = None
-    env_kwargs: dict[str, Any] = field(default_factory=dict)
-    n_envs: int | None = None
-    device: str = "auto"
-    tensorboard_log: str = ""
-    progress: bool = False
-    trained_agent: str | None = None
-    resume: str | None = None
-    verbose: int = 1
-    log_interval: int = -1
-    num_threads: int = -1
-    phase_threads: int = -1
-    gym_packages: list[str] = field(default_factory=list)
+    algo: str = _flag("--algo", "RL algorithm: " + ", ".join(ALGOS), "td3")
+    method: str = _flag("--method", "representation method: " + ", ".join(METHODS), "drag")
+    env: str = _flag("--env", "Gymnasium id of a pixel env", DEFAULT_ENV)
+    n_timesteps: int | None = _flag("-n --n-timesteps", "total env steps (default: the yml's n_timesteps); with --resume, the run's new total")
+    seed: int = _flag("--seed", "random seed, -1 draws one (written to args.yml)", -1)
+    log_folder: str = _flag("-f --log-folder", "log root: <folder>/<algo>/<EnvName>_<id>", "logs")
+    eval_freq: int | None = _flag("--eval-freq", "env steps between coverage evaluations (all envs counted), <0 disables (default: yml)")
+    eval_episodes: int | None = _flag("--eval-episodes", "number of coverage goals per evaluation (default: yml)")
+    n_eval_envs: int | None = _flag("--n-eval-envs", "evaluation envs run side by side, no effect on results (default: yml)")
+    save_freq: int = _flag("--save-freq", "env steps between checkpoints (all envs counted); <= 0: only on SIGINT/SIGTERM", -1)
+    save_replay_buffer: bool = _flag("--save-replay-buffer", "also write replay_buffer.pkl at the end", False, action="store_true")
+    hyperparams: dict[str, Any] = _flag(
+        "-params --hyperparams", "override yml keys, e.g. learning_rate:1e-3 representation.lam:10", {}, nargs="+", metavar="KEY:VALUE"
+    )
+    conf_file: str | None = _flag("-conf --conf-file", "yml hyperparameter file (default: zoo_configs/<algo>.yml)")
+    env_kwargs: dict[str, Any] = _flag("--env-kwargs", "override the yml's env_kwargs", {}, nargs="+", metavar="KEY:VALUE")
+    n_envs: int | None = _flag("--n-envs", "number of training envs (default: yml, else 1)")
+    device: str = _flag("--device", "torch device of the model and the representation (cpu, cuda, auto)", "auto")
+    tensorboard_log: str = _flag("-tb --tensorboard-log", "tensorboard log root, '' for none", "")
+    progress: bool = _flag("-P --progress", "show a progress bar (tqdm + rich)", False, action="store_true")
+    trained_agent: str | None = _flag(
+        "-i --trained-agent", "model .zip to continue training in a new run (loads representation.pt and replay_buffer.pkl beside it)"
+    )
+    resume: str | None = _flag(
+        "--resume", "continue the run in RUN_DIR from its last checkpoint, in the same folder (logs are appended)", metavar="RUN_DIR"
+    )
+    verbose: int = _flag("--verbose", "0 quiet, 1 info, 2 debug", 1)
+    log_interval: int = _flag("--log-interval", "episodes between log dumps, -1 the algorithm's default", -1)
+    num_threads: int = _flag("--num-threads", "torch threads of the agent (env steps, encoding, gradient updates), -1: one", -1)
+    #: one phase thread by default: 2 were 1.2x faster alone but 1.9x slower beside one busy process
+    #: on 2 cores (``benchmarks/results/throughput.md``)
+    phase_threads: int = _flag(
+        "--phase-threads", "torch threads of the representation phases, -1: as --num-threads; more only on an idle machine", -1
+    )
+    gym_packages: list[str] = _flag("--gym-packages", "modules to import to register more env ids", [], nargs="+", metavar="MODULE")
     given: frozenset[str] = frozenset()
 
     def thread_counts(self) -> tuple[int, int]:
@@ -133,12 +124,8 @@ SIGINT/SIGTERM write a checkpoint and exit with status 0. More: docs/command-lin
 """
 
 
-def _default(value: Any) -> str:
-    return f" (default: {value})"
-
-
 def build_parser() -> argparse.ArgumentParser:
-    """The ``train.py`` argument parser; defaults are applied by :func:`parse_args`."""
+    """The ``train.py`` argument parser, from the fields of :class:`RunArgs`; defaults are applied by :func:`parse_args`."""
     p = _OneLineParser(
         prog="train.py",
         description="Train a visual goal-conditioned agent (RIG, Skew-Fit or DRAG) with rl-zoo style flags.",
@@ -146,31 +133,15 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
         argument_default=None,
     )
-    p.add_argument("--algo", type=str, help="RL algorithm: " + ", ".join(ALGOS) + _default("td3"))
-    p.add_argument("--method", type=str, help="representation method: " + ", ".join(METHODS) + _default("drag"))
-    p.add_argument("--env", type=str, help="Gymnasium id of a pixel env" + _default(DEFAULT_ENV))
-    p.add_argument("-n", "--n-timesteps", type=int, help="total env steps (default: the yml's n_timesteps); with --resume, the run's new total")
-    p.add_argument("--seed", type=int, help="random seed, -1 draws one" + _default(-1))
-    p.add_argument("-f", "--log-folder", type=str, help="log root: <folder>/<algo>/<EnvName>_<id>" + _default("logs"))
-    p.add_argument("--eval-freq", type=int, help="env steps between coverage evaluations (all envs counted), <0 disables (default: yml)")
-    p.add_argument("--eval-episodes", type=int, help="number of coverage goals per evaluation (default: yml)")
-    p.add_argument("--n-eval-envs", type=int, help="evaluation envs run side by side, no effect on results (default: yml)")
-    p.add_argument("--save-freq", type=int, help="env steps between checkpoints (all envs counted); -1: only on SIGINT/SIGTERM" + _default(-1))
-    p.add_argument("--save-replay-buffer", action="store_true", help="also write replay_buffer.pkl at the end")
-    p.add_argument("-params", "--hyperparams", nargs="+", metavar="KEY:VALUE", help="override yml keys, e.g. learning_rate:1e-3 representation.lam:10")
-    p.add_argument("-conf", "--conf-file", type=str, help="yml hyperparameter file (default: zoo_configs/<algo>.yml)")
-    p.add_argument("--env-kwargs", nargs="+", metavar="KEY:VALUE", help="override the yml's env_kwargs, e.g. image_size:48")
-    p.add_argument("--n-envs", type=int, help="number of training envs (default: yml, else 1)")
-    p.add_argument("--device", type=str, help="torch device (cpu, cuda, auto)" + _default("auto"))
-    p.add_argument("-tb", "--tensorboard-log", type=str, help="tensorboard log root, '' for none" + _default("''"))
-    p.add_argument("-P", "--progress", action="store_true", help="show a progress bar (tqdm + rich)")
-    p.add_argument("-i", "--trained-agent", type=str, help="model .zip to continue training in a new run (loads representation.pt and replay_buffer.pkl beside it)")
-    p.add_argument("--resume", type=str, metavar="RUN_DIR", help="continue the run in RUN_DIR from its last checkpoint, in the same folder (logs are appended)")
-    p.add_argument("--verbose", type=int, help="0 quiet, 1 info, 2 debug" + _default(1))
-    p.add_argument("--log-interval", type=int, help="episodes between log dumps, -1 the algorithm's default" + _default(-1))
-    p.add_argument("--num-threads", type=int, help="torch threads of the agent, -1: one" + _default(-1))
-    p.add_argument("--phase-threads", type=int, help="torch threads of the representation phases, -1: as --num-threads; more only on an idle machine" + _default(-1))
-    p.add_argument("--gym-packages", nargs="+", metavar="MODULE", help="modules to import to register more env ids")
+    hints = typing.get_type_hints(RunArgs)
+    for f in dataclasses.fields(RunArgs):
+        if not f.metadata:
+            continue
+        options = dict(f.metadata["options"])
+        if "action" not in options and "nargs" not in options:
+            options["type"] = next(t for t in (int, str) if t in (hints[f.name], *typing.get_args(hints[f.name])))
+        shown = f.default not in (None, False, dataclasses.MISSING)
+        p.add_argument(*f.metadata["names"], help=f.metadata["help"] + (f" (default: {f.default!r})" if shown else ""), **options)
     return p
 
 
