@@ -29,6 +29,8 @@ if TYPE_CHECKING:
 
 EVALUATIONS_FILE = "evaluations.npz"
 REPRESENTATION_FILE = "representation.pt"
+#: ``<run>/checkpoints/latest.yml``: the step of the last complete checkpoint
+LATEST_CHECKPOINT = "latest.yml"
 
 
 def env_name(env_id: str) -> str:
@@ -243,6 +245,26 @@ def append_command(paths: RunPaths, command: str) -> None:
     """
     with paths.command_file.open("a") as f:
         f.write(command + "\n")
+
+
+def checkpoint_folders(checkpoints_dir: Path) -> list[Path]:
+    """The ``step_*`` checkpoint folders of a run (written by ``train.py``), newest first."""
+    if not checkpoints_dir.is_dir():
+        return []
+    return sorted((p for p in checkpoints_dir.glob("step_*") if p.is_dir()), key=lambda p: p.name, reverse=True)
+
+
+def latest_checkpoint_step(checkpoints_dir: Path) -> int | None:
+    """The step of the latest complete checkpoint, ``None`` if there is none.
+
+    :param checkpoints_dir: ``<run>/checkpoints``
+    """
+    pointer = checkpoints_dir / LATEST_CHECKPOINT
+    try:
+        return int(read_yaml(pointer)["step"]) if pointer.is_file() else None
+    except Exception:  # a damaged pointer: the folders still tell
+        folders = checkpoint_folders(checkpoints_dir)
+        return int(folders[0].name.split("_")[1]) if folders else None
 
 
 @dataclass

@@ -21,14 +21,14 @@ import pytest
 import yaml
 
 from sb3_drag.cli.arguments import parse_args
-from sb3_drag.cli.checkpoint import latest_checkpoint_step
 from sb3_drag.config import ZOO_CONFIGS
-from sb3_drag.yml import parse_value
+from sb3_drag.results import latest_checkpoint_step
 from sb3_drag.sweep import TrialError, TrialState, load_sweep, parse_sweep, run_trial, trial_state
 from sb3_drag.sweep.main import main as sweep_main
 from sb3_drag.sweep.ray_tune import require_ray
 from sb3_drag.sweep.spec import Trial, format_value, parse_resources
 from sb3_drag.sweep.trial import DONE_MARKER, find_run_dir, read_record, trial_file
+from sb3_drag.yml import parse_value
 
 REPO = Path(__file__).resolve().parents[1]
 MAZE1, MAZE2 = "sb3_drag/PixelMaze1-v0", "sb3_drag/PixelMaze2-v0"

@@ -11,8 +11,8 @@ import torch
 from sb3_drag.representation.weighting import (
     DROWeighter,
     diagonal_gaussian_log_density,
-    dro_closed_form_weights,
     drag_weights,
+    dro_closed_form_weights,
     effective_sample_size,
     estimate_log_px,
     skewfit_weights,

@@ -36,13 +36,20 @@ from sb3_drag.checks import UsageError, resolve_dotted, user_errors
 from sb3_drag.cli.assembly import Training, build_envs
 from sb3_drag.cli.logs import ProgressCSVOutputFormat, load_monitor_state, monitor_state
 from sb3_drag.cli.rng import capture_rng
-from sb3_drag.results import RunPaths, atomic_path, read_yaml, write_yaml
 from sb3_drag.config import ALGO_CLASSES, ExperimentConfig
 from sb3_drag.finite import NonFiniteError, describe, nonfinite_tensors
 from sb3_drag.representation import Representation
+from sb3_drag.results import (
+    LATEST_CHECKPOINT,
+    RunPaths,
+    atomic_path,
+    checkpoint_folders,
+    latest_checkpoint_step,
+    read_yaml,
+    write_yaml,
+)
 
 FORMAT_VERSION = 1
-LATEST = "latest.yml"
 MANIFEST = "manifest.yml"
 FILES = ("model.zip", "replay_buffer.pkl", "state.pt", "meta.yml")
 #: checkpoints kept: the newest, and one to fall back on when it is damaged
@@ -135,7 +142,7 @@ def write_checkpoint(
         if final.exists():  # the same step again (a stop right after a periodic checkpoint)
             shutil.rmtree(final)
         os.replace(tmp, final)
-        write_yaml(checkpoints_dir / LATEST, {"checkpoint": final.name, "step": step})
+        write_yaml(checkpoints_dir / LATEST_CHECKPOINT, {"checkpoint": final.name, "step": step})
         _fsync(checkpoints_dir)
     except (OSError, RuntimeError) as e:  # torch.save reports a full disk as a RuntimeError
         shutil.rmtree(tmp, ignore_errors=True)
@@ -144,7 +151,7 @@ def write_checkpoint(
             f"cannot write the checkpoint at step {step} in {str(checkpoints_dir)!r} ({reason}); "
             f"{_kept(checkpoints_dir)}: free disk space, then resume"
         ) from e
-    for old in _checkpoint_folders(checkpoints_dir)[keep:]:
+    for old in checkpoint_folders(checkpoints_dir)[keep:]:
         shutil.rmtree(old, ignore_errors=True)
     for stray in checkpoints_dir.glob(".tmp_step_*"):  # left by a process killed while writing
         shutil.rmtree(stray, ignore_errors=True)
@@ -198,13 +205,6 @@ def _write_files(
     _fsync(folder)
 
 
-def _checkpoint_folders(checkpoints_dir: Path) -> list[Path]:
-    """The ``step_*`` folders, newest first."""
-    if not checkpoints_dir.is_dir():
-        return []
-    return sorted((p for p in checkpoints_dir.glob("step_*") if p.is_dir()), key=lambda p: p.name, reverse=True)
-
-
 def verify_checkpoint(path: Path) -> str | None:
     """Why the checkpoint in ``path`` cannot be trusted (one phrase), or ``None`` when every file
     matches the size and sha256 of its ``manifest.yml``."""
@@ -226,19 +226,6 @@ def verify_checkpoint(path: Path) -> str | None:
     return None
 
 
-def latest_checkpoint_step(checkpoints_dir: Path) -> int | None:
-    """The step of the latest complete checkpoint, ``None`` if there is none.
-
-    :param checkpoints_dir: ``<run>/checkpoints``
-    """
-    pointer = checkpoints_dir / LATEST
-    try:
-        return int(read_yaml(pointer)["step"]) if pointer.is_file() else None
-    except Exception:  # a damaged pointer: the folders still tell
-        folders = _checkpoint_folders(checkpoints_dir)
-        return int(folders[0].name.split("_")[1]) if folders else None
-
-
 def read_checkpoint(checkpoints_dir: Path) -> Checkpoint:
     """Read the newest intact checkpoint of a run.
 
@@ -249,7 +236,7 @@ def read_checkpoint(checkpoints_dir: Path) -> Checkpoint:
     :param checkpoints_dir: ``<run>/checkpoints``
     :raises UsageError: when the run has no checkpoint, or none is intact
     """
-    folders = _checkpoint_folders(checkpoints_dir)
+    folders = checkpoint_folders(checkpoints_dir)
     if not folders:
         raise UsageError(
             f"--resume: {str(checkpoints_dir.parent)!r} has no checkpoint; checkpoints are "

@@ -32,6 +32,10 @@ from sb3_drag.cli.checkpoint import (
 )
 from sb3_drag.cli.logs import attach_monitor_file, build_logger
 from sb3_drag.cli.rng import restore_rng
+from sb3_drag.cli.signals import stop_on_signals
+from sb3_drag.config import ExperimentConfig, build_experiment_config, default_conf_file, load_experiment_config, select_section
+from sb3_drag.diagnostics import AgentDiagnosticsCallback
+from sb3_drag.finite import NonFiniteError
 from sb3_drag.results import (
     RunPaths,
     append_command,
@@ -42,10 +46,6 @@ from sb3_drag.results import (
     read_yaml,
     write_yaml,
 )
-from sb3_drag.cli.signals import stop_on_signals
-from sb3_drag.config import ExperimentConfig, build_experiment_config, default_conf_file, load_experiment_config, select_section
-from sb3_drag.diagnostics import AgentDiagnosticsCallback
-from sb3_drag.finite import NonFiniteError
 from sb3_drag.threads import oversubscription_warning
 
 #: flags that define a run; with ``--resume`` they may only repeat the saved value

@@ -17,7 +17,6 @@ import torch
 from scipy.linalg import orthogonal_procrustes
 from torch import nn
 
-from sb3_drag.results import atomic_path
 from sb3_drag.finite import NonFiniteError, describe, nonfinite_tensors
 from sb3_drag.representation.config import RepresentationConfig
 from sb3_drag.representation.precision import autocast, training_dtype
@@ -31,6 +30,7 @@ from sb3_drag.representation.weighting import (
     weighted_negative_elbo,
     weighter_loss,
 )
+from sb3_drag.results import atomic_path
 from sb3_drag.threads import SMALL_BATCH, torch_threads
 
 STATE_FORMAT_VERSION = 2

@@ -9,12 +9,11 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from sb3_drag.checks import USAGE_EXIT_CODE
 from sb3_drag.results import write_text_atomic
 from sb3_drag.sweep.report import SWEEP_FILE, write_report
 from sb3_drag.sweep.spec import SweepSpec, Trial, load_sweep, parse_resources
 from sb3_drag.sweep.trial import TrialState, blocked_message, train_command, trial_state
-
-USAGE_EXIT_CODE = 2
 
 
 def build_parser() -> argparse.ArgumentParser:

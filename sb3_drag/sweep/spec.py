@@ -33,8 +33,8 @@ import yaml
 from sb3_drag.checks import UsageError, check_choice, check_keys
 from sb3_drag.cli.arguments import ALGOS, parse_args
 from sb3_drag.cli.main import load_run_config
-from sb3_drag.results import env_name
 from sb3_drag.representation import METHODS
+from sb3_drag.results import env_name
 from sb3_drag.yml import load_yaml
 
 #: flags a trial's train.py command gets from the sweep (``train_args`` may not repeat them)

@@ -25,10 +25,9 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, IO
+from typing import IO, Any
 
-from sb3_drag.cli.checkpoint import latest_checkpoint_step
-from sb3_drag.results import env_name, read_yaml, write_text_atomic, write_yaml
+from sb3_drag.results import env_name, latest_checkpoint_step, read_yaml, write_text_atomic, write_yaml
 from sb3_drag.sweep.spec import Trial
 
 #: written into a run folder once its run reached ``n_timesteps``
