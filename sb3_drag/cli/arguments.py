@@ -164,10 +164,6 @@ def parse_args(argv: list[str] | None) -> RunArgs:
     check_choice("--method", args.method, METHODS)
     if args.resume is not None and args.trained_agent is not None:
         raise UsageError("--resume and -i/--trained-agent exclude each other: --resume continues a run, -i starts a new one")
-    if args.n_timesteps is not None and args.n_timesteps <= 0:
-        raise UsageError(f"-n/--n-timesteps must be > 0, got {args.n_timesteps}")
-    if args.n_envs is not None and args.n_envs < 1:
-        raise UsageError(f"--n-envs must be >= 1, got {args.n_envs}")
     if args.seed < -1:
         raise UsageError(f"--seed must be >= 0, or -1 to draw one, got {args.seed}")
     for flag in ("num_threads", "phase_threads"):

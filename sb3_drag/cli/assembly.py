@@ -184,10 +184,6 @@ def build_envs(
     return latent_env, monitor, eval_env
 
 
-def _default(algo_class: type, name: str) -> Any:
-    return inspect.signature(algo_class).parameters[name].default
-
-
 def _check_buffer_holds_an_episode(buffer_size: int, venv: VecEnv) -> None:
     """HER samples finished episodes only: each env's share of the buffer must hold a whole one."""
     horizon = int(venv.get_attr("horizon", indices=[0])[0])
@@ -227,7 +223,7 @@ def build_training(
     latent_env, monitor, eval_env = build_envs(config, env_id, seed, representation)
     algo_class = resolve_dotted(ALGO_CLASSES[algo], "--algo")
     arguments = _algo_arguments(config, algo_class, int(np.prod(monitor.action_space.shape or ())))
-    _check_buffer_holds_an_episode(arguments.get("buffer_size", _default(algo_class, "buffer_size")), latent_env.venv)
+    _check_buffer_holds_an_episode(arguments.get("buffer_size", inspect.signature(algo_class).parameters["buffer_size"].default), latent_env.venv)
     if trained_agent is None:
         with user_errors("algorithm settings"):
             model = algo_class(_policy(config), monitor, seed=seed, device=device, verbose=verbose, **arguments)

@@ -71,14 +71,6 @@ class Checkpoint:
     state: dict[str, Any]
     skipped: list[str] = field(default_factory=list)
 
-    @property
-    def model_file(self) -> Path:
-        return self.path / "model.zip"
-
-    @property
-    def replay_buffer_file(self) -> Path:
-        return self.path / "replay_buffer.pkl"
-
 
 def _fsync(path: Path) -> None:
     fd = os.open(path, os.O_RDONLY)
@@ -377,8 +369,8 @@ def restore_training(
     load_monitor_state(monitor, state["monitor"])
     algo_class = resolve_dotted(ALGO_CLASSES[algo], "--algo")
     with user_errors("--resume: the checkpoint's model does not fit config.yml"):
-        model = algo_class.load(checkpoint.model_file, env=monitor, device=device, force_reset=False, verbose=verbose)
-    model.load_replay_buffer(checkpoint.replay_buffer_file, truncate_last_traj=False)
+        model = algo_class.load(checkpoint.path / "model.zip", env=monitor, device=device, force_reset=False, verbose=verbose)
+    model.load_replay_buffer(checkpoint.path / "replay_buffer.pkl", truncate_last_traj=False)
     return Training(model, representation, latent_env, monitor, eval_env)
 
 

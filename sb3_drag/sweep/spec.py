@@ -24,13 +24,13 @@ from __future__ import annotations
 
 import itertools
 import re
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
 import yaml
 
-from sb3_drag.checks import UsageError, check_choice, check_keys
+from sb3_drag.checks import UsageError, check_choice, check_keys, coerce, user_errors
 from sb3_drag.cli.arguments import ALGOS, parse_args
 from sb3_drag.cli.main import load_run_config
 from sb3_drag.representation import METHODS
@@ -218,11 +218,8 @@ class SweepSpec:
 
 
 # ------------------------------------------------------------------------------------- parsing
-_KEYS = (
-    "name", "out", "envs", "algos", "methods", "grid", "variants", "seeds", "n_timesteps", "eval_freq",
-    "eval_episodes", "save_freq", "conf_file", "hyperparams", "env_kwargs", "gym_packages", "train_args",
-    "max_failures", "keep_checkpoints", "resources_per_trial",
-)  # fmt: skip
+#: keys of a sweep file: the settings of :class:`SweepSpec`, with the variants given as methods x grid and/or a list
+_KEYS = (*(f.name for f in fields(SweepSpec)), "methods", "grid")
 _VARIANT_KEYS = ("name", "method", "hyperparams")
 
 
@@ -242,14 +239,21 @@ def _mapping(where: str, value: Any) -> dict[str, Any]:
     return dict(value)
 
 
-def _optional_int(where: str, value: Any, minimum: int) -> int | None:
-    if value is None:
-        return None
-    if isinstance(value, float) and value.is_integer():
-        value = int(value)
-    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-        raise ValueError(f"{where} must be an integer >= {minimum}, got {value!r}")
-    return value
+#: the integer settings of a sweep file -> their lowest value
+_MINIMUMS = {"n_timesteps": 1, "eval_freq": -1, "eval_episodes": 1, "save_freq": 1, "max_failures": 0}
+
+
+def _integers(data: dict[str, Any]) -> dict[str, int]:
+    """The integer settings given in a sweep file, checked against :data:`_MINIMUMS`."""
+    values = {}
+    for key, minimum in _MINIMUMS.items():
+        value = data.get(key)
+        if value is not None:
+            with user_errors(""):
+                values[key] = coerce(key, value, int)
+            if values[key] < minimum:
+                raise ValueError(f"{key} must be an integer >= {minimum}, got {value!r}")
+    return values
 
 
 def _seeds(value: Any) -> tuple[int, ...]:
@@ -361,16 +365,10 @@ def parse_sweep(data: Any, name: str, out: str | Path | None = None) -> SweepSpe
     owned = [a for a in train_args if a.split("=")[0] in SWEEP_FLAGS]
     if owned:
         raise ValueError(f"train_args: {owned} are set by the sweep; use the sweep keys instead (envs, seeds, hyperparams, ...)")
-    max_failures = _optional_int("max_failures", data.get("max_failures", 3), 0)
-    keep = data.get("keep_checkpoints", True)
-    if not isinstance(keep, bool):
-        raise ValueError(f"keep_checkpoints must be true or false, got {keep!r}")
-    conf_file = data.get("conf_file")
-    if conf_file is not None and not isinstance(conf_file, str):
-        raise ValueError(f"conf_file must be a path, e.g. zoo_configs/tqc.yml, got {conf_file!r}")
-    out_value = out if out is not None else data.get("out", f"sweep_results/{name}")
-    if not isinstance(out_value, (str, Path)):
-        raise ValueError(f"out must be a folder path, got {out_value!r}")
+    with user_errors(""):
+        keep = coerce("keep_checkpoints", data.get("keep_checkpoints", True), bool)
+        conf_file = coerce("conf_file", data.get("conf_file"), str | None)
+        out_value = coerce("out", out if out is not None else data.get("out", f"sweep_results/{name}"), str | Path)
     return SweepSpec(
         name=name,
         out=Path(out_value),
@@ -378,16 +376,12 @@ def parse_sweep(data: Any, name: str, out: str | Path | None = None) -> SweepSpe
         algos=algos,
         variants=tuple(variants),
         seeds=_seeds(data["seeds"]),
-        n_timesteps=_optional_int("n_timesteps", data.get("n_timesteps"), 1),
-        eval_freq=_optional_int("eval_freq", data.get("eval_freq"), -1),
-        eval_episodes=_optional_int("eval_episodes", data.get("eval_episodes"), 1),
-        save_freq=_optional_int("save_freq", data.get("save_freq"), 1),
+        **_integers(data),
         conf_file=None if conf_file is None else Path(conf_file),
         hyperparams=_mapping("hyperparams", data.get("hyperparams")),
         env_kwargs=_mapping("env_kwargs", data.get("env_kwargs")),
         gym_packages=_strings("gym_packages", data["gym_packages"], "gym_packages: [my_envs]") if data.get("gym_packages") else (),
         train_args=tuple(train_args),
-        max_failures=3 if max_failures is None else max_failures,
         keep_checkpoints=keep,
         resources_per_trial=check_resources(_mapping("resources_per_trial", data.get("resources_per_trial")), "resources_per_trial"),
     )

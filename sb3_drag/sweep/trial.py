@@ -109,14 +109,10 @@ def trial_state(trial: Trial) -> TrialState:
     return TrialState("resume", run_dir, step)
 
 
-#: ``python -c`` program that runs train.py's ``main`` (works wherever sb3_drag is installed, repository or not)
-TRAIN_PY = "import sys; from sb3_drag.cli import main; sys.exit(main())"
-
-
 def train_command(trial: Trial, state: TrialState, num_threads: int, device: str) -> list[str]:
     """The command of the trial's next attempt: a new run, or ``--resume`` of its run folder.
 
-    ``python -c TRAIN_PY FLAGS`` is ``python train.py FLAGS``.
+    ``python -m sb3_drag.cli FLAGS`` is ``python train.py FLAGS`` wherever sb3_drag is installed.
     """
     if state.status == "resume":
         assert state.run_dir is not None, "a resumable trial has a run folder"
@@ -124,7 +120,7 @@ def train_command(trial: Trial, state: TrialState, num_threads: int, device: str
     else:
         flags = list(trial.train_flags)
     flags += ["--save-freq", str(trial.save_freq), "--num-threads", str(num_threads), "--device", device, "--verbose", "0"]
-    return [sys.executable, "-c", TRAIN_PY, *flags]
+    return [sys.executable, "-m", "sb3_drag.cli", *flags]
 
 
 def read_record(trial: Trial) -> dict[str, Any]:
