@@ -164,6 +164,18 @@ def create_run_dir(log_folder: str | Path, algo: str, name: str) -> RunPaths:
         return paths
 
 
+def fsync(path: str | os.PathLike[str]) -> None:
+    """Flush a file or a folder (the names in it) to the disk.
+
+    :param path: the file or folder
+    """
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
 @contextmanager
 def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     """A temporary path beside ``path`` to write to; on success it is fsynced and renamed onto ``path``.
@@ -182,8 +194,7 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     tmp = Path(name)
     try:
         yield tmp
-        with tmp.open("rb") as f:
-            os.fsync(f.fileno())
+        fsync(tmp)
         os.replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)

@@ -100,9 +100,7 @@ class RunArgs:
 
     def to_yaml_dict(self) -> dict[str, Any]:
         """Plain values for ``args.yml`` (``given`` left out)."""
-        values = dataclasses.asdict(self)
-        values.pop("given")
-        return values
+        return {key: value for key, value in dataclasses.asdict(self).items() if key != "given"}
 
 
 class _OneLineParser(argparse.ArgumentParser):

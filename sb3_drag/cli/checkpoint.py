@@ -44,6 +44,7 @@ from sb3_drag.results import (
     RunPaths,
     atomic_path,
     checkpoint_folders,
+    fsync,
     latest_checkpoint_step,
     read_yaml,
     write_yaml,
@@ -70,14 +71,6 @@ class Checkpoint:
     meta: dict[str, Any]
     state: dict[str, Any]
     skipped: list[str] = field(default_factory=list)
-
-
-def _fsync(path: Path) -> None:
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
 
 
 def _sha256(path: Path) -> str:
@@ -135,7 +128,7 @@ def write_checkpoint(
             shutil.rmtree(final)
         os.replace(tmp, final)
         write_yaml(checkpoints_dir / LATEST_CHECKPOINT, {"checkpoint": final.name, "step": step})
-        _fsync(checkpoints_dir)
+        fsync(checkpoints_dir)
     except (OSError, RuntimeError) as e:  # torch.save reports a full disk as a RuntimeError
         shutil.rmtree(tmp, ignore_errors=True)
         reason = e.strerror if isinstance(e, OSError) and e.strerror else str(e).splitlines()[0]
@@ -190,11 +183,11 @@ def _write_files(
     )
     write_yaml(folder / "meta.yml", summary)
     for name in FILES:
-        _fsync(folder / name)
+        fsync(folder / name)
     manifest = {name: {"size": (folder / name).stat().st_size, "sha256": _sha256(folder / name)} for name in FILES}
     write_yaml(folder / MANIFEST, {"format_version": FORMAT_VERSION, "files": manifest})
-    _fsync(folder / MANIFEST)
-    _fsync(folder)
+    fsync(folder / MANIFEST)
+    fsync(folder)
 
 
 def verify_checkpoint(path: Path) -> str | None:

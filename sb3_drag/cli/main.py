@@ -48,7 +48,7 @@ from sb3_drag.results import (
 )
 from sb3_drag.threads import oversubscription_warning
 
-#: flags that define a run; with ``--resume`` they may only repeat the saved value
+#: flags that define a run; with ``--resume`` they may only repeat the saved value (the others may change)
 RESUME_FIXED = ("algo", "method", "env", "seed", "conf_file", "hyperparams", "env_kwargs", "n_envs",
                 "eval_freq", "eval_episodes", "n_eval_envs", "log_folder", "gym_packages")  # fmt: skip
 
@@ -180,8 +180,7 @@ def plan_resume(args: RunArgs) -> Plan:
         config = build_experiment_config(section, saved_args.algo)
     except UsageError as e:
         raise UsageError(f"--resume: incompatible config {str(paths.config_file)!r}: {e}") from e
-    run_flags = ("device", "progress", "verbose", "save_freq", "save_replay_buffer", "log_interval", "num_threads", "phase_threads",
-                 "tensorboard_log")  # fmt: skip
+    run_flags = [f.name for f in dataclasses.fields(RunArgs) if f.name not in (*RESUME_FIXED, "n_timesteps", "resume", "trained_agent", "given")]
     resolved = dataclasses.replace(
         saved_args, n_timesteps=n_timesteps, resume=str(paths.run_dir), **{k: getattr(args, k) for k in run_flags if k in args.given}
     )
@@ -195,9 +194,7 @@ def plan_resume(args: RunArgs) -> Plan:
 
 
 def _tensorboard_dir(args: RunArgs, paths: RunPaths) -> str | None:
-    if not args.tensorboard_log:
-        return None
-    return str(Path(args.tensorboard_log) / paths.env_name / f"{args.algo.upper()}_{paths.run_id}")
+    return str(Path(args.tensorboard_log) / paths.env_name / f"{args.algo.upper()}_{paths.run_id}") if args.tensorboard_log else None
 
 
 def _open_run_folder(plan: Plan, command: str) -> RunPaths:
