@@ -36,7 +36,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from sb3_drag.goals.base import GoalStrategy, LatentSampler
+from sb3_drag.goals.base import GoalStrategy
 from sb3_drag.goals.density import LatentDensity
 from sb3_drag.goals.predictor import SuccessPredictor
 from sb3_drag.goals.validation import check_float, check_int
