@@ -8,6 +8,12 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+#: smallest supported image side in pixels
+MIN_IMAGE_SIZE = 32
+#: the paper's image side: the envs' frame size when made on their own (``train.py`` gives them
+#: ``representation.image_size``)
+PAPER_IMAGE_SIZE = 82
+
 
 class PixelEnv(gym.Env[np.ndarray, np.ndarray], ABC):
     """A Gymnasium env whose observation is a uint8 RGB frame (H, W, 3).

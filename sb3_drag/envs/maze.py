@@ -12,13 +12,10 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from sb3_drag.envs.base import PixelEnv, check_state_count
+from sb3_drag.envs.base import MIN_IMAGE_SIZE, PAPER_IMAGE_SIZE, PixelEnv, check_state_count
 from sb3_drag.envs.maze_geometry import MazeGeometry
 
-#: smallest supported image side in pixels
-MIN_IMAGE_SIZE = 32
-#: the paper's image side; the sizes below are given at this resolution and scale with it
-PAPER_IMAGE_SIZE = 82
+# the sizes below are given at the paper's resolution (PAPER_IMAGE_SIZE) and scale with the image
 #: side of the agent's square at 82 px (the precursor code's 10x10 px red square)
 AGENT_SIDE_AT_82 = 10
 #: wall thickness at 82 px

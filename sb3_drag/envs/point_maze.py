@@ -22,15 +22,13 @@ from gymnasium import spaces  # noqa: E402
 from gymnasium_robotics.envs.maze.maps import LARGE_MAZE, MEDIUM_MAZE, U_MAZE  # noqa: E402
 from gymnasium_robotics.envs.maze.point_maze import PointMazeEnv  # noqa: E402
 
-from sb3_drag.envs.base import PixelEnv, check_state_count  # noqa: E402
+from sb3_drag.envs.base import MIN_IMAGE_SIZE, PAPER_IMAGE_SIZE, PixelEnv, check_state_count  # noqa: E402
 from sb3_drag.envs.registration import POINT_MAZE_IDS  # noqa: E402
 
 #: map name -> Gymnasium-Robotics layout (1 = wall block, 0 = free cell; row 0 is the top)
 MAZE_MAPS: dict[str, list[list[int | str]]] = {"UMaze": U_MAZE, "Medium": MEDIUM_MAZE, "Large": LARGE_MAZE}
 #: map name -> episode length T of the registered id (Gymnasium-Robotics' PointMaze_*-v3 values)
 HORIZONS: dict[str, int] = {name: horizon for name, horizon in POINT_MAZE_IDS.values()}
-#: smallest supported image side in pixels
-MIN_IMAGE_SIZE = 32
 
 
 class PixelPointMazeEnv(PixelEnv):
@@ -64,7 +62,7 @@ class PixelPointMazeEnv(PixelEnv):
     def __init__(
         self,
         maze_map: str = "UMaze",
-        image_size: int = 82,
+        image_size: int = PAPER_IMAGE_SIZE,
         start_cell: tuple[int, int] | None = None,
         render_mode: str | None = None,
     ) -> None:

@@ -27,7 +27,7 @@ from metaworld.asset_path_utils import full_V3_path_for  # noqa: E402
 from metaworld.envs.sawyer_reach_v3 import SawyerReachEnvV3  # noqa: E402
 from metaworld.types import Task  # noqa: E402
 
-from sb3_drag.envs.base import PixelEnv, check_state_count  # noqa: E402
+from sb3_drag.envs.base import MIN_IMAGE_SIZE, PAPER_IMAGE_SIZE, PixelEnv, check_state_count  # noqa: E402
 
 #: the paper's walls (paper-notes §5.2): body name -> (centre, box half-sizes), in metres.
 #: Together they form a "#": x = ±0.15 for y in [0.31, 0.79], y = 0.35 and 0.65 for x in [-0.4, 0.4],
@@ -46,8 +46,6 @@ PAPER_CAMERA = FreeCamera(lookat=(0.0, 0.5, 0.0), distance=2.0, azimuth=270.0, e
 SHADOW_MAP_SIZE = 1024
 #: the gripper command held on every step (-1 = open, as in Metaworld's hand reset)
 GRIPPER_ACTION = -1.0
-#: smallest supported image side in pixels
-MIN_IMAGE_SIZE = 32
 
 #: Bounds of the valid (goal) states, the hand position as Metaworld observes it (``obs[:3]``,
 #: body ``hand``). Why these, and why every point is reachable from the start:
@@ -172,7 +170,7 @@ class PixelReachHardWallsEnv(PixelEnv):
     horizon = 300
     state_dim = 3
 
-    def __init__(self, image_size: int = 82, render_mode: str | None = None, fast_rendering: bool = False) -> None:
+    def __init__(self, image_size: int = PAPER_IMAGE_SIZE, render_mode: str | None = None, fast_rendering: bool = False) -> None:
         if isinstance(image_size, bool) or not isinstance(image_size, int | np.integer):
             raise TypeError(f"image_size must be an int (e.g. 48 or 82), got {type(image_size).__name__} {image_size!r}")
         if image_size < MIN_IMAGE_SIZE:
