@@ -7,6 +7,7 @@ killed and resumed are marked slow.
 from __future__ import annotations
 
 import errno
+import inspect
 import os
 import pickle
 import shutil
@@ -25,7 +26,7 @@ from stable_baselines3 import TD3
 from stable_baselines3.common.logger import CSVOutputFormat
 from stable_baselines3.common.monitor import load_results
 
-from sb3_drag import CoverageEvalCallback, DRAGBuffer, Representation, RepresentationSchedule
+from sb3_drag import CoverageEvalCallback, DRAGBuffer, LatentGoalWrapper, Representation, RepresentationSchedule
 from sb3_drag.checks import UsageError
 from sb3_drag.cli import main
 from sb3_drag.cli.arguments import parse_args
@@ -143,6 +144,17 @@ def test_tqc_config_is_the_paper_scale_and_td3_the_cpu_scale() -> None:
     assert td3.algo_kwargs["batch_size"] == 256 and td3.policy_kwargs["net_arch"] == [256, 256]
     assert (td3.algo_kwargs["train_freq"], td3.algo_kwargs["gradient_steps"]) == (4, 2)
     assert td3.algo_kwargs["buffer_size"] >= td3.n_timesteps
+
+
+def test_latent_reward_and_evaluation_take_the_defaults_of_the_classes_they_configure() -> None:
+    config = load_experiment_config(REPO / "zoo_configs" / "tqc.yml", ENV_ID, "tqc", "drag")  # sets neither key below
+    for block, cls in [(config.latent_reward, LatentGoalWrapper), (config.evaluation, CoverageEvalCallback)]:
+        parameters = inspect.signature(cls).parameters
+        assert {key: value for key, value in block.items() if key in parameters} == {
+            key: parameters[key].default for key in block if key in parameters
+        }
+    assert config.latent_reward == {"distance_threshold": 0.15, "reward_type": "sparse", "terminate_on_success": False, "new_goal_on_success": False}
+    assert (config.evaluation["n_goals"], config.evaluation["goal_seed"], config.evaluation["first_eval"]) == (1000, 0, None)
 
 
 def test_method_block_then_params_then_flags_override_the_section() -> None:
@@ -289,6 +301,10 @@ BAD_INPUTS = [
     ("tensorboard_log_is_a_file", ["-tb", "a_file/tb"], "-tb/--tensorboard-log: "),
     ("unknown_env_kwarg", ["--env-kwargs", "imagesize:48"], "did you mean 'image_size'"),
     ("unknown_buffer_kwarg", ["-params", "replay_buffer_kwargs.n_sampled_goals:4"], "did you mean 'n_sampled_goal'"),
+    ("unknown_latent_reward_key", ["-params", "latent_reward.distance_treshold:0.1"], "did you mean 'distance_threshold'"),
+    ("unknown_evaluation_key", ["-params", "evaluation.n_goal:10"], "did you mean 'n_goals'"),
+    ("evaluation_wrong_type", ["-params", "evaluation.first_eval:soon"], "first_eval must be an integer or null"),
+    ("no_evaluation_goals", ["--eval-episodes", "0"], "evaluation: n_goals must be >= 1, got 0"),
     ("unknown_policy_kwarg", ["-params", "policy_kwargs.netarch:[8]"], "did you mean 'net_arch'"),
     ("unknown_class", ["-params", "policy_kwargs.activation_fn:torch.nn.Relu"], "did you mean 'ReLU'"),
     ("unknown_goal_strategy", ["-params", "goal_strategy:svg"], "unknown goal_strategy"),
