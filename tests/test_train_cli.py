@@ -32,7 +32,7 @@ from sb3_drag.cli import main
 from sb3_drag.cli.arguments import parse_args
 from sb3_drag.cli.checkpoint import read_checkpoint, verify_checkpoint
 from sb3_drag.cli.logs import ProgressCSVOutputFormat
-from sb3_drag.config import load_experiment_config, resolve_section
+from sb3_drag.config import N_EVAL_ENVS, build_experiment_config, load_experiment_config, resolve_section
 from sb3_drag.yml import parse_key_values, parse_value
 
 REPO = Path(__file__).resolve().parents[1]
@@ -147,7 +147,7 @@ def test_tqc_config_is_the_paper_scale_and_td3_the_cpu_scale() -> None:
 
 
 def test_latent_reward_and_evaluation_take_the_defaults_of_the_classes_they_configure() -> None:
-    config = load_experiment_config(REPO / "zoo_configs" / "tqc.yml", ENV_ID, "tqc", "drag")  # sets neither key below
+    config = build_experiment_config(resolve_section({"n_timesteps": 10}, "drag"), "td3")
     for block, cls in [(config.latent_reward, LatentGoalWrapper), (config.evaluation, CoverageEvalCallback)]:
         parameters = inspect.signature(cls).parameters
         assert {key: value for key, value in block.items() if key in parameters} == {
@@ -155,6 +155,7 @@ def test_latent_reward_and_evaluation_take_the_defaults_of_the_classes_they_conf
         }
     assert config.latent_reward == {"distance_threshold": 0.15, "reward_type": "sparse", "terminate_on_success": False, "new_goal_on_success": False}
     assert (config.evaluation["n_goals"], config.evaluation["goal_seed"], config.evaluation["first_eval"]) == (1000, 0, None)
+    assert config.evaluation["n_eval_envs"] == N_EVAL_ENVS and "image_size" not in config.env_kwargs
 
 
 def test_method_block_then_params_then_flags_override_the_section() -> None:
