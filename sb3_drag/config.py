@@ -2,12 +2,14 @@
 
 Each setting has one default, in the class it configures: the representation's in
 :class:`~sb3_drag.RepresentationConfig`, the latent reward's in :class:`~sb3_drag.LatentGoalWrapper`,
-the evaluation's in :class:`~sb3_drag.CoverageEvalCallback`, the algorithm's in its SB3 class;
-a yml file sets only what differs. A yml file (``zoo_configs/<algo>.yml``) has one section per env id plus ``default``
-(rl-zoo's lookup: the exact id, else ``default``). A section's ``methods:`` block holds
-per-method overrides, merged key by key over the section for the chosen ``--method``.
-``-params`` overrides come last. Top-level keys that are not sb3_drag settings go to the
-algorithm's constructor, so they are checked against its signature.
+the evaluation's in :class:`~sb3_drag.CoverageEvalCallback`, the algorithm's in its SB3 class; a
+yml file sets only what differs.
+
+A yml file (``zoo_configs/<algo>.yml``) has one section per env id plus ``default`` (rl-zoo's
+lookup: the exact id, else ``default``). A section's ``methods:`` block holds per-method
+overrides, merged key by key over the section for the chosen ``--method``. The command line's
+dotted overrides come last. Top-level keys that are not sb3_drag settings go to the algorithm's
+constructor, so they are checked against its signature.
 """
 
 from __future__ import annotations
@@ -92,9 +94,9 @@ class ExperimentConfig:
     :param goal_strategy: ``make_goal_strategy`` name (``prior``, ``mega``, ``lge``, ``goid``, ``svgg``)
     :param goal_strategy_kwargs: its kwargs
     :param latent_reward: keyword arguments of :class:`~sb3_drag.LatentGoalWrapper` (the latent reward),
-        completed with its defaults
-    :param evaluation: keyword arguments of :class:`~sb3_drag.CoverageEvalCallback`, completed with its
-        defaults, and ``n_eval_envs``
+        checked against its signature and completed with its defaults
+    :param evaluation: keyword arguments of :class:`~sb3_drag.CoverageEvalCallback`, checked and
+        completed likewise, and ``n_eval_envs``
     :param algo_kwargs: the remaining top-level keys, passed to the algorithm's constructor
     """
 
@@ -117,6 +119,16 @@ class ExperimentConfig:
 
     def __post_init__(self) -> None:
         check_fields(self)
+        for key, (cls, set_by_train, extra) in SIGNATURE_BLOCKS.items():
+            setattr(self, key, signature_kwargs(cls, getattr(self, key), key, keyword_parameters(cls, set_by_train), extra))
+        if self.evaluation["n_eval_envs"] < 1:
+            raise ValueError(f"evaluation.n_eval_envs must be >= 1, got {self.evaluation['n_eval_envs']}")
+        env_size, rep_size = self.env_kwargs.get("image_size"), self.representation.image_size
+        if env_size is not None and env_size != rep_size:  # the frame size has one source
+            raise ValueError(
+                f"env_kwargs.image_size is {env_size} but representation.image_size is {rep_size}; "
+                "the VAE must see the env's frames: set representation.image_size only (the env gets it from there)"
+            )
         if self.n_timesteps <= 0:
             raise ValueError(f"n_timesteps must be > 0, got {self.n_timesteps}")
         if self.n_envs < 1:
@@ -220,17 +232,11 @@ def build_experiment_config(section: dict[str, Any], algo: str) -> ExperimentCon
         raise UsageError("missing key 'n_timesteps' in the yml section; add it or pass -n")
     own = {key: value for key, value in section.items() if key in _OWN_KEYS}
     own["representation_schedule"] = from_mapping(RepresentationSchedule, own.get("representation_schedule"), "representation_schedule")
-    for key, (cls, set_by_train, extra) in SIGNATURE_BLOCKS.items():
-        own[key] = signature_kwargs(cls, own.get(key), key, keyword_parameters(cls, set_by_train), extra)
-    if own["evaluation"]["n_eval_envs"] < 1:
-        raise UsageError(f"evaluation.n_eval_envs must be >= 1, got {own['evaluation']['n_eval_envs']}")
     with user_errors("representation"):
         own["representation"] = RepresentationConfig.from_dict(section["representation"])
     _check_net_arch(section.get("policy_kwargs") or {})
     algo_kwargs = _check_algo_kwargs(algo_class, {key: value for key, value in section.items() if key in algo_keys})
-    config = from_mapping(ExperimentConfig, {**own, "algo_kwargs": algo_kwargs}, "")
-    _check_image_size(config)
-    return config
+    return from_mapping(ExperimentConfig, {**own, "algo_kwargs": algo_kwargs}, "")
 
 
 def _check_net_arch(policy_kwargs: dict[str, Any]) -> None:
@@ -296,16 +302,6 @@ def _check_algo_kwargs(algo_class: type, kwargs: dict[str, Any]) -> dict[str, An
             if not valid(checked[key]):
                 raise UsageError(f"{key} must be {text}, got {value!r}")
     return checked
-
-
-def _check_image_size(config: ExperimentConfig) -> None:
-    """The frame size is set by ``representation.image_size``; an ``env_kwargs.image_size`` may only repeat it."""
-    env_size, rep_size = config.env_kwargs.get("image_size"), config.representation.image_size
-    if env_size is not None and env_size != rep_size:
-        raise UsageError(
-            f"env_kwargs.image_size is {env_size} but representation.image_size is {rep_size}; "
-            "the VAE must see the env's frames: set representation.image_size only (the env gets it from there)"
-        )
 
 
 def resolve_section(section: dict[str, Any], method: str, overrides: dict[str, Any] | None = None) -> dict[str, Any]:

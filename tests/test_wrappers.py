@@ -47,7 +47,8 @@ def test_frame_shape_mismatch_is_a_clear_error() -> None:
 
 def test_wrapping_a_plain_gym_env_is_a_clear_error() -> None:
     rep = Representation(method="rig", seed=0, **TINY_REP)
-    with pytest.raises(TypeError, match="LatentGoalWrapper wraps a VecEnv, got TimeLimit; use make_vec_env"):
+    # rl_zoo3 (imported by test_plots.py) replaces gymnasium's TimeLimit by its PatchedTimeLimit
+    with pytest.raises(TypeError, match="LatentGoalWrapper wraps a VecEnv, got (Patched)?TimeLimit; use make_vec_env"):
         LatentGoalWrapper(gym.make(ENV_ID, image_size=SIZE), rep)
 
 
