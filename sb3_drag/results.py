@@ -29,6 +29,7 @@ if TYPE_CHECKING:
 
 EVALUATIONS_FILE = "evaluations.npz"
 REPRESENTATION_FILE = "representation.pt"
+REPLAY_BUFFER_FILE = "replay_buffer.pkl"
 #: ``<run>/checkpoints/latest.yml``: the step of the last complete checkpoint
 LATEST_CHECKPOINT = "latest.yml"
 
@@ -80,7 +81,7 @@ class RunPaths:
 
     @property
     def replay_buffer_file(self) -> Path:
-        return self.run_dir / "replay_buffer.pkl"
+        return self.run_dir / REPLAY_BUFFER_FILE
 
     @property
     def monitor_file(self) -> Path:

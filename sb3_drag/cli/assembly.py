@@ -29,6 +29,7 @@ from sb3_drag.config import ALGO_CLASSES, ExperimentConfig
 from sb3_drag.envs import get_pixel_env
 from sb3_drag.goals import make_goal_strategy
 from sb3_drag.representation import Representation
+from sb3_drag.results import REPLAY_BUFFER_FILE, REPRESENTATION_FILE
 from sb3_drag.wrappers import LatentGoalWrapper
 
 
@@ -230,7 +231,7 @@ def build_training(
     else:
         with user_errors("-i/--trained-agent"):
             model = algo_class.load(trained_agent, env=monitor, device=device, seed=seed, verbose=verbose, **arguments)
-        buffer = Path(trained_agent).with_name("replay_buffer.pkl")
+        buffer = Path(trained_agent).with_name(REPLAY_BUFFER_FILE)
         if buffer.exists():
             model.load_replay_buffer(buffer)
     return Training(model, representation, latent_env, monitor, eval_env)
@@ -245,7 +246,7 @@ def load_agent_representation(agent: Path, config: ExperimentConfig, device: str
     """
     if agent.suffix != ".zip" or not agent.is_file():
         raise UsageError(f"-i/--trained-agent: no such model file {str(agent)!r}; give a .zip written by train.py")
-    path = agent.with_name("representation.pt")
+    path = agent.with_name(REPRESENTATION_FILE)
     if not path.is_file():
         raise UsageError(f"-i/--trained-agent: no representation.pt beside {str(agent)!r}; the agent is useless without its encoder")
     with user_errors("-i/--trained-agent"):
