@@ -13,7 +13,6 @@ default: &default
   # TD3's MultiInputPolicy with the HER reference's exploration (Andrychowicz et al. 2017): a plain
   # TD3 actor saturates after learning_starts and pins the point to a wall (docs/agent-learning.md)
   policy: sb3_drag.policies.ExplorationPolicy
-  n_envs: 1
   # --- TD3 (SB3 defaults unless noted; calibration.md: train_freq 4 / gradient_steps 2 is 2.2x faster than 1/1)
   learning_rate: 1.0e-3
   buffer_size: 100000          # >= n_timesteps; a checkpoint stores the whole buffer (48x48x3 uint8 per step)
@@ -26,8 +25,7 @@ default: &default
   policy_delay: 2
   target_policy_noise: 0.2
   target_noise_clip: 0.5
-  noise_type: normal           # paper Table 2: Gaussian action noise, std 0.1 (in [-1, 1]-scaled actions)
-  noise_std: 0.1
+  noise_type: normal           # paper Table 2: Gaussian action noise, std noise_std = 0.1 (in [-1, 1]-scaled actions)
   policy_kwargs:
     net_arch: [256, 256]
     activation_fn: torch.nn.ReLU

@@ -12,8 +12,6 @@
 
 default: &default
   n_timesteps: 4000000           # the paper's figures run to 4M steps
-  policy: MultiInputPolicy
-  n_envs: 1
   # --- TQC (paper Table 2)
   learning_rate: 1.0e-3          # actor and critic
   buffer_size: 1000000           # |B|; a checkpoint stores it whole (82x82x3 uint8 per step: ~20 GB when full)
