@@ -152,7 +152,9 @@ def coerce(name: str, value: Any, annotation: Any, example: Any = None) -> Any:
 
 
 def from_mapping(cls: type[T], mapping: Any, where: str) -> T:
-    """Build the dataclass ``cls`` from a yml mapping, checking keys and field types.
+    """Build the dataclass ``cls`` from a yml mapping, checking its keys (the closest valid one suggested).
+
+    The values are checked by ``cls`` itself (:func:`check_fields` in its ``__post_init__``).
 
     :param cls: a dataclass whose fields have defaults or are required
     :param mapping: the yml value (``None`` counts as empty)

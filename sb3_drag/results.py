@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import os
 import re
+import secrets
 import tempfile
 from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
@@ -190,9 +191,7 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     :param path: the file to write
     """
     path = Path(path)
-    fd, name = tempfile.mkstemp(dir=path.parent, prefix=".tmp_", suffix=f"_{path.name}")
-    os.close(fd)
-    tmp = Path(name)
+    tmp = path.with_name(f".tmp_{os.getpid()}_{secrets.token_hex(4)}_{path.name}")  # created by the writer (umask)
     try:
         yield tmp
         fsync(tmp)
