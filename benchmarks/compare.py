@@ -11,6 +11,11 @@ when the cores allow), then writes one folder::
     OUT/report.md                              the report, with the exact command
     OUT/plots/                                 every figure of ``python -m sb3_drag.plots`` (PNG and PDF)
 
+It keeps its own runner (a thread pool of ``train.py`` processes) rather than the sweep runner
+(``python -m sb3_drag.sweep``, e.g. ``sweeps/cpu.yml``): that one needs Ray Tune, an optional
+dependency, while this script runs with the base install; both read and write the run folders
+through :mod:`sb3_drag.results`.
+
 The default preset is sized for this 2-core CPU machine (PixelMaze1, 3 methods x 2 seeds,
 at most about 90 minutes); ``--paper`` is the paper's scale for GPUs (TQC, 82 px images,
 4 mazes, 6 seeds, 4M steps). Examples::
@@ -136,7 +141,7 @@ def run_tasks(preset: Preset, tasks: Sequence[Task], out: Path, jobs: int) -> di
             returncode = subprocess.run(command, cwd=REPO, stdout=log, stderr=subprocess.STDOUT, env=child_env).returncode
         wall_s = time.perf_counter() - start
         timings[task.name] = {"wall_s": wall_s, "returncode": returncode, "command": shown(command), **asdict(task)}
-        timings_file.write_text(json.dumps(timings, indent=1))
+        results.write_text_atomic(timings_file, json.dumps(timings, indent=1))
         print(f"{task.name}: exit {returncode} after {wall_s / 60:.1f} min", flush=True)
 
     with ThreadPoolExecutor(max_workers=jobs) as pool:
@@ -303,8 +308,8 @@ def main(argv: Sequence[str] | None = None) -> None:
         tasks = [Task(m, e, s) for e in preset.envs for m in preset.methods for s in preset.seeds]
         print(f"{len(tasks)} runs, {args.jobs} at a time, into {out}", flush=True)
         out.mkdir(parents=True, exist_ok=True)
-        (out / "command.txt").write_text(command + "\n")
-        (out / "preset.json").write_text(json.dumps(asdict(preset), indent=1))
+        results.write_text_atomic(out / "command.txt", command + "\n")
+        results.write_text_atomic(out / "preset.json", json.dumps(asdict(preset), indent=1))
         run_tasks(preset, tasks, out, args.jobs)
     else:  # the numbers belong to the command and preset that produced the runs
         if not (out / "preset.json").is_file():
@@ -313,9 +318,9 @@ def main(argv: Sequence[str] | None = None) -> None:
         preset = Preset(**{k: tuple(v) if isinstance(v, list) else v for k, v in json.loads((out / "preset.json").read_text()).items()})
     timings = json.loads((out / "timings.json").read_text()) if (out / "timings.json").exists() else {}
     rows = collect(out, timings, preset.steps)
-    (out / "results.json").write_text(json.dumps(rows, indent=1))
+    results.write_text_atomic(out / "results.json", json.dumps(rows, indent=1))
     plot_files = plots.make_all_plots([out / "runs"], out / "plots")
-    (out / "report.md").write_text(report_markdown(rows, command, preset, timings, plot_files, out))
+    results.write_text_atomic(out / "report.md", report_markdown(rows, command, preset, timings, plot_files, out))
     print(f"wrote {out / 'report.md'}")
 
 
