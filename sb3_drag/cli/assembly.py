@@ -286,15 +286,3 @@ def build_callbacks(
                 verbose=verbose, **evaluation,
             )  # fmt: skip
     return rep_callback, eval_callback
-
-
-def move_callbacks(run_dir: Path, rep_callback: RepresentationCallback, eval_callback: CoverageEvalCallback | None) -> None:
-    """Point the callbacks' output folders at ``run_dir`` (when another run took the planned id).
-
-    :param run_dir: the run folder actually created
-    :param rep_callback: the representation callback
-    :param eval_callback: the evaluation callback, if any
-    """
-    rep_callback.save_path = str(run_dir)
-    if eval_callback is not None:
-        eval_callback.log_path = eval_callback.best_model_save_path = str(run_dir)

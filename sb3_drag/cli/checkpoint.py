@@ -341,7 +341,7 @@ def restore_training(
 ) -> Training:
     """Rebuild a run's objects and put the checkpoint's state back into them.
 
-    The callbacks' state (:func:`restore_callbacks`) and the global RNG states
+    The callbacks' state (their ``load_state_dict``) and the global RNG states
     (:func:`sb3_drag.cli.rng.restore_rng`, right before ``learn``) are restored separately.
 
     :param checkpoint: the checkpoint
@@ -365,18 +365,3 @@ def restore_training(
         model = algo_class.load(checkpoint.path / "model.zip", env=monitor, device=device, force_reset=False, verbose=verbose)
     model.load_replay_buffer(checkpoint.path / "replay_buffer.pkl", truncate_last_traj=False)
     return Training(model, representation, latent_env, monitor, eval_env)
-
-
-def restore_callbacks(
-    checkpoint: Checkpoint, rep_callback: RepresentationCallback, eval_callback: CoverageEvalCallback | None
-) -> None:
-    """Put back the schedule position and the coverage history.
-
-    :param checkpoint: the checkpoint
-    :param rep_callback: the new representation callback
-    :param eval_callback: the new evaluation callback, if any
-    """
-    rep_callback.load_state_dict(checkpoint.state["rep_callback"])
-    saved_eval = checkpoint.state["eval_callback"]
-    if eval_callback is not None and saved_eval is not None:
-        eval_callback.load_state_dict(saved_eval)

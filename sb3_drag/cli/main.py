@@ -17,7 +17,7 @@ import torch
 from sb3_drag.callbacks import CoverageEvalCallback, RepresentationCallback
 from sb3_drag.checks import USAGE_EXIT_CODE, UsageError
 from sb3_drag.cli.arguments import RunArgs, parse_args
-from sb3_drag.cli.assembly import Training, build_callbacks, build_training, check_env_id, move_callbacks, resolve_device
+from sb3_drag.cli.assembly import Training, build_callbacks, build_training, check_env_id, resolve_device
 from sb3_drag.cli.checkpoint import (
     Checkpoint,
     CheckpointWriteError,
@@ -25,7 +25,6 @@ from sb3_drag.cli.checkpoint import (
     StopRequest,
     final_files_complete,
     read_checkpoint,
-    restore_callbacks,
     restore_training,
     write_checkpoint,
     write_final_files,
@@ -189,7 +188,9 @@ def plan_resume(args: RunArgs) -> Plan:
     device = resolve_device(resolved.device)
     training = restore_training(checkpoint, config, resolved.algo, resolved.env, resolved.seed, device, resolved.verbose)
     rep_callback, eval_callback = build_callbacks(training, config, paths.run_dir, resolved.thread_counts()[1], resolved.verbose)
-    restore_callbacks(checkpoint, rep_callback, eval_callback)
+    rep_callback.load_state_dict(checkpoint.state["rep_callback"])  # the schedule position, the coverage history
+    if eval_callback is not None and checkpoint.state["eval_callback"] is not None:
+        eval_callback.load_state_dict(checkpoint.state["eval_callback"])
     return Plan(resolved, config, training, rep_callback, eval_callback, paths, checkpoint)
 
 
@@ -202,8 +203,10 @@ def _open_run_folder(plan: Plan, command: str) -> RunPaths:
     args = plan.args
     if plan.checkpoint is None:
         paths = create_run_dir(args.log_folder, args.algo, plan.paths.env_name)
-        if paths.run_dir != plan.paths.run_dir:
-            move_callbacks(paths.run_dir, plan.rep_callback, plan.eval_callback)
+        if paths.run_dir != plan.paths.run_dir:  # another run took the planned id: write where this one is
+            plan.rep_callback.save_path = str(paths.run_dir)
+            if plan.eval_callback is not None:
+                plan.eval_callback.log_path = plan.eval_callback.best_model_save_path = str(paths.run_dir)
         write_yaml(paths.config_file, plan.config.to_section())
     else:
         paths = plan.paths
