@@ -4,18 +4,20 @@ from __future__ import annotations
 
 import copy
 import os
-import tempfile
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict
 from typing import Any
 
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_drag import metrics
 from sb3_drag.buffer import DRAGBuffer
 from sb3_drag.representation import PhaseInterrupted, Representation
+from sb3_drag.results import EVALUATIONS_FILE, REPRESENTATION_FILE, atomic_path
+from sb3_drag.schedule import RepresentationSchedule
 from sb3_drag.threads import torch_threads
 from sb3_drag.wrappers import LatentGoalWrapper
 
@@ -23,49 +25,6 @@ from sb3_drag.wrappers import LatentGoalWrapper
 TRUSTWORTHINESS_NEIGHBORS = 5
 #: evaluation start seeds are kept apart from the goal-set seed
 START_SEED_OFFSET = 1_000_000
-
-
-@dataclass(frozen=True)
-class RepresentationSchedule:
-    """When representation phases run, in agent steps (all envs counted).
-
-    Paper (App. A.2.1): every 5k steps for the first 300k, then every 10k.
-
-    :param every: interval until ``until``
-    :param until: step after which ``every_after`` applies
-    :param every_after: interval after ``until``
-    :param first: step of the first phase; ``None``: the model's ``learning_starts`` (so that
-        its first gradient update sees an encoder trained on the warm-up frames), or ``every``
-        without warm-up steps
-    """
-
-    every: int = 5_000
-    until: int = 300_000
-    every_after: int = 10_000
-    first: int | None = None
-
-    def __post_init__(self) -> None:
-        for name in ("every", "every_after"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"RepresentationSchedule.{name} must be >= 1, got {getattr(self, name)}")
-        if self.first is not None and self.first < 1:
-            raise ValueError(f"RepresentationSchedule.first must be >= 1, got {self.first}")
-
-    def resolved(self, learning_starts: int) -> RepresentationSchedule:
-        """This schedule with ``first = None`` made explicit for a model with ``learning_starts``."""
-        if self.first is not None or learning_starts <= 0:
-            return self
-        return replace(self, first=int(learning_starts))
-
-    def next_after(self, step: int) -> int:
-        """The first phase step strictly after ``step``."""
-        first = self.first if self.first is not None else self.every
-        if step < first:
-            return first
-        last_early = first + max(0, (self.until - first) // self.every) * self.every
-        if step < last_early:
-            return first + ((step - first) // self.every + 1) * self.every
-        return last_early + ((step - last_early) // self.every_after + 1) * self.every_after
 
 
 class RepresentationCallback(BaseCallback):
@@ -94,6 +53,8 @@ class RepresentationCallback(BaseCallback):
     :param on_interrupt: called after an interrupted phase (``train.py`` writes its checkpoint)
     :param verbose: 1 prints a line per phase
     """
+
+    model: OffPolicyAlgorithm  # the buffer's phases need SB3's off-policy algorithms
 
     def __init__(
         self,
@@ -134,7 +95,7 @@ class RepresentationCallback(BaseCallback):
             raise ValueError("RepresentationCallback got a different Representation than the env's LatentGoalWrapper")
         self.schedule = self.schedule.resolved(self.model.learning_starts)
         self.buffer = buffer
-        self.latent_env: LatentGoalWrapper = buffer._latent_env()
+        self.latent_env: LatentGoalWrapper = buffer.latent_wrapper
         self.latent_env.goal_strategy.attach_latent_sampler(buffer.sample_latents)
         if not self._restored:  # self.num_timesteps is only set after _init_callback
             self.next_phase = self.schedule.next_after(self.model.num_timesteps)
@@ -179,21 +140,24 @@ class RepresentationCallback(BaseCallback):
 
     def run_phase(self) -> dict[str, float]:
         """One representation phase, buffer refresh and logging; returns the phase statistics."""
-        before = self.representation.encode_current(self._shift_frames) if self._shift_frames is not None else None
+        shift_frames = self._shift_frames
+        before = self.representation.encode_current(shift_frames) if shift_frames is not None else None
         before_phase = copy.deepcopy(self.representation.state_dict()) if self.should_stop is not None else None
         with torch_threads(self.phase_threads):
             stats = dict(self.representation.train_phase(self.buffer.sample_images, self.should_stop))
             if not self.buffer.refresh_latents(self.should_stop):  # the buffer is unchanged: undo the phase too
+                assert before_phase is not None, "only should_stop interrupts a refresh"
                 self.representation.load_state_dict(before_phase)
                 raise PhaseInterrupted(f"the buffer refresh after representation phase {self.representation.n_phases + 1} was interrupted")
+        # SB3 has no setter for the observation the next step acts on: it must be in the new latent space
         self.model._last_obs = self.latent_env.reencode()  # type: ignore[assignment]
-        if before is not None:
-            stats["embedding_shift"] = metrics.embedding_shift(before, self.representation.encode_current(self._shift_frames))
+        if before is not None and shift_frames is not None:
+            stats["embedding_shift"] = metrics.embedding_shift(before, self.representation.encode_current(shift_frames))
         for key, value in stats.items():
             self.logger.record(f"representation/{key}", value)
         if self.save_path is not None:
             os.makedirs(self.save_path, exist_ok=True)
-            self.representation.save(os.path.join(self.save_path, "representation.pt"))
+            self.representation.save(os.path.join(self.save_path, REPRESENTATION_FILE))
         if self.verbose:
             print(f"representation phase {self.representation.n_phases} at step {self.num_timesteps}: "
                   + ", ".join(f"{k}={v:.4g}" for k, v in stats.items()))
@@ -261,6 +225,8 @@ class CoverageEvalCallback(BaseCallback):
         super().__init__(verbose)
         if n_goals < 1:
             raise ValueError(f"n_goals must be >= 1, got {n_goals}")
+        if first_eval is not None and first_eval < 1:
+            raise ValueError(f"first_eval must be >= 1 or None, got {first_eval}")
         if isinstance(eval_env, LatentGoalWrapper) or tuple(eval_env.observation_space.shape or ()) != tuple(
             representation.image_shape
         ):
@@ -327,7 +293,7 @@ class CoverageEvalCallback(BaseCallback):
         if path is None:
             if self.log_path is None:
                 raise ValueError("load_evaluations() needs a path, or a callback with log_path")
-            path = os.path.join(self.log_path, "evaluations.npz")
+            path = os.path.join(self.log_path, EVALUATIONS_FILE)
         with np.load(path) as data:
             goal_states = data["goal_states"]
             if goal_states.shape != self.goal_states.shape or not np.allclose(goal_states, self.goal_states):
@@ -358,7 +324,7 @@ class CoverageEvalCallback(BaseCallback):
             goals, targets = goal_latents[index], self.goal_states[index]
             # goal k always starts from seed START_SEED_OFFSET + goal_seed + k, whatever the batching
             self.eval_env.seed(START_SEED_OFFSET + self.goal_seed + start)
-            frames = self.eval_env.reset()
+            frames = np.asarray(self.eval_env.reset())  # pixel frames (checked at construction)
             reached = np.zeros(n_envs, bool)
             alive = np.ones(n_envs, bool)  # only the first episode of each env counts
             first = np.full(n_envs, self.horizon, np.int64)
@@ -368,7 +334,8 @@ class CoverageEvalCallback(BaseCallback):
                 z = self.representation.encode(frames)
                 obs = {"observation": z, "achieved_goal": z, "desired_goal": goals}
                 actions, _ = self.model.predict(obs, deterministic=self.deterministic)
-                frames, _, dones, infos = self.eval_env.step(actions)
+                observations, _, dones, infos = self.eval_env.step(actions)
+                frames = np.asarray(observations)
                 states = np.stack([info["state"] for info in infos])
                 hit = alive & (np.linalg.norm(states - targets, axis=-1) < self.threshold)
                 first[hit & ~reached] = t + 1
@@ -393,21 +360,21 @@ class CoverageEvalCallback(BaseCallback):
             pixels = self.goal_frames.reshape(self.n_goals, -1).astype(np.float32)
             self.logger.record("eval/trustworthiness_pixels", metrics.trustworthiness(pixels, goal_latents))
         if self.log_path is not None:
-            self._save_evaluations()
+            self._save_evaluations(self.log_path)
         if coverage > self.best_coverage:
             self.best_coverage = coverage
             if self.best_model_save_path is not None:
-                self.model.save(os.path.join(self.best_model_save_path, "best_model"))
+                with atomic_path(os.path.join(self.best_model_save_path, "best_model.zip")) as tmp:
+                    self.model.save(tmp)
         if self.verbose:
             print(f"Eval num_timesteps={self.num_timesteps}, success coverage={coverage:.3f}")
         self.logger.dump(self.num_timesteps)
         return coverage
 
-    def _save_evaluations(self) -> None:
-        os.makedirs(self.log_path, exist_ok=True)
+    def _save_evaluations(self, log_path: str) -> None:
+        os.makedirs(log_path, exist_ok=True)
         successes = np.array(self.successes, dtype=np.float64)
-        path = os.path.join(self.log_path, "evaluations.npz")
-        with tempfile.NamedTemporaryFile(dir=self.log_path, suffix=".npz", delete=False) as tmp:
+        with atomic_path(os.path.join(log_path, EVALUATIONS_FILE)) as tmp:
             np.savez(
                 tmp,
                 timesteps=np.array(self.timesteps),
@@ -416,7 +383,6 @@ class CoverageEvalCallback(BaseCallback):
                 successes=successes,
                 goal_states=self.goal_states,
             )
-        os.replace(tmp.name, path)
 
     def state_dict(self) -> dict[str, Any]:
         """Coverage history and schedule position."""

@@ -23,14 +23,13 @@ from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 
 from sb3_drag.buffer import DRAGBuffer
 from sb3_drag.callbacks import CoverageEvalCallback, RepresentationCallback
-from sb3_drag.cli.config import ALGO_CLASSES, ExperimentConfig
-from sb3_drag.cli.errors import UsageError, did_you_mean, user_errors
+from sb3_drag.checks import UsageError, check_keys, did_you_mean, keyword_parameters, resolve_dotted, user_errors
 from sb3_drag.cli.logs import MONITOR_INFO_KEYWORDS
-from sb3_drag.cli.resolve import resolve_dotted
-from sb3_drag.cli.typed import check_keys, keyword_parameters
+from sb3_drag.config import ALGO_CLASSES, ExperimentConfig
 from sb3_drag.envs import get_pixel_env
 from sb3_drag.goals import make_goal_strategy
 from sb3_drag.representation import Representation
+from sb3_drag.results import REPLAY_BUFFER_FILE, REPRESENTATION_FILE
 from sb3_drag.wrappers import LatentGoalWrapper
 
 
@@ -172,33 +171,18 @@ def build_envs(
     :param representation: the representation the wrapper encodes with
     :return: (latent env, its VecMonitor, evaluation env or ``None`` when evaluation is off)
     """
-    venv = make_pixel_venv(env_id, config.n_envs, seed, config.env_kwargs)
+    venv = make_pixel_venv(env_id, config.n_envs, seed, config.pixel_env_kwargs)
     with user_errors("goal_strategy"):
         strategy = make_goal_strategy(config.goal_strategy, **config.goal_strategy_kwargs)
-    reward = config.latent_reward
     with user_errors("latent_reward"):
-        latent_env = LatentGoalWrapper(
-            venv,
-            representation,
-            goal_strategy=strategy,
-            distance_threshold=reward.distance_threshold,
-            reward_type=reward.reward_type,
-            terminate_on_success=reward.terminate_on_success,
-            new_goal_on_success=reward.new_goal_on_success,
-            seed=seed,
-        )
+        latent_env = LatentGoalWrapper(venv, representation, goal_strategy=strategy, seed=seed, **config.latent_reward)
     with warnings.catch_warnings():  # make_vec_env's per-env Monitor is expected under the VecMonitor
         warnings.filterwarnings("ignore", message="The environment is already wrapped with a `Monitor`")
         monitor = VecMonitor(latent_env, info_keywords=MONITOR_INFO_KEYWORDS)
-    evaluation = config.evaluation
     eval_env = None
-    if evaluation.eval_freq > 0:
-        eval_env = make_pixel_venv(env_id, evaluation.n_eval_envs, seed + 10_000, config.env_kwargs)
+    if config.evaluation["eval_freq"] > 0:
+        eval_env = make_pixel_venv(env_id, config.evaluation["n_eval_envs"], seed + 10_000, config.pixel_env_kwargs)
     return latent_env, monitor, eval_env
-
-
-def _default(algo_class: type, name: str) -> Any:
-    return inspect.signature(algo_class).parameters[name].default
 
 
 def _check_buffer_holds_an_episode(buffer_size: int, venv: VecEnv) -> None:
@@ -239,15 +223,15 @@ def build_training(
         representation = load_agent_representation(Path(trained_agent), config, device)
     latent_env, monitor, eval_env = build_envs(config, env_id, seed, representation)
     algo_class = resolve_dotted(ALGO_CLASSES[algo], "--algo")
-    arguments = _algo_arguments(config, algo_class, int(np.prod(monitor.action_space.shape)))
-    _check_buffer_holds_an_episode(arguments.get("buffer_size", _default(algo_class, "buffer_size")), latent_env.venv)
+    arguments = _algo_arguments(config, algo_class, int(np.prod(monitor.action_space.shape or ())))
+    _check_buffer_holds_an_episode(arguments.get("buffer_size", inspect.signature(algo_class).parameters["buffer_size"].default), latent_env.venv)
     if trained_agent is None:
         with user_errors("algorithm settings"):
             model = algo_class(_policy(config), monitor, seed=seed, device=device, verbose=verbose, **arguments)
     else:
         with user_errors("-i/--trained-agent"):
             model = algo_class.load(trained_agent, env=monitor, device=device, seed=seed, verbose=verbose, **arguments)
-        buffer = Path(trained_agent).with_name("replay_buffer.pkl")
+        buffer = Path(trained_agent).with_name(REPLAY_BUFFER_FILE)
         if buffer.exists():
             model.load_replay_buffer(buffer)
     return Training(model, representation, latent_env, monitor, eval_env)
@@ -262,7 +246,7 @@ def load_agent_representation(agent: Path, config: ExperimentConfig, device: str
     """
     if agent.suffix != ".zip" or not agent.is_file():
         raise UsageError(f"-i/--trained-agent: no such model file {str(agent)!r}; give a .zip written by train.py")
-    path = agent.with_name("representation.pt")
+    path = agent.with_name(REPRESENTATION_FILE)
     if not path.is_file():
         raise UsageError(f"-i/--trained-agent: no representation.pt beside {str(agent)!r}; the agent is useless without its encoder")
     with user_errors("-i/--trained-agent"):
@@ -295,29 +279,10 @@ def build_callbacks(
     )
     eval_callback = None
     if training.eval_env is not None:
-        evaluation = config.evaluation
+        evaluation = {key: value for key, value in config.evaluation.items() if key != "n_eval_envs"}
         with user_errors("evaluation"):
             eval_callback = CoverageEvalCallback(
-                training.eval_env,
-                training.representation,
-                n_goals=evaluation.n_goals,
-                eval_freq=evaluation.eval_freq,
-                goal_seed=evaluation.goal_seed,
-                first_eval=evaluation.first_eval,
-                log_path=str(run_dir),
-                best_model_save_path=str(run_dir),
-                verbose=verbose,
-            )
+                training.eval_env, training.representation, log_path=str(run_dir), best_model_save_path=str(run_dir),
+                verbose=verbose, **evaluation,
+            )  # fmt: skip
     return rep_callback, eval_callback
-
-
-def move_callbacks(run_dir: Path, rep_callback: RepresentationCallback, eval_callback: CoverageEvalCallback | None) -> None:
-    """Point the callbacks' output folders at ``run_dir`` (when another run took the planned id).
-
-    :param run_dir: the run folder actually created
-    :param rep_callback: the representation callback
-    :param eval_callback: the evaluation callback, if any
-    """
-    rep_callback.save_path = str(run_dir)
-    if eval_callback is not None:
-        eval_callback.log_path = eval_callback.best_model_save_path = str(run_dir)

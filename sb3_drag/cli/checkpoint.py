@@ -32,18 +32,25 @@ import yaml
 from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_drag.callbacks import CoverageEvalCallback, RepresentationCallback
+from sb3_drag.checks import UsageError, resolve_dotted, user_errors
 from sb3_drag.cli.assembly import Training, build_envs
-from sb3_drag.cli.config import ALGO_CLASSES, ExperimentConfig
-from sb3_drag.cli.errors import UsageError, user_errors
 from sb3_drag.cli.logs import ProgressCSVOutputFormat, load_monitor_state, monitor_state
-from sb3_drag.cli.resolve import resolve_dotted
 from sb3_drag.cli.rng import capture_rng
-from sb3_drag.cli.run_folder import RunPaths, read_yaml, write_yaml
+from sb3_drag.config import ALGO_CLASSES, ExperimentConfig
 from sb3_drag.finite import NonFiniteError, describe, nonfinite_tensors
 from sb3_drag.representation import Representation
+from sb3_drag.results import (
+    LATEST_CHECKPOINT,
+    RunPaths,
+    atomic_path,
+    checkpoint_folders,
+    fsync,
+    latest_checkpoint_step,
+    read_yaml,
+    write_yaml,
+)
 
 FORMAT_VERSION = 1
-LATEST = "latest.yml"
 MANIFEST = "manifest.yml"
 FILES = ("model.zip", "replay_buffer.pkl", "state.pt", "meta.yml")
 #: checkpoints kept: the newest, and one to fall back on when it is damaged
@@ -64,22 +71,6 @@ class Checkpoint:
     meta: dict[str, Any]
     state: dict[str, Any]
     skipped: list[str] = field(default_factory=list)
-
-    @property
-    def model_file(self) -> Path:
-        return self.path / "model.zip"
-
-    @property
-    def replay_buffer_file(self) -> Path:
-        return self.path / "replay_buffer.pkl"
-
-
-def _fsync(path: Path) -> None:
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
 
 
 def _sha256(path: Path) -> str:
@@ -136,8 +127,8 @@ def write_checkpoint(
         if final.exists():  # the same step again (a stop right after a periodic checkpoint)
             shutil.rmtree(final)
         os.replace(tmp, final)
-        write_yaml(checkpoints_dir / LATEST, {"checkpoint": final.name, "step": step})
-        _fsync(checkpoints_dir)
+        write_yaml(checkpoints_dir / LATEST_CHECKPOINT, {"checkpoint": final.name, "step": step})
+        fsync(checkpoints_dir)
     except (OSError, RuntimeError) as e:  # torch.save reports a full disk as a RuntimeError
         shutil.rmtree(tmp, ignore_errors=True)
         reason = e.strerror if isinstance(e, OSError) and e.strerror else str(e).splitlines()[0]
@@ -145,7 +136,7 @@ def write_checkpoint(
             f"cannot write the checkpoint at step {step} in {str(checkpoints_dir)!r} ({reason}); "
             f"{_kept(checkpoints_dir)}: free disk space, then resume"
         ) from e
-    for old in _checkpoint_folders(checkpoints_dir)[keep:]:
+    for old in checkpoint_folders(checkpoints_dir)[keep:]:
         shutil.rmtree(old, ignore_errors=True)
     for stray in checkpoints_dir.glob(".tmp_step_*"):  # left by a process killed while writing
         shutil.rmtree(stray, ignore_errors=True)
@@ -187,23 +178,16 @@ def _write_files(
     summary.update(
         step=step,
         n_phases=training.representation.n_phases,
-        buffer_transitions=int(model.replay_buffer.size() * model.replay_buffer.n_envs),
+        buffer_transitions=int(model.replay_buffer.size() * model.replay_buffer.n_envs),  # type: ignore[union-attr]
         written_at=time.strftime("%Y-%m-%d %H:%M:%S"),
     )
     write_yaml(folder / "meta.yml", summary)
     for name in FILES:
-        _fsync(folder / name)
+        fsync(folder / name)
     manifest = {name: {"size": (folder / name).stat().st_size, "sha256": _sha256(folder / name)} for name in FILES}
     write_yaml(folder / MANIFEST, {"format_version": FORMAT_VERSION, "files": manifest})
-    _fsync(folder / MANIFEST)
-    _fsync(folder)
-
-
-def _checkpoint_folders(checkpoints_dir: Path) -> list[Path]:
-    """The ``step_*`` folders, newest first."""
-    if not checkpoints_dir.is_dir():
-        return []
-    return sorted((p for p in checkpoints_dir.glob("step_*") if p.is_dir()), key=lambda p: p.name, reverse=True)
+    fsync(folder / MANIFEST)
+    fsync(folder)
 
 
 def verify_checkpoint(path: Path) -> str | None:
@@ -227,19 +211,6 @@ def verify_checkpoint(path: Path) -> str | None:
     return None
 
 
-def latest_checkpoint_step(checkpoints_dir: Path) -> int | None:
-    """The step of the latest complete checkpoint, ``None`` if there is none.
-
-    :param checkpoints_dir: ``<run>/checkpoints``
-    """
-    pointer = checkpoints_dir / LATEST
-    try:
-        return int(read_yaml(pointer)["step"]) if pointer.is_file() else None
-    except Exception:  # a damaged pointer: the folders still tell
-        folders = _checkpoint_folders(checkpoints_dir)
-        return int(folders[0].name.split("_")[1]) if folders else None
-
-
 def read_checkpoint(checkpoints_dir: Path) -> Checkpoint:
     """Read the newest intact checkpoint of a run.
 
@@ -250,7 +221,7 @@ def read_checkpoint(checkpoints_dir: Path) -> Checkpoint:
     :param checkpoints_dir: ``<run>/checkpoints``
     :raises UsageError: when the run has no checkpoint, or none is intact
     """
-    folders = _checkpoint_folders(checkpoints_dir)
+    folders = checkpoint_folders(checkpoints_dir)
     if not folders:
         raise UsageError(
             f"--resume: {str(checkpoints_dir.parent)!r} has no checkpoint; checkpoints are "
@@ -287,9 +258,8 @@ def write_final_files(training: Training, paths: RunPaths, with_replay_buffer: b
     training.representation.save(paths.representation_file)  # atomic itself
     writers = [(paths.final_model, model.save)] + ([(paths.replay_buffer_file, model.save_replay_buffer)] if with_replay_buffer else [])
     for path, write in writers:
-        tmp = path.with_name(f".tmp_{os.getpid()}_{path.name}")
-        write(tmp)
-        os.replace(tmp, path)
+        with atomic_path(path) as tmp:
+            write(tmp)
 
 
 def final_files_complete(paths: RunPaths, with_replay_buffer: bool) -> bool:
@@ -371,7 +341,7 @@ def restore_training(
 ) -> Training:
     """Rebuild a run's objects and put the checkpoint's state back into them.
 
-    The callbacks' state (:func:`restore_callbacks`) and the global RNG states
+    The callbacks' state (their ``load_state_dict``) and the global RNG states
     (:func:`sb3_drag.cli.rng.restore_rng`, right before ``learn``) are restored separately.
 
     :param checkpoint: the checkpoint
@@ -392,21 +362,6 @@ def restore_training(
     load_monitor_state(monitor, state["monitor"])
     algo_class = resolve_dotted(ALGO_CLASSES[algo], "--algo")
     with user_errors("--resume: the checkpoint's model does not fit config.yml"):
-        model = algo_class.load(checkpoint.model_file, env=monitor, device=device, force_reset=False, verbose=verbose)
-    model.load_replay_buffer(checkpoint.replay_buffer_file, truncate_last_traj=False)
+        model = algo_class.load(checkpoint.path / "model.zip", env=monitor, device=device, force_reset=False, verbose=verbose)
+    model.load_replay_buffer(checkpoint.path / "replay_buffer.pkl", truncate_last_traj=False)
     return Training(model, representation, latent_env, monitor, eval_env)
-
-
-def restore_callbacks(
-    checkpoint: Checkpoint, rep_callback: RepresentationCallback, eval_callback: CoverageEvalCallback | None
-) -> None:
-    """Put back the schedule position and the coverage history.
-
-    :param checkpoint: the checkpoint
-    :param rep_callback: the new representation callback
-    :param eval_callback: the new evaluation callback, if any
-    """
-    rep_callback.load_state_dict(checkpoint.state["rep_callback"])
-    saved_eval = checkpoint.state["eval_callback"]
-    if eval_callback is not None and saved_eval is not None:
-        eval_callback.load_state_dict(saved_eval)

@@ -15,8 +15,9 @@ import numpy as np
 import torch
 
 from sb3_drag.callbacks import CoverageEvalCallback, RepresentationCallback
+from sb3_drag.checks import USAGE_EXIT_CODE, UsageError
 from sb3_drag.cli.arguments import RunArgs, parse_args
-from sb3_drag.cli.assembly import Training, build_callbacks, build_training, check_env_id, move_callbacks, resolve_device
+from sb3_drag.cli.assembly import Training, build_callbacks, build_training, check_env_id, resolve_device
 from sb3_drag.cli.checkpoint import (
     Checkpoint,
     CheckpointWriteError,
@@ -24,23 +25,17 @@ from sb3_drag.cli.checkpoint import (
     StopRequest,
     final_files_complete,
     read_checkpoint,
-    restore_callbacks,
     restore_training,
     write_checkpoint,
     write_final_files,
 )
-from sb3_drag.cli.config import (
-    ConfigOverrides,
-    ExperimentConfig,
-    build_experiment_config,
-    default_conf_file,
-    load_experiment_config,
-    select_section,
-)
-from sb3_drag.cli.errors import USAGE_EXIT_CODE, UsageError
 from sb3_drag.cli.logs import attach_monitor_file, build_logger
 from sb3_drag.cli.rng import restore_rng
-from sb3_drag.cli.run_folder import (
+from sb3_drag.cli.signals import stop_on_signals
+from sb3_drag.config import ExperimentConfig, build_experiment_config, default_conf_file, load_experiment_config, select_section
+from sb3_drag.diagnostics import AgentDiagnosticsCallback
+from sb3_drag.finite import NonFiniteError
+from sb3_drag.results import (
     RunPaths,
     append_command,
     check_writable,
@@ -50,12 +45,9 @@ from sb3_drag.cli.run_folder import (
     read_yaml,
     write_yaml,
 )
-from sb3_drag.cli.signals import stop_on_signals
-from sb3_drag.diagnostics import AgentDiagnosticsCallback
-from sb3_drag.finite import NonFiniteError
 from sb3_drag.threads import oversubscription_warning
 
-#: flags that define a run; with ``--resume`` they may only repeat the saved value
+#: flags that define a run; with ``--resume`` they may only repeat the saved value (the others may change)
 RESUME_FIXED = ("algo", "method", "env", "seed", "conf_file", "hyperparams", "env_kwargs", "n_envs",
                 "eval_freq", "eval_episodes", "n_eval_envs", "log_folder", "gym_packages")  # fmt: skip
 
@@ -90,30 +82,16 @@ def _import_gym_packages(modules: list[str]) -> None:
             raise UsageError(f"--gym-packages: cannot import {module!r}: {e}") from e
 
 
-def _resolved_args(args: RunArgs, config: ExperimentConfig, seed: int, conf_file: Path) -> RunArgs:
-    return dataclasses.replace(
-        args,
-        seed=seed,
-        conf_file=str(conf_file),
-        n_timesteps=config.n_timesteps,
-        n_envs=config.n_envs,
-        env_kwargs=dict(config.env_kwargs),
-        eval_freq=config.evaluation.eval_freq,
-        eval_episodes=config.evaluation.n_goals,
-        n_eval_envs=config.evaluation.n_eval_envs,
-    )
+def load_run_config(args: RunArgs) -> tuple[ExperimentConfig, Path]:
+    """The checked configuration of a new run, and its yml file (``--gym-packages`` imported, ``--env`` checked).
 
-
-def _overrides(args: RunArgs) -> ConfigOverrides:
-    return ConfigOverrides(
-        hyperparams=args.hyperparams,
-        n_timesteps=args.n_timesteps,
-        n_envs=args.n_envs,
-        env_kwargs=args.env_kwargs,
-        eval_freq=args.eval_freq,
-        n_goals=args.eval_episodes,
-        n_eval_envs=args.n_eval_envs,
-    )
+    :param args: the parsed command line
+    :raises UsageError: for any bad input in the flags or the yml
+    """
+    _import_gym_packages(args.gym_packages)
+    check_env_id(args.env)
+    conf_file = Path(args.conf_file) if args.conf_file is not None else default_conf_file(args.algo)
+    return load_experiment_config(conf_file, args.env, args.algo, args.method, args.overrides()), conf_file
 
 
 def plan_new_run(args: RunArgs) -> Plan:
@@ -122,10 +100,7 @@ def plan_new_run(args: RunArgs) -> Plan:
     :param args: the parsed command line
     :raises UsageError: for any bad input
     """
-    _import_gym_packages(args.gym_packages)
-    check_env_id(args.env)
-    conf_file = Path(args.conf_file) if args.conf_file is not None else default_conf_file(args.algo)
-    config = load_experiment_config(conf_file, args.env, args.algo, args.method, _overrides(args))
+    config, conf_file = load_run_config(args)
     check_writable(args.log_folder, "-f/--log-folder")
     if args.tensorboard_log:
         check_writable(args.tensorboard_log, "-tb/--tensorboard-log")
@@ -134,7 +109,8 @@ def plan_new_run(args: RunArgs) -> Plan:
     training = build_training(config, args.algo, args.env, seed, device, args.verbose, args.trained_agent)
     paths = RunPaths(next_run_dir(args.log_folder, args.algo, env_name(args.env)), env_name(args.env))
     rep_callback, eval_callback = build_callbacks(training, config, paths.run_dir, args.thread_counts()[1], args.verbose)
-    return Plan(_resolved_args(args, config, seed, conf_file), config, training, rep_callback, eval_callback, paths)
+    resolved = args.resolved(config, seed=seed, conf_file=str(conf_file))
+    return Plan(resolved, config, training, rep_callback, eval_callback, paths)
 
 
 def _check_resume_flags(args: RunArgs, saved: dict[str, Any]) -> None:
@@ -203,8 +179,7 @@ def plan_resume(args: RunArgs) -> Plan:
         config = build_experiment_config(section, saved_args.algo)
     except UsageError as e:
         raise UsageError(f"--resume: incompatible config {str(paths.config_file)!r}: {e}") from e
-    run_flags = ("device", "progress", "verbose", "save_freq", "save_replay_buffer", "log_interval", "num_threads", "phase_threads",
-                 "tensorboard_log")  # fmt: skip
+    run_flags = [f.name for f in dataclasses.fields(RunArgs) if f.name not in (*RESUME_FIXED, "n_timesteps", "resume", "trained_agent", "given")]
     resolved = dataclasses.replace(
         saved_args, n_timesteps=n_timesteps, resume=str(paths.run_dir), **{k: getattr(args, k) for k in run_flags if k in args.given}
     )
@@ -213,14 +188,14 @@ def plan_resume(args: RunArgs) -> Plan:
     device = resolve_device(resolved.device)
     training = restore_training(checkpoint, config, resolved.algo, resolved.env, resolved.seed, device, resolved.verbose)
     rep_callback, eval_callback = build_callbacks(training, config, paths.run_dir, resolved.thread_counts()[1], resolved.verbose)
-    restore_callbacks(checkpoint, rep_callback, eval_callback)
+    rep_callback.load_state_dict(checkpoint.state["rep_callback"])  # the schedule position, the coverage history
+    if eval_callback is not None and checkpoint.state["eval_callback"] is not None:
+        eval_callback.load_state_dict(checkpoint.state["eval_callback"])
     return Plan(resolved, config, training, rep_callback, eval_callback, paths, checkpoint)
 
 
 def _tensorboard_dir(args: RunArgs, paths: RunPaths) -> str | None:
-    if not args.tensorboard_log:
-        return None
-    return str(Path(args.tensorboard_log) / paths.env_name / f"{args.algo.upper()}_{paths.run_id}")
+    return str(Path(args.tensorboard_log) / paths.env_name / f"{args.algo.upper()}_{paths.run_id}") if args.tensorboard_log else None
 
 
 def _open_run_folder(plan: Plan, command: str) -> RunPaths:
@@ -228,8 +203,10 @@ def _open_run_folder(plan: Plan, command: str) -> RunPaths:
     args = plan.args
     if plan.checkpoint is None:
         paths = create_run_dir(args.log_folder, args.algo, plan.paths.env_name)
-        if paths.run_dir != plan.paths.run_dir:
-            move_callbacks(paths.run_dir, plan.rep_callback, plan.eval_callback)
+        if paths.run_dir != plan.paths.run_dir:  # another run took the planned id: write where this one is
+            plan.rep_callback.save_path = str(paths.run_dir)
+            if plan.eval_callback is not None:
+                plan.eval_callback.log_path = plan.eval_callback.best_model_save_path = str(paths.run_dir)
         write_yaml(paths.config_file, plan.config.to_section())
     else:
         paths = plan.paths

@@ -36,7 +36,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from sb3_drag.goals.base import GoalStrategy, LatentSampler
+from sb3_drag.goals.base import GoalStrategy
 from sb3_drag.goals.density import LatentDensity
 from sb3_drag.goals.predictor import SuccessPredictor
 from sb3_drag.goals.validation import check_float, check_int
@@ -131,7 +131,6 @@ class DensityGoalStrategy(CandidateGoalStrategy, ABC):
     """
 
     stat_key = "goals/log_density"
-    latent_sampler: LatentSampler | None
 
     def __init__(self, n_candidates: int = 100, density: LatentDensity | None = None) -> None:
         super().__init__(n_candidates)

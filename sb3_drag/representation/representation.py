@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import copy
 import os
-import tempfile
 import time
 from collections.abc import Callable
 from typing import Any
@@ -31,6 +30,7 @@ from sb3_drag.representation.weighting import (
     weighted_negative_elbo,
     weighter_loss,
 )
+from sb3_drag.results import atomic_path
 from sb3_drag.threads import SMALL_BATCH, torch_threads
 
 STATE_FORMAT_VERSION = 2
@@ -394,7 +394,7 @@ class Representation:
         if self.config.standardize_latents:
             self.offset = raw.mean(axis=0)
             spread = float(np.sqrt(np.mean(np.var(raw, axis=0))))
-            self.alignment = self.alignment / max(spread, np.finfo(np.float32).tiny)
+            self.alignment = self.alignment / max(spread, float(np.finfo(np.float32).tiny))
         if reference is None:
             return 0.0
         z = self.encode(frames)
@@ -457,18 +457,9 @@ class Representation:
             self.alignment = state["alignment"].cpu().numpy().astype(np.float32)
 
     def save(self, path: str | os.PathLike[str]) -> None:
-        """Write :meth:`state_dict` to ``path`` atomically (temporary file, then ``os.replace``)."""
-        path = os.fspath(path)
-        directory = os.path.dirname(os.path.abspath(path))
-        fd, tmp = tempfile.mkstemp(dir=directory, prefix=".tmp_representation_", suffix=".pt")
-        try:
-            with os.fdopen(fd, "wb") as f:
-                torch.save(self.state_dict(), f)
-            os.replace(tmp, path)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.remove(tmp)
-            raise
+        """Write :meth:`state_dict` to ``path`` atomically (:func:`sb3_drag.results.atomic_path`)."""
+        with atomic_path(path) as tmp:
+            torch.save(self.state_dict(), tmp)
 
     @classmethod
     def load(cls, path: str | os.PathLike[str], device: str | torch.device = "cpu") -> Representation:

@@ -22,22 +22,20 @@ launched, so a typo or an invalid value (``lam: .inf`` with DRAG) fails at once.
 
 from __future__ import annotations
 
-import importlib
 import itertools
 import re
-from collections.abc import Iterable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
 import yaml
 
-from sb3_drag.cli.arguments import ALGOS, METHODS
-from sb3_drag.cli.assembly import check_env_id
-from sb3_drag.cli.config import ConfigOverrides, default_conf_file, load_experiment_config
-from sb3_drag.cli.errors import UsageError, did_you_mean
-from sb3_drag.cli.run_folder import env_name
-from sb3_drag.cli.values import load_yaml
+from sb3_drag.checks import UsageError, check_choice, check_keys, coerce, user_errors
+from sb3_drag.cli.arguments import ALGOS, parse_args
+from sb3_drag.cli.main import load_run_config
+from sb3_drag.representation import METHODS
+from sb3_drag.results import env_name
+from sb3_drag.yml import load_yaml
 
 #: flags a trial's train.py command gets from the sweep (``train_args`` may not repeat them)
 SWEEP_FLAGS = (
@@ -173,16 +171,11 @@ class SweepSpec:
 
         :raises ValueError: naming the variant, env and algo whose configuration train.py would reject
         """
-        for module in self.gym_packages:
-            try:
-                importlib.import_module(module)
-            except ImportError as e:
-                raise ValueError(f"gym_packages: cannot import {module!r} ({e}); install it or fix the name") from e
         trials = []
         for algo, env, variant in itertools.product(self.algos, self.envs, self.variants):
-            n_timesteps = self._check_run(algo, env, variant)
-            save_freq = self.save_freq if self.save_freq is not None else max(1, n_timesteps // 10)
             log_folder = self.out.absolute() / "runs" / variant.name
+            n_timesteps = self._check_run(algo, env, variant, self._train_flags(algo, env, variant, self.seeds[0], log_folder))
+            save_freq = self.save_freq if self.save_freq is not None else max(1, n_timesteps // 10)
             for seed in self.seeds:
                 trials.append(
                     Trial(
@@ -195,23 +188,12 @@ class SweepSpec:
                 )  # fmt: skip
         return trials
 
-    def _overrides(self, variant: Variant) -> ConfigOverrides:
-        return ConfigOverrides(
-            hyperparams={**self.hyperparams, **variant.hyperparams},
-            n_timesteps=self.n_timesteps,
-            env_kwargs=dict(self.env_kwargs),
-            eval_freq=self.eval_freq,
-            n_goals=self.eval_episodes,
-        )
-
-    def _check_run(self, algo: str, env: str, variant: Variant) -> int:
-        """Resolve the run's configuration with train.py's own checks; returns its n_timesteps."""
-        conf_file = self.conf_file if self.conf_file is not None else default_conf_file(algo)
+    def _check_run(self, algo: str, env: str, variant: Variant, flags: list[str]) -> int:
+        """Resolve the run's configuration from its train.py flags with train.py's own checks; returns its n_timesteps."""
         try:
-            check_env_id(env)
-            config = load_experiment_config(conf_file, env, algo, variant.method, self._overrides(variant))
+            config, _ = load_run_config(parse_args(flags))
         except UsageError as e:
-            params = " ".join(_key_values(self._overrides(variant).hyperparams)) or "none"
+            params = " ".join(_key_values({**self.hyperparams, **variant.hyperparams})) or "none"
             raise ValueError(
                 f"sweep {self.name!r}: variant {variant.name!r} (method {variant.method}, -params {params}) on {env} "
                 f"with {algo}: {e}; fix the sweep file"
@@ -222,12 +204,12 @@ class SweepSpec:
         flags = ["--algo", algo, "--method", variant.method, "--env", env, "--seed", str(seed), "-f", str(log_folder)]
         if self.conf_file is not None:
             flags += ["-conf", str(self.conf_file.absolute())]
-        overrides = self._overrides(variant)
-        for flag, value in (("-n", overrides.n_timesteps), ("--eval-freq", self.eval_freq), ("--eval-episodes", self.eval_episodes)):
+        for flag, value in (("-n", self.n_timesteps), ("--eval-freq", self.eval_freq), ("--eval-episodes", self.eval_episodes)):
             if value is not None:
                 flags += [flag, str(value)]
-        if overrides.hyperparams:
-            flags += ["-params", *_key_values(overrides.hyperparams)]
+        hyperparams = {**self.hyperparams, **variant.hyperparams}
+        if hyperparams:
+            flags += ["-params", *_key_values(hyperparams)]
         if self.env_kwargs:
             flags += ["--env-kwargs", *_key_values(self.env_kwargs)]
         if self.gym_packages:
@@ -236,19 +218,9 @@ class SweepSpec:
 
 
 # ------------------------------------------------------------------------------------- parsing
-_KEYS = (
-    "name", "out", "envs", "algos", "methods", "grid", "variants", "seeds", "n_timesteps", "eval_freq",
-    "eval_episodes", "save_freq", "conf_file", "hyperparams", "env_kwargs", "gym_packages", "train_args",
-    "max_failures", "keep_checkpoints", "resources_per_trial",
-)  # fmt: skip
+#: keys of a sweep file: the settings of :class:`SweepSpec`, with the variants given as methods x grid and/or a list
+_KEYS = (*(f.name for f in fields(SweepSpec)), "methods", "grid")
 _VARIANT_KEYS = ("name", "method", "hyperparams")
-
-
-def _unknown_keys(where: str, keys: Iterable[str], allowed: Iterable[str]) -> None:
-    allowed = sorted(allowed)
-    for key in keys:
-        if key not in allowed:
-            raise ValueError(f"{where}: unknown key {key!r}{did_you_mean(str(key), allowed)} (valid keys: {', '.join(allowed)})")
 
 
 def _strings(where: str, value: Any, example: str) -> tuple[str, ...]:
@@ -259,13 +231,6 @@ def _strings(where: str, value: Any, example: str) -> tuple[str, ...]:
     return tuple(values)
 
 
-def _choices(where: str, values: tuple[str, ...], allowed: Iterable[str]) -> None:
-    allowed = tuple(allowed)
-    for value in values:
-        if value not in allowed:
-            raise ValueError(f"{where}: unknown value {value!r}{did_you_mean(value, allowed)} (choose from {', '.join(allowed)})")
-
-
 def _mapping(where: str, value: Any) -> dict[str, Any]:
     if value is None:
         return {}
@@ -274,14 +239,21 @@ def _mapping(where: str, value: Any) -> dict[str, Any]:
     return dict(value)
 
 
-def _optional_int(where: str, value: Any, minimum: int) -> int | None:
-    if value is None:
-        return None
-    if isinstance(value, float) and value.is_integer():
-        value = int(value)
-    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-        raise ValueError(f"{where} must be an integer >= {minimum}, got {value!r}")
-    return value
+#: the integer settings of a sweep file -> their lowest value
+_MINIMUMS = {"n_timesteps": 1, "eval_freq": -1, "eval_episodes": 1, "save_freq": 1, "max_failures": 0}
+
+
+def _integers(data: dict[str, Any]) -> dict[str, int]:
+    """The integer settings given in a sweep file, checked against :data:`_MINIMUMS`."""
+    values = {}
+    for key, minimum in _MINIMUMS.items():
+        value = data.get(key)
+        if value is not None:
+            with user_errors(""):
+                values[key] = coerce(key, value, int)
+            if values[key] < minimum:
+                raise ValueError(f"{key} must be an integer >= {minimum}, got {value!r}")
+    return values
 
 
 def _seeds(value: Any) -> tuple[int, ...]:
@@ -316,8 +288,8 @@ def _listed_variants(value: Any) -> list[Variant]:
     for i, item in enumerate(value):
         if not isinstance(item, dict) or "method" not in item:
             raise ValueError(f"variants[{i}] must be a mapping with a 'method' (and optional 'name', 'hyperparams'), got {item!r}")
-        _unknown_keys(f"variants[{i}]", item, _VARIANT_KEYS)
-        _choices(f"variants[{i}].method", (item["method"],), METHODS)
+        check_keys(f"variants[{i}]", item, _VARIANT_KEYS)
+        check_choice(f"variants[{i}].method", item["method"], METHODS)
         hyperparams = _mapping(f"variants[{i}].hyperparams", item.get("hyperparams"))
         name = item.get("name") or Variant.default_name(item["method"], hyperparams)
         if not isinstance(name, str) or _NAME_CHARS.search(name):
@@ -367,7 +339,7 @@ def parse_sweep(data: Any, name: str, out: str | Path | None = None) -> SweepSpe
     """
     if not isinstance(data, dict):
         raise ValueError(f"a sweep file must hold a mapping (envs, methods, seeds, ...), got {type(data).__name__}")
-    _unknown_keys("sweep file", data, _KEYS)
+    check_keys("", data, _KEYS)
     for key in ("envs", "seeds"):
         if key not in data:
             raise ValueError(f"sweep file: missing key {key!r}, e.g. envs: [sb3_drag/PixelMaze1-v0], seeds: 6")
@@ -375,9 +347,11 @@ def parse_sweep(data: Any, name: str, out: str | Path | None = None) -> SweepSpe
     if not isinstance(name, str) or not name or _NAME_CHARS.search(name):
         raise ValueError(f"name must use letters, digits and ._=+- only, got {name!r}")
     algos = _strings("algos", data.get("algos", "td3"), "algos: tqc")
-    _choices("algos", algos, ALGOS)
+    for algo in algos:
+        check_choice("algos", algo, ALGOS)
     methods = _strings("methods", data["methods"], "methods: [rig, skewfit, drag]") if "methods" in data else ()
-    _choices("methods", methods, METHODS)
+    for method in methods:
+        check_choice("methods", method, METHODS)
     variants = _grid_variants(methods, _mapping("grid", data.get("grid"))) + _listed_variants(data.get("variants"))
     if not variants:
         raise ValueError("sweep file: no variant to run; give methods: [...] (with an optional grid) and/or variants: [...]")
@@ -391,16 +365,10 @@ def parse_sweep(data: Any, name: str, out: str | Path | None = None) -> SweepSpe
     owned = [a for a in train_args if a.split("=")[0] in SWEEP_FLAGS]
     if owned:
         raise ValueError(f"train_args: {owned} are set by the sweep; use the sweep keys instead (envs, seeds, hyperparams, ...)")
-    max_failures = _optional_int("max_failures", data.get("max_failures", 3), 0)
-    keep = data.get("keep_checkpoints", True)
-    if not isinstance(keep, bool):
-        raise ValueError(f"keep_checkpoints must be true or false, got {keep!r}")
-    conf_file = data.get("conf_file")
-    if conf_file is not None and not isinstance(conf_file, str):
-        raise ValueError(f"conf_file must be a path, e.g. zoo_configs/tqc.yml, got {conf_file!r}")
-    out_value = out if out is not None else data.get("out", f"sweep_results/{name}")
-    if not isinstance(out_value, (str, Path)):
-        raise ValueError(f"out must be a folder path, got {out_value!r}")
+    with user_errors(""):
+        keep = coerce("keep_checkpoints", data.get("keep_checkpoints", True), bool)
+        conf_file = coerce("conf_file", data.get("conf_file"), str | None)
+        out_value = coerce("out", out if out is not None else data.get("out", f"sweep_results/{name}"), str | Path)
     return SweepSpec(
         name=name,
         out=Path(out_value),
@@ -408,16 +376,12 @@ def parse_sweep(data: Any, name: str, out: str | Path | None = None) -> SweepSpe
         algos=algos,
         variants=tuple(variants),
         seeds=_seeds(data["seeds"]),
-        n_timesteps=_optional_int("n_timesteps", data.get("n_timesteps"), 1),
-        eval_freq=_optional_int("eval_freq", data.get("eval_freq"), -1),
-        eval_episodes=_optional_int("eval_episodes", data.get("eval_episodes"), 1),
-        save_freq=_optional_int("save_freq", data.get("save_freq"), 1),
+        **_integers(data),
         conf_file=None if conf_file is None else Path(conf_file),
         hyperparams=_mapping("hyperparams", data.get("hyperparams")),
         env_kwargs=_mapping("env_kwargs", data.get("env_kwargs")),
         gym_packages=_strings("gym_packages", data["gym_packages"], "gym_packages: [my_envs]") if data.get("gym_packages") else (),
         train_args=tuple(train_args),
-        max_failures=3 if max_failures is None else max_failures,
         keep_checkpoints=keep,
         resources_per_trial=check_resources(_mapping("resources_per_trial", data.get("resources_per_trial")), "resources_per_trial"),
     )
@@ -428,11 +392,7 @@ def load_sweep(path: str | Path, out: str | Path | None = None) -> SweepSpec:
 
     :param path: the ``.yml`` file
     :param out: output folder overriding the file's ``out``
-    :raises ValueError: for a missing file or an invalid sweep
+    :raises ValueError: for a missing file or an invalid sweep (a :class:`~sb3_drag.checks.UsageError`)
     """
     path = Path(path)
-    try:
-        data = load_yaml(path, "sweep file")
-    except UsageError as e:
-        raise ValueError(str(e)) from e
-    return parse_sweep(data, path.stem, out)
+    return parse_sweep(load_yaml(path, "sweep file"), path.stem, out)
