@@ -118,6 +118,7 @@ def test_shipped_configs_load_for_every_method(algo: str, method: str) -> None:
         assert "image_size" not in config.env_kwargs and config.pixel_env_kwargs["image_size"] == rep.image_size
         assert config.replay_buffer_class == "sb3_drag.DRAGBuffer"
         assert config.latent_reward["distance_threshold"] == 0.15 and config.goal_strategy == "prior"
+        assert config.latent_reward["new_goal_on_success"] == (algo == "td3")  # the cpu default's fix of the plateau
         first = 5000 if algo == "tqc" else None  # the paper's first phase; the cpu scale's comes at learning_starts
         assert config.representation_schedule == RepresentationSchedule(every=5000, until=300_000, every_after=10_000, first=first)
         assert rep.align_latents == rep.standardize_latents == (algo != "tqc")  # cpu-scale fixes, off at the paper scale
