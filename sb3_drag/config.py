@@ -121,8 +121,13 @@ class ExperimentConfig:
         check_fields(self)
         for key, (cls, set_by_train, extra) in SIGNATURE_BLOCKS.items():
             setattr(self, key, signature_kwargs(cls, getattr(self, key), key, keyword_parameters(cls, set_by_train), extra))
-        if self.evaluation["n_eval_envs"] < 1:
-            raise ValueError(f"evaluation.n_eval_envs must be >= 1, got {self.evaluation['n_eval_envs']}")
+        evaluation = self.evaluation
+        if evaluation["n_eval_envs"] < 1:
+            raise ValueError(f"evaluation.n_eval_envs must be >= 1, got {evaluation['n_eval_envs']}")
+        if evaluation["n_goals"] < 1:  # checked here too, so that sweeps reject it before any trial starts
+            raise ValueError(f"evaluation.n_goals must be >= 1, got {evaluation['n_goals']}")
+        if evaluation["first_eval"] is not None and evaluation["first_eval"] < 1:
+            raise ValueError(f"evaluation.first_eval must be >= 1 or null, got {evaluation['first_eval']}")
         env_size, rep_size = self.env_kwargs.get("image_size"), self.representation.image_size
         if env_size is not None and env_size != rep_size:  # the frame size has one source
             raise ValueError(

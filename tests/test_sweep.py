@@ -148,6 +148,8 @@ def test_invalid_sweep_files_are_rejected(entries: dict[str, Any], match: str) -
         ({"methods": ["drag"], "grid": {"representation.lam": [10, float("inf")]}}, r"variant 'drag_lam.inf'.*lam=inf.*method='rig'"),
         ({"methods": ["drag"], "hyperparams": {"representation.lamda": 10}}, r"-params representation.lamda:10\).*did you mean 'lam'"),
         ({"methods": ["rig"], "envs": ["sb3_drag/PixelMaze9-v0"]}, "unknown env id 'sb3_drag/PixelMaze9-v0'"),
+        ({"methods": ["rig"], "hyperparams": {"evaluation.n_goals": 0}}, "evaluation.n_goals must be >= 1, got 0"),
+        ({"methods": ["rig"], "hyperparams": {"evaluation.first_eval": 0}}, "evaluation.first_eval must be >= 1 or null"),
     ],
 )
 def test_trials_are_checked_by_train_py_before_anything_runs(entries: dict[str, Any], match: str) -> None:

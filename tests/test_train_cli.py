@@ -254,6 +254,19 @@ def test_trained_agent_continues_in_a_new_run(finished_run: Path, tmp_path: Path
         np.testing.assert_array_equal(data["timesteps"], [600])
 
 
+def test_resume_of_a_config_written_before_a_default_was_added(finished_run: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A config.yml that lacks keyword defaults added since (as older versions wrote it) is no edit, twice over."""
+    run = tmp_path / "logs" / "td3" / finished_run.name
+    shutil.copytree(finished_run, run)
+    config_file = run / ENV_NAME / "config.yml"
+    config = yaml.safe_load(config_file.read_text())
+    del config["evaluation"]["deterministic"]  # CoverageEvalCallback's default
+    config_file.write_text(yaml.safe_dump(config))
+    monkeypatch.chdir(tmp_path)
+    for n in ("2000", "2500"):
+        assert main(["--num-threads", "1", "--resume", str(run), "-n", n]) == 0
+
+
 # --- bad input: exit code 2, one line on stderr, nothing written ----------------------------------
 
 
@@ -306,7 +319,7 @@ BAD_INPUTS = [
     ("unknown_latent_reward_key", ["-params", "latent_reward.distance_treshold:0.1"], "did you mean 'distance_threshold'"),
     ("unknown_evaluation_key", ["-params", "evaluation.n_goal:10"], "did you mean 'n_goals'"),
     ("evaluation_wrong_type", ["-params", "evaluation.first_eval:soon"], "first_eval must be an integer or null"),
-    ("no_evaluation_goals", ["--eval-episodes", "0"], "evaluation: n_goals must be >= 1, got 0"),
+    ("no_evaluation_goals", ["--eval-episodes", "0"], "evaluation.n_goals must be >= 1, got 0"),
     ("unknown_policy_kwarg", ["-params", "policy_kwargs.netarch:[8]"], "did you mean 'net_arch'"),
     ("unknown_class", ["-params", "policy_kwargs.activation_fn:torch.nn.Relu"], "did you mean 'ReLU'"),
     ("unknown_goal_strategy", ["-params", "goal_strategy:svg"], "unknown goal_strategy"),

@@ -169,16 +169,19 @@ def plan_resume(args: RunArgs) -> Plan:
     if n_timesteps <= step and not unfinished:  # (an unfinished run only writes its final files)
         raise UsageError(f"--resume: the checkpoint is at step {step}, nothing left to train up to {n_timesteps}; pass -n/--n-timesteps > {step}")
     section["n_timesteps"] = n_timesteps
-    changed = sorted(k for k in {*section, *checkpoint.state["config"]} if k != "n_timesteps" and section.get(k) != checkpoint.state["config"].get(k))
+    try:
+        config = build_experiment_config(section, saved_args.algo)
+    except UsageError as e:
+        raise UsageError(f"--resume: incompatible config {str(paths.config_file)!r}: {e}") from e
+    # both sides resolved, so that a default added since the run started (filled in on one side) is no edit
+    resolved_section = config.to_section()
+    saved_section = build_experiment_config({**checkpoint.state["config"], "n_timesteps": n_timesteps}, saved_args.algo).to_section()
+    changed = sorted(k for k in {*resolved_section, *saved_section} if resolved_section.get(k) != saved_section.get(k))
     if changed:
         raise UsageError(
             f"--resume: incompatible config: {paths.config_file} differs from the checkpoint's in {', '.join(changed)}; "
             "undo the edit to continue the run, or start a new run"
         )
-    try:
-        config = build_experiment_config(section, saved_args.algo)
-    except UsageError as e:
-        raise UsageError(f"--resume: incompatible config {str(paths.config_file)!r}: {e}") from e
     run_flags = [f.name for f in dataclasses.fields(RunArgs) if f.name not in (*RESUME_FIXED, "n_timesteps", "resume", "trained_agent", "given")]
     resolved = dataclasses.replace(
         saved_args, n_timesteps=n_timesteps, resume=str(paths.run_dir), **{k: getattr(args, k) for k in run_flags if k in args.given}
