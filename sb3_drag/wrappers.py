@@ -181,7 +181,7 @@ class LatentGoalWrapper(VecEnvWrapper):
                     "desired_goal": self._goals[i].copy(),
                 }
                 self.goal_strategy.observe_episode(self._start_latents[i], self._goals[i], bool(self._reached[i]))
-        renewed = np.flatnonzero(self._reached & ~dones) if self.new_goal_on_success else ended[:0]
+        renewed = np.flatnonzero(self._reached & ~dones & self.new_goal_on_success)
         for i in renewed:
             self.goal_strategy.observe_episode(self._start_latents[i], self._goals[i], True)
 
