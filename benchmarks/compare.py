@@ -16,13 +16,19 @@ It keeps its own runner (a thread pool of ``train.py`` processes) rather than th
 dependency, while this script runs with the base install; both read and write the run folders
 through :mod:`sb3_drag.results`.
 
-The default preset is sized for this 2-core CPU machine (PixelMaze1, 3 methods x 2 seeds,
-at most about 90 minutes); ``--paper`` is the paper's scale for GPUs (TQC, 82 px images,
-4 mazes, 6 seeds, 4M steps). Examples::
+Three presets (``--preset``): ``cpu``, the default, is sized for this 2-core CPU machine
+(PixelMaze1, 3 methods x 2 seeds, at most about 90 minutes); ``table7`` asks the paper's Table 7
+question on 2 cores (PixelMaze1 and PixelMaze3, 3 seeds, 200k steps, about 2.7 h a maze);
+``paper`` is the paper's scale for GPUs (TQC, 82 px images, 4 mazes, 6 seeds, 4M steps).
+
+Runs that finished (exit 0 in ``OUT/timings.json``) are not run again, so a comparison split over
+several sittings (``--envs`` one maze at a time) or cut short is completed by the same command.
+Examples::
 
     python benchmarks/compare.py                       # the CPU default, ~90 min on 2 cores
     python benchmarks/compare.py --steps 600 --eval-freq 300 --eval-episodes 20 --out /tmp/smoke
-    python benchmarks/compare.py --paper --jobs 4 --out results/paper
+    python benchmarks/compare.py --preset table7 --out benchmarks/results/cpu-200k
+    python benchmarks/compare.py --preset paper --jobs 4 --out results/paper
     python benchmarks/compare.py --report-only --out benchmarks/results/maze1   # rebuild report and plots
 """
 
@@ -79,13 +85,26 @@ class Preset:
     train_args: tuple[str, ...] = field(default_factory=tuple)
 
 
-#: this machine: 2 cores, 3 methods x 2 seeds = 3 waves of 2 parallel runs, each <= ~30 min
-CPU = Preset("td3", METHODS, (0, 1), ("sb3_drag/PixelMaze1-v0",), steps=60_000, eval_freq=5_000, eval_episodes=1000)
-#: the paper (Fig. 3): TQC, 82x82 images, 6 seeds, 4M steps on the four mazes
-PAPER = Preset(
-    "tqc", METHODS, tuple(range(6)), MAZES, steps=4_000_000, eval_freq=100_000, eval_episodes=1000,
-    train_args=("--env-kwargs", "image_size:82"),
-)
+PRESETS: dict[str, Preset] = {
+    # this machine: 2 cores, 3 methods x 2 seeds = 3 waves of 2 parallel runs, each <= ~30 min
+    "cpu": Preset("td3", METHODS, (0, 1), ("sb3_drag/PixelMaze1-v0",), steps=60_000, eval_freq=5_000, eval_episodes=1000),
+    # the paper's Table 7 question on 2 cores: 2 mazes x 3 methods x 3 seeds x 200k steps, ~35 min a run
+    # two at a time, ~2.7 h a maze (benchmarks/results/cpu-200k)
+    "table7": Preset(
+        "td3", METHODS, (0, 1, 2), ("sb3_drag/PixelMaze1-v0", "sb3_drag/PixelMaze3-v0"),
+        steps=200_000, eval_freq=10_000, eval_episodes=1000,
+    ),
+    # the paper (Fig. 3): TQC, 82x82 images (tqc.yml), 6 seeds, 4M steps on the four mazes
+    "paper": Preset("tqc", METHODS, tuple(range(6)), MAZES, steps=4_000_000, eval_freq=100_000, eval_episodes=1000),
+}  # fmt: skip
+#: the paper's success coverage (%) after 1, 3 and 11 V100-hours (Table 7: 82 px, the runs of Fig. 3)
+PAPER_TABLE7: dict[int, dict[str, int]] = {
+    1: {"drag": 34, "skewfit": 31, "rig": 26},
+    3: {"drag": 45, "skewfit": 42, "rig": 28},
+    11: {"drag": 81, "skewfit": 66, "rig": 42},
+}
+#: training wall times (min) at which the report reads each run's coverage
+WALL_TIME_MINUTES = (30, 60)
 
 
 @dataclass(frozen=True)
@@ -121,10 +140,24 @@ def shown(command: Sequence[str]) -> str:
     return shlex.join(["python", *(relative(arg) for arg in command[1:])])
 
 
-def run_tasks(preset: Preset, tasks: Sequence[Task], out: Path, jobs: int) -> dict[str, dict[str, Any]]:
-    """Run every task, ``jobs`` at a time; returns ``task name -> {wall_s, returncode, command}``.
+def set_aside(out: Path, task: Task) -> None:
+    """Move the run folders an earlier, unfinished try of ``task`` left to ``out/failed/``, so the report reads one run per task."""
+    method_dir = out / "runs" / task.method
+    if not method_dir.is_dir():
+        return
+    for folder in sorted(p.parent for p in method_dir.rglob(results.EVALUATIONS_FILE)):
+        run = results.Run.from_folder(folder)
+        if (run.method, run.env_id, run.seed) == (task.method, task.env, task.seed):
+            target = out / "failed" / folder.relative_to(out / "runs")
+            target.parent.mkdir(parents=True, exist_ok=True)
+            folder.rename(target.with_name(f"{target.name}_{time.strftime('%Y%m%d-%H%M%S')}"))
 
-    Timings are written to ``out/timings.json`` as runs finish, so a crash keeps the finished ones.
+
+def run_tasks(preset: Preset, tasks: Sequence[Task], out: Path, jobs: int) -> dict[str, dict[str, Any]]:
+    """Run every task not finished before, ``jobs`` at a time; returns ``task name -> {wall_s, returncode, command}``.
+
+    Timings are written to ``out/timings.json`` as runs finish, so a crash keeps the finished ones,
+    and a task with exit 0 there is skipped.
     """
     (out / "logs").mkdir(parents=True, exist_ok=True)
     timings_file = out / "timings.json"
@@ -144,24 +177,29 @@ def run_tasks(preset: Preset, tasks: Sequence[Task], out: Path, jobs: int) -> di
         results.write_text_atomic(timings_file, json.dumps(timings, indent=1))
         print(f"{task.name}: exit {returncode} after {wall_s / 60:.1f} min", flush=True)
 
+    finished = [task for task in tasks if timings.get(task.name, {}).get("returncode") == 0]
+    if finished:
+        print(f"{len(finished)} runs finished before, not run again: {', '.join(t.name for t in finished)}", flush=True)
+    for task in tasks:
+        if task not in finished:
+            set_aside(out, task)
     with ThreadPoolExecutor(max_workers=jobs) as pool:
-        list(pool.map(run, tasks))
+        list(pool.map(run, [task for task in tasks if task not in finished]))
     return timings
 
 
-def representation_scores(run: results.Run) -> dict[str, float]:
-    """Trustworthiness (k = 5) of the final encoder on the evaluation goals, w.r.t. true states and pixels."""
-    if not (run.path / results.REPRESENTATION_FILE).is_file():
-        return {"trustworthiness_states": float("nan"), "trustworthiness_pixels": float("nan")}
-    latents = run.representation.encode(run.goal_frames)
-    return {
-        "trustworthiness_states": metrics.trustworthiness(run.goal_states, latents),
-        "trustworthiness_pixels": metrics.trustworthiness(run.goal_frames, latents),
-    }
+def last_logged(run: results.Run, key: str) -> float:
+    """The last value of ``key`` in the run's ``progress.csv`` (nan if never logged)."""
+    values = run.logged(key)[1]
+    return float(values[-1]) if len(values) else float("nan")
 
 
 def collect(out: Path, timings: dict[str, dict[str, Any]], steps: int) -> list[dict[str, Any]]:
-    """One row of numbers per finished run folder under ``out/runs``."""
+    """One row of numbers per finished run folder under ``out/runs``.
+
+    Everything is read from the small files (``evaluations.npz``, ``progress.csv``, ``timings.json``),
+    so a report regenerates from a committed result folder without the runs' weights.
+    """
     rows = []
     for run in results.find_runs([out / "runs"]):
         task = Task(run.method, run.env_id, run.seed)
@@ -176,7 +214,11 @@ def collect(out: Path, timings: dict[str, dict[str, Any]], steps: int) -> list[d
                 "final_coverage": run.final_coverage,
                 "last_evals_coverage": float(coverage[-LAST_EVALS:].mean()) if len(coverage) else float("nan"),
                 "best_coverage": float(coverage.max()) if len(coverage) else float("nan"),
-                **representation_scores(run),
+                # the last evaluation's, by CoverageEvalCallback: the final encoder on the evaluation goals
+                "trustworthiness_states": last_logged(run, "eval/trustworthiness_states"),
+                "trustworthiness_pixels": last_logged(run, "eval/trustworthiness_pixels"),
+                "training_s": float(run.eval_wall_times[-1]) if len(run.timesteps) else float("nan"),
+                **{f"coverage_{m}min": run.coverage_at_time(60.0 * m) for m in WALL_TIME_MINUTES},
                 "wall_s": wall_s,
                 "steps_per_s": steps / wall_s,
                 "returncode": timing.get("returncode"),
@@ -192,8 +234,115 @@ def _mean_std(values: Sequence[float], scale: float = 1.0, digits: int = 1) -> s
     return f"{np.nanmean(values):.{digits}f} ± {np.nanstd(values):.{digits}f}"
 
 
+def _percent(interval: metrics.Interval) -> str:
+    return f"{100 * interval.point:.1f} [{100 * interval.low:.1f}, {100 * interval.high:.1f}]"
+
+
+def _mean_ci(values: Sequence[float]) -> str:
+    """Mean with its 95% bootstrap CI over seeds, in %."""
+    values = np.asarray([v for v in values if np.isfinite(v)], dtype=np.float64)
+    if len(values) == 0:
+        return "–"
+    return _percent(metrics.aggregate_scores({"x": values[:, None]})["x"]["mean"])
+
+
+def _label(method: str) -> str:
+    return plots.METHOD_LABELS.get(method, method)
+
+
+def _groups(rows: list[dict[str, Any]]) -> list[tuple[str, str, list[dict[str, Any]]]]:
+    """(env, method, rows) per env and method, in the paper's method order."""
+    groups = []
+    for env in sorted({r["env"] for r in rows}):
+        for method in plots.ordered_methods(r["method"] for r in rows if r["env"] == env):
+            groups.append((env, method, [r for r in rows if r["env"] == env and r["method"] == method]))
+    return groups
+
+
+def summary_lines(rows: list[dict[str, Any]]) -> list[str]:
+    """Final coverage per env and method, mean and 95% CI over seeds, with the other per-run numbers."""
+    lines = [
+        "## Final success coverage per maze (%, mean [95% bootstrap CI] over seeds; other columns mean ± std)",
+        "",
+        "| env | method | seeds | final coverage | last 3 evals | trust. states (%) | trust. pixels (%) | training (min) | steps/s |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for env, method, group in _groups(rows):
+        col = lambda key, scale=1.0, digits=1: _mean_std([r[key] for r in group], scale, digits)  # noqa: E731
+        lines.append(
+            f"| {env.split('/')[-1]} | {_label(method)} | {len(group)} | {_mean_ci([r['final_coverage'] for r in group])} "
+            f"| {_mean_ci([r['last_evals_coverage'] for r in group])} | {col('trustworthiness_states', 100)} "
+            f"| {col('trustworthiness_pixels', 100)} | {col('training_s', 1 / 60)} | {col('steps_per_s', 1.0, 0)} |"
+        )
+    return lines
+
+
+def wall_time_lines(rows: list[dict[str, Any]]) -> list[str]:
+    """Coverage after 30 and 60 min of training on this machine, next to the paper's Table 7 (V100-hours)."""
+    methods = plots.ordered_methods(r["method"] for r in rows)
+    minutes = ", ".join(f"{m} min" for m in WALL_TIME_MINUTES)
+    lines = [
+        f"## Success coverage per wall-clock time ({minutes} of training here; the paper's Table 7 in V100-hours)",
+        "",
+        "Each run's coverage at time t is its last evaluation done within t of training (`time/time_elapsed`, "
+        "start-up excluded); a run that ended sooner keeps its final coverage. Mean [95% bootstrap CI] over all "
+        "runs of the method (seeds × mazes), in %; the paper's rows are its Table 7 (82 px, TQC, one V100).",
+        "",
+        "| time | " + " | ".join(_label(m) for m in methods) + " |",
+        "|---|" + "---|" * len(methods),
+    ]
+    for m in WALL_TIME_MINUTES:
+        cells = [_mean_ci([r[f"coverage_{m}min"] for r in rows if r["method"] == method]) for method in methods]
+        lines.append(f"| {m} min, this machine | " + " | ".join(cells) + " |")
+    for hours, row in PAPER_TABLE7.items():
+        lines.append(f"| {hours} V100-h, paper | " + " | ".join(str(row.get(m, "–")) for m in methods) + " |")
+    ends = [r["training_s"] / 60 for r in rows if np.isfinite(r["training_s"])]
+    if ends:
+        lines += ["", f"Runs ended after {min(ends):.0f}-{max(ends):.0f} min of training."]
+    for env, method, group in _groups(rows):
+        cells = ", ".join(f"{m} min {_mean_ci([r[f'coverage_{m}min'] for r in group])}" for m in WALL_TIME_MINUTES)
+        lines.append(f"- {env.split('/')[-1]}, {_label(method)}: {cells}")
+    return lines
+
+
+def rliable_lines(runs: list[results.Run]) -> list[str]:
+    """rliable aggregates over the envs and the probability that DRAG improves on each other method."""
+    try:
+        scores = plots.final_scores(runs)
+    except ValueError as e:
+        return [f"rliable aggregates skipped: {e}"]
+    lines = [
+        "## rliable aggregates of final success coverage (%, 95% stratified-bootstrap CI, tasks = envs)",
+        "",
+        "| method | " + " | ".join(plots.AGGREGATE_LABELS[a] for a in metrics.AGGREGATES) + " |",
+        "|---|" + "---|" * len(metrics.AGGREGATES),
+    ]
+    for method, by_name in metrics.aggregate_scores(scores).items():
+        lines.append(f"| {_label(method)} | " + " | ".join(_percent(i) for i in by_name.values()) + " |")
+    others = [m for m in scores if m != "drag"]
+    if "drag" not in scores or not others:
+        return lines
+    envs = [env for env, by_method in plots.group_runs(runs).items() if all(m in by_method for m in scores)]
+    lines += [
+        "",
+        "## Probability of improvement of DRAG (95% stratified-bootstrap CI)",
+        "",
+        "P(X > Y): the chance that a run of X ends with more coverage than a run of Y on the same maze, averaged "
+        "over the mazes (Agarwal et al. 2021). A CI above 0.5 means X improves on Y.",
+        "",
+        "| X > Y | all envs | " + " | ".join(env.split('/')[-1] for env in envs) + " |",
+        "|---|---|" + "---|" * len(envs),
+    ]
+    for other in others:
+        x, y = scores["drag"], scores[other]
+        per_env = [metrics.probability_of_improvement(x[:, [j]], y[:, [j]]) for j in range(len(envs))]
+        cells = [metrics.probability_of_improvement(x, y), *per_env]
+        lines.append(f"| DRAG > {_label(other)} | " + " | ".join(f"{i.point:.2f} [{i.low:.2f}, {i.high:.2f}]" for i in cells) + " |")
+    return lines
+
+
 def report_markdown(rows: list[dict[str, Any]], command: str, preset: Preset, timings: dict[str, dict[str, Any]], plot_files: list[Path], out: Path) -> str:
-    """The markdown report: summary per env and method, rliable aggregates, per-run table, figures, commands."""
+    """The markdown report: summary per env and method, wall-clock table, rliable statistics, runs, figures, commands."""
     lines = [
         "# RIG vs Skew-Fit vs DRAG: success coverage comparison",
         "",
@@ -205,46 +354,20 @@ def report_markdown(rows: list[dict[str, Any]], command: str, preset: Preset, ti
         "",
         f"- machine: {platform.platform()}, {os.cpu_count()} CPU cores, "
         f"{'CUDA ' + torch.cuda.get_device_name(0) if torch.cuda.is_available() else 'no GPU'}; "
-        f"python {platform.python_version()}, torch {torch.__version__}",
+        f"python {platform.python_version()}, torch {torch.__version__} (the machine that wrote this report)",
         f"- `{preset.algo}`, {preset.steps:,} env steps per run, coverage on {preset.eval_episodes} fixed valid goal states "
         f"every {preset.eval_freq:,} steps; seeds {list(preset.seeds)}",
         f"- success coverage = share of the goals reached (true distance < δ at any step, deterministic policy); "
         f"'last {LAST_EVALS}' = mean of the last {LAST_EVALS} evaluations (single evaluations are noisy)",
-        "- trustworthiness (k = 5) of the final EMA encoder on the evaluation goals, input space = true states or flattened pixels",
-        "- wall time = the whole train.py process (start-up and evaluations included); steps/s = env steps / wall time",
+        "- trustworthiness (k = 5) of the encoder at the last evaluation on the evaluation goals, input space = true states or flattened pixels",
+        "- training time = `time/time_elapsed` at the last evaluation; wall time = the whole train.py process "
+        "(start-up and evaluations included); steps/s = env steps / wall time",
         "",
-        "## Summary (mean ± std over seeds)",
+        *summary_lines(rows),
         "",
-        "| env | method | runs | final coverage (%) | last 3 evals (%) | trust. states (%) | trust. pixels (%) | wall (min) | steps/s |",
-        "|---|---|---|---|---|---|---|---|---|",
-    ]
-    envs = sorted({r["env"] for r in rows})
-    for env in envs:
-        for method in plots.ordered_methods(r["method"] for r in rows if r["env"] == env):
-            group = [r for r in rows if r["env"] == env and r["method"] == method]
-            col = lambda key, scale=1.0, digits=1: _mean_std([r[key] for r in group], scale, digits)  # noqa: E731
-            lines.append(
-                f"| {env.split('/')[-1]} | {plots.METHOD_LABELS.get(method, method)} | {len(group)} | {col('final_coverage', 100)} "
-                f"| {col('last_evals_coverage', 100)} | {col('trustworthiness_states', 100)} | {col('trustworthiness_pixels', 100)} "
-                f"| {col('wall_s', 1 / 60)} | {col('steps_per_s', 1.0, 0)} |"
-            )
-    runs = results.find_runs([out / "runs"])
-    try:
-        estimates = metrics.aggregate_scores(plots.final_scores(runs))
-    except ValueError as e:
-        lines += ["", f"rliable aggregates skipped: {e}"]
-    else:
-        lines += [
-            "",
-            "## rliable aggregates of final success coverage (%, 95% stratified-bootstrap CI, tasks = envs)",
-            "",
-            "| method | " + " | ".join(plots.AGGREGATE_LABELS[a] for a in metrics.AGGREGATES) + " |",
-            "|---|" + "---|" * len(metrics.AGGREGATES),
-        ]
-        for method, by_name in estimates.items():
-            cells = [f"{100 * i.point:.1f} [{100 * i.low:.1f}, {100 * i.high:.1f}]" for i in by_name.values()]
-            lines.append(f"| {plots.METHOD_LABELS.get(method, method)} | " + " | ".join(cells) + " |")
-    lines += [
+        *wall_time_lines(rows),
+        "",
+        *rliable_lines(results.find_runs([out / "runs"])),
         "",
         "## Runs",
         "",
@@ -260,7 +383,7 @@ def report_markdown(rows: list[dict[str, Any]], command: str, preset: Preset, ti
     failed = [name for name, t in timings.items() if t.get("returncode") != 0]
     if failed:
         lines += ["", f"**Failed runs** (see `logs/`): {', '.join(sorted(failed))}"]
-    pngs = [p for p in plot_files if p.suffix == ".png"]
+    pngs = sorted({*(p for p in plot_files if p.suffix == ".png"), *(out / "plots").glob("*.png")})  # maps of runs whose weights are gone too
     lines += ["", "## Figures", ""] + [f"![{p.stem}]({p.relative_to(out).as_posix()})" for p in pngs]
     lines += ["", "## train.py commands", "", "```"] + [timings[name]["command"] for name in sorted(timings)] + ["```", ""]
     return "\n".join(lines)
@@ -268,7 +391,11 @@ def report_markdown(rows: list[dict[str, Any]], command: str, preset: Preset, ti
 
 def parse_args(argv: Sequence[str] | None) -> tuple[argparse.Namespace, Preset]:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--paper", action="store_true", help="the paper's scale (TQC, 82 px, 4 mazes, 6 seeds, 4M steps; for GPUs)")
+    parser.add_argument(
+        "--preset", choices=sorted(PRESETS), default="cpu",
+        help="cpu: PixelMaze1, 3 methods x 2 seeds x 60k steps (~90 min on 2 cores); table7: PixelMaze1 and 3, "
+        "3 seeds x 200k steps (~2.7 h a maze); paper: TQC, 82 px, 4 mazes, 6 seeds, 4M steps (GPUs)",
+    )  # fmt: skip
     parser.add_argument("--methods", nargs="+", choices=METHODS, help="methods (default: all three)")
     parser.add_argument("--seeds", nargs="+", type=int, help="seeds (default: preset's)")
     parser.add_argument("--envs", nargs="+", help="gym ids (default: preset's)")
@@ -281,7 +408,7 @@ def parse_args(argv: Sequence[str] | None) -> tuple[argparse.Namespace, Preset]:
     parser.add_argument("--report-only", action="store_true", help="rebuild report and plots from the runs already in --out")
     parser.add_argument("train_args", nargs="*", help="extra train.py arguments after '--', e.g. -- -params batch_size:128")
     args = parser.parse_args(argv)
-    base = PAPER if args.paper else CPU
+    base = PRESETS[args.preset]
     chosen = {
         "algo": args.algo, "methods": tuple(args.methods) if args.methods else None,
         "seeds": tuple(args.seeds) if args.seeds else None, "envs": tuple(args.envs) if args.envs else None,

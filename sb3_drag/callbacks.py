@@ -368,6 +368,7 @@ class CoverageEvalCallback(BaseCallback):
                     self.model.save(tmp)
         if self.verbose:
             print(f"Eval num_timesteps={self.num_timesteps}, success coverage={coverage:.3f}")
+        self.logger.record("time/total_timesteps", self.num_timesteps)  # the csv row has no step column otherwise
         self.logger.dump(self.num_timesteps)
         return coverage
 

@@ -1,4 +1,4 @@
-"""Evaluation metrics of the paper: success coverage, trustworthiness, embedding shift, rliable aggregates.
+"""Evaluation metrics of the paper: success coverage, trustworthiness, embedding shift, rliable statistics.
 
 All functions take plain numpy arrays, so they work on anything a run saved to disk
 (``evaluations.npz``) as well as inside a callback.
@@ -6,6 +6,7 @@ All functions take plain numpy arrays, so they work on anything a run saved to d
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -115,6 +116,52 @@ def _aggregates(scores: np.ndarray) -> np.ndarray:
     )
 
 
+def _score_matrix(name: str, value: np.ndarray) -> np.ndarray:
+    matrix = np.asarray(value, dtype=np.float64)
+    if matrix.ndim != 2 or 0 in matrix.shape:
+        raise ValueError(
+            f"{name} must have shape (n_runs, n_tasks) with both >= 1, got shape {matrix.shape}; "
+            f"use scores[:, None] for a single task"
+        )
+    return matrix
+
+
+def _check_bootstrap(reps: int, confidence: float) -> None:
+    try:
+        import rliable  # noqa: F401
+    except ImportError as e:
+        raise ImportError("the rliable statistics need rliable: pip install 'sb3_drag[plots]'") from e
+    if not isinstance(reps, (int, np.integer)) or reps < 1:
+        raise ValueError(f"reps must be a positive integer number of bootstrap replications, got {reps!r}")
+    if not 0.0 < confidence < 1.0:
+        raise ValueError(f"confidence must lie in (0, 1), e.g. 0.95, got {confidence!r}")
+
+
+def _stratified_bootstrap(
+    statistic: Callable[..., np.ndarray],
+    matrices: Sequence[np.ndarray],
+    reps: int,
+    confidence: float,
+    rng: np.random.Generator,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Point estimate and percentile interval of ``statistic(*matrices)``, rliable's stratified bootstrap.
+
+    Every matrix is resampled on its own, and within it every (run, task) cell draws a run of the
+    same task, with replacement (Agarwal et al. 2021, §A.2).
+
+    :return: point, low, high (arrays shaped like the statistic)
+    """
+    boot = []
+    for _ in range(int(reps)):
+        resampled = []
+        for matrix in matrices:
+            n_runs, n_tasks = matrix.shape
+            resampled.append(matrix[rng.integers(0, n_runs, size=(n_runs, n_tasks)), np.arange(n_tasks)])
+        boot.append(statistic(*resampled))
+    low, high = np.percentile(np.stack(boot), [50.0 * (1.0 - confidence), 50.0 * (1.0 + confidence)], axis=0)
+    return np.asarray(statistic(*matrices)), low, high
+
+
 def aggregate_scores(
     scores: dict[str, np.ndarray],
     reps: int = 2000,
@@ -138,36 +185,46 @@ def aggregate_scores(
     :param seed: seed of the bootstrap; ``None`` for a fresh draw
     :return: method -> aggregate name (:data:`AGGREGATES`) -> :class:`Interval`
     """
-    try:
-        import rliable  # noqa: F401
-    except ImportError as e:
-        raise ImportError("aggregate_scores needs rliable: pip install 'sb3_drag[plots]'") from e
     if not scores:
         raise ValueError("scores must map at least one method name to a (n_runs, n_tasks) array, got {}")
-    matrices: dict[str, np.ndarray] = {}
-    for method, value in scores.items():
-        matrix = np.asarray(value, dtype=np.float64)
-        if matrix.ndim != 2 or 0 in matrix.shape:
-            raise ValueError(
-                f"scores[{method!r}] must have shape (n_runs, n_tasks) with both >= 1, got shape {matrix.shape}; "
-                f"use scores[:, None] for a single task"
-            )
-        matrices[method] = matrix
-    if not isinstance(reps, (int, np.integer)) or reps < 1:
-        raise ValueError(f"reps must be a positive integer number of bootstrap replications, got {reps!r}")
-    if not 0.0 < confidence < 1.0:
-        raise ValueError(f"confidence must lie in (0, 1), e.g. 0.95, got {confidence!r}")
-
+    matrices = {method: _score_matrix(f"scores[{method!r}]", value) for method, value in scores.items()}
+    _check_bootstrap(reps, confidence)
     rng = np.random.default_rng(seed)
     result: dict[str, dict[str, Interval]] = {}
     for method, matrix in matrices.items():
-        n_runs, n_tasks = matrix.shape
-        # stratified: every (run, task) cell draws a run of the same task
-        runs = rng.integers(0, n_runs, size=(int(reps), n_runs, n_tasks))
-        boot = np.stack([_aggregates(matrix[r, np.arange(n_tasks)]) for r in runs])
-        low, high = np.percentile(boot, [50.0 * (1.0 - confidence), 50.0 * (1.0 + confidence)], axis=0)
-        point = _aggregates(matrix)
+        point, low, high = _stratified_bootstrap(_aggregates, [matrix], reps, confidence, rng)
         result[method] = {
             name: Interval(float(point[i]), float(low[i]), float(high[i])) for i, name in enumerate(AGGREGATES)
         }
     return result
+
+
+def probability_of_improvement(
+    scores_x: np.ndarray,
+    scores_y: np.ndarray,
+    reps: int = 2000,
+    confidence: float = 0.95,
+    seed: int | None = 0,
+) -> Interval:
+    """P(X > Y): the chance that a run of X beats a run of Y on a task, averaged over tasks.
+
+    Agarwal et al. 2021 (§4.3): per task the Mann-Whitney U statistic over n_x · n_y run pairs
+    (ties count 1/2), then the mean over tasks (``rliable.metrics.probability_of_improvement``).
+    The interval resamples the runs of X and of Y, each within each task (stratified bootstrap).
+    A lower bound above 0.5 says X improves on Y.
+
+    :param scores_x: X's scores (n_runs_x, n_tasks)
+    :param scores_y: Y's scores (n_runs_y, n_tasks), the same tasks in the same order
+    :param reps: number of bootstrap replications
+    :param confidence: coverage of the confidence interval, in (0, 1)
+    :param seed: seed of the bootstrap; ``None`` for a fresh draw
+    :return: the point estimate with its interval
+    """
+    x, y = _score_matrix("scores_x", scores_x), _score_matrix("scores_y", scores_y)
+    if x.shape[1] != y.shape[1]:
+        raise ValueError(f"scores_x and scores_y must hold the same tasks, got {x.shape[1]} and {y.shape[1]} columns")
+    _check_bootstrap(reps, confidence)
+    from rliable import metrics
+
+    point, low, high = _stratified_bootstrap(metrics.probability_of_improvement, [x, y], reps, confidence, np.random.default_rng(seed))
+    return Interval(float(point), float(low), float(high))

@@ -138,6 +138,84 @@ def plot_coverage_curves(runs: Sequence[Run]) -> Figure:
     return fig
 
 
+def _step_curves(runs: Sequence[Run], grid: np.ndarray) -> np.ndarray:
+    """Each run's coverage at each grid time (last evaluation within it), until the run's end: (n_runs, len(grid))."""
+    return np.stack([[run.coverage_at_time(t) for t in grid] for run in runs])
+
+
+def plot_coverage_vs_time(runs: Sequence[Run], n_points: int = 200) -> Figure:
+    """Success coverage vs training wall time (minutes), mean ± std across seeds, one panel per env.
+
+    Paper: Table 7 (coverage after 1 and 3 V100-hours). A run's coverage at time t is its last
+    evaluation done by t (:meth:`~sb3_drag.results.Run.coverage_at_time`); seeds are averaged up
+    from the time all have a first evaluation to the time the first of them ended.
+
+    :param runs: the runs
+    :param n_points: points of the time grid
+    """
+    groups = group_runs(runs)
+    fig, axes = _new_figure(len(groups))
+    for ax, (env, by_method) in zip(axes, groups.items()):
+        for i, (method, method_runs) in enumerate(by_method.items()):
+            times = [run.eval_wall_times for run in method_runs]
+            if any(len(t) == 0 or np.isnan(t).any() for t in times):
+                continue
+            grid = np.linspace(max(t[0] for t in times), min(t[-1] for t in times), n_points)
+            curves = _step_curves(method_runs, grid)
+            mean, std = np.nanmean(curves, axis=0), np.nanstd(curves, axis=0)
+            colour = _colour(method, i)
+            ax.plot(grid / 60, mean, color=colour, label=f"{_label(method)} ({len(method_runs)} seed{'s' if len(method_runs) > 1 else ''})")
+            ax.fill_between(grid / 60, mean - std, mean + std, color=colour, alpha=0.25, linewidth=0)
+        ax.set_title(_short_env(env))
+        ax.set_xlabel("training wall time (min)")
+        ax.set_ylabel("success coverage")
+        ax.set_ylim(0.0, 1.0)
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper left", fontsize="small")
+    return fig
+
+
+#: progress.csv keys of :func:`plot_representation_curves`, with their axis labels
+REPRESENTATION_CURVES: dict[str, str] = {
+    "eval/trustworthiness_states": "trustworthiness (k = 5, true states)",
+    "representation/embedding_shift": "embedding shift",
+}
+
+
+def plot_representation_curves(runs: Sequence[Run]) -> Figure:
+    """Trustworthiness of the encoder and embedding shift between phases vs env steps, mean ± std across seeds.
+
+    Paper: D.1 (Fig. 11, embedding shift), D.2 (Table 4, trustworthiness). One column per env,
+    one row per :data:`REPRESENTATION_CURVES` key, read from ``progress.csv``.
+
+    :param runs: the runs
+    """
+    groups = group_runs(runs)
+    fig = Figure(figsize=(4.0 * len(groups), 3.0 * len(REPRESENTATION_CURVES)), layout="constrained")
+    grid = fig.subplots(len(REPRESENTATION_CURVES), len(groups), squeeze=False)
+    for col, (env, by_method) in enumerate(groups.items()):
+        for row, (key, label) in enumerate(REPRESENTATION_CURVES.items()):
+            ax = grid[row, col]
+            for i, (method, method_runs) in enumerate(by_method.items()):
+                logged = [run.logged(key) for run in method_runs]
+                n = min(len(steps) for steps, _ in logged)
+                if n == 0:
+                    continue
+                values = np.stack([v[:n] for _, v in logged])
+                mean, std = values.mean(axis=0), values.std(axis=0)
+                colour = _colour(method, i)
+                ax.plot(logged[0][0][:n], mean, color=colour, label=_label(method))
+                ax.fill_between(logged[0][0][:n], mean - std, mean + std, color=colour, alpha=0.25, linewidth=0)
+            if key == "representation/embedding_shift":
+                ax.set_yscale("log")
+            ax.set_title(_short_env(env))
+            ax.set_xlabel("environment steps")
+            ax.set_ylabel(label)
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize="small")
+    return fig
+
+
 def plot_aggregates(runs: Sequence[Run], reps: int = 2000, seed: int = 0) -> Figure:
     """rliable aggregates of final success coverage with 95% stratified-bootstrap intervals.
 
@@ -326,8 +404,9 @@ def plot_prior_samples(runs: Sequence[Run], n: int = 36, seed: int = 0) -> Figur
 def make_all_plots(log_dirs: Sequence[str | os.PathLike[str]], out_dir: str | os.PathLike[str]) -> list[Path]:
     """Write every figure for the runs under ``log_dirs`` into ``out_dir`` (PNG and PDF).
 
-    - ``coverage``: curves per env; ``aggregates``: rliable aggregates (when every method
-      shares an env);
+    - ``coverage``, ``coverage_vs_time``: curves per env over env steps and over wall time;
+      ``representation_curves``: trustworthiness and embedding shift over env steps;
+      ``aggregates``: rliable aggregates (when every method shares an env);
     - per env: ``latent_map_<env>_<method>``, ``weight_map_<env>``, ``prior_samples_<env>`` from
       the lowest-seed run of each method that saved a representation.
 
@@ -337,6 +416,8 @@ def make_all_plots(log_dirs: Sequence[str | os.PathLike[str]], out_dir: str | os
     """
     runs = find_runs(log_dirs)
     written = save_figure(plot_coverage_curves(runs), out_dir, "coverage")
+    written += save_figure(plot_coverage_vs_time(runs), out_dir, "coverage_vs_time")
+    written += save_figure(plot_representation_curves(runs), out_dir, "representation_curves")
     try:
         written += save_figure(plot_aggregates(runs), out_dir, "aggregates")
     except ValueError as e:  # no env shared by all methods

@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
+import pandas as pd
 import yaml
 
 from sb3_drag import metrics
@@ -29,6 +30,8 @@ if TYPE_CHECKING:
     from sb3_drag.representation import Representation
 
 EVALUATIONS_FILE = "evaluations.npz"
+#: SB3's csv log of the run, one row per log dump
+PROGRESS_FILE = "progress.csv"
 REPRESENTATION_FILE = "representation.pt"
 REPLAY_BUFFER_FILE = "replay_buffer.pkl"
 #: ``<run>/checkpoints/latest.yml``: the step of the last complete checkpoint
@@ -350,6 +353,56 @@ class Run:
     def final_coverage(self) -> float:
         """Success coverage at the last evaluation (nan when there was none)."""
         return float(self.coverage[-1]) if len(self.timesteps) else float("nan")
+
+    @property
+    def progress(self) -> pd.DataFrame:
+        """The run's ``progress.csv`` (SB3's csv log); empty when the run wrote none."""
+        if "progress" not in self._cache:
+            path = self.path / PROGRESS_FILE
+            self._cache["progress"] = pd.read_csv(path) if path.is_file() and path.stat().st_size else pd.DataFrame()
+        return self._cache["progress"]
+
+    def logged(self, key: str) -> tuple[np.ndarray, np.ndarray]:
+        """The env steps at which ``key`` was logged in ``progress.csv``, and its values there.
+
+        A row without a step (the evaluation rows of runs from before the evaluation logged
+        ``time/total_timesteps``) gets the step of the row after it.
+
+        :param key: a logger key, e.g. ``eval/trustworthiness_states``
+        :return: steps (n,) and values (n,); empty when the key was never logged
+        """
+        log = self.progress
+        if key not in log or "time/total_timesteps" not in log:
+            return np.zeros(0, dtype=np.int64), np.zeros(0)
+        steps = log["time/total_timesteps"].bfill().ffill()
+        logged = log[key].notna() & steps.notna()
+        return steps[logged].to_numpy(np.int64), log.loc[logged, key].to_numpy(np.float64)
+
+    @property
+    def eval_wall_times(self) -> np.ndarray:
+        """Training wall time (s) at each evaluation (E,), interpolated from ``progress.csv``.
+
+        SB3 logs ``time/time_elapsed`` from the start of ``learn()``, so the process start-up is
+        not counted; a resumed run's clock restarts at 0 and is added to the time before it.
+        NaN when the run logged no time.
+        """
+        steps, elapsed = self.logged("time/time_elapsed")
+        if len(steps) == 0:
+            return np.full(len(self.timesteps), np.nan)
+        gained = np.diff(elapsed, prepend=0.0)
+        restarted = gained < 0
+        gained[restarted] = elapsed[restarted]  # a resume: the clock counts from 0 again
+        return np.interp(self.timesteps, steps, np.cumsum(gained))
+
+    def coverage_at_time(self, seconds: float) -> float:
+        """Success coverage of the last evaluation done within ``seconds`` of training (nan if none).
+
+        A run that ended sooner keeps its final coverage.
+
+        :param seconds: training wall time
+        """
+        done = self.eval_wall_times <= seconds
+        return float(self.coverage[done][-1]) if done.any() else float("nan")
 
     @property
     def representation(self) -> Representation:

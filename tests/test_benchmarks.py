@@ -32,6 +32,71 @@ def test_recorded_train_commands_are_relative_to_the_repository() -> None:
     assert compare.shown([sys.executable, "/elsewhere/train.py"]) == "python /elsewhere/train.py"
 
 
+def test_a_comparison_runs_only_what_did_not_finish(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import json
+    import subprocess
+
+    compare = load_compare()
+    _, preset = compare.parse_args(["--preset", "table7", "--methods", "rig", "drag", "--seeds", "0"])
+    assert preset.steps == 200_000 and preset.envs == ("sb3_drag/PixelMaze1-v0", "sb3_drag/PixelMaze3-v0")
+    tasks = [compare.Task(m, e, 0) for e in preset.envs for m in preset.methods]
+    done, failed = tasks[0].name, tasks[1].name
+    (tmp_path / "timings.json").write_text(json.dumps({done: {"returncode": 0, "wall_s": 1.0}, failed: {"returncode": 1, "wall_s": 1.0}}))
+    failed_dir = tmp_path / "runs" / tasks[1].method / "td3" / "sb3_drag-PixelMaze1-v0_1"  # what the failed try left
+    (failed_dir / "sb3_drag-PixelMaze1-v0").mkdir(parents=True)
+    np.savez(failed_dir / "evaluations.npz", timesteps=np.array([10]), successes=np.zeros((1, 2)), goal_states=np.zeros((2, 2)))
+    (failed_dir / "sb3_drag-PixelMaze1-v0" / "args.yml").write_text(f"method: {tasks[1].method}\nenv: {tasks[1].env}\nseed: 0\n")
+    ran = []
+    monkeypatch.setattr(compare.subprocess, "run", lambda command, **_: ran.append(command) or subprocess.CompletedProcess(command, 0))
+    timings = compare.run_tasks(preset, tasks, tmp_path, jobs=1)
+    assert sorted(command[command.index("--method") + 1] + command[command.index("--env") + 1] for command in ran) == sorted(
+        t.method + t.env for t in tasks[1:]
+    )  # the failed run again, the finished one not
+    assert timings[done] == {"returncode": 0, "wall_s": 1.0} and timings[failed]["returncode"] == 0
+    assert json.loads((tmp_path / "timings.json").read_text()) == timings
+    assert not failed_dir.exists() and len(list((tmp_path / "failed").rglob("evaluations.npz"))) == 1  # set aside, not read
+
+
+def test_the_report_regenerates_from_the_small_result_files(tmp_path: Path) -> None:
+    import json
+
+    import yaml
+    from test_plots import ENV_ID, TINY_CONFIG
+
+    from sb3_drag import metrics
+    from sb3_drag.cli import main as train_main
+
+    compare = load_compare()
+    out, conf = tmp_path / "cmp", tmp_path / "tiny.yml"
+    conf.write_text(yaml.safe_dump(TINY_CONFIG))
+    timings = {}
+    for method in ("rig", "drag"):
+        for seed in (0, 1):
+            argv = ["--algo", "td3", "--method", method, "--env", ENV_ID, "--seed", str(seed), "-f", str(out / "runs" / method)]
+            assert train_main([*argv, "-conf", str(conf), "--device", "cpu", "--verbose", "0"]) == 0
+            timings[compare.Task(method, ENV_ID, seed).name] = {"wall_s": 60.0, "returncode": 0, "command": "python train.py ..."}
+    for big in [*out.rglob("*.pt"), *out.rglob("*.zip")]:  # what a result folder does not commit
+        big.unlink()
+    _, preset = compare.parse_args(["--methods", "rig", "drag", "--steps", "300"])
+    (out / "preset.json").write_text(json.dumps(compare.asdict(preset)))
+    (out / "command.txt").write_text("python benchmarks/compare.py --methods rig drag --steps 300\n")
+    (out / "timings.json").write_text(json.dumps(timings))
+    compare.main(["--report-only", "--out", str(out)])
+
+    report = (out / "report.md").read_text()
+    rows = json.loads((out / "results.json").read_text())
+    runs = compare.results.find_runs([out / "runs"])
+    for row in rows:  # trustworthiness is the last evaluation's, from progress.csv
+        (run,) = [r for r in runs if (r.method, r.seed) == (row["method"], row["seed"])]
+        assert row["trustworthiness_states"] == run.logged("eval/trustworthiness_states")[1][-1]
+        assert row["coverage_30min"] == run.final_coverage  # the tiny runs end within seconds
+    scores = compare.plots.final_scores(runs)
+    poi = metrics.probability_of_improvement(scores["drag"], scores["rig"])
+    assert f"| DRAG > RIG | {poi.point:.2f} [{poi.low:.2f}, {poi.high:.2f}] |" in report
+    assert "| 1 V100-h, paper | 26 | 34 |" in report and "| 30 min, this machine |" in report
+    assert "![coverage_vs_time](plots/coverage_vs_time.png)" in report
+
+
 def load_benchmark(name: str):
     spec = importlib.util.spec_from_file_location(name, REPO / "benchmarks" / f"{name}.py")
     module = importlib.util.module_from_spec(spec)

@@ -13,6 +13,7 @@ from sb3_drag.metrics import (
     Interval,
     aggregate_scores,
     embedding_shift,
+    probability_of_improvement,
     success_coverage,
     trustworthiness,
 )
@@ -210,3 +211,42 @@ def test_intervals_agree_with_rliable_library() -> None:
 def test_aggregate_scores_rejects_bad_input(kwargs: dict, match: str) -> None:
     with pytest.raises(ValueError, match=match):
         aggregate_scores(**kwargs)
+
+
+# --- probability of improvement --------------------------------------------------------------
+
+
+def test_probability_of_improvement_counts_run_pairs_with_ties_as_half() -> None:
+    # task 0: pairs (1 > 2: 0, 1 > 0: 1, 2 > 2: 1/2, 2 > 0: 1) -> 2.5 / 4; task 1: x always higher -> 1
+    x = np.array([[1.0, 0.9], [2.0, 0.8]])
+    y = np.array([[2.0, 0.1], [0.0, 0.2]])
+    result = probability_of_improvement(x, y, reps=50)
+    assert result.point == pytest.approx((2.5 / 4 + 1.0) / 2)
+    assert probability_of_improvement(y, x, reps=50).point == pytest.approx(1.0 - result.point)
+    assert result.low <= result.point <= result.high
+
+
+def test_probability_of_improvement_separates_only_separated_methods() -> None:
+    rng = np.random.default_rng(8)
+    better, worse = rng.uniform(0.5, 0.9, size=(5, 2)), rng.uniform(0.1, 0.45, size=(5, 2))
+    assert probability_of_improvement(better, worse, reps=500) == Interval(1.0, 1.0, 1.0)
+    same = probability_of_improvement(rng.uniform(0.0, 1.0, size=(10, 2)), rng.uniform(0.0, 1.0, size=(10, 2)), reps=500)
+    assert same.low < 0.5 < same.high
+
+
+def test_probability_of_improvement_interval_agrees_with_rliable_library() -> None:
+    from rliable import library
+
+    rng = np.random.default_rng(9)
+    x, y = rng.uniform(0.3, 0.9, size=(6, 2)), rng.uniform(0.2, 0.8, size=(6, 2))
+    np.random.seed(0)
+    point, intervals = library.get_interval_estimates({"x,y": (x, y)}, rly_metrics.probability_of_improvement, reps=4000)
+    ours = probability_of_improvement(x, y, reps=4000)
+    assert ours.point == pytest.approx(point["x,y"])
+    assert ours.low == pytest.approx(intervals["x,y"][0], abs=0.03)
+    assert ours.high == pytest.approx(intervals["x,y"][1], abs=0.03)
+
+
+def test_probability_of_improvement_needs_the_same_tasks() -> None:
+    with pytest.raises(ValueError, match="same tasks"):
+        probability_of_improvement(np.zeros((3, 2)), np.zeros((3, 1)))

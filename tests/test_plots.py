@@ -106,6 +106,66 @@ def test_run_folder_errors_say_what_is_missing(tmp_path: Path, runs: list[result
         results.Run.from_folder(run_dir)
 
 
+# --- progress.csv: logged values and wall time ----------------------------------------------
+
+
+def test_logged_values_carry_the_step_of_their_evaluation(runs: list[results.Run]) -> None:
+    for run in runs:
+        steps, coverage = run.logged("eval/success_coverage")  # the callback dumps these rows without a step
+        np.testing.assert_array_equal(steps, run.timesteps)
+        np.testing.assert_allclose(coverage, run.coverage)
+        assert len(run.logged("no/such_key")[0]) == 0
+
+
+def write_progress(run_dir: Path, rows: list[dict[str, float]]) -> None:
+    import pandas as pd
+
+    pd.DataFrame(rows).to_csv(run_dir / results.PROGRESS_FILE, index=False)
+
+
+def test_wall_time_of_an_evaluation_is_the_next_rollout_row_and_a_resume_adds_up(runs: list[results.Run], tmp_path: Path) -> None:
+    run_dir = tmp_path / "run"
+    run_dir.mkdir()
+    for name in ("evaluations.npz", "args.yml"):
+        src = runs[0].path / name if (runs[0].path / name).is_file() else next(runs[0].path.glob(f"*/{name}"))
+        (run_dir / name).write_bytes(src.read_bytes())
+    time_rows = lambda step, elapsed: {"time/total_timesteps": step, "time/time_elapsed": elapsed}  # noqa: E731
+    # evaluations at 150 and 300 steps; the run is resumed after 200 steps (its clock restarts at 0)
+    write_progress(run_dir, [time_rows(100, 10), {"eval/success_coverage": 0.5}, time_rows(150, 30), time_rows(200, 40),
+                             time_rows(250, 5), {"eval/success_coverage": 0.5}, time_rows(300, 20)])  # fmt: skip
+    run = results.Run.from_folder(run_dir)
+    np.testing.assert_allclose(run.eval_wall_times, [30.0, 60.0])  # 40 s before the resume, 20 s after it
+    assert np.isnan(run.coverage_at_time(29.0))
+    assert run.coverage_at_time(30.0) == run.coverage[0] and run.coverage_at_time(59.0) == run.coverage[0]
+    assert run.coverage_at_time(60.0) == run.coverage[1] == run.coverage_at_time(1e6)  # ended sooner: the final value
+
+
+def test_coverage_vs_time_averages_the_seeds_step_curves(runs: list[results.Run]) -> None:
+    fig = plots.plot_coverage_vs_time(runs, n_points=50)
+    (ax,) = fig.axes
+    lines = {line.get_label(): line for line in ax.lines}
+    assert set(lines) == {"RIG (1 seed)", "Skew-Fit (1 seed)", "DRAG (2 seeds)"}
+    drag = by_method(runs, "drag")
+    minutes = lines["DRAG (2 seeds)"].get_xdata()
+    assert minutes[0] == pytest.approx(max(r.eval_wall_times[0] for r in drag) / 60)
+    assert minutes[-1] == pytest.approx(min(r.eval_wall_times[-1] for r in drag) / 60)
+    expected = [np.mean([r.coverage_at_time(60 * t) for r in drag]) for t in minutes]
+    np.testing.assert_allclose(lines["DRAG (2 seeds)"].get_ydata(), expected)
+    assert ax.get_xlabel() == "training wall time (min)"
+
+
+def test_representation_curves_show_trustworthiness_and_embedding_shift(runs: list[results.Run]) -> None:
+    fig = plots.plot_representation_curves(runs)
+    trust_ax, shift_ax = fig.axes
+    assert trust_ax.get_ylabel().startswith("trustworthiness") and shift_ax.get_ylabel() == "embedding shift"
+    drag = by_method(runs, "drag")
+    (trust,) = [line for line in trust_ax.lines if line.get_label() == "DRAG"]
+    np.testing.assert_allclose(trust.get_ydata(), np.mean([r.logged("eval/trustworthiness_states")[1] for r in drag], axis=0))
+    (shift,) = [line for line in shift_ax.lines if line.get_label() == "DRAG"]
+    np.testing.assert_array_equal(shift.get_xdata(), drag[0].logged("representation/embedding_shift")[0])
+    assert shift_ax.get_yscale() == "log"
+
+
 # --- coverage curves and aggregates ----------------------------------------------------------
 
 
@@ -275,7 +335,7 @@ def test_success_map_of_an_env_without_walls_scatters_the_goals() -> None:
 def test_command_line_writes_every_figure_as_png_and_pdf(log_folder: Path, tmp_path: Path) -> None:
     out = tmp_path / "figures"
     plots.main([str(log_folder), "-o", str(out)])
-    stems = ["coverage", "aggregates", "weight_map_PixelMaze1-v0", "prior_samples_PixelMaze1-v0"]
+    stems = ["coverage", "coverage_vs_time", "representation_curves", "aggregates", "weight_map_PixelMaze1-v0", "prior_samples_PixelMaze1-v0"]
     stems += [f"latent_map_PixelMaze1-v0_{m}" for m in ("rig", "skewfit", "drag")]
     assert sorted(p.name for p in out.iterdir()) == sorted(f"{s}.{ext}" for s in stems for ext in ("png", "pdf"))
     for stem in stems:
