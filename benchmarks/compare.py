@@ -140,24 +140,47 @@ def shown(command: Sequence[str]) -> str:
     return shlex.join(["python", *(relative(arg) for arg in command[1:])])
 
 
+def task_folders(out: Path, task: Task) -> list[Path]:
+    """The run folders under ``out/runs`` that train.py made for ``task`` (by their ``args.yml``), oldest first."""
+    folders = []
+    for args_file in sorted((out / "runs" / task.method).glob("*/*/*/args.yml")):
+        args = results.read_yaml(args_file)
+        if (args.get("method"), args.get("env"), args.get("seed")) == (task.method, task.env, task.seed):
+            folders.append(args_file.parent.parent)
+    return sorted(folders, key=lambda folder: results.RunPaths.of_existing(folder).run_id)
+
+
+def is_finished(out: Path, task: Task, steps: int, timings: dict[str, dict[str, Any]]) -> bool:
+    """Exit 0 in ``timings.json`` and a last evaluation at ``steps`` (a run stopped by a signal exits 0 too)."""
+    if timings.get(task.name, {}).get("returncode") != 0:
+        return False
+    return any(
+        (folder / results.EVALUATIONS_FILE).is_file() and results.Run.from_folder(folder).timesteps[-1:].sum() >= steps
+        for folder in task_folders(out, task)
+    )
+
+
+def resumable(out: Path, task: Task) -> Path | None:
+    """The newest run folder of ``task`` with a checkpoint (an interrupted try), else ``None``."""
+    folders = [f for f in task_folders(out, task) if results.latest_checkpoint_step(results.RunPaths.of_existing(f).checkpoints_dir) is not None]
+    return folders[-1] if folders else None
+
+
 def set_aside(out: Path, task: Task) -> None:
     """Move the run folders an earlier, unfinished try of ``task`` left to ``out/failed/``, so the report reads one run per task."""
-    method_dir = out / "runs" / task.method
-    if not method_dir.is_dir():
-        return
-    for folder in sorted(p.parent for p in method_dir.rglob(results.EVALUATIONS_FILE)):
-        run = results.Run.from_folder(folder)
-        if (run.method, run.env_id, run.seed) == (task.method, task.env, task.seed):
-            target = out / "failed" / folder.relative_to(out / "runs")
-            target.parent.mkdir(parents=True, exist_ok=True)
-            folder.rename(target.with_name(f"{target.name}_{time.strftime('%Y%m%d-%H%M%S')}"))
+    for folder in task_folders(out, task):
+        target = out / "failed" / folder.relative_to(out / "runs")
+        target.parent.mkdir(parents=True, exist_ok=True)
+        folder.rename(target.with_name(f"{target.name}_{time.strftime('%Y%m%d-%H%M%S')}"))
 
 
 def run_tasks(preset: Preset, tasks: Sequence[Task], out: Path, jobs: int) -> dict[str, dict[str, Any]]:
     """Run every task not finished before, ``jobs`` at a time; returns ``task name -> {wall_s, returncode, command}``.
 
-    Timings are written to ``out/timings.json`` as runs finish, so a crash keeps the finished ones,
-    and a task with exit 0 there is skipped.
+    Timings are written to ``out/timings.json`` as runs finish, so a crash keeps the finished ones.
+    A finished task is skipped; an interrupted one with a checkpoint (SIGINT/SIGTERM write one)
+    is resumed with ``train.py --resume`` and its wall time added up; any other earlier try is
+    moved to ``out/failed/`` and the task started again.
     """
     (out / "logs").mkdir(parents=True, exist_ok=True)
     timings_file = out / "timings.json"
@@ -166,23 +189,27 @@ def run_tasks(preset: Preset, tasks: Sequence[Task], out: Path, jobs: int) -> di
     child_env = {**os.environ, "OMP_NUM_THREADS": str(num_threads), "MKL_NUM_THREADS": str(num_threads)}
 
     def run(task: Task) -> None:
-        command = train_command(preset, task, out, num_threads)
+        resume_dir = resumable(out, task)
+        if resume_dir is None:
+            set_aside(out, task)
+            command, before_s = train_command(preset, task, out, num_threads), 0.0
+        else:
+            command = [sys.executable, str(REPO / "train.py"), "--resume", str(resume_dir), "-n", str(preset.steps), "--num-threads", str(num_threads)]
+            before_s = float(timings.get(task.name, {}).get("wall_s", 0.0))
         start = time.perf_counter()
-        with open(out / "logs" / f"{task.name}.txt", "w") as log:
+        with open(out / "logs" / f"{task.name}.txt", "a" if resume_dir else "w") as log:
             log.write(shown(command) + "\n")
             log.flush()
             returncode = subprocess.run(command, cwd=REPO, stdout=log, stderr=subprocess.STDOUT, env=child_env).returncode
-        wall_s = time.perf_counter() - start
-        timings[task.name] = {"wall_s": wall_s, "returncode": returncode, "command": shown(command), **asdict(task)}
+        wall_s = before_s + time.perf_counter() - start
+        first_command = timings.get(task.name, {}).get("command") if resume_dir else None
+        timings[task.name] = {"wall_s": wall_s, "returncode": returncode, "command": first_command or shown(command), **asdict(task)}
         results.write_text_atomic(timings_file, json.dumps(timings, indent=1))
         print(f"{task.name}: exit {returncode} after {wall_s / 60:.1f} min", flush=True)
 
-    finished = [task for task in tasks if timings.get(task.name, {}).get("returncode") == 0]
+    finished = [task for task in tasks if is_finished(out, task, preset.steps, timings)]
     if finished:
         print(f"{len(finished)} runs finished before, not run again: {', '.join(t.name for t in finished)}", flush=True)
-    for task in tasks:
-        if task not in finished:
-            set_aside(out, task)
     with ThreadPoolExecutor(max_workers=jobs) as pool:
         list(pool.map(run, [task for task in tasks if task not in finished]))
     return timings

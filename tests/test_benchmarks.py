@@ -32,27 +32,43 @@ def test_recorded_train_commands_are_relative_to_the_repository() -> None:
     assert compare.shown([sys.executable, "/elsewhere/train.py"]) == "python /elsewhere/train.py"
 
 
-def test_a_comparison_runs_only_what_did_not_finish(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def fake_run_folder(out: Path, task, run_id: int, last_step: int, checkpoint: bool = False) -> Path:
+    """What train.py leaves for a task: ``out/runs/<method>/td3/<EnvName>_<id>/`` with evaluations and args."""
+    folder = out / "runs" / task.method / "td3" / f"{task.env.replace('/', '-')}_{run_id}"
+    (folder / task.env.replace("/", "-")).mkdir(parents=True)
+    np.savez(folder / "evaluations.npz", timesteps=np.array([last_step]), successes=np.zeros((1, 2)), goal_states=np.zeros((2, 2)))
+    (folder / task.env.replace("/", "-") / "args.yml").write_text(f"method: {task.method}\nenv: {task.env}\nseed: {task.seed}\n")
+    if checkpoint:
+        (folder / "checkpoints" / f"step_{last_step}").mkdir(parents=True)
+        (folder / "checkpoints" / "latest.yml").write_text(f"step: {last_step}\n")
+    return folder
+
+
+def test_a_comparison_runs_only_what_did_not_finish_and_resumes_what_was_stopped(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     import json
     import subprocess
 
     compare = load_compare()
     _, preset = compare.parse_args(["--preset", "table7", "--methods", "rig", "drag", "--seeds", "0"])
     assert preset.steps == 200_000 and preset.envs == ("sb3_drag/PixelMaze1-v0", "sb3_drag/PixelMaze3-v0")
-    tasks = [compare.Task(m, e, 0) for e in preset.envs for m in preset.methods]
-    done, failed = tasks[0].name, tasks[1].name
-    (tmp_path / "timings.json").write_text(json.dumps({done: {"returncode": 0, "wall_s": 1.0}, failed: {"returncode": 1, "wall_s": 1.0}}))
-    failed_dir = tmp_path / "runs" / tasks[1].method / "td3" / "sb3_drag-PixelMaze1-v0_1"  # what the failed try left
-    (failed_dir / "sb3_drag-PixelMaze1-v0").mkdir(parents=True)
-    np.savez(failed_dir / "evaluations.npz", timesteps=np.array([10]), successes=np.zeros((1, 2)), goal_states=np.zeros((2, 2)))
-    (failed_dir / "sb3_drag-PixelMaze1-v0" / "args.yml").write_text(f"method: {tasks[1].method}\nenv: {tasks[1].env}\nseed: 0\n")
+    done, failed, stopped, new = [compare.Task(m, e, 0) for e in preset.envs for m in preset.methods]
+    fake_run_folder(tmp_path, done, 1, preset.steps)
+    failed_dir = fake_run_folder(tmp_path, failed, 1, 10_000)
+    stopped_dir = fake_run_folder(tmp_path, stopped, 2, 150_000, checkpoint=True)  # SIGTERM: a checkpoint and exit 0
+    timings = {t.name: {"returncode": rc, "wall_s": 60.0, "command": "first"} for t, rc in [(done, 0), (failed, 1), (stopped, 0)]}
+    (tmp_path / "timings.json").write_text(json.dumps(timings))
     ran = []
     monkeypatch.setattr(compare.subprocess, "run", lambda command, **_: ran.append(command) or subprocess.CompletedProcess(command, 0))
-    timings = compare.run_tasks(preset, tasks, tmp_path, jobs=1)
-    assert sorted(command[command.index("--method") + 1] + command[command.index("--env") + 1] for command in ran) == sorted(
-        t.method + t.env for t in tasks[1:]
-    )  # the failed run again, the finished one not
-    assert timings[done] == {"returncode": 0, "wall_s": 1.0} and timings[failed]["returncode"] == 0
+    timings = compare.run_tasks(preset, [done, failed, stopped, new], tmp_path, jobs=1)
+
+    resumed = [c for c in ran if "--resume" in c]
+    fresh = sorted(c[c.index("--method") + 1] + c[c.index("--env") + 1] for c in ran if "--resume" not in c)
+    assert fresh == sorted(t.method + t.env for t in (failed, new))  # the finished run is not run again
+    assert len(resumed) == 1 and resumed[0][resumed[0].index("--resume") + 1] == str(stopped_dir)
+    assert resumed[0][resumed[0].index("-n") + 1] == str(preset.steps)
+    assert stopped_dir.is_dir() and timings[stopped.name]["command"] == "first"
+    assert timings[stopped.name]["wall_s"] > 60.0 and timings[new.name]["wall_s"] < 60.0  # the stopped try's time is kept
+    assert timings[done.name] == {"returncode": 0, "wall_s": 60.0, "command": "first"} and timings[failed.name]["returncode"] == 0
     assert json.loads((tmp_path / "timings.json").read_text()) == timings
     assert not failed_dir.exists() and len(list((tmp_path / "failed").rglob("evaluations.npz"))) == 1  # set aside, not read
 
