@@ -318,14 +318,23 @@ def wall_time_lines(rows: list[dict[str, Any]]) -> list[str]:
         "| time | " + " | ".join(_label(m) for m in methods) + " |",
         "|---|" + "---|" * len(methods),
     ]
+    ended = False
     for m in WALL_TIME_MINUTES:
-        cells = [_mean_ci([r[f"coverage_{m}min"] for r in rows if r["method"] == method]) for method in methods]
+        cells = []
+        for method in methods:
+            group = [r for r in rows if r["method"] == method]
+            sooner = sum(r["training_s"] < 60.0 * m for r in group)
+            ended |= sooner > 0
+            cells.append(_mean_ci([r[f"coverage_{m}min"] for r in group]) + (f" †{sooner}/{len(group)}" if sooner else ""))
         lines.append(f"| {m} min, this machine | " + " | ".join(cells) + " |")
     for hours, row in PAPER_TABLE7.items():
         lines.append(f"| {hours} V100-h, paper | " + " | ".join(str(row.get(m, "–")) for m in methods) + " |")
     ends = [r["training_s"] / 60 for r in rows if np.isfinite(r["training_s"])]
+    lines.append("")
+    if ended:
+        lines.append("† k/n: k of the n runs ended sooner and count with their final coverage.")
     if ends:
-        lines += ["", f"Runs ended after {min(ends):.0f}-{max(ends):.0f} min of training."]
+        lines.append(f"Runs ended after {min(ends):.0f}-{max(ends):.0f} min of training.")
     for env, method, group in _groups(rows):
         cells = ", ".join(f"{m} min {_mean_ci([r[f'coverage_{m}min'] for r in group])}" for m in WALL_TIME_MINUTES)
         lines.append(f"- {env.split('/')[-1]}, {_label(method)}: {cells}")
@@ -368,6 +377,15 @@ def rliable_lines(runs: list[results.Run]) -> list[str]:
     return lines
 
 
+def missing_line(rows: list[dict[str, Any]], preset: Preset) -> str:
+    """How many of the preset's runs the report holds, and which are still to run."""
+    present = {Task(r["method"], r["env"], r["seed"]).name for r in rows if r["final_step"] >= preset.steps}
+    planned = [Task(m, e, s).name for e in preset.envs for m in preset.methods for s in preset.seeds]
+    missing = [name for name in planned if name not in present]
+    line = f"- runs that reached {preset.steps:,} steps: {len(planned) - len(missing)} of the {len(planned)} the preset plans"
+    return line + (f"; still to run (the same command runs them): {', '.join(missing)}" if missing else "")
+
+
 def report_markdown(rows: list[dict[str, Any]], command: str, preset: Preset, timings: dict[str, dict[str, Any]], plot_files: list[Path], out: Path) -> str:
     """The markdown report: summary per env and method, wall-clock table, rliable statistics, runs, figures, commands."""
     lines = [
@@ -384,6 +402,7 @@ def report_markdown(rows: list[dict[str, Any]], command: str, preset: Preset, ti
         f"python {platform.python_version()}, torch {torch.__version__} (the machine that wrote this report)",
         f"- `{preset.algo}`, {preset.steps:,} env steps per run, coverage on {preset.eval_episodes} fixed valid goal states "
         f"every {preset.eval_freq:,} steps; seeds {list(preset.seeds)}",
+        missing_line(rows, preset),
         f"- success coverage = share of the goals reached (true distance < δ at any step, deterministic policy); "
         f"'last {LAST_EVALS}' = mean of the last {LAST_EVALS} evaluations (single evaluations are noisy)",
         "- trustworthiness (k = 5) of the encoder at the last evaluation on the evaluation goals, input space = true states or flattened pixels",
