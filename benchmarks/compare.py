@@ -18,11 +18,13 @@ through :mod:`sb3_drag.results`.
 
 Three presets (``--preset``): ``cpu``, the default, is sized for this 2-core CPU machine
 (PixelMaze1, 3 methods x 2 seeds, at most about 90 minutes); ``table7`` asks the paper's Table 7
-question on 2 cores (PixelMaze1 and PixelMaze3, 3 seeds, 200k steps, about 2.7 h a maze);
+question on 2 cores (PixelMaze1 and PixelMaze3, 3 seeds, 200k steps, about 4.5 h a maze);
 ``paper`` is the paper's scale for GPUs (TQC, 82 px images, 4 mazes, 6 seeds, 4M steps).
 
-Runs that finished (exit 0 in ``OUT/timings.json``) are not run again, so a comparison split over
-several sittings (``--envs`` one maze at a time) or cut short is completed by the same command.
+The same command completes a comparison split over several sittings (``--envs`` one maze at a
+time) or cut short: runs that finished (exit 0 in ``OUT/timings.json`` and a last evaluation at
+``--steps``) are not run again, a run stopped by SIGINT/SIGTERM (which writes a checkpoint) is
+resumed, and any other unfinished try is moved to ``OUT/failed/`` and started again.
 Examples::
 
     python benchmarks/compare.py                       # the CPU default, ~90 min on 2 cores
@@ -88,8 +90,8 @@ class Preset:
 PRESETS: dict[str, Preset] = {
     # this machine: 2 cores, 3 methods x 2 seeds = 3 waves of 2 parallel runs, each <= ~30 min
     "cpu": Preset("td3", METHODS, (0, 1), ("sb3_drag/PixelMaze1-v0",), steps=60_000, eval_freq=5_000, eval_episodes=1000),
-    # the paper's Table 7 question on 2 cores: 2 mazes x 3 methods x 3 seeds x 200k steps, ~35 min a run
-    # two at a time, ~2.7 h a maze (benchmarks/results/cpu-200k)
+    # the paper's Table 7 question on 2 cores: 2 mazes x 3 methods x 3 seeds x 200k steps; ~58 min a run
+    # two at a time on a 2-core Xeon, so ~4.5 h a maze (benchmarks/results/cpu-200k)
     "table7": Preset(
         "td3", METHODS, (0, 1, 2), ("sb3_drag/PixelMaze1-v0", "sb3_drag/PixelMaze3-v0"),
         steps=200_000, eval_freq=10_000, eval_episodes=1000,
@@ -440,7 +442,7 @@ def parse_args(argv: Sequence[str] | None) -> tuple[argparse.Namespace, Preset]:
     parser.add_argument(
         "--preset", choices=sorted(PRESETS), default="cpu",
         help="cpu: PixelMaze1, 3 methods x 2 seeds x 60k steps (~90 min on 2 cores); table7: PixelMaze1 and 3, "
-        "3 seeds x 200k steps (~2.7 h a maze); paper: TQC, 82 px, 4 mazes, 6 seeds, 4M steps (GPUs)",
+        "3 seeds x 200k steps (~4.5 h a maze on 2 cores); paper: TQC, 82 px, 4 mazes, 6 seeds, 4M steps (GPUs)",
     )  # fmt: skip
     parser.add_argument("--methods", nargs="+", choices=METHODS, help="methods (default: all three)")
     parser.add_argument("--seeds", nargs="+", type=int, help="seeds (default: preset's)")
