@@ -156,10 +156,12 @@ def is_finished(out: Path, task: Task, steps: int, timings: dict[str, dict[str, 
     """Exit 0 in ``timings.json`` and a last evaluation at ``steps`` (a run stopped by a signal exits 0 too)."""
     if timings.get(task.name, {}).get("returncode") != 0:
         return False
-    return any(
-        (folder / results.EVALUATIONS_FILE).is_file() and results.Run.from_folder(folder).timesteps[-1:].sum() >= steps
-        for folder in task_folders(out, task)
-    )
+    for folder in task_folders(out, task):
+        if (folder / results.EVALUATIONS_FILE).is_file():
+            timesteps = results.Run.from_folder(folder).timesteps
+            if len(timesteps) and timesteps[-1] >= steps:
+                return True
+    return False
 
 
 def resumable(out: Path, task: Task) -> Path | None:
@@ -275,10 +277,6 @@ def _mean_ci(values: Sequence[float]) -> str:
     return _percent(metrics.aggregate_scores({"x": values[:, None]})["x"]["mean"])
 
 
-def _label(method: str) -> str:
-    return plots.METHOD_LABELS.get(method, method)
-
-
 def _groups(rows: list[dict[str, Any]]) -> list[tuple[str, str, list[dict[str, Any]]]]:
     """(env, method, rows) per env and method, in the paper's method order."""
     groups = []
@@ -299,7 +297,7 @@ def summary_lines(rows: list[dict[str, Any]]) -> list[str]:
     for env, method, group in _groups(rows):
         col = lambda key, scale=1.0, digits=1: _mean_std([r[key] for r in group], scale, digits)  # noqa: E731
         lines.append(
-            f"| {env.split('/')[-1]} | {_label(method)} | {len(group)} | {_mean_ci([r['final_coverage'] for r in group])} "
+            f"| {env.split('/')[-1]} | {plots.method_label(method)} | {len(group)} | {_mean_ci([r['final_coverage'] for r in group])} "
             f"| {_mean_ci([r['last_evals_coverage'] for r in group])} | {col('trustworthiness_states', 100)} "
             f"| {col('trustworthiness_pixels', 100)} | {col('training_s', 1 / 60)} | {col('steps_per_s', 1.0, 0)} |"
         )
@@ -317,7 +315,7 @@ def wall_time_lines(rows: list[dict[str, Any]]) -> list[str]:
         "start-up excluded); a run that ended sooner keeps its final coverage. Mean [95% bootstrap CI] over all "
         "runs of the method (seeds × mazes), in %; the paper's rows are its Table 7 (82 px, TQC, one V100).",
         "",
-        "| time | " + " | ".join(_label(m) for m in methods) + " |",
+        "| time | " + " | ".join(plots.method_label(m) for m in methods) + " |",
         "|---|" + "---|" * len(methods),
     ]
     ended = False
@@ -339,7 +337,7 @@ def wall_time_lines(rows: list[dict[str, Any]]) -> list[str]:
         lines.append(f"Runs ended after {min(ends):.0f}-{max(ends):.0f} min of training.")
     for env, method, group in _groups(rows):
         cells = ", ".join(f"{m} min {_mean_ci([r[f'coverage_{m}min'] for r in group])}" for m in WALL_TIME_MINUTES)
-        lines.append(f"- {env.split('/')[-1]}, {_label(method)}: {cells}")
+        lines.append(f"- {env.split('/')[-1]}, {plots.method_label(method)}: {cells}")
     return lines
 
 
@@ -356,7 +354,7 @@ def rliable_lines(runs: list[results.Run]) -> list[str]:
         "|---|" + "---|" * len(metrics.AGGREGATES),
     ]
     for method, by_name in metrics.aggregate_scores(scores).items():
-        lines.append(f"| {_label(method)} | " + " | ".join(_percent(i) for i in by_name.values()) + " |")
+        lines.append(f"| {plots.method_label(method)} | " + " | ".join(_percent(i) for i in by_name.values()) + " |")
     others = [m for m in scores if m != "drag"]
     if "drag" not in scores or not others:
         return lines
@@ -375,7 +373,7 @@ def rliable_lines(runs: list[results.Run]) -> list[str]:
         x, y = scores["drag"], scores[other]
         per_env = [metrics.probability_of_improvement(x[:, [j]], y[:, [j]]) for j in range(len(envs))]
         cells = [metrics.probability_of_improvement(x, y), *per_env]
-        lines.append(f"| DRAG > {_label(other)} | " + " | ".join(f"{i.point:.2f} [{i.low:.2f}, {i.high:.2f}]" for i in cells) + " |")
+        lines.append(f"| DRAG > {plots.method_label(other)} | " + " | ".join(f"{i.point:.2f} [{i.low:.2f}, {i.high:.2f}]" for i in cells) + " |")
     return lines
 
 

@@ -15,7 +15,7 @@ from __future__ import annotations
 import argparse
 import os
 from collections import defaultdict
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -45,7 +45,8 @@ def ordered_methods(methods: Iterable[str]) -> list[str]:
     return [m for m in METHOD_LABELS if m in unique] + sorted(unique - set(METHOD_LABELS))
 
 
-def _label(method: str) -> str:
+def method_label(method: str) -> str:
+    """The display name of a method (``drag`` -> ``DRAG``); unknown names as they are."""
     return METHOD_LABELS.get(method, method)
 
 
@@ -109,6 +110,34 @@ def _new_figure(n_panels: int, panel_size: tuple[float, float] = (4.0, 3.2)) -> 
     return fig, list(axes)
 
 
+def _draw_mean_band(ax: Axes, x: np.ndarray, curves: np.ndarray, colour: str, label: str) -> None:
+    """The mean of ``curves`` (n_runs, len(x)) as a line, mean ± std (population, over runs) as a band."""
+    mean, std = curves.mean(axis=0), curves.std(axis=0)
+    ax.plot(x, mean, color=colour, label=label)
+    ax.fill_between(x, mean - std, mean + std, color=colour, alpha=0.25, linewidth=0)
+
+
+def _plot_coverage(
+    runs: Sequence[Run], curves_of: Callable[[list[Run]], tuple[np.ndarray, np.ndarray] | None], x_label: str
+) -> Figure:
+    """One panel per env, one mean ± std band per method of ``curves_of(method_runs) -> (x, curves)`` (None: skip)."""
+    groups = group_runs(runs)
+    fig, axes = _new_figure(len(groups))
+    for ax, (env, by_method) in zip(axes, groups.items()):
+        for i, (method, method_runs) in enumerate(by_method.items()):
+            drawn = curves_of(method_runs)
+            if drawn is not None:
+                label = f"{method_label(method)} ({len(method_runs)} seed{'s' if len(method_runs) > 1 else ''})"
+                _draw_mean_band(ax, *drawn, _colour(method, i), label)
+        ax.set_title(_short_env(env))
+        ax.set_xlabel(x_label)
+        ax.set_ylabel("success coverage")
+        ax.set_ylim(0.0, 1.0)
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper left", fontsize="small")
+    return fig
+
+
 def plot_coverage_curves(runs: Sequence[Run]) -> Figure:
     """Success coverage vs environment steps, mean ± std across seeds per method, one panel per env.
 
@@ -116,63 +145,35 @@ def plot_coverage_curves(runs: Sequence[Run]) -> Figure:
 
     :param runs: the runs
     """
-    groups = group_runs(runs)
-    fig, axes = _new_figure(len(groups))
-    for ax, (env, by_method) in zip(axes, groups.items()):
-        for i, (method, method_runs) in enumerate(by_method.items()):
-            n_evals = min(len(run.timesteps) for run in method_runs)
-            if n_evals == 0:
-                continue
-            steps = method_runs[0].timesteps[:n_evals]
-            curves = np.stack([run.coverage[:n_evals] for run in method_runs])
-            mean, std = curves.mean(axis=0), curves.std(axis=0)
-            colour = _colour(method, i)
-            ax.plot(steps, mean, color=colour, label=f"{_label(method)} ({len(method_runs)} seed{'s' if len(method_runs) > 1 else ''})")
-            ax.fill_between(steps, mean - std, mean + std, color=colour, alpha=0.25, linewidth=0)
-        ax.set_title(_short_env(env))
-        ax.set_xlabel("environment steps")
-        ax.set_ylabel("success coverage")
-        ax.set_ylim(0.0, 1.0)
-        ax.grid(alpha=0.3)
-        ax.legend(loc="upper left", fontsize="small")
-    return fig
 
+    def curves_of(method_runs: list[Run]) -> tuple[np.ndarray, np.ndarray] | None:
+        n_evals = min(len(run.timesteps) for run in method_runs)
+        if n_evals == 0:
+            return None
+        return method_runs[0].timesteps[:n_evals], np.stack([run.coverage[:n_evals] for run in method_runs])
 
-def _step_curves(runs: Sequence[Run], grid: np.ndarray) -> np.ndarray:
-    """Each run's coverage at each grid time (last evaluation within it), until the run's end: (n_runs, len(grid))."""
-    return np.stack([[run.coverage_at_time(t) for t in grid] for run in runs])
+    return _plot_coverage(runs, curves_of, "environment steps")
 
 
 def plot_coverage_vs_time(runs: Sequence[Run], n_points: int = 200) -> Figure:
     """Success coverage vs training wall time (minutes), mean ± std across seeds, one panel per env.
 
     Paper: Table 7 (coverage after 1 and 3 V100-hours). A run's coverage at time t is its last
-    evaluation done by t (:meth:`~sb3_drag.results.Run.coverage_at_time`); seeds are averaged up
+    evaluation done by t (:meth:`~sb3_drag.results.Run.coverage_at_time`); seeds are averaged
     from the time all have a first evaluation to the time the first of them ended.
 
     :param runs: the runs
     :param n_points: points of the time grid
     """
-    groups = group_runs(runs)
-    fig, axes = _new_figure(len(groups))
-    for ax, (env, by_method) in zip(axes, groups.items()):
-        for i, (method, method_runs) in enumerate(by_method.items()):
-            times = [run.eval_wall_times for run in method_runs]
-            if any(len(t) == 0 or np.isnan(t).any() for t in times):
-                continue
-            grid = np.linspace(max(t[0] for t in times), min(t[-1] for t in times), n_points)
-            curves = _step_curves(method_runs, grid)
-            mean, std = np.nanmean(curves, axis=0), np.nanstd(curves, axis=0)
-            colour = _colour(method, i)
-            ax.plot(grid / 60, mean, color=colour, label=f"{_label(method)} ({len(method_runs)} seed{'s' if len(method_runs) > 1 else ''})")
-            ax.fill_between(grid / 60, mean - std, mean + std, color=colour, alpha=0.25, linewidth=0)
-        ax.set_title(_short_env(env))
-        ax.set_xlabel("training wall time (min)")
-        ax.set_ylabel("success coverage")
-        ax.set_ylim(0.0, 1.0)
-        ax.grid(alpha=0.3)
-        ax.legend(loc="upper left", fontsize="small")
-    return fig
+
+    def curves_of(method_runs: list[Run]) -> tuple[np.ndarray, np.ndarray] | None:
+        times = [run.eval_wall_times for run in method_runs]
+        if any(len(t) == 0 or np.isnan(t).any() for t in times):
+            return None
+        grid = np.linspace(max(t[0] for t in times), min(t[-1] for t in times), n_points)
+        return grid / 60, np.array([[run.coverage_at_time(t) for t in grid] for run in method_runs])
+
+    return _plot_coverage(runs, curves_of, "training wall time (min)")
 
 
 #: progress.csv keys of :func:`plot_representation_curves`, with their axis labels
@@ -201,11 +202,7 @@ def plot_representation_curves(runs: Sequence[Run]) -> Figure:
                 n = min(len(steps) for steps, _ in logged)
                 if n == 0:
                     continue
-                values = np.stack([v[:n] for _, v in logged])
-                mean, std = values.mean(axis=0), values.std(axis=0)
-                colour = _colour(method, i)
-                ax.plot(logged[0][0][:n], mean, color=colour, label=_label(method))
-                ax.fill_between(logged[0][0][:n], mean - std, mean + std, color=colour, alpha=0.25, linewidth=0)
+                _draw_mean_band(ax, logged[0][0][:n], np.stack([v[:n] for _, v in logged]), _colour(method, i), method_label(method))
             if key == "representation/embedding_shift":
                 ax.set_yscale("log")
             ax.set_title(_short_env(env))
@@ -235,7 +232,7 @@ def plot_aggregates(runs: Sequence[Run], reps: int = 2000, seed: int = 0) -> Fig
             colour = _colour(method, row)
             ax.barh(row, interval.high - interval.low, left=interval.low, height=0.6, color=colour, alpha=0.6)
             ax.vlines(interval.point, row - 0.3, row + 0.3, color="black", linewidth=1.5)
-        ax.set_yticks(range(len(methods)), [_label(m) for m in methods] if ax is axes[0] else [])
+        ax.set_yticks(range(len(methods)), [method_label(m) for m in methods] if ax is axes[0] else [])
         ax.invert_yaxis()  # first method on top
         ax.set_title(AGGREGATE_LABELS[name])
         ax.set_xlabel("1 - success coverage" if name == "optimality_gap" else "success coverage")
@@ -338,7 +335,7 @@ def plot_latent_map(run: Run) -> Figure:
         mappable = _draw_success(ax_success, env, states, run.successes[-1])
         fig.colorbar(mappable, ax=ax_success, label="success rate")
         ax_success.set_title(f"success at {int(run.timesteps[-1]):,} steps: {run.final_coverage:.1%}")
-    fig.suptitle(f"{_label(run.method)} on {_short_env(run.env_id)} (seed {run.seed})")
+    fig.suptitle(f"{method_label(run.method)} on {_short_env(run.env_id)} (seed {run.seed})")
     return fig
 
 
@@ -365,7 +362,7 @@ def plot_weight_map(runs: Sequence[Run]) -> Figure:
         shown = np.clip(w[order], MIN_SHOWN_WEIGHT, None)
         mappable = ax.scatter(run.goal_states[order, 0], run.goal_states[order, 1], c=shown, cmap="magma", norm=norm, s=10)
         _draw_walls(ax, run.pixel_env, run.goal_states)
-        ax.set_title(f"{_label(run.method)}: ESS {float(effective_sample_size(torch.as_tensor(w))) / len(w):.0%} of {len(w)}")
+        ax.set_title(f"{method_label(run.method)}: ESS {float(effective_sample_size(torch.as_tensor(w))) / len(w):.0%} of {len(w)}")
     if mappable is not None:
         fig.colorbar(mappable, ax=axes, label="sample weight (batch mean 1)")
     return fig
@@ -396,7 +393,7 @@ def plot_prior_samples(runs: Sequence[Run], n: int = 36, seed: int = 0) -> Figur
         frames = rep.decode(rep.sample_prior(n, rng=np.random.default_rng(seed)))
         ax.imshow(image_grid(frames, n_cols), interpolation="nearest")
         ax.set_axis_off()
-        ax.set_title(f"{_label(run.method)} (seed {run.seed})")
+        ax.set_title(f"{method_label(run.method)} (seed {run.seed})")
     return fig
 
 
