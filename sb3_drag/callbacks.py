@@ -376,7 +376,7 @@ class CoverageEvalCallback(BaseCallback):
         os.makedirs(log_path, exist_ok=True)
         successes = np.array(self.successes, dtype=np.float64)
         with atomic_path(os.path.join(log_path, EVALUATIONS_FILE)) as tmp:
-            np.savez(
+            np.savez_compressed(  # SB3's keys; compressed, as the 0/1 outcomes shrink ~15x (results are committed)
                 tmp,
                 timesteps=np.array(self.timesteps),
                 results=successes,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import zipfile
 
 import numpy as np
 import pytest
@@ -59,6 +60,8 @@ def test_coverage_with_few_goals_skips_trustworthiness(tmp_path) -> None:
     eval_cb = CoverageEvalCallback(eval_venv, rep, n_goals=6, eval_freq=250, log_path=str(tmp_path), verbose=0)
     model.learn(250, callback=eval_cb)
     assert np.load(tmp_path / "evaluations.npz")["successes"].shape == (1, 6)
+    with zipfile.ZipFile(tmp_path / "evaluations.npz") as archive:  # compressed: the committed results stay small
+        assert {info.compress_type for info in archive.infolist()} == {zipfile.ZIP_DEFLATED}
 
 
 def test_first_eval_comes_early_then_the_grid(tmp_path) -> None:

@@ -15,6 +15,8 @@ from sb3_drag.yml import get_dotted, parse_key_values
 
 ALGOS = tuple(ALGO_CLASSES)
 DEFAULT_ENV = "sb3_drag/PixelMaze1-v0"
+#: flags that count something, so that 0 or less is a mistake (named by its flag, not its yml key)
+_COUNT_FLAGS = ("n_timesteps", "n_envs", "eval_episodes", "n_eval_envs")
 #: flags that set a config key: the same dotted keys as ``-params`` (applied after it)
 FLAG_KEYS = {
     "n_timesteps": "n_timesteps",
@@ -168,4 +170,8 @@ def parse_args(argv: list[str] | None) -> RunArgs:
         value = getattr(args, flag)
         if value == 0 or value < -1:
             raise UsageError(f"--{flag.replace('_', '-')} must be -1 (the default) or >= 1, got {value}")
+    for f in dataclasses.fields(RunArgs):
+        value = getattr(args, f.name)
+        if f.name in _COUNT_FLAGS and value is not None and value < 1:
+            raise UsageError(f"{'/'.join(f.metadata['names'])} must be >= 1, got {value}")
     return args
