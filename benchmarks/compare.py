@@ -54,7 +54,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from sb3_drag import metrics, plots, results
+from sb3_drag import metrics, plots, results, tables
 
 REPO = Path(__file__).resolve().parents[1]
 METHODS = ("rig", "skewfit", "drag")
@@ -265,16 +265,12 @@ def _mean_std(values: Sequence[float], scale: float = 1.0, digits: int = 1) -> s
     return f"{np.nanmean(values):.{digits}f} ± {np.nanstd(values):.{digits}f}"
 
 
-def _percent(interval: metrics.Interval) -> str:
-    return f"{100 * interval.point:.1f} [{100 * interval.low:.1f}, {100 * interval.high:.1f}]"
-
-
 def _mean_ci(values: Sequence[float]) -> str:
     """Mean with its 95% bootstrap CI over seeds, in %."""
     values = np.asarray([v for v in values if np.isfinite(v)], dtype=np.float64)
     if len(values) == 0:
         return "–"
-    return _percent(metrics.aggregate_scores({"x": values[:, None]})["x"]["mean"])
+    return tables.percent(metrics.aggregate_scores({"x": values[:, None]})["x"]["mean"])
 
 
 def _groups(rows: list[dict[str, Any]]) -> list[tuple[str, str, list[dict[str, Any]]]]:
@@ -341,42 +337,6 @@ def wall_time_lines(rows: list[dict[str, Any]]) -> list[str]:
     return lines
 
 
-def rliable_lines(runs: list[results.Run]) -> list[str]:
-    """rliable aggregates over the envs and the probability that DRAG improves on each other method."""
-    try:
-        scores = plots.final_scores(runs)
-    except ValueError as e:
-        return [f"rliable aggregates skipped: {e}"]
-    lines = [
-        "## rliable aggregates of final success coverage (%, 95% stratified-bootstrap CI, tasks = envs)",
-        "",
-        "| method | " + " | ".join(plots.AGGREGATE_LABELS[a] for a in metrics.AGGREGATES) + " |",
-        "|---|" + "---|" * len(metrics.AGGREGATES),
-    ]
-    for method, by_name in metrics.aggregate_scores(scores).items():
-        lines.append(f"| {plots.method_label(method)} | " + " | ".join(_percent(i) for i in by_name.values()) + " |")
-    others = [m for m in scores if m != "drag"]
-    if "drag" not in scores or not others:
-        return lines
-    envs = [env for env, by_method in plots.group_runs(runs).items() if all(m in by_method for m in scores)]
-    lines += [
-        "",
-        "## Probability of improvement of DRAG (95% stratified-bootstrap CI)",
-        "",
-        "P(X > Y): the chance that a run of X ends with more coverage than a run of Y on the same maze, averaged "
-        "over the mazes (Agarwal et al. 2021). A CI above 0.5 means X improves on Y.",
-        "",
-        "| X > Y | all envs | " + " | ".join(env.split('/')[-1] for env in envs) + " |",
-        "|---|---|" + "---|" * len(envs),
-    ]
-    for other in others:
-        x, y = scores["drag"], scores[other]
-        per_env = [metrics.probability_of_improvement(x[:, [j]], y[:, [j]]) for j in range(len(envs))]
-        cells = [metrics.probability_of_improvement(x, y), *per_env]
-        lines.append(f"| DRAG > {plots.method_label(other)} | " + " | ".join(f"{i.point:.2f} [{i.low:.2f}, {i.high:.2f}]" for i in cells) + " |")
-    return lines
-
-
 def missing_line(rows: list[dict[str, Any]], preset: Preset) -> str:
     """How many of the preset's runs the report holds, and which are still to run."""
     present = {Task(r["method"], r["env"], r["seed"]).name for r in rows if r["final_step"] >= preset.steps}
@@ -388,6 +348,7 @@ def missing_line(rows: list[dict[str, Any]], preset: Preset) -> str:
 
 def report_markdown(rows: list[dict[str, Any]], command: str, preset: Preset, timings: dict[str, dict[str, Any]], plot_files: list[Path], out: Path) -> str:
     """The markdown report: summary per env and method, wall-clock table, rliable statistics, runs, figures, commands."""
+    runs = results.find_runs([out / "runs"])
     lines = [
         "# RIG vs Skew-Fit vs DRAG: success coverage comparison",
         "",
@@ -413,7 +374,9 @@ def report_markdown(rows: list[dict[str, Any]], command: str, preset: Preset, ti
         "",
         *wall_time_lines(rows),
         "",
-        *rliable_lines(results.find_runs([out / "runs"])),
+        *tables.aggregate_lines(runs),
+        "",
+        *tables.improvement_lines(runs, "drag"),
         "",
         "## Runs",
         "",

@@ -2,6 +2,8 @@
 
 The numbers are read from the run folders (``evaluations.npz`` through :mod:`sb3_drag.results`)
 of the trials listed in ``OUT/sweep.json``; a variant is one row per env, its seeds averaged.
+The rliable aggregates and the probability of improvement (of DRAG, else of the first variant in
+the paper's method order, over each other variant) are :mod:`sb3_drag.tables`'s.
 Figures: when every variant is a plain method (the main comparison) they are exactly
 ``python -m sb3_drag.plots``'s; otherwise (a hyperparameter sweep) coverage curves and rliable
 aggregates compare the variants, and each variant gets its own set of figures in
@@ -19,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from sb3_drag import metrics, plots
+from sb3_drag import plots, tables
 from sb3_drag.results import EVALUATIONS_FILE, Run, write_text_atomic
 from sb3_drag.sweep.spec import Trial
 from sb3_drag.sweep.trial import read_record, trial_state
@@ -104,19 +106,10 @@ def _summary(rows: list[dict[str, Any]]) -> list[str]:
     return lines
 
 
-def _aggregates(runs: list[Run]) -> list[str]:
-    try:
-        estimates = metrics.aggregate_scores(plots.final_scores(runs))
-    except (ValueError, ImportError) as e:
-        return [f"rliable aggregates skipped: {e}"]
-    lines = [
-        "| variant | " + " | ".join(plots.AGGREGATE_LABELS[a] for a in metrics.AGGREGATES) + " |",
-        "|---|" + "---|" * len(metrics.AGGREGATES),
-    ]
-    for variant, by_name in estimates.items():
-        cells = [f"{100 * i.point:.1f} [{100 * i.low:.1f}, {100 * i.high:.1f}]" for i in by_name.values()]
-        lines.append(f"| {variant} | " + " | ".join(cells) + " |")
-    return lines
+def _reference(runs: list[Run]) -> str:
+    """The variant the others are compared with: DRAG when it is one, else the first in the paper's order."""
+    variants = plots.ordered_methods(run.method for run in runs)
+    return "drag" if "drag" in variants else (variants[0] if variants else "")
 
 
 def make_plots(out: Path, rows: list[dict[str, Any]], runs: list[Run]) -> list[Path]:
@@ -166,9 +159,9 @@ def write_report(out: str | Path) -> Path:
         "",
         *_summary(rows),
         "",
-        "## rliable aggregates of final success coverage (%, 95% stratified-bootstrap CI, tasks = envs)",
+        *tables.aggregate_lines(runs),
         "",
-        *_aggregates(runs),
+        *tables.improvement_lines(runs, _reference(runs)),
         "",
         "## Variants",
         "",
