@@ -339,6 +339,35 @@ def plot_latent_map(run: Run) -> Figure:
     return fig
 
 
+def plot_success_maps(runs: Sequence[Run]) -> Figure:
+    """Where each method succeeds at its last evaluation: one row per env, one panel per method.
+
+    On mazes each cell is coloured by its success rate over the goals in it, pooled over the
+    seeds; elsewhere each goal is a dot. Needs only ``evaluations.npz`` and ``args.yml``.
+
+    :param runs: the runs (those without an evaluation are left out)
+    """
+    groups = {env: {m: [r for r in rs if len(r.timesteps)] for m, rs in by_method.items()} for env, by_method in group_runs(runs).items()}
+    methods = ordered_methods(m for by_method in groups.values() for m, rs in by_method.items() if rs)
+    if not methods:
+        raise ValueError("no run has an evaluation: nothing to map")
+    fig = Figure(figsize=(3.6 * len(methods), 3.2 * len(groups)), layout="constrained")
+    axes = fig.subplots(len(groups), len(methods), squeeze=False)
+    mappable = None
+    for row, (env, by_method) in zip(axes, groups.items()):
+        for ax, method in zip(row, methods):
+            done = by_method.get(method, [])
+            if not done:
+                ax.set_axis_off()
+                continue
+            states = np.concatenate([r.goal_states for r in done])
+            success = np.concatenate([r.successes[-1] for r in done])
+            mappable = _draw_success(ax, done[0].pixel_env, states, success)
+            ax.set_title(f"{method_label(method)} on {_short_env(env)}\n{success.mean():.1%} of the goals ({len(done)} seeds)")
+    fig.colorbar(mappable, ax=list(axes.ravel()), label="success rate at the last evaluation")
+    return fig
+
+
 #: lowest weight on the weight-map colour scale (relative to the batch mean 1); lower is shown as this
 MIN_SHOWN_WEIGHT = 1e-2
 
@@ -403,6 +432,7 @@ def make_all_plots(log_dirs: Sequence[str | os.PathLike[str]], out_dir: str | os
 
     - ``coverage``, ``coverage_vs_time``: curves per env over env steps and over wall time;
       ``representation_curves``: trustworthiness and embedding shift over env steps;
+      ``success_maps``: per-cell success at the last evaluation, seeds pooled, per env and method;
       ``aggregates``: rliable aggregates (when every method shares an env);
     - per env: ``latent_map_<env>_<method>``, ``weight_map_<env>``, ``prior_samples_<env>`` from
       the lowest-seed run of each method that saved a representation.
@@ -415,6 +445,7 @@ def make_all_plots(log_dirs: Sequence[str | os.PathLike[str]], out_dir: str | os
     written = save_figure(plot_coverage_curves(runs), out_dir, "coverage")
     written += save_figure(plot_coverage_vs_time(runs), out_dir, "coverage_vs_time")
     written += save_figure(plot_representation_curves(runs), out_dir, "representation_curves")
+    written += save_figure(plot_success_maps(runs), out_dir, "success_maps")
     try:
         written += save_figure(plot_aggregates(runs), out_dir, "aggregates")
     except ValueError as e:  # no env shared by all methods

@@ -236,6 +236,25 @@ def test_success_heatmap_colours_each_cell_by_its_success_rate(runs: list[result
         np.testing.assert_allclose(patch.get_facecolor()[:3], expected, atol=1e-3)
 
 
+def test_success_maps_pool_the_seeds_per_cell(runs: list[results.Run]) -> None:
+    fig = plots.plot_success_maps(runs)
+    panels = {ax.get_title().split(" on ")[0]: ax for ax in fig.axes if ax.get_title()}
+    assert list(panels) == ["RIG", "Skew-Fit", "DRAG"]  # one row (one env), the paper's method order
+    drag = by_method(runs, "drag")
+    assert len(drag) == 2 and "(2 seeds)" in panels["DRAG"].get_title()
+    cmap = plots.colormaps["viridis"]
+    states = np.concatenate([r.goal_states for r in drag])
+    success = np.concatenate([r.successes[-1] for r in drag])
+    goal_cells = np.floor(states + 0.5)
+    for patch in [p for p in panels["DRAG"].patches if isinstance(p, Rectangle)]:
+        inside = np.all(goal_cells == np.array(patch.get_xy()) + 0.5, axis=1)
+        if inside.any():  # the pooled rate of both seeds' goals in the cell
+            np.testing.assert_allclose(patch.get_facecolor()[:3], cmap(success[inside].mean())[:3], atol=1e-3)
+    assert f"{success.mean():.1%}" in panels["DRAG"].get_title()
+    with pytest.raises(ValueError, match="no run has an evaluation"):
+        plots.plot_success_maps([])
+
+
 def test_weight_map_draws_each_methods_sample_weights(runs: list[results.Run]) -> None:
     shown = [by_method(runs, m)[0] for m in ("rig", "skewfit", "drag")]
     fig = plots.plot_weight_map(shown)
@@ -335,7 +354,7 @@ def test_success_map_of_an_env_without_walls_scatters_the_goals() -> None:
 def test_command_line_writes_every_figure_as_png_and_pdf(log_folder: Path, tmp_path: Path) -> None:
     out = tmp_path / "figures"
     plots.main([str(log_folder), "-o", str(out)])
-    stems = ["coverage", "coverage_vs_time", "representation_curves", "aggregates", "weight_map_PixelMaze1-v0", "prior_samples_PixelMaze1-v0"]
+    stems = ["coverage", "coverage_vs_time", "representation_curves", "success_maps", "aggregates", "weight_map_PixelMaze1-v0", "prior_samples_PixelMaze1-v0"]
     stems += [f"latent_map_PixelMaze1-v0_{m}" for m in ("rig", "skewfit", "drag")]
     assert sorted(p.name for p in out.iterdir()) == sorted(f"{s}.{ext}" for s in stems for ext in ("png", "pdf"))
     for stem in stems:
