@@ -353,7 +353,6 @@ def plot_success_maps(runs: Sequence[Run]) -> Figure:
         raise ValueError("no run has an evaluation: nothing to map")
     fig = Figure(figsize=(3.6 * len(methods), 3.2 * len(groups)), layout="constrained")
     axes = fig.subplots(len(groups), len(methods), squeeze=False)
-    mappable = None
     for row, (env, by_method) in zip(axes, groups.items()):
         for ax, method in zip(row, methods):
             done = by_method.get(method, [])
@@ -362,9 +361,10 @@ def plot_success_maps(runs: Sequence[Run]) -> Figure:
                 continue
             states = np.concatenate([r.goal_states for r in done])
             success = np.concatenate([r.successes[-1] for r in done])
-            mappable = _draw_success(ax, done[0].pixel_env, states, success)
+            _draw_success(ax, done[0].pixel_env, states, success)
             ax.set_title(f"{method_label(method)} on {_short_env(env)}\n{success.mean():.1%} of the goals ({len(done)} seeds)")
-    fig.colorbar(mappable, ax=list(axes.ravel()), label="success rate at the last evaluation")
+    scale = ScalarMappable(norm=colors.Normalize(0.0, 1.0), cmap=colormaps["viridis"])  # _draw_success's
+    fig.colorbar(scale, ax=list(axes.ravel()), label="success rate at the last evaluation")
     return fig
 
 
