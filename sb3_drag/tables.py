@@ -18,10 +18,11 @@ def percent(interval: metrics.Interval) -> str:
     return f"{100 * interval.point:.1f} [{100 * interval.low:.1f}, {100 * interval.high:.1f}]"
 
 
-def aggregate_lines(runs: Sequence[Run]) -> list[str]:
+def aggregate_lines(runs: Sequence[Run], column: str = "method") -> list[str]:
     """The rliable aggregates of each method's final coverage, tasks = the envs all methods ran on.
 
     :param runs: the runs (``run.method`` names the row)
+    :param column: the header of the row names (a sweep's rows are its variants)
     """
     try:
         estimates = metrics.aggregate_scores(plots.final_scores(runs))
@@ -30,7 +31,7 @@ def aggregate_lines(runs: Sequence[Run]) -> list[str]:
     lines = [
         "## rliable aggregates of final success coverage (%, 95% stratified-bootstrap CI, tasks = envs)",
         "",
-        "| method | " + " | ".join(plots.AGGREGATE_LABELS[a] for a in metrics.AGGREGATES) + " |",
+        f"| {column} | " + " | ".join(plots.AGGREGATE_LABELS[a] for a in metrics.AGGREGATES) + " |",
         "|---|" + "---|" * len(metrics.AGGREGATES),
     ]
     for method, by_name in estimates.items():

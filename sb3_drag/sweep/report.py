@@ -159,7 +159,7 @@ def write_report(out: str | Path) -> Path:
         "",
         *_summary(rows),
         "",
-        *tables.aggregate_lines(runs),
+        *tables.aggregate_lines(runs, "variant"),
         "",
         *tables.improvement_lines(runs, _reference(runs)),
         "",
