@@ -5,7 +5,7 @@ when the cores allow), then writes one folder::
 
     OUT/runs/<method>/<algo>/<EnvName>_<id>/   the rl-zoo run folders
     OUT/logs/<method>_<EnvName>_<seed>.txt     each run's stdout and stderr
-    OUT/command.txt, OUT/preset.json           the exact command and the settings it resolved to
+    OUT/command.txt, OUT/preset.json           the command that runs the whole folder, and its settings
     OUT/timings.json                           wall time and exit status per run
     OUT/results.json                           every number of the report
     OUT/report.md                              the report, with the exact command
@@ -24,7 +24,9 @@ question on 2 cores (PixelMaze1 and PixelMaze3, 3 seeds, 200k steps, about 4.5 h
 The same command completes a comparison split over several sittings (``--envs`` one maze at a
 time) or cut short: runs that finished (exit 0 in ``OUT/timings.json`` and a last evaluation at
 ``--steps``) are not run again, a run stopped by SIGINT/SIGTERM (which writes a checkpoint) is
-resumed, and any other unfinished try is moved to ``OUT/failed/`` and started again.
+resumed, and any other unfinished try is moved to ``OUT/failed/`` and started again. A subset
+(``--seeds 0``) run into a folder adds to it: the folder's settings become the union, and a
+setting that changes the numbers (``--steps``, ``--algo``, ...) must match the folder's.
 Examples::
 
     python benchmarks/compare.py                       # the CPU default, ~90 min on 2 cores
@@ -435,14 +437,51 @@ def parse_args(argv: Sequence[str] | None) -> tuple[argparse.Namespace, Preset]:
     return args, preset
 
 
+def load_preset(out: Path) -> Preset:
+    """The settings of the comparison in ``out`` (its ``preset.json``)."""
+    saved = json.loads((out / "preset.json").read_text())
+    return Preset(**{k: tuple(v) if isinstance(v, list) else v for k, v in saved.items()})
+
+
+def merged_preset(folder: Preset, added: Preset, out: Path) -> Preset:
+    """The folder's comparison after this command: its methods, envs and seeds joined with the new ones.
+
+    A command may run a subset (``--envs`` one maze, ``--seeds 0``) into a folder; the folder still
+    holds, and its report still plans, the whole comparison. Settings that change the numbers must agree.
+    """
+    for name in ("algo", "steps", "eval_freq", "eval_episodes", "train_args"):
+        if getattr(folder, name) != getattr(added, name):
+            raise SystemExit(
+                f"--out {out} holds a comparison with {name}={getattr(folder, name)!r}, not {getattr(added, name)!r}; "
+                "give another --out, or the same settings"
+            )
+    return Preset(
+        **{**asdict(folder), "methods": tuple(m for m in METHODS if m in folder.methods + added.methods),
+           "envs": tuple(sorted({*folder.envs, *added.envs})), "seeds": tuple(sorted({*folder.seeds, *added.seeds}))}
+    )  # fmt: skip
+
+
+def preset_command(name: str, preset: Preset, out: Path) -> str:
+    """The compare.py command that runs every run of ``preset`` into ``out``: ``--preset name`` and the settings that differ."""
+    base = PRESETS[name]
+    flags = ["--preset", name, "--out", str(out)]
+    for field_name in ("methods", "seeds", "envs", "algo", "steps", "eval_freq", "eval_episodes"):
+        value = getattr(preset, field_name)
+        if value != getattr(base, field_name):
+            flags += [f"--{field_name.replace('_', '-')}", *map(str, value if isinstance(value, tuple) else (value,))]
+    extra = preset.train_args[len(base.train_args) :]
+    return shlex.join(["python", "benchmarks/compare.py", *flags, *(["--", *extra] if extra else [])])
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     torch.set_num_threads(1)
     args, preset = parse_args(argv)
     out: Path = args.out
-    command = shlex.join(["python", "benchmarks/compare.py", *(sys.argv[1:] if argv is None else argv)])
     if not args.report_only:
         tasks = [Task(m, e, s) for e in preset.envs for m in preset.methods for s in preset.seeds]
         print(f"{len(tasks)} runs, {args.jobs} at a time, into {out}", flush=True)
+        preset = merged_preset(load_preset(out), preset, out) if (out / "preset.json").is_file() else preset
+        command = preset_command(args.preset, preset, out)
         out.mkdir(parents=True, exist_ok=True)
         results.write_text_atomic(out / "command.txt", command + "\n")
         results.write_text_atomic(out / "preset.json", json.dumps(asdict(preset), indent=1))
@@ -451,7 +490,9 @@ def main(argv: Sequence[str] | None = None) -> None:
         if not (out / "preset.json").is_file():
             raise SystemExit(f"--report-only: {out} holds no preset.json; give the --out folder of an earlier comparison")
         command = (out / "command.txt").read_text().strip()
-        preset = Preset(**{k: tuple(v) if isinstance(v, list) else v for k, v in json.loads((out / "preset.json").read_text()).items()})
+        preset = load_preset(out)
+    if not (out / "runs").is_dir():
+        raise SystemExit(f"{out} holds no run folder yet: every train.py run failed; their output is in {out / 'logs'}")
     timings = json.loads((out / "timings.json").read_text()) if (out / "timings.json").exists() else {}
     rows = collect(out, timings, preset.steps)
     results.write_text_atomic(out / "results.json", json.dumps(rows, indent=1))

@@ -73,6 +73,35 @@ def test_a_comparison_runs_only_what_did_not_finish_and_resumes_what_was_stopped
     assert not failed_dir.exists() and len(list((tmp_path / "failed").rglob("evaluations.npz"))) == 1  # set aside, not read
 
 
+def test_a_subset_into_a_comparison_folder_keeps_the_whole_comparison(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import json
+    import subprocess
+
+    compare = load_compare()
+    ran = []
+    monkeypatch.setattr(compare.subprocess, "run", lambda command, **_: ran.append(command) or subprocess.CompletedProcess(command, 1))
+    out = tmp_path / "cmp"
+    subset = ["--preset", "table7", "--out", str(out), "--methods", "skewfit", "--seeds", "2", "--envs", "sb3_drag/PixelMaze3-v0"]
+    with pytest.raises(SystemExit, match=r"holds no run folder yet: every train.py run failed; their output is in .*logs"):
+        compare.main(subset)  # the fake train.py fails and leaves no run folder
+    assert (out / "command.txt").read_text() == (
+        f"python benchmarks/compare.py --preset table7 --out {out} --methods skewfit --seeds 2 --envs sb3_drag/PixelMaze3-v0\n"
+    )
+    with pytest.raises(SystemExit):
+        compare.main(["--preset", "table7", "--methods", "drag", "rig", "--seeds", "0", "1", "--out", str(out), "--jobs", "1"])
+    assert len(ran) == 1 + 8  # each command runs only its own subset
+    folder = compare.load_preset(out)  # the union, in the paper's method order
+    assert folder.methods == ("rig", "skewfit", "drag") and folder.seeds == (0, 1, 2)
+    assert folder.envs == ("sb3_drag/PixelMaze1-v0", "sb3_drag/PixelMaze3-v0")
+    assert (out / "command.txt").read_text() == f"python benchmarks/compare.py --preset table7 --out {out}\n"  # the whole preset
+
+    before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
+    with pytest.raises(SystemExit, match=r"holds a comparison with steps=200000, not 600; give another --out"):
+        compare.main(["--preset", "table7", "--out", str(out), "--steps", "600"])
+    assert {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()} == before and len(ran) == 9  # nothing run or rewritten
+    assert json.loads((out / "preset.json").read_text())["steps"] == 200_000
+
+
 def test_the_report_regenerates_from_the_small_result_files(tmp_path: Path) -> None:
     import json
 
