@@ -492,7 +492,7 @@ def main(argv: Sequence[str] | None = None) -> None:
         command = (out / "command.txt").read_text().strip()
         preset = load_preset(out)
     if not (out / "runs").is_dir():
-        raise SystemExit(f"{out} holds no run folder yet: every train.py run failed; their output is in {out / 'logs'}")
+        raise SystemExit(f"{out} holds no run folder yet (runs/): no train.py run got far enough; their output is in {out / 'logs'}")
     timings = json.loads((out / "timings.json").read_text()) if (out / "timings.json").exists() else {}
     rows = collect(out, timings, preset.steps)
     results.write_text_atomic(out / "results.json", json.dumps(rows, indent=1))

@@ -82,7 +82,7 @@ def test_a_subset_into_a_comparison_folder_keeps_the_whole_comparison(tmp_path: 
     monkeypatch.setattr(compare.subprocess, "run", lambda command, **_: ran.append(command) or subprocess.CompletedProcess(command, 1))
     out = tmp_path / "cmp"
     subset = ["--preset", "table7", "--out", str(out), "--methods", "skewfit", "--seeds", "2", "--envs", "sb3_drag/PixelMaze3-v0"]
-    with pytest.raises(SystemExit, match=r"holds no run folder yet: every train.py run failed; their output is in .*logs"):
+    with pytest.raises(SystemExit, match=r"holds no run folder yet \(runs/\): no train.py run got far enough; their output is in .*logs"):
         compare.main(subset)  # the fake train.py fails and leaves no run folder
     assert (out / "command.txt").read_text() == (
         f"python benchmarks/compare.py --preset table7 --out {out} --methods skewfit --seeds 2 --envs sb3_drag/PixelMaze3-v0\n"
