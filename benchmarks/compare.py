@@ -48,7 +48,7 @@ import sys
 import time
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -443,13 +443,17 @@ def load_preset(out: Path) -> Preset:
     return Preset(**{k: tuple(v) if isinstance(v, list) else v for k, v in saved.items()})
 
 
+#: the Preset fields a command may narrow; the others change the numbers and must agree within a folder
+SUBSETS = ("methods", "seeds", "envs")
+
+
 def merged_preset(folder: Preset, added: Preset, out: Path) -> Preset:
     """The folder's comparison after this command: its methods, envs and seeds joined with the new ones.
 
     A command may run a subset (``--envs`` one maze, ``--seeds 0``) into a folder; the folder still
     holds, and its report still plans, the whole comparison. Settings that change the numbers must agree.
     """
-    for name in ("algo", "steps", "eval_freq", "eval_episodes", "train_args"):
+    for name in (f.name for f in fields(Preset) if f.name not in SUBSETS):
         if getattr(folder, name) != getattr(added, name):
             raise SystemExit(
                 f"--out {out} holds a comparison with {name}={getattr(folder, name)!r}, not {getattr(added, name)!r}; "
@@ -465,7 +469,7 @@ def preset_command(name: str, preset: Preset, out: Path) -> str:
     """The compare.py command that runs every run of ``preset`` into ``out``: ``--preset name`` and the settings that differ."""
     base = PRESETS[name]
     flags = ["--preset", name, "--out", str(out)]
-    for field_name in ("methods", "seeds", "envs", "algo", "steps", "eval_freq", "eval_episodes"):
+    for field_name in (f.name for f in fields(Preset) if f.name != "train_args"):
         value = getattr(preset, field_name)
         if value != getattr(base, field_name):
             flags += [f"--{field_name.replace('_', '-')}", *map(str, value if isinstance(value, tuple) else (value,))]
@@ -479,8 +483,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     out: Path = args.out
     if not args.report_only:
         tasks = [Task(m, e, s) for e in preset.envs for m in preset.methods for s in preset.seeds]
-        print(f"{len(tasks)} runs, {args.jobs} at a time, into {out}", flush=True)
         preset = merged_preset(load_preset(out), preset, out) if (out / "preset.json").is_file() else preset
+        print(f"{len(tasks)} runs, {args.jobs} at a time, into {out}", flush=True)
         command = preset_command(args.preset, preset, out)
         out.mkdir(parents=True, exist_ok=True)
         results.write_text_atomic(out / "command.txt", command + "\n")
