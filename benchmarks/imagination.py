@@ -18,8 +18,8 @@ with the public ``train_phase`` on a fixed pool of frames whose states follow a 
 Then it draws ``--prior-samples`` goals z ~ N(0, I) in the agent's latent coordinates and reads
 where they land on the maze in two ways: through the encoder (the valid state whose encoding is
 nearest) and through the decoder (the valid state whose frame is nearest to the decoded image).
-Per job it reports the prior's share in the rare cells (those holding < ``--rare`` of the pool),
-the entropy of its distribution over cells, the encoder's trustworthiness (k = 5) on uniform
+Per job it reports the prior's share in the rare cells (those holding < ``--rare`` of the pool)
+and in the far cells (maze distance from the start above the median cell's; 12 of 25 cells), the entropy of its distribution over cells, the encoder's trustworthiness (k = 5) on uniform
 valid states, and the mean effective sample size of the phases' weights. Seeds are aggregated
 with 95 % t-intervals. Variants name a method and overrides: ``drag``, ``drag:lam=30``,
 ``skewfit:alpha=-0.1``.
@@ -61,9 +61,12 @@ N_REFERENCE = 4000
 #: seed of those reference states (the same for every job)
 REFERENCE_SEED = 12345
 #: the metrics of one job, in table order
-METRICS = ("rare_share_encoder", "rare_share_decoder", "entropy_encoder", "entropy_decoder", "decoded_agent", "trustworthiness", "ess")
+METRICS = (
+    "rare_share_encoder", "rare_share_decoder", "far_share_decoder", "entropy_encoder", "entropy_decoder", "decoded_agent",
+    "trustworthiness", "ess", "vae_spread", "vae_weighted_spread",
+)
 #: the metrics the report also gives seed by seed (the issue's criteria hold per seed)
-PER_SEED = ("rare_share_decoder", "trustworthiness", "ess")
+PER_SEED = ("rare_share_decoder", "far_share_decoder", "trustworthiness", "ess")
 #: a decoded frame shows an agent when some pixel is at least this red (R − max(G, B), of 255)
 MIN_REDNESS = 64
 
@@ -83,18 +86,27 @@ class Job:
     prior_samples: int
 
 
+#: the words a variant may give a boolean setting
+BOOLEANS = {"true": True, "false": False}
+
+
 def parse_variant(variant: str) -> tuple[str, dict[str, Any]]:
-    """``"drag:lam=30,weighter_lr=1e-4"`` -> ``("drag", {"lam": 30.0, "weighter_lr": 1e-4})``."""
+    """``"drag:lam=30,align_latents=false"`` -> ``("drag", {"lam": 30.0, "align_latents": False})``."""
     method, _, rest = variant.partition(":")
     overrides: dict[str, Any] = {}
     for item in filter(None, rest.split(",")):
         key, sep, value = item.partition("=")
         if not sep:
             raise SystemExit(f"imagination.py: error: variant {variant!r}: expected key=value after ':', got {item!r}")
+        if value.lower() in BOOLEANS:
+            overrides[key] = BOOLEANS[value.lower()]
+            continue
         try:
             overrides[key] = float(value)
         except ValueError:
-            raise SystemExit(f"imagination.py: error: variant {variant!r}: {key}={value!r} is not a number") from None
+            raise SystemExit(
+                f"imagination.py: error: variant {variant!r}: {key}={value!r} is neither a number nor true/false"
+            ) from None
     return method, overrides
 
 
@@ -161,6 +173,18 @@ def locate_agent(frames: np.ndarray, canvas: MazeCanvas) -> tuple[np.ndarray, np
     return states, peak >= MIN_REDNESS
 
 
+def vae_latent_spread(representation: Representation, frames: np.ndarray) -> tuple[float, float]:
+    """RMS spread of the frames' posterior means in the VAE's own coordinates (before any refit),
+    unweighted and under the method's weights; a VAE whose aggregate posterior matches N(0, I) has
+    a spread below 1 (the posterior variances make up the rest)."""
+    latents = representation.encode(frames) @ np.linalg.inv(representation.alignment) + representation.offset
+    weights = representation.sample_weights(frames)
+    weights = weights / weights.sum()
+    centred = latents - weights @ latents
+    unweighted = float(np.sqrt(np.mean(np.var(latents, axis=0))))
+    return unweighted, float(np.sqrt(weights @ (centred**2).mean(axis=1)))
+
+
 def run_job(job: Job) -> dict[str, Any]:
     """Train the variant's representation on the job's skewed pool and measure its prior."""
     torch.set_num_threads(1)
@@ -173,6 +197,7 @@ def run_job(job: Job) -> dict[str, Any]:
     n_cells = len(env.cells)
     pool_share = np.bincount(env.cell_index_of(pool_states), minlength=n_cells) / len(pool_states)
     rare = pool_share < job.rare
+    far = env.cell_distance_from_start > np.median(env.cell_distance_from_start)  # the far half of the maze
 
     representation = Representation(config, seed=job.seed)
     phases = [representation.train_phase(lambda n: pool[rng.integers(len(pool), size=n)]) for _ in range(job.phases)]
@@ -186,6 +211,7 @@ def run_job(job: Job) -> dict[str, Any]:
     cells_encoder = env.cell_index_of(by_encoder)
     cells_decoder = env.geometry.cell_index_of(by_decoder[shows_agent])
     n_trust = 1000
+    spread, weighted_spread = vae_latent_spread(representation, pool[rng.integers(len(pool), size=config.train_size)])
     return {
         **asdict(job),
         "method": config.method,
@@ -194,11 +220,14 @@ def run_job(job: Job) -> dict[str, Any]:
         "pool_share": pool_share.tolist(),
         "rare_share_encoder": float(rare[cells_encoder].mean()),
         "rare_share_decoder": float(rare[cells_decoder].sum() / job.prior_samples),  # no agent drawn: not rare
+        "far_share_decoder": float(far[cells_decoder].sum() / job.prior_samples),
         "decoded_agent": float(shows_agent.mean()),
         "entropy_encoder": cell_entropy(cells_encoder, n_cells),
         "entropy_decoder": cell_entropy(cells_decoder, n_cells),
         "trustworthiness": trustworthiness(reference_states[:n_trust], reference_latents[:n_trust]),
         "ess": float(np.mean([p["ess"] for p in phases])) / config.batch_size,
+        "vae_spread": spread,
+        "vae_weighted_spread": weighted_spread,
         "recon": float(phases[-1]["recon"]),
         "seconds": time.perf_counter() - start,
         "by_encoder": by_encoder.tolist(),

@@ -110,6 +110,9 @@ class DRAGBuffer(HerReplayBuffer):
             self.terminal_frames: dict[tuple[int, int], np.ndarray] = {}
             #: next frame of the latest transition of each env (its successor is not stored yet)
             self.last_next_frames = np.zeros((self.n_envs, *frame_shape), dtype=np.uint8)
+        #: true state after each stored transition (``info["state"]``) when the env reports one, for
+        #: diagnostics only (:mod:`sb3_drag.frontier`): nothing trains on it; ``None`` until the first one
+        self.states: np.ndarray | None = None
 
     # -- run-time links (never pickled) -----------------------------------------------------
     def __getstate__(self) -> dict[str, Any]:
@@ -118,6 +121,8 @@ class DRAGBuffer(HerReplayBuffer):
         state.pop("latent_env", None)
         if self.pixel_mode:
             state["frames"] = self.frames[: self.size()]
+        if self.states is not None:
+            state["states"] = self.states[: self.size()]
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
@@ -126,6 +131,11 @@ class DRAGBuffer(HerReplayBuffer):
             frames = np.zeros((state["buffer_size"], state["n_envs"], *filled.shape[2:]), dtype=np.uint8)
             frames[: len(filled)] = filled
             state["frames"] = frames
+        if state.get("states") is not None:
+            filled = state["states"]
+            state["states"] = np.zeros((state["buffer_size"], state["n_envs"], *filled.shape[2:]), dtype=np.float32)
+            state["states"][: len(filled)] = filled
+        state.setdefault("states", None)  # buffers saved before the true states were kept
         super().__setstate__(state)
         self.latent_env = None
 
@@ -179,7 +189,17 @@ class DRAGBuffer(HerReplayBuffer):
                 self.terminal_frames.pop((self.pos, env_idx), None)
                 if done[env_idx]:
                     self.terminal_frames[(self.pos, env_idx)] = np.array(info["next_frame"], dtype=np.uint8)
+        if "state" in infos[0]:
+            if self.states is None:
+                self.states = np.zeros((self.buffer_size, self.n_envs, np.size(infos[0]["state"])), dtype=np.float32)
+            self.states[self.pos] = [np.ravel(info["state"]) for info in infos]
         super().add(obs, next_obs, action, reward, done, infos)
+
+    def stored_states(self) -> np.ndarray | None:
+        """The true states of the stored transitions, (size · n_envs, state_dim); ``None`` when the env reports none."""
+        if self.states is None:
+            return None
+        return self.states[: self.size()].reshape(-1, self.states.shape[-1])
 
     def sample_images(self, n: int) -> np.ndarray:
         """``n`` stored frames drawn uniformly with replacement (the representation's data R).

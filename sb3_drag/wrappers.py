@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pickle
+from collections import deque
 from typing import Any
 
 import numpy as np
@@ -14,6 +15,8 @@ from sb3_drag.goals import GoalStrategy, PriorGoalStrategy
 from sb3_drag.representation import Representation
 
 REWARD_TYPES = ("sparse", "dense")
+#: the most finished goals kept between two :meth:`LatentGoalWrapper.pop_finished_goals` (the oldest go first)
+MAX_FINISHED_GOALS = 100_000
 
 
 class LatentGoalWrapper(VecEnvWrapper):
@@ -116,6 +119,10 @@ class LatentGoalWrapper(VecEnvWrapper):
         self._start_latents = np.zeros((n, d), np.float32)
         self._start_frames = np.zeros((n, *frame_space.shape), np.uint8)
         self._reached = np.zeros(n, bool)
+        #: goals whose pursuit ended (episode end or a success with ``new_goal_on_success``) since
+        #: :meth:`pop_finished_goals` was last called, and whether each was reached (diagnostics)
+        self._finished_goals: deque[np.ndarray] = deque(maxlen=MAX_FINISHED_GOALS)
+        self._finished_reached: deque[bool] = deque(maxlen=MAX_FINISHED_GOALS)
 
     # -- latent reward ---------------------------------------------------------------
     def compute_reward(
@@ -180,10 +187,10 @@ class LatentGoalWrapper(VecEnvWrapper):
                     "achieved_goal": next_latents[i],
                     "desired_goal": self._goals[i].copy(),
                 }
-                self.goal_strategy.observe_episode(self._start_latents[i], self._goals[i], bool(self._reached[i]))
+                self._finish_goal(i, bool(self._reached[i]))
         renewed = np.flatnonzero(self._reached & ~dones & self.new_goal_on_success)
         for i in renewed:
-            self.goal_strategy.observe_episode(self._start_latents[i], self._goals[i], True)
+            self._finish_goal(i, True)
 
         self._frames = frames
         self._latents = next_latents.copy()
@@ -195,6 +202,27 @@ class LatentGoalWrapper(VecEnvWrapper):
         return self._observation(), rewards, dones, infos
 
     # -- helpers ------------------------------------------------------------------------
+    def _finish_goal(self, i: int, reached: bool) -> None:
+        """Env ``i``'s goal is over: tell the goal strategy and log it."""
+        self.goal_strategy.observe_episode(self._start_latents[i], self._goals[i], reached)
+        self._finished_goals.append(self._goals[i].copy())
+        self._finished_reached.append(reached)
+
+    def pop_finished_goals(self) -> tuple[np.ndarray, np.ndarray]:
+        """The goals given to the agent whose pursuit ended since the last call, and whether each was
+        reached (latent success); the log is then emptied.
+
+        :return: float32 (n, d) goals and bool (n,) successes
+        """
+        goals, reached = self._finished_log()
+        self._finished_goals.clear()
+        self._finished_reached.clear()
+        return goals, reached
+
+    def _finished_log(self) -> tuple[np.ndarray, np.ndarray]:
+        goals = np.array(self._finished_goals, dtype=np.float32).reshape(-1, self.representation.latent_dim)
+        return goals, np.array(self._finished_reached, dtype=bool)
+
     def _reset_one(self, i: int) -> np.ndarray:
         """Reset inner env ``i`` (episode ended on latent success) and return its first frame."""
         frame, _ = self.venv.env_method("reset", indices=[i])[0]
@@ -241,6 +269,7 @@ class LatentGoalWrapper(VecEnvWrapper):
             "num_steps": self.num_steps,
             "rng": self.rng.bit_generator.state,
             "goal_strategy": self.goal_strategy.state_dict(),
+            "finished_goals": self._finished_log(),
             "envs": None,
         }
         envs = getattr(self.venv, "envs", None)
@@ -262,6 +291,9 @@ class LatentGoalWrapper(VecEnvWrapper):
         self.num_steps = int(state["num_steps"])
         self.rng.bit_generator.state = state["rng"]
         self.goal_strategy.load_state_dict(state["goal_strategy"])
+        goals, reached = state.get("finished_goals", ([], []))  # absent from checkpoints before the log
+        self._finished_goals = deque((np.array(g, dtype=np.float32) for g in goals), maxlen=MAX_FINISHED_GOALS)
+        self._finished_reached = deque((bool(r) for r in reached), maxlen=MAX_FINISHED_GOALS)
         if state["envs"] is not None and hasattr(self.venv, "envs"):
             envs = pickle.loads(state["envs"])
             if len(envs) == self.num_envs:

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import torch
 
 from sb3_drag.representation import Representation, RepresentationConfig
+from sb3_drag.representation.representation import weighted_spread
 
 S = 32
 SMALL = dict(image_size=S, train_size=40, batch_size=20, n_epochs=2)
@@ -100,3 +102,39 @@ def test_alignment_is_saved_and_restored(tmp_path) -> None:
 def test_cpu_scale_aligns_and_paper_scale_does_not() -> None:
     assert RepresentationConfig().align_latents
     assert not RepresentationConfig.paper().align_latents
+
+
+def test_weighted_spread_is_the_weighted_mean_and_rms() -> None:
+    rng = np.random.default_rng(0)
+    z, w = rng.normal(size=(50, 2)), rng.uniform(0, 3, 50)
+    mean, spread = weighted_spread(z, w)
+    np.testing.assert_allclose(mean, np.average(z, axis=0, weights=w), rtol=1e-6)
+    assert spread == pytest.approx(np.sqrt(np.average(((z - np.average(z, axis=0, weights=w)) ** 2).sum(1), weights=w) / 2))
+    assert weighted_spread(z, np.ones(50))[1] == pytest.approx(np.sqrt(np.mean(np.var(z, axis=0))))
+
+
+def test_weighted_standardization_uses_the_methods_own_weights() -> None:
+    rep = Representation(method="drag", seed=0, align_latents=False, standardize_latents=True, standardize_weighted=True, **SMALL)
+    assert rep.weighter is not None
+    with torch.no_grad():  # a weighter that clearly prefers some frames
+        for p in rep.weighter.parameters():
+            p.mul_(3.0)  # ESS ~72 % of the frames
+    x = squares(200, 1)
+    weights = rep.sample_weights(x)
+    assert 0.3 < weights.std() < 1
+    rep.fit_coordinates(x)
+    mean, spread = weighted_spread(rep.encode(x), weights)
+    np.testing.assert_allclose(mean, 0, atol=1e-4)
+    assert spread == pytest.approx(1, rel=1e-3)
+    assert abs(np.mean(np.var(rep.encode(x), axis=0)) - 1) > 1e-3  # not the unweighted refit
+
+
+@pytest.mark.parametrize("floor", [0.0, 1e-4, 100.0])
+def test_min_latent_spread_only_raises_a_small_spread(floor: float) -> None:
+    rep = Representation(method="rig", seed=0, align_latents=False, standardize_latents=True, min_latent_spread=floor, **SMALL)
+    x = squares(200, 1)
+    raw_spread = weighted_spread(rep.encode(x), np.ones(len(x)))[1]
+    rep.fit_coordinates(x)
+    mean, spread = weighted_spread(rep.encode(x), np.ones(len(x)))
+    np.testing.assert_allclose(mean, 0, atol=1e-4 * max(raw_spread, floor))
+    assert spread == pytest.approx(max(raw_spread, floor), rel=1e-3)

@@ -182,12 +182,13 @@ def test_imagination_skews_and_measures() -> None:
     assert imagination.cell_entropy(np.arange(25), 25) == pytest.approx(np.log(25))
     assert imagination.cell_entropy(np.zeros(7, int), 25) == 0.0
     assert imagination.parse_variant("drag:lam=30,weighter_lr=1e-4") == ("drag", {"lam": 30.0, "weighter_lr": 1e-4})
+    assert imagination.parse_variant("rig:standardize_latents=False") == ("rig", {"standardize_latents": False})
     assert imagination.sweep_key(["drag:lam=3", "drag:lam=30"]) == "lam"
     assert imagination.sweep_key(["rig", "drag"]) is None
     with pytest.raises(SystemExit, match="expected key=value"):
         imagination.parse_variant("drag:lam")
     assert imagination.representation_config("sb3_drag/PixelMaze1-v0", "skewfit:alpha=-0.1").alpha == -0.1
-    for variant, match in [("drag:lamb=3", "unexpected keyword argument 'lamb'"), ("drag:lam=x", "not a number"), ("drag:lam=-1", "must be > 0")]:
+    for variant, match in [("drag:lamb=3", "unexpected keyword argument 'lamb'"), ("drag:lam=x", "neither a number nor true/false"), ("drag:lam=-1", "must be > 0")]:
         with pytest.raises(SystemExit, match=match):
             imagination.representation_config("sb3_drag/PixelMaze1-v0", variant)
 

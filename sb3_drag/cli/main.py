@@ -35,6 +35,7 @@ from sb3_drag.cli.signals import stop_on_signals
 from sb3_drag.config import ExperimentConfig, build_experiment_config, default_conf_file, load_experiment_config, select_section
 from sb3_drag.diagnostics import AgentDiagnosticsCallback
 from sb3_drag.finite import NonFiniteError
+from sb3_drag.frontier import GoalFrontierCallback
 from sb3_drag.results import (
     RunPaths,
     append_command,
@@ -305,7 +306,8 @@ def run(plan: Plan, command: str) -> int:
     plan.rep_callback.on_interrupt = checkpointer.stop_now
     if plan.eval_callback is not None:  # and an evaluation within one step; it runs again on resume
         plan.eval_callback.should_stop = plan.rep_callback.should_stop
-    callbacks = [checkpointer, plan.rep_callback, AgentDiagnosticsCallback()] + ([plan.eval_callback] if plan.eval_callback is not None else [])
+    frontier = [GoalFrontierCallback()] if training.latent_env.venv.has_attr("cell_index_of") else []  # mazes: goals/*
+    callbacks = [checkpointer, plan.rep_callback, *frontier, AgentDiagnosticsCallback()] + ([plan.eval_callback] if plan.eval_callback is not None else [])
     assert args.n_timesteps is not None, "n_timesteps is resolved by planning"
     start_steps = model.num_timesteps if resumed is not None else 0  # -i restarts the counters (as rl-zoo)
     remaining = args.n_timesteps - start_steps

@@ -7,6 +7,7 @@ Paper: Castanet et al. 2025, Algorithm 1 (App. B), Eq. (5)-(6) and App. A.2 (pap
 from __future__ import annotations
 
 import copy
+import math
 import os
 import time
 from collections.abc import Callable
@@ -36,6 +37,19 @@ from sb3_drag.threads import SMALL_BATCH, torch_threads
 STATE_FORMAT_VERSION = 2
 #: seed of the (fixed) noise :meth:`Representation.sample_weights` uses, so plots are reproducible
 SAMPLE_WEIGHTS_SEED = 0
+
+
+def weighted_spread(latents: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, float]:
+    """Weighted mean m of latents (B, d) and their weighted RMS spread sqrt(Σ_i w_i ||z_i − m||² / (d Σ_i w_i)).
+
+    :param latents: (B, d)
+    :param weights: (B,) non-negative, not all zero
+    :return: m as float32 (d,), and the spread
+    """
+    w = np.asarray(weights, dtype=np.float64) / np.sum(weights)
+    z = np.asarray(latents, dtype=np.float64)
+    mean = w @ z
+    return mean.astype(np.float32), float(np.sqrt(w @ ((z - mean) ** 2).mean(axis=1)))
 
 
 class PhaseInterrupted(Exception):
@@ -388,13 +402,15 @@ class Representation:
         :param reference: (B, d) latents the frames should keep, or ``None``
         :return: RMS distance between the new encodings and ``reference`` (0 without one)
         """
-        d = self.latent_dim
+        c, d = self.config, self.latent_dim
         self.offset, self.alignment = np.zeros(d, np.float32), np.eye(d, dtype=np.float32)
         raw = self.encode(frames)
-        if self.config.standardize_latents:
-            self.offset = raw.mean(axis=0)
-            spread = float(np.sqrt(np.mean(np.var(raw, axis=0))))
-            self.alignment = self.alignment / max(spread, float(np.finfo(np.float32).tiny))
+        if c.standardize_latents:
+            weights = self.sample_weights(frames) if c.standardize_weighted else np.ones(len(frames))
+            self.offset, spread = weighted_spread(raw, weights)
+            tiny = float(np.finfo(np.float32).tiny)
+            scale = spread if math.isinf(c.min_latent_spread) else min(1.0, spread / max(c.min_latent_spread, tiny))
+            self.alignment = self.alignment / max(scale, tiny)
         if reference is None:
             return 0.0
         z = self.encode(frames)
