@@ -56,13 +56,15 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from sb3_drag import metrics, plots, results, tables
+from sb3_drag import endpoints, metrics, plots, results, tables
 
 REPO = Path(__file__).resolve().parents[1]
 METHODS = ("rig", "skewfit", "drag")
 MAZES = tuple(f"sb3_drag/PixelMaze{i}-v0" for i in range(1, 5))
-#: evaluations averaged for the "last evaluations" column (single evaluations are noisy)
-LAST_EVALS = 3
+#: the pre-registered endpoints (``sb3_drag.endpoints``; ``benchmarks/results/campaign-200k/PLAN.md`` says why):
+#: the report leads with the primary one, then gives the secondary ones in this order
+PRIMARY_ENDPOINT = "last5"
+SECONDARY_ENDPOINTS = ("auc", "final")
 
 
 @dataclass(frozen=True)
@@ -245,7 +247,7 @@ def collect(out: Path, timings: dict[str, dict[str, Any]], steps: int) -> list[d
                 "run_dir": str(run.path.relative_to(out)),
                 "final_step": int(run.timesteps[-1]) if len(run.timesteps) else 0,
                 "final_coverage": run.final_coverage,
-                "last_evals_coverage": float(coverage[-LAST_EVALS:].mean()) if len(coverage) else float("nan"),
+                **{f"{name}_coverage": endpoints.endpoint(name)(run) for name in (PRIMARY_ENDPOINT, *SECONDARY_ENDPOINTS)},
                 "best_coverage": float(coverage.max()) if len(coverage) else float("nan"),
                 # the last evaluation's, by CoverageEvalCallback: the final encoder on the evaluation goals
                 "trustworthiness_states": last_logged(run, "eval/trustworthiness_states"),
@@ -289,14 +291,14 @@ def summary_lines(rows: list[dict[str, Any]]) -> list[str]:
     lines = [
         "## Final success coverage per maze (%, mean [95% bootstrap CI] over seeds; other columns mean ± std)",
         "",
-        "| env | method | seeds | final coverage | last 3 evals | trust. states (%) | trust. pixels (%) | training (min) | steps/s |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| env | method | seeds | final coverage | last 5 evals | curve mean (AUC) | trust. states (%) | trust. pixels (%) | training (min) | steps/s |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for env, method, group in _groups(rows):
         col = lambda key, scale=1.0, digits=1: _mean_std([r[key] for r in group], scale, digits)  # noqa: E731
         lines.append(
             f"| {env.split('/')[-1]} | {plots.method_label(method)} | {len(group)} | {_mean_ci([r['final_coverage'] for r in group])} "
-            f"| {_mean_ci([r['last_evals_coverage'] for r in group])} | {col('trustworthiness_states', 100)} "
+            f"| {_mean_ci([r['last5_coverage'] for r in group])} | {_mean_ci([r['auc_coverage'] for r in group])} | {col('trustworthiness_states', 100)} "
             f"| {col('trustworthiness_pixels', 100)} | {col('training_s', 1 / 60)} | {col('steps_per_s', 1.0, 0)} |"
         )
     return lines
@@ -367,11 +369,14 @@ def report_markdown(rows: list[dict[str, Any]], command: str, preset: Preset, ti
         f"every {preset.eval_freq:,} steps; seeds {list(preset.seeds)}",
         missing_line(rows, preset),
         f"- success coverage = share of the goals reached (true distance < δ at any step, deterministic policy); "
-        f"'last {LAST_EVALS}' = mean of the last {LAST_EVALS} evaluations (single evaluations are noisy)",
+        "'last 5' = mean of the last 5 evaluations, 'AUC' = time-averaged coverage over the curve (single evaluations are noisy)",
         "- trustworthiness (k = 5) of the encoder at the last evaluation on the evaluation goals, input space = true states or flattened pixels",
         "- training time = `time/time_elapsed` at the last evaluation; wall time = the whole train.py process "
         "(start-up and evaluations included); steps/s = env steps / wall time",
         "",
+        *tables.endpoint_lines(runs, PRIMARY_ENDPOINT, "Primary endpoint (pre-registered)"),
+        "",
+        *(line for name in SECONDARY_ENDPOINTS for line in [*tables.endpoint_lines(runs, name, "Secondary endpoint"), ""]),
         *summary_lines(rows),
         "",
         *wall_time_lines(rows),
@@ -382,13 +387,13 @@ def report_markdown(rows: list[dict[str, Any]], command: str, preset: Preset, ti
         "",
         "## Runs",
         "",
-        "| method | env | seed | last eval step | final cov. (%) | last 3 (%) | best (%) | trust. states | trust. pixels | wall (min) | steps/s | exit |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| method | env | seed | last eval step | final cov. (%) | last 5 (%) | AUC (%) | best (%) | trust. states | trust. pixels | wall (min) | steps/s | exit |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in sorted(rows, key=lambda r: (r["env"], METHODS.index(r["method"]) if r["method"] in METHODS else 99, r["seed"])):
         lines.append(
             f"| {r['method']} | {r['env'].split('/')[-1]} | {r['seed']} | {r['final_step']:,} | {100 * r['final_coverage']:.1f} "
-            f"| {100 * r['last_evals_coverage']:.1f} | {100 * r['best_coverage']:.1f} | {r['trustworthiness_states']:.3f} "
+            f"| {100 * r['last5_coverage']:.1f} | {100 * r['auc_coverage']:.1f} | {100 * r['best_coverage']:.1f} | {r['trustworthiness_states']:.3f} "
             f"| {r['trustworthiness_pixels']:.3f} | {r['wall_s'] / 60:.1f} | {r['steps_per_s']:.0f} | {r['returncode']} |"
         )
     failed = [name for name, t in timings.items() if t.get("returncode") != 0]

@@ -6,6 +6,8 @@ All functions take plain numpy arrays, so they work on anything a run saved to d
 
 from __future__ import annotations
 
+import itertools
+import math
 from collections.abc import Callable, Sequence
 from typing import NamedTuple
 
@@ -223,8 +225,107 @@ def probability_of_improvement(
     x, y = _score_matrix("scores_x", scores_x), _score_matrix("scores_y", scores_y)
     if x.shape[1] != y.shape[1]:
         raise ValueError(f"scores_x and scores_y must hold the same tasks, got {x.shape[1]} and {y.shape[1]} columns")
+    return task_probability_of_improvement(list(x.T), list(y.T), reps, confidence, seed)
+
+
+def task_probability_of_improvement(
+    tasks_x: Sequence[np.ndarray],
+    tasks_y: Sequence[np.ndarray],
+    reps: int = 2000,
+    confidence: float = 0.95,
+    seed: int | None = 0,
+) -> Interval:
+    """:func:`probability_of_improvement` with each task's own number of runs (6 seeds on one maze, 3 on another).
+
+    Per task ``rliable.metrics.probability_of_improvement`` of its runs, then the mean over tasks;
+    the stratified bootstrap resamples each task's runs of X and of Y on their own.
+
+    :param tasks_x: per task, X's scores (n_x_j,)
+    :param tasks_y: per task, Y's scores (n_y_j,), the same tasks in the same order
+    """
+    if len(tasks_x) != len(tasks_y) or not tasks_x:
+        raise ValueError(f"tasks_x and tasks_y must hold the same >= 1 tasks, got {len(tasks_x)} and {len(tasks_y)}")
+    columns = [_score_matrix("a task's scores", np.reshape(t, (-1, 1))) for t in [*tasks_x, *tasks_y]]
     _check_bootstrap(reps, confidence)
     from rliable import metrics
 
-    point, low, high = _stratified_bootstrap(metrics.probability_of_improvement, [x, y], reps, confidence, np.random.default_rng(seed))
+    n = len(tasks_x)
+
+    def mean_over_tasks(*matrices: np.ndarray) -> np.ndarray:
+        return np.mean([metrics.probability_of_improvement(matrices[j], matrices[n + j]) for j in range(n)])
+
+    point, low, high = _stratified_bootstrap(mean_over_tasks, columns, reps, confidence, np.random.default_rng(seed))
     return Interval(float(point), float(low), float(high))
+
+
+class PermutationTest(NamedTuple):
+    """A one-sided permutation test: its p-value, whether it was exact, and the relabellings it counted."""
+
+    p_value: float
+    exact: bool
+    n_permutations: int
+
+
+#: relabellings of the larger half of the strata above which :func:`permutation_test` samples
+MAX_EXACT_HALF = 5_000_000
+
+
+def _stratum_statistics(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """mean(X) − mean(Y) of one stratum under every relabelling of its pooled runs into sizes |X|, |Y|."""
+    pooled = np.concatenate([x, y])
+    picks = np.array(list(itertools.combinations(range(len(pooled)), len(x))), dtype=np.int64)
+    sum_x = pooled[picks].sum(axis=1)
+    return sum_x / len(x) - (pooled.sum() - sum_x) / len(y)
+
+
+def permutation_test(
+    tasks_x: Sequence[np.ndarray], tasks_y: Sequence[np.ndarray], n_samples: int = 200_000, seed: int = 0
+) -> PermutationTest:
+    """One-sided stratified permutation test of X > Y: statistic Σ_j (mean X_j − mean Y_j) over tasks j.
+
+    Under H0 (the method does not matter) the runs of each task are exchangeable between X and Y,
+    so every relabelling within each task is as likely. The p-value is the share of relabellings
+    whose statistic is at least the observed one. It is exact (meet in the middle: the strata
+    split in two halves whose sums are enumerated and counted with a sorted search) while each
+    half has at most :data:`MAX_EXACT_HALF` relabellings, else estimated from ``n_samples``
+    random relabellings (the observed one counted in, so p > 0).
+
+    :param tasks_x: per task, X's scores (n_x_j,)
+    :param tasks_y: per task, Y's scores (n_y_j,), the same tasks in the same order
+    :param n_samples: random relabellings when the exact count is too large
+    :param seed: seed of those
+    """
+    if len(tasks_x) != len(tasks_y) or not tasks_x:
+        raise ValueError(f"tasks_x and tasks_y must hold the same >= 1 tasks, got {len(tasks_x)} and {len(tasks_y)}")
+    xs = [np.asarray(t, dtype=np.float64).ravel() for t in tasks_x]
+    ys = [np.asarray(t, dtype=np.float64).ravel() for t in tasks_y]
+    if any(len(t) == 0 for t in (*xs, *ys)):
+        raise ValueError("every task needs at least one run of X and one of Y")
+    observed = sum(x.mean() - y.mean() for x, y in zip(xs, ys))
+    tolerance = 1e-12 * max(1.0, abs(observed))
+    sizes = [math.comb(len(x) + len(y), len(x)) for x, y in zip(xs, ys)]
+    order = np.argsort(sizes)[::-1]
+    halves: list[list[int]] = [[], []]
+    products = [1, 1]
+    for j in order:  # largest strata first, each into the half with fewer relabellings
+        k = int(np.argmin(products))
+        halves[k].append(int(j))
+        products[k] *= sizes[j]
+    if max(products) <= MAX_EXACT_HALF:
+        sums = []
+        for half in halves:
+            total = np.zeros(1)
+            for j in half:
+                total = np.add.outer(total, _stratum_statistics(xs[j], ys[j])).ravel()
+            sums.append(np.sort(total))
+        a, b = sums
+        at_least = len(b) - np.searchsorted(b, observed - a - tolerance, side="left")
+        return PermutationTest(float(at_least.sum() / (len(a) * len(b))), True, len(a) * len(b))
+    rng = np.random.default_rng(seed)
+    statistic = np.zeros(n_samples)
+    for x, y in zip(xs, ys):
+        pooled = np.concatenate([x, y])
+        shuffled = pooled[np.argsort(rng.random((n_samples, len(pooled))), axis=1)]
+        statistic += shuffled[:, : len(x)].mean(axis=1) - shuffled[:, len(x) :].mean(axis=1)
+    count = int((statistic >= observed - tolerance).sum())
+    return PermutationTest((count + 1) / (n_samples + 1), False, n_samples)

@@ -110,10 +110,10 @@ def _new_figure(n_panels: int, panel_size: tuple[float, float] = (4.0, 3.2)) -> 
     return fig, list(axes)
 
 
-def _draw_mean_band(ax: Axes, x: np.ndarray, curves: np.ndarray, colour: str, label: str) -> None:
+def _draw_mean_band(ax: Axes, x: np.ndarray, curves: np.ndarray, colour: str, label: str, marker: str | None = None) -> None:
     """The mean of ``curves`` (n_runs, len(x)) as a line, mean ± std (population, over runs) as a band."""
     mean, std = curves.mean(axis=0), curves.std(axis=0)
-    ax.plot(x, mean, color=colour, label=label)
+    ax.plot(x, mean, color=colour, label=label, marker=marker)
     ax.fill_between(x, mean - std, mean + std, color=colour, alpha=0.25, linewidth=0)
 
 
@@ -191,19 +191,54 @@ def plot_representation_curves(runs: Sequence[Run]) -> Figure:
 
     :param runs: the runs
     """
+    return _plot_logged(runs, REPRESENTATION_CURVES, log_scale=("representation/embedding_shift",))
+
+
+#: progress.csv keys of :func:`plot_goal_frontier` (:class:`sb3_drag.frontier.GoalFrontierCallback`), with their axis labels
+GOAL_CURVES: dict[str, str] = {
+    "goals/rare_share": "training goals in rare cells",
+    "goals/rare_success": "latent success on them",
+    "goals/unvisited_share": "training goals in unvisited cells",
+}
+
+
+def plot_goal_frontier(runs: Sequence[Run]) -> Figure:
+    """Where each method's training goals lay, per phase: the paper's mechanism inside RL.
+
+    Paper: §3 and Fig. 1 (DRAG's prior keeps goals on the frontier, RIG's collapse onto visited
+    states). One column per env, one row per :data:`GOAL_CURVES` key; the dashed line in the
+    first row is the share of rare cells, what goals spread evenly over the cells would give.
+
+    :param runs: the runs (those that logged ``goals/*``)
+    """
+    fig = _plot_logged(runs, GOAL_CURVES)
+    for ax, (env, by_method) in zip(fig.axes, group_runs(runs).items()):
+        logged = [run.logged("goals/rare_cells") for method_runs in by_method.values() for run in method_runs]
+        if any(len(steps) for steps, _ in logged):
+            steps, values = max(logged, key=lambda sv: len(sv[0]))
+            ax.plot(steps, values, color="grey", linestyle="--", label="share of rare cells")
+            ax.legend(fontsize="small")
+    return fig
+
+
+def _plot_logged(runs: Sequence[Run], curves: dict[str, str], log_scale: Sequence[str] = ()) -> Figure:
+    """One column per env, one row per ``progress.csv`` key of ``curves`` (key -> axis label): per
+    method the mean ± std across seeds at the steps where all its seeds logged the key."""
     groups = group_runs(runs)
-    fig = Figure(figsize=(4.0 * len(groups), 3.0 * len(REPRESENTATION_CURVES)), layout="constrained")
-    grid = fig.subplots(len(REPRESENTATION_CURVES), len(groups), squeeze=False)
+    fig = Figure(figsize=(4.0 * len(groups), 3.0 * len(curves)), layout="constrained")
+    grid = fig.subplots(len(curves), len(groups), squeeze=False)
     for col, (env, by_method) in enumerate(groups.items()):
-        for row, (key, label) in enumerate(REPRESENTATION_CURVES.items()):
+        for row, (key, label) in enumerate(curves.items()):
             ax = grid[row, col]
             for i, (method, method_runs) in enumerate(by_method.items()):
                 logged = [run.logged(key) for run in method_runs]
-                n = min(len(steps) for steps, _ in logged)
-                if n == 0:
+                common = np.array(sorted(set.intersection(*(set(steps.tolist()) for steps, _ in logged))), dtype=np.int64)
+                if len(common) == 0:
                     continue
-                _draw_mean_band(ax, logged[0][0][:n], np.stack([v[:n] for _, v in logged]), _colour(method, i), method_label(method))
-            if key == "representation/embedding_shift":
+                values = np.stack([v[np.searchsorted(steps, common)] for steps, v in logged])
+                marker = "o" if len(common) == 1 else None
+                _draw_mean_band(ax, common, values, _colour(method, i), method_label(method), marker)
+            if key in log_scale:
                 ax.set_yscale("log")
             ax.set_title(_short_env(env))
             ax.set_xlabel("environment steps")
@@ -433,6 +468,7 @@ def make_all_plots(log_dirs: Sequence[str | os.PathLike[str]], out_dir: str | os
     - ``coverage``, ``coverage_vs_time``: curves per env over env steps and over wall time;
       ``representation_curves``: trustworthiness and embedding shift over env steps;
       ``success_maps``: per-cell success at the last evaluation, seeds pooled, per env and method;
+      ``goal_frontier``: where the training goals lay per phase (runs that logged ``goals/*``);
       ``aggregates``: rliable aggregates (when every method shares an env);
     - per env: ``latent_map_<env>_<method>``, ``weight_map_<env>``, ``prior_samples_<env>`` from
       the lowest-seed run of each method that saved a representation.
@@ -446,6 +482,8 @@ def make_all_plots(log_dirs: Sequence[str | os.PathLike[str]], out_dir: str | os
     written += save_figure(plot_coverage_vs_time(runs), out_dir, "coverage_vs_time")
     written += save_figure(plot_representation_curves(runs), out_dir, "representation_curves")
     written += save_figure(plot_success_maps(runs), out_dir, "success_maps")
+    if any(len(run.logged("goals/rare_share")[0]) for run in runs):
+        written += save_figure(plot_goal_frontier(runs), out_dir, "goal_frontier")
     try:
         written += save_figure(plot_aggregates(runs), out_dir, "aggregates")
     except ValueError as e:  # no env shared by all methods

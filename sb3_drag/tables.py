@@ -1,15 +1,19 @@
-"""Markdown tables of the rliable statistics of final success coverage, shared by the reports.
+"""Markdown tables of the rliable statistics of success coverage, shared by the reports.
 
 ``benchmarks/compare.py`` and ``python -m sb3_drag.sweep report`` print the same two tables:
 the aggregates (IQM, mean, optimality gap) and the probability of improvement of one method
 over the others, both with 95 % stratified-bootstrap CIs (Agarwal et al. 2021).
+``compare.py`` leads with :func:`endpoint_lines` of its pre-registered endpoint
+(:mod:`sb3_drag.endpoints`): every run of every env, with permutation tests.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 
-from sb3_drag import metrics, plots
+import numpy as np
+
+from sb3_drag import endpoints, metrics, plots
 from sb3_drag.results import Run
 
 
@@ -74,3 +78,67 @@ def improvement_lines(runs: Sequence[Run], reference: str) -> list[str]:
         row = " | ".join(f"{i.point:.2f} [{i.low:.2f}, {i.high:.2f}]" for i in cells)
         lines.append(f"| {name} > {plots.method_label(other)} | {row} |")
     return lines
+
+
+#: the comparisons of the paper's claim, (X, Y) for P(X > Y): DRAG over each baseline, then Skew-Fit over RIG
+PAPER_PAIRS: tuple[tuple[str, str], ...] = (("drag", "rig"), ("drag", "skewfit"), ("skewfit", "rig"))
+
+
+def scores_by_env(runs: Sequence[Run], name: str) -> dict[str, dict[str, np.ndarray]]:
+    """``env -> method -> endpoint of each run (by seed)``, every run kept (envs may differ in seeds)."""
+    measure = endpoints.endpoint(name)
+    return {env: {m: np.array([measure(r) for r in rs]) for m, rs in by_method.items()} for env, by_method in plots.group_runs(runs).items()}
+
+
+def endpoint_lines(runs: Sequence[Run], name: str, heading: str, pairs: Sequence[tuple[str, str]] = PAPER_PAIRS) -> list[str]:
+    """One endpoint's tables: per env and method the mean [95 % bootstrap CI]; then for each pair
+    P(X > Y) with its stratified-bootstrap CI and the one-sided stratified permutation p-value,
+    over the envs both ran and per env.
+
+    :param runs: the runs
+    :param name: a key of :data:`sb3_drag.endpoints.ENDPOINTS`
+    :param heading: the section's heading (e.g. "Primary endpoint (pre-registered)")
+    :param pairs: the (X, Y) pairs; those with a method missing are left out
+    """
+    scores = scores_by_env(runs, name)
+    methods = plots.ordered_methods(m for by_method in scores.values() for m in by_method)
+    label = endpoints.ENDPOINTS[name][1]
+    lines = [f"## {heading}: {label} (`{name}`)", "", "Success coverage (%), mean [95 % bootstrap CI] (n runs):", "",
+             "| env | " + " | ".join(plots.method_label(m) for m in methods) + " |", "|---|" + "---|" * len(methods)]
+    for env, by_method in scores.items():
+        cells = [_mean_interval(by_method[m]) if m in by_method else "-" for m in methods]
+        lines.append(f"| {env.split('/')[-1]} | " + " | ".join(cells) + " |")
+    rows = []
+    for x, y in pairs:
+        envs = [env for env, by_method in scores.items() if x in by_method and y in by_method]
+        if not envs:
+            continue
+        tasks_x, tasks_y = [scores[e][x] for e in envs], [scores[e][y] for e in envs]
+        try:
+            cells = [_poi(tasks_x, tasks_y), *(_poi([a], [b]) for a, b in zip(tasks_x, tasks_y))]
+        except ImportError as e:  # rliable (the plots extra) missing
+            return [*lines, "", f"probability of improvement skipped: {e}"]
+        tests = [metrics.permutation_test(tasks_x, tasks_y), *(metrics.permutation_test([a], [b]) for a, b in zip(tasks_x, tasks_y))]
+        rows.append((f"{plots.method_label(x)} > {plots.method_label(y)}", envs, cells, tests))
+    if rows:
+        lines += ["", "P(X > Y) [95 % stratified-bootstrap CI] / one-sided stratified permutation p (X > Y); "
+                  "'all' = the envs both methods ran, each env weighted alike:", ""]
+        envs = rows[0][1]
+        lines += ["| X > Y | all | " + " | ".join(e.split("/")[-1] for e in envs) + " |", "|---|---|" + "---|" * len(envs)]
+        for pair, pair_envs, cells, tests in rows:
+            shown = [f"{c} / p = {_p(t)}" for c, t in zip(cells, tests)]
+            lines.append(f"| {pair} | " + " | ".join(shown if pair_envs == envs else shown[:1] + ["-"] * len(envs)) + " |")
+    return lines
+
+
+def _mean_interval(values: np.ndarray) -> str:
+    return f"{percent(metrics.aggregate_scores({'x': values[:, None]})['x']['mean'])} ({len(values)})"
+
+
+def _poi(tasks_x: Sequence[np.ndarray], tasks_y: Sequence[np.ndarray]) -> str:
+    i = metrics.task_probability_of_improvement(tasks_x, tasks_y)
+    return f"{i.point:.2f} [{i.low:.2f}, {i.high:.2f}]"
+
+
+def _p(test: metrics.PermutationTest) -> str:
+    return f"{test.p_value:.3f}" + ("" if test.exact else " (sampled)")

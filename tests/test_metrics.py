@@ -250,3 +250,46 @@ def test_probability_of_improvement_interval_agrees_with_rliable_library() -> No
 def test_probability_of_improvement_needs_the_same_tasks() -> None:
     with pytest.raises(ValueError, match="same tasks"):
         probability_of_improvement(np.zeros((3, 2)), np.zeros((3, 1)))
+
+
+def _brute_force_p(tasks_x: list[np.ndarray], tasks_y: list[np.ndarray]) -> float:
+    import itertools
+
+    observed = sum(x.mean() - y.mean() for x, y in zip(tasks_x, tasks_y))
+    per_task = []
+    for x, y in zip(tasks_x, tasks_y):
+        pooled = np.concatenate([x, y])
+        per_task.append([pooled[list(c)].mean() - np.delete(pooled, list(c)).mean() for c in itertools.combinations(range(len(pooled)), len(x))])
+    sums = [sum(combo) for combo in itertools.product(*per_task)]
+    return float(np.mean(np.array(sums) >= observed - 1e-12))
+
+
+def test_permutation_test_is_exact_and_falls_back_to_sampling(monkeypatch: pytest.MonkeyPatch) -> None:
+    from sb3_drag import metrics
+
+    rng = np.random.default_rng(3)
+    tasks_x = [rng.normal(0.5, 0.1, 4), rng.normal(0.4, 0.1, 3), rng.normal(0.3, 0.1, 2)]
+    tasks_y = [rng.normal(0.4, 0.1, 4), rng.normal(0.4, 0.1, 2), rng.normal(0.3, 0.1, 3)]
+    exact = metrics.permutation_test(tasks_x, tasks_y)
+    assert exact.exact and exact.n_permutations == 70 * 10 * 10
+    assert exact.p_value == pytest.approx(_brute_force_p(tasks_x, tasks_y))
+    # ties count as "at least as large": identical groups give p = 1
+    assert metrics.permutation_test([np.ones(3)], [np.ones(3)]).p_value == 1.0
+    monkeypatch.setattr(metrics, "MAX_EXACT_HALF", 1)
+    sampled = metrics.permutation_test(tasks_x, tasks_y, n_samples=100_000)
+    assert not sampled.exact and sampled.p_value == pytest.approx(exact.p_value, abs=0.01)
+    with pytest.raises(ValueError, match="same >= 1 tasks"):
+        metrics.permutation_test(tasks_x, tasks_y[:2])
+
+
+def test_task_probability_of_improvement_is_the_mean_over_tasks_of_their_own_runs() -> None:
+    from sb3_drag import metrics
+
+    x, y = [np.array([0.9, 0.8, 0.7, 0.6]), np.array([0.1, 0.2])], [np.array([0.5, 0.5]), np.array([0.3, 0.15, 0.4])]
+    # maze 1: every x beats every y (1.0); maze 2: x pairs beat 0.15 once each and tie nowhere: 2 / 6
+    result = metrics.task_probability_of_improvement(x, y, reps=200)
+    assert result.point == pytest.approx((1.0 + 2 / 6) / 2)
+    assert result.low <= result.point <= result.high
+    square = metrics.probability_of_improvement(np.array([[0.9, 0.1], [0.8, 0.2]]), np.array([[0.5, 0.3], [0.5, 0.15]]), reps=200)
+    assert square.point == pytest.approx(metrics.task_probability_of_improvement([np.array([0.9, 0.8]), np.array([0.1, 0.2])],
+                                                                                 [np.array([0.5, 0.5]), np.array([0.3, 0.15])], reps=200).point)

@@ -52,3 +52,40 @@ def test_aggregate_table_rows_are_the_rliable_intervals(runs: list[Run]) -> None
     assert tables.percent(mean) in row and f"{100 * mean.point:.1f}" == "47.5"
     assert tables.aggregate_lines(runs[:3])[0].startswith("## rliable aggregates")
     assert tables.aggregate_lines([runs[0], _run("rig", MAZES[1], 0, 0.5)])[0].startswith("rliable aggregates skipped: no env")
+
+
+def _curve(method: str, env: str, seed: int, coverages: list[float], n_goals: int = 20) -> Run:
+    successes = np.array([(np.arange(n_goals) < round(c * n_goals)) for c in coverages], dtype=np.float64)
+    steps = 10_000 * np.arange(1, len(coverages) + 1)
+    return Run(Path(f"{method}_{env[-5:]}_{seed}"), {"method": method, "env": env, "seed": seed}, steps, successes, np.zeros((n_goals, 2)))
+
+
+def test_endpoints_of_a_curve() -> None:
+    from sb3_drag import endpoints
+
+    run = _curve("drag", MAZES[0], 0, [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 1.0])
+    assert endpoints.last_mean(run) == pytest.approx(np.mean([0.2, 0.3, 0.4, 0.5, 1.0]))
+    assert endpoints.last_mean(run, k=20) == pytest.approx(np.mean([0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 1.0]))
+    # trapezoids over 6 intervals of 10k: (0.05 + 0.15 + 0.25 + 0.35 + 0.45 + 0.75) / 6
+    assert endpoints.curve_mean(run) == pytest.approx(2.0 / 6)
+    assert endpoints.final(run) == 1.0
+    with pytest.raises(ValueError, match="unknown endpoint 'best'"):
+        endpoints.endpoint("best")
+
+
+def test_endpoint_table_keeps_every_seed_of_every_env() -> None:
+    # 4 seeds on one maze, 2 on the other: nothing is cut to a rectangle
+    last = {("drag", MAZES[0]): (0.6, 0.7, 0.8, 0.9), ("rig", MAZES[0]): (0.3, 0.4, 0.5, 0.55), ("drag", MAZES[1]): (0.5, 0.6), ("rig", MAZES[1]): (0.4, 0.45)}
+    runs = [_curve(m, env, seed, [0.0] * 5 + [c] * 5) for (m, env), values in last.items() for seed, c in enumerate(values)]
+    lines = tables.endpoint_lines(runs, "last5", "Primary endpoint", pairs=[("drag", "rig"), ("drag", "skewfit")])
+    assert lines[0] == "## Primary endpoint: mean of the last 5 evaluations (`last5`)"
+    assert any(line.startswith("| PixelMaze1-v0 | ") and line.count("(4)") == 2 for line in lines)
+    (row,) = [line for line in lines if line.startswith("| DRAG > RIG |")]
+    overall, maze1, maze3 = [cell.strip() for cell in row.strip("|").split("|")][1:]
+    expected = metrics.task_probability_of_improvement([np.array(last["drag", MAZES[0]]), np.array(last["drag", MAZES[1]])],
+                                                       [np.array(last["rig", MAZES[0]]), np.array(last["rig", MAZES[1]])])
+    assert overall.startswith(f"{expected.point:.2f} [{expected.low:.2f}, {expected.high:.2f}] / p = ")
+    # every DRAG run above every RIG run on both mazes: the exact p is 1 / (C(8, 4) · C(4, 2))
+    assert overall.endswith(f"p = {1 / (70 * 6):.3f}")
+    assert maze1.startswith("1.00") and maze1.endswith(f"p = {1 / 70:.3f}")
+    assert not any(line.startswith("| DRAG > Skew-Fit") for line in lines)  # no Skew-Fit run: no row

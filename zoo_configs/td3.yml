@@ -36,7 +36,7 @@ default: &default
   # and DRAG/Skew-Fit settings, docs/command-line.md; RepresentationSchedule: the paper's; the latent
   # reward: LatentGoalWrapper's; evaluation: CoverageEvalCallback's). The frames' size is representation.image_size.
   latent_reward:
-    new_goal_on_success: true    # a new prior goal at each latent success: DRAG 27.5 % against 23.5 % (docs/agent-learning.md)
+    new_goal_on_success: true    # a new prior goal at each latent success; it lifted RIG as much as DRAG, on the seeds it was chosen on (docs/agent-learning.md)
   evaluation:                    # success coverage on a fixed set of valid goal states (paper §4)
     n_eval_envs: 50
     first_eval: 5000             # one early number (~3 min); then rl-zoo's grid 10k, 20k, ...
