@@ -84,6 +84,8 @@ class Job:
     tau: float
     rare: float
     prior_samples: int
+    #: refit settings the trained VAE's prior is also read in (``standardize_latents=false``): paired, no retraining
+    readouts: tuple[str, ...] = ()
 
 
 #: the words a variant may give a boolean setting
@@ -185,8 +187,8 @@ def vae_latent_spread(representation: Representation, frames: np.ndarray) -> tup
     return unweighted, float(np.sqrt(weights @ (centred**2).mean(axis=1)))
 
 
-def run_job(job: Job) -> dict[str, Any]:
-    """Train the variant's representation on the job's skewed pool and measure its prior."""
+def run_job(job: Job) -> list[dict[str, Any]]:
+    """Train the variant's representation on the job's skewed pool and measure its prior, once per read-out."""
     torch.set_num_threads(1)
     start = time.perf_counter()
     config = representation_config(job.env_id, job.variant)
@@ -194,27 +196,41 @@ def run_job(job: Job) -> dict[str, Any]:
     rng = np.random.default_rng(job.seed)
     pool_states = skewed_states(env, job, rng)
     pool = env.render_states(pool_states)
+    representation = Representation(config, seed=job.seed)
+    phases = [representation.train_phase(lambda n: pool[rng.integers(len(pool), size=n)]) for _ in range(job.phases)]
+    trained = {
+        "ess": float(np.mean([p["ess"] for p in phases])) / config.batch_size,
+        "recon": float(phases[-1]["recon"]),
+        "seconds": time.perf_counter() - start,
+    }
+    refit_frames = pool[rng.integers(len(pool), size=config.train_size)]
+    spread, weighted_spread = vae_latent_spread(representation, refit_frames)
+    rows = []
+    for readout in job.readouts or ("",):
+        if readout:  # the same trained VAE, its prior read in other acting coordinates
+            representation.config = replace(config, **parse_variant(f"readout:{readout}")[1])
+            representation.fit_coordinates(refit_frames)
+        name = f"{job.variant}@{readout}" if readout else job.variant
+        rows.append({**asdict(job), "variant": name, "method": config.method, **trained, "vae_spread": spread,
+                     "vae_weighted_spread": weighted_spread, **measure_prior(representation, env, pool_states, job)})
+    return rows
+
+
+def measure_prior(representation: Representation, env: PixelMazeEnv, pool_states: np.ndarray, job: Job) -> dict[str, Any]:
+    """Where the prior N(0, I) in the representation's acting coordinates lands on the maze, and its trustworthiness."""
     n_cells = len(env.cells)
     pool_share = np.bincount(env.cell_index_of(pool_states), minlength=n_cells) / len(pool_states)
     rare = pool_share < job.rare
     far = env.cell_distance_from_start > np.median(env.cell_distance_from_start)  # the far half of the maze
-
-    representation = Representation(config, seed=job.seed)
-    phases = [representation.train_phase(lambda n: pool[rng.integers(len(pool), size=n)]) for _ in range(job.phases)]
-
     reference_states = env.sample_valid_states(N_REFERENCE, REFERENCE_SEED)
-    reference_frames = env.render_states(reference_states)
-    reference_latents = representation.encode(reference_frames)
+    reference_latents = representation.encode(env.render_states(reference_states))
     prior = np.random.default_rng(job.seed + 1).standard_normal((job.prior_samples, representation.latent_dim)).astype(np.float32)
     by_encoder = reference_states[nearest(prior, reference_latents)]
     by_decoder, shows_agent = locate_agent(representation.decode(prior), env.canvas)
     cells_encoder = env.cell_index_of(by_encoder)
     cells_decoder = env.geometry.cell_index_of(by_decoder[shows_agent])
     n_trust = 1000
-    spread, weighted_spread = vae_latent_spread(representation, pool[rng.integers(len(pool), size=config.train_size)])
     return {
-        **asdict(job),
-        "method": config.method,
         "rare_cells": int(rare.sum()),
         "rare_area": float(rare.mean()),
         "pool_share": pool_share.tolist(),
@@ -225,11 +241,6 @@ def run_job(job: Job) -> dict[str, Any]:
         "entropy_encoder": cell_entropy(cells_encoder, n_cells),
         "entropy_decoder": cell_entropy(cells_decoder, n_cells),
         "trustworthiness": trustworthiness(reference_states[:n_trust], reference_latents[:n_trust]),
-        "ess": float(np.mean([p["ess"] for p in phases])) / config.batch_size,
-        "vae_spread": spread,
-        "vae_weighted_spread": weighted_spread,
-        "recon": float(phases[-1]["recon"]),
-        "seconds": time.perf_counter() - start,
         "by_encoder": by_encoder.tolist(),
         "by_decoder": by_decoder[shows_agent].tolist(),
     }
@@ -345,26 +356,35 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
     parser.add_argument("--phases", type=int, default=10, help="representation phases per job")
     parser.add_argument("--rare", type=float, default=0.01, help="a cell is rare when it holds less than this share of the pool")
     parser.add_argument("--prior-samples", type=int, default=1000)
+    parser.add_argument("--readouts", nargs="+", default=[],
+                        help="refit settings the same trained VAE is also read in, e.g. standardize_latents=false "
+                             "'standardize_weighted=true' 'min_latent_spread=1' (one row per variant and read-out)")
     parser.add_argument("--jobs", type=int, default=max(1, min(2, os.cpu_count() or 1)), help="processes, 1 torch thread each")
     parser.add_argument("--out", type=Path, default=REPO / "benchmarks" / "results" / "imagination" / "maze1")
     args = parser.parse_args(argv)
     for variant in args.variants:  # fail before any job starts
-        representation_config(args.env, variant)
+        config = representation_config(args.env, variant)
+        for readout in args.readouts:
+            try:
+                replace(config, **parse_variant(f"readout:{readout}")[1])
+            except (TypeError, ValueError) as e:
+                raise SystemExit(f"imagination.py: error: readout {readout!r}: {e}") from None
     jobs = [
-        Job(variant, seed, args.env, args.skew, args.phases, args.episodes, args.tau, args.rare, args.prior_samples)
+        Job(variant, seed, args.env, args.skew, args.phases, args.episodes, args.tau, args.rare, args.prior_samples, tuple(args.readouts))
         for seed in args.seeds
         for variant in args.variants
     ]
     jobs.sort(key=lambda job: parse_variant(job.variant)[0] != "drag")  # the longest (a weighter too) first
     start = time.perf_counter()
     with ProcessPoolExecutor(args.jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
-        results = list(pool.map(run_job, jobs))
+        results = [row for rows in pool.map(run_job, jobs) for row in rows]
     wall = time.perf_counter() - start
-    table = summarise(results, args.variants)
+    variants = [f"{v}@{r}" if r else v for v in args.variants for r in (args.readouts or [""])]
+    table = summarise(results, variants)
     key = sweep_key(args.variants)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "results.json").write_text(json.dumps(results))
-    plot(results, args.variants, args.env, args.out)
+    plot(results, variants, args.env, args.out)
     if key is not None:
         plot_sweep(results, args.variants, key, args.out)
     command = " ".join(["python benchmarks/imagination.py", *(argv if argv is not None else sys.argv[1:])])

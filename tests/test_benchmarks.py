@@ -204,6 +204,20 @@ def test_imagination_report_gives_each_seed() -> None:
     assert "| drag | 0.060 / 0.133 | 0.500 / 0.500 |" in table and "| rig | 0.017 / - |" in table
 
 
+def test_imagination_reads_one_trained_vae_in_several_refits() -> None:
+    imagination = load_benchmark("imagination")
+    readouts = ("standardize_latents=false", "standardize_weighted=true,min_latent_spread=0")
+    job = imagination.Job("drag", 0, "sb3_drag/PixelMaze1-v0", "bfs", 1, 4, 2.0, 0.01, 20, readouts)
+    off, floor = imagination.run_job(job)
+    assert (off["variant"], floor["variant"]) == ("drag@standardize_latents=false", "drag@standardize_weighted=true,min_latent_spread=0")
+    for key in ("ess", "recon", "vae_spread", "pool_share"):  # one training, two read-outs
+        assert off[key] == floor[key]
+    # a floor of 0 never rescales: only the weighted centring separates the two read-outs
+    assert off["by_encoder"] != floor["by_encoder"] or off["by_decoder"] != floor["by_decoder"]
+    with pytest.raises(SystemExit, match="readout 'lamb=1'"):
+        imagination.main(["--variants", "rig", "--readouts", "lamb=1", "--out", "/nonexistent"])
+
+
 #: seeds of the mechanism test (``benchmarks/imagination.py``'s defaults: 20.5 min in one process beside another)
 MECHANISM_SEEDS = (0, 1, 2)
 #: DRAG's decoded prior puts at least this much more of its mass on rare cells than RIG's, per seed
@@ -213,7 +227,7 @@ MECHANISM_MARGIN = 0.02
 
 def decoded_rare_shares(imagination, variant: str, **sizes: float) -> np.ndarray:
     jobs = [imagination.Job(variant, seed, "sb3_drag/PixelMaze1-v0", "rollouts", **sizes) for seed in MECHANISM_SEEDS]
-    return np.array([imagination.run_job(job)["rare_share_decoder"] for job in jobs])
+    return np.array([imagination.run_job(job)[0]["rare_share_decoder"] for job in jobs])
 
 
 @pytest.mark.slow
