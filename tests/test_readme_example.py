@@ -9,6 +9,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from stable_baselines3.common.env_util import make_vec_env
+
+from sb3_drag import LatentGoalWrapper, Representation, RepresentationConfig
+from sb3_drag.envs.base import DEFAULT_IMAGE_SIZE, PAPER_IMAGE_SIZE
+from sb3_drag.envs.registration import MAZE_IDS
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -32,3 +37,25 @@ def test_readme_example_runs_as_written(tmp_path: Path) -> None:
     data = np.load(tmp_path / "logs" / "example" / "evaluations.npz")
     assert list(data["timesteps"]) == [1500, 3000]
     assert (tmp_path / "logs" / "example" / "representation.pt").exists()
+
+
+def test_readme_example_needs_no_env_kwargs() -> None:
+    """The README's Python use: the env ids and ``Representation()`` agree on the frame size."""
+    assert "env_kwargs" not in readme_python_block()
+
+
+@pytest.mark.parametrize("env_id", sorted(MAZE_IDS))
+def test_env_ids_and_representation_share_the_frame_size(env_id: str) -> None:
+    representation = Representation(seed=0)
+    venv = make_vec_env(env_id, n_envs=1, seed=0)
+    env = LatentGoalWrapper(venv, representation, seed=0)  # raises when the sizes differ
+    assert venv.observation_space.shape == tuple(representation.image_shape) == (DEFAULT_IMAGE_SIZE, DEFAULT_IMAGE_SIZE, 3)
+    assert env.reset()["observation"].shape == (1, representation.config.latent_dim)
+    env.close()
+
+
+def test_paper_frame_size_is_one_argument_each_side() -> None:
+    representation = Representation(config=RepresentationConfig.paper(), seed=0)
+    venv = make_vec_env("sb3_drag/PixelMaze1-v0", n_envs=1, seed=0, env_kwargs={"image_size": PAPER_IMAGE_SIZE})
+    LatentGoalWrapper(venv, representation, seed=0).close()
+    assert venv.observation_space.shape == tuple(representation.image_shape) == (82, 82, 3)

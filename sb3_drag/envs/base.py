@@ -10,8 +10,11 @@ import numpy as np
 
 #: smallest supported image side in pixels
 MIN_IMAGE_SIZE = 32
-#: the paper's image side: the envs' frame size when made on their own (``train.py`` gives them
-#: ``representation.image_size``)
+#: the frame side of every sb3_drag env and of :class:`~sb3_drag.RepresentationConfig` by default
+#: (the cpu scale), so that ``gym.make(env_id)`` and ``Representation()`` fit together
+DEFAULT_IMAGE_SIZE = 48
+#: the paper's frame side: ``gym.make(env_id, image_size=PAPER_IMAGE_SIZE)`` with
+#: :meth:`~sb3_drag.RepresentationConfig.paper` (``train.py`` gives the env ``representation.image_size``)
 PAPER_IMAGE_SIZE = 82
 
 

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from sb3_drag.envs.base import MIN_IMAGE_SIZE, PAPER_IMAGE_SIZE, PixelEnv, check_state_count
+from sb3_drag.envs.base import DEFAULT_IMAGE_SIZE, MIN_IMAGE_SIZE, PAPER_IMAGE_SIZE, PixelEnv, check_state_count
 from sb3_drag.envs.maze_geometry import MazeGeometry
 
 # the sizes below are given at the paper's resolution (PAPER_IMAGE_SIZE) and scale with the image
@@ -113,7 +113,7 @@ class PixelMazeEnv(PixelEnv):
     (5 / image_size maze units) may give the same image.
 
     :param maze: layout name, one of :func:`~sb3_drag.envs.maze_geometry.maze_names`
-    :param image_size: side of the square observation in pixels, at least 32 (paper: 82)
+    :param image_size: side of the square observation in pixels, at least 32 (default: 48, the cpu scale; paper: 82)
     :param render_mode: ``None`` or ``"rgb_array"`` (``render()`` returns the observation)
 
     Example:
@@ -138,7 +138,7 @@ class PixelMazeEnv(PixelEnv):
     #: smallest distance of a :meth:`sample_valid_states` state to any wall
     valid_margin = 0.1
 
-    def __init__(self, maze: str = "square_pbcs_0", image_size: int = PAPER_IMAGE_SIZE, render_mode: str | None = None) -> None:
+    def __init__(self, maze: str = "square_pbcs_0", image_size: int = DEFAULT_IMAGE_SIZE, render_mode: str | None = None) -> None:
         if isinstance(image_size, bool) or not isinstance(image_size, int | np.integer):
             raise TypeError(f"image_size must be an int (e.g. image_size=48), got {type(image_size).__name__} {image_size!r}")
         if image_size < MIN_IMAGE_SIZE:

@@ -22,7 +22,7 @@ from gymnasium import spaces  # noqa: E402
 from gymnasium_robotics.envs.maze.maps import LARGE_MAZE, MEDIUM_MAZE, U_MAZE  # noqa: E402
 from gymnasium_robotics.envs.maze.point_maze import PointMazeEnv  # noqa: E402
 
-from sb3_drag.envs.base import MIN_IMAGE_SIZE, PAPER_IMAGE_SIZE, PixelEnv, check_state_count  # noqa: E402
+from sb3_drag.envs.base import DEFAULT_IMAGE_SIZE, MIN_IMAGE_SIZE, PixelEnv, check_state_count  # noqa: E402
 from sb3_drag.envs.registration import POINT_MAZE_IDS  # noqa: E402
 
 #: map name -> Gymnasium-Robotics layout (1 = wall block, 0 = free cell; row 0 is the top)
@@ -49,7 +49,7 @@ class PixelPointMazeEnv(PixelEnv):
       block, i.e. every position the ball can occupy.
 
     :param maze_map: ``"UMaze"``, ``"Medium"`` or ``"Large"`` (Gymnasium-Robotics' maps)
-    :param image_size: side of the square observation in pixels, at least 32 (82 as in the paper)
+    :param image_size: side of the square observation in pixels, at least 32 (default: 48, the cpu scale; 82 as in the paper)
     :param start_cell: (row, column) of the start cell in the map (row 0 at the top);
         ``None`` for the free cell nearest the bottom-left corner
     :param render_mode: ``None`` or ``"rgb_array"`` (``render()`` returns the observation)
@@ -62,7 +62,7 @@ class PixelPointMazeEnv(PixelEnv):
     def __init__(
         self,
         maze_map: str = "UMaze",
-        image_size: int = PAPER_IMAGE_SIZE,
+        image_size: int = DEFAULT_IMAGE_SIZE,
         start_cell: tuple[int, int] | None = None,
         render_mode: str | None = None,
     ) -> None:

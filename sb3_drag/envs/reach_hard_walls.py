@@ -27,7 +27,7 @@ from metaworld.asset_path_utils import full_V3_path_for  # noqa: E402
 from metaworld.envs.sawyer_reach_v3 import SawyerReachEnvV3  # noqa: E402
 from metaworld.types import Task  # noqa: E402
 
-from sb3_drag.envs.base import MIN_IMAGE_SIZE, PAPER_IMAGE_SIZE, PixelEnv, check_state_count  # noqa: E402
+from sb3_drag.envs.base import DEFAULT_IMAGE_SIZE, MIN_IMAGE_SIZE, PixelEnv, check_state_count  # noqa: E402
 
 #: the paper's walls (paper-notes §5.2): body name -> (centre, box half-sizes), in metres.
 #: Together they form a "#": x = ±0.15 for y in [0.31, 0.79], y = 0.35 and 0.65 for x in [-0.4, 0.4],
@@ -159,7 +159,7 @@ class PixelReachHardWallsEnv(PixelEnv):
     at 82 px with the model's shadows, floor reflection and anti-aliasing; ``fast_rendering``
     drops them and steps about 8x faster (``benchmarks/env_speed.py``).
 
-    :param image_size: side of the square observation in pixels, at least 32 (paper: 82)
+    :param image_size: side of the square observation in pixels, at least 32 (default: 48, the cpu scale; paper: 82)
     :param render_mode: ``None`` or ``"rgb_array"`` (``render()`` returns the observation)
     :param fast_rendering: draw without shadows, reflections and anti-aliasing (flatter frames
         than the paper's, for CPU-bound experiments)
@@ -170,7 +170,7 @@ class PixelReachHardWallsEnv(PixelEnv):
     horizon = 300
     state_dim = 3
 
-    def __init__(self, image_size: int = PAPER_IMAGE_SIZE, render_mode: str | None = None, fast_rendering: bool = False) -> None:
+    def __init__(self, image_size: int = DEFAULT_IMAGE_SIZE, render_mode: str | None = None, fast_rendering: bool = False) -> None:
         if isinstance(image_size, bool) or not isinstance(image_size, int | np.integer):
             raise TypeError(f"image_size must be an int (e.g. 48 or 82), got {type(image_size).__name__} {image_size!r}")
         if image_size < MIN_IMAGE_SIZE:

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from sb3_drag.checks import check_fields, did_you_mean
+from sb3_drag.envs.base import DEFAULT_IMAGE_SIZE, PAPER_IMAGE_SIZE
 from sb3_drag.representation.precision import PRECISIONS
 from sb3_drag.representation.vae import LIKELIHOODS, conv_spatial_sizes
 
@@ -29,8 +30,8 @@ class RepresentationConfig:
     Paper: Castanet et al. 2025, Table 1, App. A.2 and Algorithm 1.
     """
 
-    #: height (= width) of the square RGB frames [82; 128 in App. D.5]
-    image_size: int = 48
+    #: height (= width) of the square RGB frames, the envs' default frame size [82; 128 in App. D.5]
+    image_size: int = DEFAULT_IMAGE_SIZE
     #: latent dimension d [2 for the mazes, 3 for the arm]
     latent_dim: int = 2
     #: conv channels of the VAE encoder and of the DRAG weighter [32, 64, 128, 256]
@@ -155,7 +156,7 @@ class RepresentationConfig:
         """The paper's scale: 82 px, channels 32-64-128-256, dense 512-128 (VAE and weighter), β = 2,
         50 epochs, weighter lr 2e-6, Skew-Fit α = −1 (Table 1)."""
         values: dict[str, Any] = {
-            "image_size": 82, "channels": (32, 64, 128, 256), "dense": (512, 128), "beta": 2.0, "n_epochs": 50, "alpha": -1.0,
+            "image_size": PAPER_IMAGE_SIZE, "channels": (32, 64, 128, 256), "dense": (512, 128), "beta": 2.0, "n_epochs": 50, "alpha": -1.0,
             "weighter_channels": None, "weighter_dense": None, "weighter_lr": 2e-6, "ema_per_step": False,
             "align_latents": False, "standardize_latents": False,
         }
