@@ -291,6 +291,7 @@ def _resume_copy(finished_run: Path, tmp: Path, edit: str) -> Path:
 
 BAD_INPUTS = [
     ("unknown_algo", ["--algo", "td4"], "did you mean 'td3'"),
+    ("on_policy_algo", ["--algo", "ppo"], "needs an off-policy algorithm, as its methods live in a replay buffer"),
     ("unknown_method", ["--method", "drog"], "did you mean 'drag'"),
     ("unknown_env", ["--env", "sb3_drag/PixelMaze7-v0"], "unknown env id"),
     ("unknown_yml_key", ["-params", "learning_rat:0.01"], "did you mean 'learning_rate'"),

@@ -14,6 +14,8 @@ from sb3_drag.representation import METHODS
 from sb3_drag.yml import get_dotted, parse_key_values
 
 ALGOS = tuple(ALGO_CLASSES)
+#: SB3 / sb3-contrib algorithms that learn on-policy, from rollouts without a replay buffer
+ON_POLICY_ALGOS = ("a2c", "ppo", "recurrentppo", "trpo")
 DEFAULT_ENV = "sb3_drag/PixelMaze1-v0"
 #: flags that count something, so that 0 or less is a mistake (named by its flag, not its yml key)
 _COUNT_FLAGS = ("n_timesteps", "n_envs", "eval_episodes", "n_eval_envs")
@@ -105,6 +107,17 @@ class RunArgs:
         return {key: value for key, value in dataclasses.asdict(self).items() if key != "given"}
 
 
+def check_algo(algo: str) -> None:
+    """Raise :class:`UsageError` unless ``algo`` is one of :data:`ALGOS`; an on-policy one is told why."""
+    if algo.lower() in ON_POLICY_ALGOS:
+        raise UsageError(
+            f"--algo {algo}: sb3_drag needs an off-policy algorithm, as its methods live in a replay buffer "
+            f"(DRAGBuffer relabels goals and keeps the frames the VAE trains on) and {algo} learns from rollouts "
+            f"without one; use one of {', '.join(ALGOS)}"
+        )
+    check_choice("--algo", algo, ALGOS)
+
+
 class _OneLineParser(argparse.ArgumentParser):
     """``ArgumentParser`` whose errors are one line on stderr (exit code 2)."""
 
@@ -160,7 +173,7 @@ def parse_args(argv: list[str] | None) -> RunArgs:
         if not values[key]:
             given.discard(key)
     args = RunArgs(**values, given=frozenset(given))
-    check_choice("--algo", args.algo, ALGOS)
+    check_algo(args.algo)
     check_choice("--method", args.method, METHODS)
     if args.resume is not None and args.trained_agent is not None:
         raise UsageError("--resume and -i/--trained-agent exclude each other: --resume continues a run, -i starts a new one")

@@ -1,0 +1,8 @@
+"""Watch a trained agent and the goals it imagines, with rl-zoo style flags: ``python enjoy.py --help``."""
+
+import sys
+
+from sb3_drag.cli.enjoy import main
+
+if __name__ == "__main__":
+    sys.exit(main())
