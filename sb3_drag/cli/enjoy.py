@@ -174,6 +174,7 @@ def rollout(agent: Agent, n_steps: int, deterministic: bool = False, seed: int =
     with user_errors("latent_reward"):
         env = LatentGoalWrapper(venv, agent.representation, seed=seed, **agent.config.latent_reward)
     obs = env.reset()
+    assert isinstance(obs, dict), "LatentGoalWrapper observes dicts"
     frames, goals, distances, episodes = [], [], [], []
     length = 0
     for _ in range(n_steps):
@@ -181,8 +182,9 @@ def rollout(agent: Agent, n_steps: int, deterministic: bool = False, seed: int =
         goals.append(obs["desired_goal"][0])
         distances.append(float(np.linalg.norm(obs["achieved_goal"][0] - obs["desired_goal"][0])))
         action, _ = agent.model.predict(obs, deterministic=deterministic)
-        obs, _, dones, infos = env.step(action)
-        length += 1
+        next_obs, _, dones, infos = env.step(action)
+        assert isinstance(next_obs, dict), "LatentGoalWrapper observes dicts"
+        obs, length = next_obs, length + 1
         if dones[0]:
             episodes.append((length, bool(infos[0]["is_success"])))
             if verbose:
