@@ -15,6 +15,7 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_drag import metrics
 from sb3_drag.buffer import DRAGBuffer
+from sb3_drag.imagined_goals import record_imagined_goals
 from sb3_drag.representation import PhaseInterrupted, Representation
 from sb3_drag.results import EVALUATIONS_FILE, REPRESENTATION_FILE, atomic_path
 from sb3_drag.schedule import RepresentationSchedule
@@ -36,7 +37,8 @@ class RepresentationCallback(BaseCallback):
     from the :class:`~sb3_drag.DRAGBuffer`, calls ``representation.train_phase``, re-encodes
     the buffer (``refresh_latents``) and the current observations, logs ``representation/*``
     and the embedding shift of the current encoder on fixed valid states (paper D.1), and
-    saves the representation to ``save_path/representation.pt``.
+    saves the representation to ``save_path/representation.pt`` (and at phases 1, 2, 4, ... its
+    decoded prior draws to ``imagined_goals.npz``, :mod:`sb3_drag.imagined_goals`).
 
     :param representation: the representation shared with the LatentGoalWrapper
     :param schedule: phase schedule (default: the paper's)
@@ -158,6 +160,7 @@ class RepresentationCallback(BaseCallback):
         if self.save_path is not None:
             os.makedirs(self.save_path, exist_ok=True)
             self.representation.save(os.path.join(self.save_path, REPRESENTATION_FILE))
+            record_imagined_goals(self.save_path, self.representation, self.num_timesteps)  # phases 1, 2, 4, ...
         if self.verbose:
             print(f"representation phase {self.representation.n_phases} at step {self.num_timesteps}: "
                   + ", ".join(f"{k}={v:.4g}" for k, v in stats.items()))

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 from collections import defaultdict
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
@@ -30,8 +31,9 @@ from matplotlib.patches import Rectangle
 
 from sb3_drag import metrics
 from sb3_drag.envs import PixelEnv
+from sb3_drag.imagined_goals import load_imagined_goals
 from sb3_drag.representation.weighting import effective_sample_size
-from sb3_drag.results import REPRESENTATION_FILE, Run, find_runs
+from sb3_drag.results import EVALUATIONS_FILE, REPRESENTATION_FILE, Run, find_runs, latest_checkpoint_step, read_yaml
 
 #: methods in the paper's order, with their display names and colours
 METHOD_LABELS: dict[str, str] = {"rig": "RIG", "skewfit": "Skew-Fit", "drag": "DRAG"}
@@ -111,9 +113,10 @@ def _new_figure(n_panels: int, panel_size: tuple[float, float] = (4.0, 3.2)) -> 
 
 
 def _draw_mean_band(ax: Axes, x: np.ndarray, curves: np.ndarray, colour: str, label: str) -> None:
-    """The mean of ``curves`` (n_runs, len(x)) as a line, mean ± std (population, over runs) as a band."""
+    """The mean of ``curves`` (n_runs, len(x)) as a line, mean ± std (population, over runs) as a band;
+    a one-point series as a marker (a line through one point draws nothing)."""
     mean, std = curves.mean(axis=0), curves.std(axis=0)
-    ax.plot(x, mean, color=colour, label=label)
+    ax.plot(x, mean, color=colour, label=label, marker="o" if len(x) == 1 else None)
     ax.fill_between(x, mean - std, mean + std, color=colour, alpha=0.25, linewidth=0)
 
 
@@ -426,6 +429,52 @@ def plot_prior_samples(runs: Sequence[Run], n: int = 36, seed: int = 0) -> Figur
     return fig
 
 
+def plot_imagined_goals(run: Run) -> Figure:
+    """What the agent imagines as it learns: fixed prior draws decoded after phases 1, 2, 4, ... and the last.
+
+    Paper: Fig. 1 and App. D (decoded prior samples). One row per recorded phase
+    (``imagined_goals.npz``, :mod:`sb3_drag.imagined_goals`), the last row from the final
+    ``representation.pt`` when it is a later phase; each column is one latent.
+
+    :param run: the run (needs ``imagined_goals.npz``)
+    """
+    imagined = load_imagined_goals(run.path)
+    if imagined is None:
+        raise FileNotFoundError(f"{run.path} has no imagined_goals.npz (written by RepresentationCallback with a save_path)")
+    rows = list(imagined.frames)
+    labels = [f"phase {p}, step {s:,}" for p, s in zip(imagined.phases, imagined.steps)]
+    if (run.path / REPRESENTATION_FILE).is_file() and run.representation.n_phases > imagined.phases[-1]:
+        rows.append(run.representation.decode(imagined.latents))
+        labels.append(f"phase {run.representation.n_phases} (final)")
+    n_cols, height = len(imagined.latents), rows[0].shape[1]
+    fig, (ax,) = _new_figure(1, panel_size=(0.9 * n_cols + 1.6, 0.9 * len(rows) + 0.6))
+    ax.imshow(image_grid(np.concatenate(rows), n_cols), interpolation="nearest")
+    ax.set_yticks([1 + r * (height + 1) + height / 2 for r in range(len(rows))], labels)
+    ax.set_xticks([])
+    ax.set_title(f"{method_label(run.method)} on {_short_env(run.env_id)} (seed {run.seed}): decoded prior samples")
+    return fig
+
+
+def missing_evaluations_hint(log_dirs: Sequence[str | os.PathLike[str]]) -> str:
+    """Why no run under ``log_dirs`` has an ``evaluations.npz``, and what to do, in one line."""
+    folders = sorted({p.parent.parent for d in log_dirs if Path(d).is_dir() for p in Path(d).rglob("*/args.yml")})
+    if not folders:
+        return f"no train.py run folder (<EnvName>/args.yml) under {', '.join(map(str, log_dirs))}; give the -f folder of train.py"
+    run = folders[-1]
+    config = read_yaml(next(run.glob("*/config.yml"))) if any(run.glob("*/config.yml")) else {}
+    evaluation = config.get("evaluation") or {}
+    eval_freq, first = evaluation.get("eval_freq"), evaluation.get("first_eval")
+    if isinstance(eval_freq, int) and eval_freq <= 0:
+        return f"{len(folders)} run folder(s), none with {EVALUATIONS_FILE}: {run} trains with evaluation off (evaluation.eval_freq {eval_freq}); train with --eval-freq N"
+    due = [x for x in (first, eval_freq) if isinstance(x, int) and x > 0]
+    step = latest_checkpoint_step(run / "checkpoints")
+    where = (f"due at step {min(due)}; " if due else "") + (f"last checkpoint at step {step}" if step is not None else "no checkpoint")
+    return (
+        f"{len(folders)} run folder(s), none with {EVALUATIONS_FILE} yet: {run} stopped before its first evaluation "
+        f"({where}); continue it with python train.py --resume {run}"
+    )
+
+
 # ------------------------------------------------------------------------------------- everything
 def make_all_plots(log_dirs: Sequence[str | os.PathLike[str]], out_dir: str | os.PathLike[str]) -> list[Path]:
     """Write every figure for the runs under ``log_dirs`` into ``out_dir`` (PNG and PDF).
@@ -435,7 +484,8 @@ def make_all_plots(log_dirs: Sequence[str | os.PathLike[str]], out_dir: str | os
       ``success_maps``: per-cell success at the last evaluation, seeds pooled, per env and method;
       ``aggregates``: rliable aggregates (when every method shares an env);
     - per env: ``latent_map_<env>_<method>``, ``weight_map_<env>``, ``prior_samples_<env>`` from
-      the lowest-seed run of each method that saved a representation.
+      the lowest-seed run of each method that saved a representation, and ``imagined_goals_<env>_<method>``
+      (:func:`plot_imagined_goals`) where that run saved ``imagined_goals.npz``.
 
     :param log_dirs: folders searched for run folders
     :param out_dir: destination
@@ -460,21 +510,31 @@ def make_all_plots(log_dirs: Sequence[str | os.PathLike[str]], out_dir: str | os
         name = _short_env(env)
         for run in shown:
             written += save_figure(plot_latent_map(run), out_dir, f"latent_map_{name}_{run.method}")
+            if load_imagined_goals(run.path) is not None:
+                written += save_figure(plot_imagined_goals(run), out_dir, f"imagined_goals_{name}_{run.method}")
         written += save_figure(plot_weight_map(shown), out_dir, f"weight_map_{name}")
         written += save_figure(plot_prior_samples(shown), out_dir, f"prior_samples_{name}")
     return written
 
 
-def main(argv: Sequence[str] | None = None) -> None:
-    """``python -m sb3_drag.plots LOG_DIR... [-o OUT]``."""
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m sb3_drag.plots LOG_DIR... [-o OUT]``; returns the exit status (2 with one line on stderr: nothing to plot)."""
     parser = argparse.ArgumentParser(prog="python -m sb3_drag.plots", description=__doc__.split("\n")[0])
     parser.add_argument("log_dirs", nargs="+", help="rl-zoo log folders (searched for run folders with evaluations.npz)")
     parser.add_argument("-o", "--out", default=None, help="output folder (default: <first LOG_DIR>/plots)")
     args = parser.parse_args(argv)
     out = args.out if args.out is not None else os.path.join(args.log_dirs[0], "plots")
+    missing = [d for d in args.log_dirs if not Path(d).is_dir()]
+    if missing:
+        print(f"python -m sb3_drag.plots: error: no folder {missing[0]!r}; give train.py's -f folder (e.g. logs)", file=sys.stderr)
+        return 2
+    if not any(any(Path(d).rglob(EVALUATIONS_FILE)) for d in args.log_dirs):
+        print(f"python -m sb3_drag.plots: error: {missing_evaluations_hint(args.log_dirs)}", file=sys.stderr)
+        return 2
     for path in make_all_plots(args.log_dirs, out):
         print(path)
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import collections
 import pickle
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -13,12 +14,15 @@ import pytest
 import torch
 import yaml
 from matplotlib.collections import PathCollection
+from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 
 from sb3_drag import metrics, plots, results
 from sb3_drag.checks import UsageError
 from sb3_drag.cli import main as train_main
 from sb3_drag.envs import PixelEnv
+from sb3_drag.imagined_goals import imagined_latents, load_imagined_goals, record_imagined_goals
+from sb3_drag.representation import Representation
 from sb3_drag.representation.weighting import effective_sample_size
 
 ENV_ID = "sb3_drag/PixelMaze1-v0"
@@ -277,6 +281,40 @@ def test_prior_samples_are_decoded_prior_draws(runs: list[results.Run]) -> None:
     np.testing.assert_array_equal(shown, expected)
 
 
+def test_imagined_goals_are_the_same_latents_decoded_after_phases_1_and_2(runs: list[results.Run]) -> None:
+    run = by_method(runs, "drag")[0]
+    imagined = load_imagined_goals(run.path)
+    assert imagined is not None
+    np.testing.assert_array_equal(imagined.phases, [1, 2])
+    np.testing.assert_array_equal(imagined.steps, [112, 256])  # the rollout ends (8 steps x 2 envs) at or after 100 and 250
+    assert imagined.frames.shape == (2, 8, SIZE, SIZE, 3) and not np.array_equal(imagined.frames[0], imagined.frames[1])
+    np.testing.assert_array_equal(imagined.frames[1], run.representation.decode(imagined_latents(2)))  # the final phase
+    fig = plots.plot_imagined_goals(run)
+    np.testing.assert_array_equal(fig.axes[0].images[0].get_array(), plots.image_grid(imagined.frames.reshape(16, SIZE, SIZE, 3), 8))
+    assert [t.get_text() for t in fig.axes[0].get_yticklabels()] == ["phase 1, step 112", "phase 2, step 256"]
+
+
+def test_imagined_goals_keep_phases_1_2_4_and_a_resume_replaces_the_phases_it_redoes(tmp_path: Path) -> None:
+    rep = Representation(image_size=SIZE, channels=(8, 16), dense=(32,), seed=0)
+    written = []
+    for phase, step in [(1, 10), (2, 20), (3, 30), (4, 40), (2, 20)]:  # the last: resumed from a checkpoint after phase 1
+        rep.n_phases = phase
+        written.append(record_imagined_goals(tmp_path, rep, step))
+    assert written == [True, True, False, True, True]
+    imagined = load_imagined_goals(tmp_path)
+    assert imagined is not None
+    np.testing.assert_array_equal(imagined.phases, [1, 2])
+    np.testing.assert_array_equal(imagined.steps, [10, 20])
+
+
+def test_a_one_point_series_is_drawn_with_a_marker() -> None:
+    ax = Figure().subplots()
+    plots._draw_mean_band(ax, np.array([5000]), np.array([[3.0], [5.0]]), "tab:green", "DRAG")
+    plots._draw_mean_band(ax, np.array([1, 2]), np.array([[3.0, 4.0]]), "tab:blue", "RIG")
+    assert [line.get_marker() for line in ax.lines] == ["o", "None"]
+    np.testing.assert_array_equal(ax.lines[0].get_ydata(), [4.0])
+
+
 def test_image_grid_places_frames_row_major_with_borders() -> None:
     frames = np.stack([np.full((2, 3, 3), v, dtype=np.uint8) for v in (10, 20, 30)])
     grid = plots.image_grid(frames, n_cols=2)
@@ -353,9 +391,9 @@ def test_success_map_of_an_env_without_walls_scatters_the_goals() -> None:
 
 def test_command_line_writes_every_figure_as_png_and_pdf(log_folder: Path, tmp_path: Path) -> None:
     out = tmp_path / "figures"
-    plots.main([str(log_folder), "-o", str(out)])
+    assert plots.main([str(log_folder), "-o", str(out)]) == 0
     stems = ["coverage", "coverage_vs_time", "representation_curves", "success_maps", "aggregates", "weight_map_PixelMaze1-v0", "prior_samples_PixelMaze1-v0"]
-    stems += [f"latent_map_PixelMaze1-v0_{m}" for m in ("rig", "skewfit", "drag")]
+    stems += [f"{kind}_PixelMaze1-v0_{m}" for kind in ("latent_map", "imagined_goals") for m in ("rig", "skewfit", "drag")]
     assert sorted(p.name for p in out.iterdir()) == sorted(f"{s}.{ext}" for s in stems for ext in ("png", "pdf"))
     for stem in stems:
         assert (out / f"{stem}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -387,6 +425,20 @@ def test_rl_zoo_plot_scripts_read_the_run_folders(log_folder: Path, tmp_path: Pa
     for xy in lines:  # every episode's success flag, at its last step
         assert xy[-1, 0] == TINY_CONFIG["default"]["n_timesteps"] and set(np.unique(xy[:, 1])) <= {0.0, 1.0}
     plt.close("all")
+
+
+def test_no_evaluation_yet_is_one_line_with_the_resume_hint(log_folder: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    run = tmp_path / "logs" / "td3" / "sb3_drag-PixelMaze1-v0_1"
+    shutil.copytree(by_method(results.find_runs([log_folder]), "rig")[0].path, run)
+    (run / "evaluations.npz").unlink()  # a run stopped before its first evaluation
+    assert plots.main([str(tmp_path / "logs")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "stopped before its first evaluation (due at step 150; no checkpoint)" in err
+    assert f"python train.py --resume {run}" in err
+    (tmp_path / "empty").mkdir()
+    assert plots.main([str(tmp_path / "empty")]) == 2
+    assert "no train.py run folder" in capsys.readouterr().err
+    assert not (tmp_path / "logs" / "plots").exists()
 
 
 def test_module_entry_point_runs() -> None:
