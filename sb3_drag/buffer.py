@@ -157,6 +157,20 @@ class DRAGBuffer(HerReplayBuffer):
             raise RuntimeError("DRAGBuffer has no LatentGoalWrapper attached; call set_env(env) after loading")
         return self.latent_env
 
+    def sample(self, batch_size: int, env: VecNormalize | None = None) -> DictReplayBufferSamples:  # type: ignore[override]
+        """HER's sample, with the reason when the buffer holds no finished episode yet.
+
+        SB3's message blames ``learning_starts``; the usual cause is a model made by ``load``, whose
+        buffer starts empty while its step count (past ``learning_starts``) lets training sample at once.
+        """
+        if not (self.ep_length > 0).any():
+            raise RuntimeError(
+                f"DRAGBuffer is empty: it holds no finished episode ({self.size()} steps of unfinished ones). A model made "
+                "by Model.load(...) starts with an empty replay buffer: load it too, model.load_replay_buffer(path), "
+                "before learn() (train.py: --resume RUN_DIR); for a new model, set learning_starts above the episode length"
+            )
+        return super().sample(batch_size, env)
+
     # -- storage ------------------------------------------------------------------------------
     def add(  # type: ignore[override]
         self,

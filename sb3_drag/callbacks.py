@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import os
+import time
 from collections.abc import Callable
 from dataclasses import asdict
 from typing import Any
@@ -145,6 +146,7 @@ class RepresentationCallback(BaseCallback):
         shift_frames = self._shift_frames
         before = self.representation.encode_current(shift_frames) if shift_frames is not None else None
         before_phase = copy.deepcopy(self.representation.state_dict()) if self.should_stop is not None else None
+        start = time.perf_counter()
         with torch_threads(self.phase_threads):
             stats = dict(self.representation.train_phase(self.buffer.sample_images, self.should_stop))
             if not self.buffer.refresh_latents(self.should_stop):  # the buffer is unchanged: undo the phase too
@@ -154,7 +156,9 @@ class RepresentationCallback(BaseCallback):
         # SB3 has no setter for the observation the next step acts on: it must be in the new latent space
         self.model._last_obs = self.latent_env.reencode()  # type: ignore[assignment]
         if before is not None and shift_frames is not None:
-            stats["embedding_shift"] = metrics.embedding_shift(before, self.representation.encode_current(shift_frames))
+            after = self.representation.encode_current(shift_frames)
+            stats["embedding_shift"] = metrics.embedding_shift(before, after)
+            stats["embedding_shift_relative"] = metrics.relative_embedding_shift(before, after)
         for key, value in stats.items():
             self.logger.record(f"representation/{key}", value)
         if self.save_path is not None:
@@ -162,10 +166,18 @@ class RepresentationCallback(BaseCallback):
             self.representation.save(os.path.join(self.save_path, REPRESENTATION_FILE))
             record_imagined_goals(self.save_path, self.representation, self.num_timesteps)  # phases 1, 2, 4, ...
         if self.verbose:
-            print(f"representation phase {self.representation.n_phases} at step {self.num_timesteps}: "
-                  + ", ".join(f"{k}={v:.4g}" for k, v in stats.items()))
+            print(self._phase_line(stats, time.perf_counter() - start), flush=True)
         self.last_stats = stats
         return stats
+
+    def _phase_line(self, stats: dict[str, float], seconds: float) -> str:
+        """One line per phase: number, step, duration (with the buffer refresh), loss, ESS, relative shift."""
+        shift = stats.get("embedding_shift_relative")
+        return (
+            f"Representation phase {self.representation.n_phases} at step {self.num_timesteps}: {seconds:.1f} s "
+            f"(networks {stats['phase_time']:.1f} s, then the buffer re-encoded), loss {stats['loss']:.4g}, ESS {stats['ess']:.0f} of {self.representation.config.batch_size}"
+            + ("" if shift is None else f", embedding shift {shift:.3g} x the latent spread")
+        )
 
     def state_dict(self) -> dict[str, Any]:
         """Schedule position and an interrupted rollout end (the representation is checkpointed on its own)."""

@@ -6,6 +6,7 @@ All functions take plain numpy arrays, so they work on anything a run saved to d
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from typing import NamedTuple
 
@@ -100,6 +101,23 @@ def embedding_shift(previous: np.ndarray, current: np.ndarray) -> float:
             f"{mu_t.shape} and {mu_t1.shape}"
         )
     return float(np.linalg.norm(mu_t1 - mu_t, axis=1).mean())
+
+
+def relative_embedding_shift(previous: np.ndarray, current: np.ndarray) -> float:
+    """:func:`embedding_shift` in units of the current encodings' spread (their RMS distance to their mean).
+
+    The raw shift is in latent units, whose scale changes from run to run and phase to phase (an
+    undertrained VAE squeezes every frame into ~0.01 units); 1 means the encodings moved, on
+    average, as far as they spread.
+
+    :param previous: encodings by the earlier encoder, (n, d)
+    :param current: encodings of the same n inputs by the later encoder, (n, d)
+    :return: >= 0; inf when the current encodings do not spread at all
+    """
+    shift = embedding_shift(previous, current)
+    mu = _as_matrix("current", current)
+    spread = float(np.sqrt(((mu - mu.mean(axis=0)) ** 2).sum(axis=1).mean()))
+    return shift / spread if spread > 0 else math.inf
 
 
 def _aggregates(scores: np.ndarray) -> np.ndarray:

@@ -99,6 +99,16 @@ def test_save_and_load_replay_buffer_keeps_frames(tmp_path) -> None:
     loaded.sample(32)
 
 
+def test_a_loaded_model_without_its_buffer_says_the_buffer_is_empty(tmp_path) -> None:
+    rep, env, model = make_agent("drag", n_envs=1)
+    model.learn(330)
+    model.save(tmp_path / "model")
+    loaded = TD3.load(tmp_path / "model", env=env)
+    assert loaded.num_timesteps > loaded.learning_starts  # training samples from the first step on
+    with pytest.raises(RuntimeError, match=r"DRAGBuffer is empty: .* model.load_replay_buffer\(path\)"):
+        loaded.learn(100, reset_num_timesteps=False)
+
+
 def test_buffer_is_not_pickled_into_the_model_zip(tmp_path) -> None:
     rep, env, model = make_agent("drag", n_envs=1)
     model.save(tmp_path / "model")

@@ -13,6 +13,7 @@ from sb3_drag.metrics import (
     Interval,
     aggregate_scores,
     embedding_shift,
+    relative_embedding_shift,
     probability_of_improvement,
     success_coverage,
     trustworthiness,
@@ -113,6 +114,14 @@ def test_embedding_shift_is_mean_of_per_point_distances() -> None:
     previous = np.zeros((2, 2))
     current = np.array([[3.0, 4.0], [0.0, 1.0]])  # distances 5 and 1; RMS would give sqrt(13)
     assert embedding_shift(previous, current) == pytest.approx(3.0)
+
+
+def test_relative_embedding_shift_is_in_units_of_the_current_spread() -> None:
+    square = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])  # RMS distance 1 to its mean
+    for scale in (1e-4, 1.0, 1e3):  # the same relative shift at any latent scale
+        mu = 2 * scale * square
+        assert relative_embedding_shift(mu, mu + [3 * scale, 4 * scale]) == pytest.approx(2.5)
+    assert relative_embedding_shift(np.ones((3, 2)), np.zeros((3, 2))) == np.inf
 
 
 def test_embedding_shift_rejects_mismatched_shapes() -> None:

@@ -7,6 +7,8 @@ import importlib
 import shlex
 import sys
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -47,6 +49,9 @@ from sb3_drag.results import (
 )
 from sb3_drag.threads import oversubscription_warning
 
+#: a set-up step that takes at least this long gets a line with its duration
+SETUP_LINE_SECONDS = 3.0
+
 #: flags that define a run; with ``--resume`` they may only repeat the saved value (the others may change)
 RESUME_FIXED = ("algo", "method", "env", "seed", "conf_file", "hyperparams", "env_kwargs", "n_envs",
                 "eval_freq", "eval_episodes", "n_eval_envs", "log_folder", "gym_packages")  # fmt: skip
@@ -72,6 +77,16 @@ class Plan:
     eval_callback: CoverageEvalCallback | None
     paths: RunPaths
     checkpoint: Checkpoint | None = None
+
+
+@contextmanager
+def _timed(what: str, verbose: int) -> Iterator[None]:
+    """Print ``what: N s`` after a set-up step that took :data:`SETUP_LINE_SECONDS` or more (``verbose`` >= 1)."""
+    start = time.perf_counter()
+    yield
+    seconds = time.perf_counter() - start
+    if verbose and seconds >= SETUP_LINE_SECONDS:
+        print(f"{what}: {seconds:.1f} s", flush=True)
 
 
 def _import_gym_packages(modules: list[str]) -> None:
@@ -106,9 +121,11 @@ def plan_new_run(args: RunArgs) -> Plan:
         check_writable(args.tensorboard_log, "-tb/--tensorboard-log")
     seed = args.seed if args.seed >= 0 else int(np.random.SeedSequence().generate_state(1)[0] >> 1)
     device = resolve_device(args.device)
-    training = build_training(config, args.algo, args.env, seed, device, args.verbose, args.trained_agent)
+    with _timed("Set-up: model, replay buffer and envs", args.verbose):
+        training = build_training(config, args.algo, args.env, seed, device, args.verbose, args.trained_agent)
     paths = RunPaths(next_run_dir(args.log_folder, args.algo, env_name(args.env)), env_name(args.env))
-    rep_callback, eval_callback = build_callbacks(training, config, paths.run_dir, args.thread_counts()[1], args.verbose)
+    with _timed("Set-up: evaluation goals rendered", args.verbose):
+        rep_callback, eval_callback = build_callbacks(training, config, paths.run_dir, args.thread_counts()[1], args.verbose)
     resolved = args.resolved(config, seed=seed, conf_file=str(conf_file))
     return Plan(resolved, config, training, rep_callback, eval_callback, paths)
 
@@ -148,7 +165,9 @@ def plan_resume(args: RunArgs) -> Plan:
     saved_args = RunArgs(**{f.name: saved[f.name] for f in dataclasses.fields(RunArgs) if f.name in saved})
     _import_gym_packages(saved_args.gym_packages)
     check_env_id(saved_args.env)
-    checkpoint = read_checkpoint(paths.checkpoints_dir)
+    verbose = args.verbose if "verbose" in args.given else int(saved.get("verbose", args.verbose))
+    with _timed("Set-up: checkpoint verified and read", verbose):
+        checkpoint = read_checkpoint(paths.checkpoints_dir)
     offset = checkpoint.state["monitor"]["offset"]
     size = paths.monitor_file.stat().st_size if paths.monitor_file.is_file() else 0
     if offset is not None and size < offset:
@@ -189,8 +208,10 @@ def plan_resume(args: RunArgs) -> Plan:
     if resolved.tensorboard_log:
         check_writable(resolved.tensorboard_log, "-tb/--tensorboard-log")
     device = resolve_device(resolved.device)
-    training = restore_training(checkpoint, config, resolved.algo, resolved.env, resolved.seed, device, resolved.verbose)
-    rep_callback, eval_callback = build_callbacks(training, config, paths.run_dir, resolved.thread_counts()[1], resolved.verbose)
+    with _timed(f"Set-up: model, replay buffer and envs restored from {checkpoint.path.name}", resolved.verbose):
+        training = restore_training(checkpoint, config, resolved.algo, resolved.env, resolved.seed, device, resolved.verbose)
+    with _timed("Set-up: evaluation goals rendered", resolved.verbose):
+        rep_callback, eval_callback = build_callbacks(training, config, paths.run_dir, resolved.thread_counts()[1], resolved.verbose)
     rep_callback.load_state_dict(checkpoint.state["rep_callback"])  # the schedule position, the coverage history
     if eval_callback is not None and checkpoint.state["eval_callback"] is not None:
         eval_callback.load_state_dict(checkpoint.state["eval_callback"])
@@ -246,18 +267,31 @@ def _summary(plan: Plan, paths: RunPaths, steps: int, seconds: float, stop: Stop
 
 
 def _start_line(plan: Plan, paths: RunPaths) -> str:
-    """What the run does and when its first numbers come."""
-    args, model = plan.args, plan.training.model
+    """What the run does, from which step, and when its first numbers come (only those within the run)."""
+    args, model, resumed = plan.args, plan.training.model, plan.checkpoint
+    assert args.n_timesteps is not None, "n_timesteps is resolved by planning"
+    end = args.n_timesteps
     agent_threads, phase_threads = args.thread_counts()
-    if plan.checkpoint is None:
+    first = "first" if resumed is None else "next"
+    if resumed is None:
         phase = plan.rep_callback.schedule.resolved(model.learning_starts).next_after(0)
     else:
         phase = plan.rep_callback.next_phase
-    evaluation = "no coverage evaluation" if plan.eval_callback is None else f"first coverage evaluation at step {plan.eval_callback.next_eval}"
+    phases = f"{first.capitalize()} representation phase at step {phase}" if phase <= end else f"No representation phase before step {end}"
+    evaluation = plan.eval_callback
+    if evaluation is None:
+        evaluations = "no coverage evaluation"
+    elif evaluation.next_eval <= end:
+        evaluations = f"{first} coverage evaluation at step {evaluation.next_eval}"
+    elif not evaluation.timesteps:
+        evaluations = f"one coverage evaluation at the end (step {end})"
+    else:
+        evaluations = f"no coverage evaluation before step {end}"
+    start = "" if resumed is None else f", resuming from step {resumed.state['num_timesteps']} ({resumed.path.name})"
     return (
-        f"{args.algo.upper()} + {args.method} on {args.env}, seed {args.seed}, up to step {args.n_timesteps} "
+        f"{args.algo.upper()} + {args.method} on {args.env}, seed {args.seed}, up to step {end}{start} "
         f"({agent_threads} agent / {phase_threads} phase torch threads). Logs: {paths.run_dir}\n"
-        f"First representation phase at step {phase}, {evaluation}. "
+        f"{phases}, {evaluations}. "
         f"Ctrl-C writes a checkpoint; continue with: python train.py --resume {paths.run_dir}"
     )
 

@@ -1,0 +1,67 @@
+"""What train.py prints while it runs: the start line, set-up durations, one line per phase, with -P too."""
+
+from __future__ import annotations
+
+import importlib
+import re
+from pathlib import Path
+
+import pytest
+import yaml
+
+from sb3_drag.cli import main
+
+cli_main_module = importlib.import_module("sb3_drag.cli.main")  # the package's ``main`` is the function
+
+RUN = "sb3_drag-PixelMaze1-v0"
+#: 32 px, tiny networks; phases at 100 (learning_starts), 300, 500; evaluations every 300 steps
+TINY = {
+    "default": {
+        "n_timesteps": 400, "learning_starts": 100, "batch_size": 32, "buffer_size": 2000, "train_freq": 4,
+        "gradient_steps": 1, "noise_type": "normal", "policy_kwargs": {"net_arch": [32, 32]},
+        "representation": {"image_size": 32, "channels": [8, 16], "dense": [32], "train_size": 100, "batch_size": 50, "n_epochs": 1},
+        "representation_schedule": {"every": 200},
+        "evaluation": {"n_goals": 16, "eval_freq": 300, "n_eval_envs": 16},
+    }
+}  # fmt: skip
+PHASE_LINE = re.compile(
+    r"^Representation phase (\d+) at step (\d+): [\d.]+ s \(networks [\d.]+ s, then the buffer re-encoded\), "
+    r"loss -?[\d.e+-]+, ESS \d+ of 50, embedding shift [\d.e+-]+ x the latent spread$",
+    re.M,
+)
+
+
+def train(tmp_path: Path, *argv: str) -> int:
+    conf = tmp_path / "tiny.yml"
+    conf.write_text(yaml.safe_dump(TINY))
+    return main(["-conf", str(conf), "-f", str(tmp_path / "logs"), "--seed", "0", "--device", "cpu", *argv])
+
+
+def test_one_line_per_phase_and_the_progress_bar_keeps_working(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert train(tmp_path, "-P") == 0
+    out = capsys.readouterr().out
+    assert "First representation phase at step 100, first coverage evaluation at step 300." in out
+    assert [(int(n), int(step)) for n, step in PHASE_LINE.findall(out)] == [(1, 100), (2, 300)]
+    assert "Training finished: 400 env steps." in out
+
+
+def test_the_start_line_names_only_what_happens_before_the_end(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert train(tmp_path, "-n", "200", "--eval-freq", "1000", "-params", "representation_schedule.first:300") == 0
+    out = capsys.readouterr().out
+    assert "No representation phase before step 200, one coverage evaluation at the end (step 200)." in out
+    assert not PHASE_LINE.search(out)
+
+
+def test_a_resume_says_its_step_and_long_set_up_steps_their_duration(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    assert train(tmp_path, "--save-freq", "200", "--verbose", "0") == 0
+    capsys.readouterr()
+    monkeypatch.setattr(cli_main_module, "SETUP_LINE_SECONDS", 0.0)  # every set-up step is "long"
+    assert main(["--resume", str(tmp_path / "logs" / "td3" / f"{RUN}_1"), "-n", "600", "--device", "cpu", "--verbose", "1"]) == 0
+    out = capsys.readouterr().out
+    assert "up to step 600, resuming from step 400 (step_0000000400)" in out
+    assert "Next representation phase at step 500, next coverage evaluation at step 600." in out
+    assert re.search(r"^Set-up: checkpoint verified and read: [\d.]+ s$", out, re.M)
+    assert re.search(r"^Set-up: model, replay buffer and envs restored from step_0000000400: [\d.]+ s$", out, re.M)
+    assert [int(n) for n, _ in PHASE_LINE.findall(out)] == [3]
