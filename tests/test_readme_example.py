@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import re
 import subprocess
 import sys
@@ -59,3 +60,14 @@ def test_paper_frame_size_is_one_argument_each_side() -> None:
     venv = make_vec_env("sb3_drag/PixelMaze1-v0", n_envs=1, seed=0, env_kwargs={"image_size": PAPER_IMAGE_SIZE})
     LatentGoalWrapper(venv, representation, seed=0).close()
     assert venv.observation_space.shape == tuple(representation.image_shape) == (82, 82, 3)
+
+
+def test_the_representation_table_of_the_docs_names_every_config_field() -> None:
+    """docs/command-line.md's ``representation`` table (the README links it) lists every RepresentationConfig field."""
+    text = (ROOT / "docs" / "command-line.md").read_text()
+    table = text.split("### `representation` block", 1)[1].split("\n### ", 1)[0]
+    keys = {key for row in table.splitlines() if row.startswith("| `") for key in re.findall(r"`(\w+)`", row.split("|")[1])}
+    fields = {f.name for f in dataclasses.fields(RepresentationConfig)}
+    assert fields - keys == set(), "add these fields to docs/command-line.md's representation table"
+    assert keys - fields == set(), "the table names settings that RepresentationConfig does not have"
+    assert "sb3_drag/representation/config.py" in (ROOT / "README.md").read_text()
