@@ -39,6 +39,7 @@ def test_td3_end_to_end(method: str, tmp_path) -> None:
     np.testing.assert_array_equal(batch.rewards.numpy().ravel(), expected)
     assert batch.dones.sum() == 0  # time limits are never terminal
     assert "embedding_shift" in rep_cb.last_stats and rep_cb.last_stats["embedding_shift"] >= 0
+    assert rep_cb.last_stats["embedding_shift_relative"] > 0  # in units of the encodings' spread
     data = np.load(tmp_path / "evaluations.npz")
     assert set(data.files) >= {"timesteps", "results", "ep_lengths", "successes", "goal_states"}
     assert data["successes"].shape == (len(data["timesteps"]), 20)

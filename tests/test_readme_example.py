@@ -8,13 +8,14 @@ import subprocess
 import sys
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 import pytest
 from stable_baselines3.common.env_util import make_vec_env
 
 from sb3_drag import LatentGoalWrapper, Representation, RepresentationConfig
 from sb3_drag.envs.base import DEFAULT_IMAGE_SIZE, PAPER_IMAGE_SIZE
-from sb3_drag.envs.registration import MAZE_IDS
+from sb3_drag.envs.registration import MAZE_IDS, POINT_MAZE_IDS
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -71,3 +72,11 @@ def test_the_representation_table_of_the_docs_names_every_config_field() -> None
     assert fields - keys == set(), "add these fields to docs/command-line.md's representation table"
     assert keys - fields == set(), "the table names settings that RepresentationConfig does not have"
     assert "sb3_drag/representation/config.py" in (ROOT / "README.md").read_text()
+
+
+@pytest.mark.parametrize("env_id", ["sb3_drag/PixelReachHardWalls-v0", *sorted(POINT_MAZE_IDS)])
+def test_robotics_env_ids_render_the_representations_frame_size(env_id: str) -> None:
+    pytest.importorskip("mujoco", reason="the robotics envs are in the robotics extra")
+    env = gym.make(env_id)
+    assert env.observation_space.shape == (RepresentationConfig().image_size,) * 2 + (3,)
+    env.close()
