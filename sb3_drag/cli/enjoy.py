@@ -40,7 +40,7 @@ class _OneLineParser(argparse.ArgumentParser):
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``enjoy.py`` argument parser (rl-zoo's flag names)."""
-    p = _OneLineParser(prog="enjoy.py", description=__doc__.split("\n")[0] if __doc__ else None)
+    p = _OneLineParser(prog="enjoy.py", description="Watch a trained agent reach the goals it imagines (rl-zoo's enjoy.py flags).")
     p.add_argument("run_dir", nargs="?", help="a run folder logs/<algo>/<EnvName>_<id> (instead of -f/--algo/--env/--exp-id)")
     p.add_argument("--algo", default="td3", help="RL algorithm: " + ", ".join(ALGOS) + " (default: 'td3')")
     p.add_argument("--env", default=DEFAULT_ENV, help=f"Gymnasium id (default: {DEFAULT_ENV!r})")
