@@ -29,37 +29,7 @@ import subprocess
 import sys
 import time
 
-import gymnasium as gym
 import numpy as np
-
-
-class StateGoalMaze(gym.Wrapper):
-    """The same maze with true (x, y) observations and uniform valid goals (the oracle of calibration.md)."""
-
-    def __init__(self, env: gym.Env) -> None:
-        super().__init__(env)
-        box = gym.spaces.Box(-0.5, 4.5, (2,), np.float32)
-        self.observation_space = gym.spaces.Dict({"observation": box, "achieved_goal": box, "desired_goal": box})
-        self.threshold = env.unwrapped.success_threshold
-
-    def _obs(self, info: dict) -> dict:
-        state = info["state"].astype(np.float32)
-        return {"observation": state, "achieved_goal": state, "desired_goal": self.goal}
-
-    def reset(self, **kwargs):
-        _, info = self.env.reset(**kwargs)
-        seed = int(self.env.unwrapped.np_random.integers(2**31))
-        self.goal = self.env.unwrapped.sample_valid_states(1, seed)[0].astype(np.float32)
-        return self._obs(info), info
-
-    def step(self, action):
-        _, _, terminated, truncated, info = self.env.step(action)
-        obs = self._obs(info)
-        info["is_success"] = bool(np.linalg.norm(obs["achieved_goal"] - self.goal) < self.threshold)
-        return obs, float(self.compute_reward(obs["achieved_goal"], self.goal, info)), terminated, truncated, info
-
-    def compute_reward(self, achieved_goal, desired_goal, _info):
-        return (np.linalg.norm(achieved_goal - desired_goal, axis=-1) < self.threshold).astype(np.float32)
 
 
 def td3_kwargs(args: argparse.Namespace) -> dict:
@@ -104,7 +74,10 @@ def run_one(method: str, args: argparse.Namespace) -> dict:
     env_kwargs = {"image_size": args.image_size}
     precision = "-"
     if method == "state":
-        venv = make_vec_env(args.env, n_envs=1, seed=0, env_kwargs=env_kwargs, wrapper_class=StateGoalMaze)
+        from state_oracle import StateGoalEnv  # the oracle of calibration.md (benchmarks/state_oracle.py)
+
+        venv = make_vec_env(args.env, n_envs=1, seed=0, env_kwargs=env_kwargs, wrapper_class=StateGoalEnv,
+                            wrapper_kwargs=dict(terminate_on_success=False))
         model = TD3("MultiInputPolicy", venv, replay_buffer_class=HerReplayBuffer, **td3_kwargs(args))
         callbacks = []
     else:

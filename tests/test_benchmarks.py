@@ -231,3 +231,54 @@ def test_drags_imagined_goals_reach_the_rare_cells_that_rigs_squeeze_out(monkeyp
     monkeypatch.setattr(Representation, "_minibatch_weights", lambda self, x, generator: torch.ones(x.shape[0]))
     unweighted = decoded_rare_shares(imagination, "drag", **sizes)
     assert not (unweighted - rig).min() > MECHANISM_MARGIN, (rig, unweighted)
+
+
+def test_the_state_oracle_sees_true_states_and_measures_coverage_as_the_paper(tmp_path: Path) -> None:
+    import json
+
+    oracle = load_benchmark("state_oracle")
+    env = oracle.StateGoalEnv(gym_make("sb3_drag/PixelMaze1-v0"))
+    goal = env.base.sample_valid_states(1, seed=4)[0]
+    obs, info = env.reset(seed=0, options={"goal": goal})
+    np.testing.assert_allclose(obs["observation"], info["state"], atol=1e-6)
+    np.testing.assert_allclose(obs["desired_goal"], goal, atol=1e-6)
+    for t in range(1, env.base.horizon + 1):  # truncated at T by the wrapper itself (step_state bypasses TimeLimit)
+        obs, reward, terminated, truncated, info = env.step(np.zeros(2, np.float32))
+        assert reward == env.compute_reward(obs["achieved_goal"], goal, info) == (0.0 if info["is_success"] else -1.0)
+        assert terminated == info["is_success"] and truncated == (t == env.base.horizon)
+    # a real TD3 trained for a few hundred updates, then the paper's coverage on 10 fixed goals
+    out = tmp_path / "oracle"
+    oracle.main(["--env", "sb3_drag/PixelMaze1-v0", "--steps", "3000", "--eval-freq", "3000", "--eval-goals", "10",
+                 "--eval-envs", "4", "--out", str(out)])
+    results = json.loads((out / "results.json").read_text())
+    assert results["timesteps"] == [3000] and 0.0 <= results["coverage"][0] <= 1.0
+    with np.load(out / "evaluations.npz") as data:
+        reached, lengths = data["successes"][0].astype(bool), data["ep_lengths"][0]
+        assert data["goal_states"].shape == (10, 2) and results["coverage"][0] == reached.mean()
+    assert np.all(lengths[~reached] == 50) and np.all((lengths[reached] >= 1) & (lengths[reached] <= 50))
+    assert (out / "command.txt").read_text().startswith("python benchmarks/state_oracle.py --env sb3_drag/PixelMaze1-v0")
+
+
+def test_state_oracle_coverage_ends_each_episode_at_its_first_success() -> None:
+    oracle = load_benchmark("state_oracle")
+    envs = [oracle.StateGoalEnv(gym_make("sb3_drag/PixelMaze1-v0")) for _ in range(2)]
+    start = envs[0].reset(seed=1_000_000)[1]["state"]  # goal k starts from seed 1_000_000 + k
+    far = envs[0].base.sample_valid_states(200, seed=0)
+    far = far[np.linalg.norm(far - start, axis=1) > 3.0][:1]
+
+    class StandStill:  # the policy that never moves: only a goal at the start is reached, at step 1
+        def predict(self, obs, deterministic):
+            assert deterministic
+            return np.zeros((len(obs["observation"]), 2), np.float32), None
+
+    goals = np.concatenate([start[None], far])
+    reached, lengths = oracle.success_coverage(StandStill(), envs, goals, 1_000_000)
+    assert reached[0] and lengths[0] == 1 and not reached[1] and lengths[1] == 50
+
+
+def gym_make(env_id: str):
+    import gymnasium as gym
+
+    import sb3_drag  # noqa: F401
+
+    return gym.make(env_id)

@@ -208,6 +208,16 @@ def test_pixel_step_drives_the_arm_with_the_gripper_held(reach: PixelReachHardWa
         reach.step(np.array([0.0, 1.0]))
 
 
+def test_reach_step_state_is_the_step_without_its_frame(reach: PixelReachHardWallsEnv) -> None:
+    actions = np.array([[0.0, -1.0, 1.0], [0.5, 0.2, -0.3], [1.0, 1.0, 1.0]], dtype=np.float32)
+    reach.reset(seed=0)
+    stepped = [reach.step(a)[4]["state"] for a in actions]
+    reach.reset(seed=0)
+    np.testing.assert_array_equal([reach.step_state(a) for a in actions], stepped)
+    with pytest.raises(ValueError, match="3 finite numbers"):
+        reach.step_state(np.array([np.nan, 0.0, 0.0]))
+
+
 def test_reach_identical_states_render_identical_images(reach: PixelReachHardWallsEnv) -> None:
     states = np.array([[0.0, 0.5, 0.2], [0.2, 0.72, 0.15], [0.0, 0.5, 0.2]])
     reach.reset(seed=0)

@@ -56,6 +56,14 @@ class PixelEnv(gym.Env[np.ndarray, np.ndarray], ABC):
     def set_state(self, state: np.ndarray) -> np.ndarray:
         """Move the env to ``state`` and return the observation there."""
 
+    def step_state(self, action: np.ndarray) -> np.ndarray:
+        """Take one step and return only the true state (state-based oracles; no reward, no frame needed).
+
+        The same transition as :meth:`step` (which returns the same state in ``info["state"]``); envs
+        whose frames are expensive override it to skip rendering. Wrappers (``TimeLimit``) do not see it.
+        """
+        return self.step(action)[4]["state"]
+
     def render(self) -> np.ndarray:  # type: ignore[override]
         """The current frame (``render_mode="rgb_array"``)."""
         return self._current_frame()

@@ -199,11 +199,16 @@ class PixelReachHardWallsEnv(PixelEnv):
         return self._current_frame(), {"state": self._hand(self.sawyer.data)}
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        state = self.step_state(action)
+        return self._current_frame(), 0.0, False, False, {"state": state}
+
+    def step_state(self, action: np.ndarray) -> np.ndarray:
+        """:meth:`step` without rendering (~1 ms against 20-200 ms with the frame): the hand position after it."""
         action = np.asarray(action, dtype=np.float64)
         if action.shape != (3,) or not np.all(np.isfinite(action)):
             raise ValueError(f"action must be 3 finite numbers (dx, dy, dz), got {action!r}")
         self.sawyer.step(np.append(np.clip(action, -1.0, 1.0), GRIPPER_ACTION))
-        return self._current_frame(), 0.0, False, False, {"state": self._hand(self.sawyer.data)}
+        return self._hand(self.sawyer.data)
 
     def close(self) -> None:
         self._renderer.close()
