@@ -246,7 +246,7 @@ class CoverageEvalCallback(BaseCallback):
         self.threshold = float(eval_env.get_attr("success_threshold", indices=[0])[0])
         self.horizon = int(eval_env.get_attr("horizon", indices=[0])[0])
         self.goal_states = np.asarray(eval_env.env_method("sample_valid_states", n_goals, goal_seed, indices=[0])[0])
-        self.goal_frames = np.asarray(eval_env.env_method("render_states", self.goal_states, indices=[0])[0])
+        self._goal_frames: np.ndarray | None = None  # rendered at the first evaluation, not at start-up
         self.first_eval = first_eval
         self.next_eval = self._next_eval_after(0)
         self._restored = False
@@ -255,6 +255,13 @@ class CoverageEvalCallback(BaseCallback):
         self.successes: list[np.ndarray] = []
         self.ep_lengths: list[np.ndarray] = []
         self.last_coverage = float("nan")
+
+    @property
+    def goal_frames(self) -> np.ndarray:
+        """The frames of the goal states (uint8 (K, H, W, 3)), rendered at first use."""
+        if self._goal_frames is None:
+            self._goal_frames = np.asarray(self.eval_env.env_method("render_states", self.goal_states, indices=[0])[0])
+        return self._goal_frames
 
     def _next_eval_after(self, step: int) -> int:
         """The first evaluation step after ``step``: ``first_eval``, then the multiples of ``eval_freq``."""
@@ -325,6 +332,7 @@ class CoverageEvalCallback(BaseCallback):
             # goal k always starts from seed START_SEED_OFFSET + goal_seed + k, whatever the batching
             self.eval_env.seed(START_SEED_OFFSET + self.goal_seed + start)
             frames = np.asarray(self.eval_env.reset())  # pixel frames (checked at construction)
+            count = min(n_envs, self.n_goals - start)  # goals of this batch (the rest wrap around)
             reached = np.zeros(n_envs, bool)
             alive = np.ones(n_envs, bool)  # only the first episode of each env counts
             first = np.full(n_envs, self.horizon, np.int64)
@@ -341,7 +349,8 @@ class CoverageEvalCallback(BaseCallback):
                 first[hit & ~reached] = t + 1
                 reached |= hit
                 alive &= ~np.asarray(dones, bool)
-            count = min(n_envs, self.n_goals - start)
+                if np.all((reached | ~alive)[:count]):  # every episode of the batch has ended (at its first success)
+                    break
             successes[start : start + count] = reached[:count]
             lengths[start : start + count] = first[:count]
         return successes, lengths, goal_latents

@@ -12,6 +12,7 @@ from latent_agent import ENV_ID, SIZE, assert_latents_fresh, make_agent
 from sb3_contrib import TQC
 from stable_baselines3 import SAC, TD3
 from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.vec_env import VecEnvWrapper
 
 from sb3_drag import (
     CoverageEvalCallback,
@@ -148,3 +149,48 @@ def test_coverage_start_states_do_not_depend_on_the_number_of_eval_envs(tmp_path
         coverage.append(cb.rollout_goals()[1])
     assert len(set(coverage[0])) > 2, "first-hit steps should vary with the start states"
     np.testing.assert_array_equal(*coverage)
+
+
+class StepCount(VecEnvWrapper):
+    """Counts the steps of the wrapped eval VecEnv."""
+
+    def __init__(self, venv) -> None:
+        super().__init__(venv)
+        self.steps = 0
+
+    def reset(self):
+        return self.venv.reset()
+
+    def step_wait(self):
+        self.steps += 1
+        return self.venv.step_wait()
+
+
+def test_a_batch_of_goals_ends_when_every_episode_has_its_first_success() -> None:
+    rep, env, model = make_agent("rig", n_envs=1)
+    eval_venv = StepCount(make_vec_env(ENV_ID, n_envs=3, seed=5, env_kwargs={"image_size": SIZE}))
+    cb = CoverageEvalCallback(eval_venv, rep, n_goals=7, eval_freq=0, verbose=0)
+    cb.init_callback(model)
+    cb.threshold = 100.0  # every state reaches every goal: each episode ends at its first step
+    reached, lengths, _ = cb.rollout_goals()
+    assert reached.all() and np.all(lengths == 1) and eval_venv.steps == 3  # 3 batches (3 + 3 + 1 goals), 1 step each
+    cb.threshold = 0.0  # nothing is reached: every batch runs the whole horizon T
+    eval_venv.steps = 0
+    reached, lengths, _ = cb.rollout_goals()
+    assert not reached.any() and np.all(lengths == cb.horizon) and eval_venv.steps == 3 * cb.horizon
+
+
+def test_goal_frames_are_rendered_at_the_first_evaluation_not_at_construction() -> None:
+    rep, env, model = make_agent("rig", n_envs=1)
+    eval_venv = make_vec_env(ENV_ID, n_envs=2, seed=5, env_kwargs={"image_size": SIZE})
+    base = eval_venv.envs[0].unwrapped
+    rendered = []
+    render_states = base.render_states
+    base.render_states = lambda states: rendered.append(len(states)) or render_states(states)
+    cb = CoverageEvalCallback(eval_venv, rep, n_goals=5, eval_freq=0, verbose=0)
+    assert rendered == []
+    cb.init_callback(model)
+    cb.rollout_goals()
+    cb.rollout_goals()
+    assert rendered == [5]
+    np.testing.assert_array_equal(cb.goal_frames, render_states(cb.goal_states))

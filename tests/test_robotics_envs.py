@@ -218,6 +218,19 @@ def test_reach_step_state_is_the_step_without_its_frame(reach: PixelReachHardWal
         reach.step_state(np.array([np.nan, 0.0, 0.0]))
 
 
+def test_reach_render_states_reads_the_same_frames_back_from_its_cache(reach: PixelReachHardWallsEnv, tmp_path, monkeypatch) -> None:
+    from sb3_drag.envs.frame_cache import CACHE_ENV_VAR
+
+    monkeypatch.setenv(CACHE_ENV_VAR, "off")
+    states = reach.sample_valid_states(10, seed=11)
+    rendered = reach.render_states(states)
+    monkeypatch.setenv(CACHE_ENV_VAR, str(tmp_path))
+    np.testing.assert_array_equal(reach.render_states(states), rendered)  # rendered and written
+    monkeypatch.setattr(reach, "_render_states", lambda _: pytest.fail("rendered again instead of read from the cache"))
+    np.testing.assert_array_equal(reach.render_states(states), rendered)
+    assert len(list(tmp_path.glob("*.npy"))) == 1
+
+
 def test_reach_identical_states_render_identical_images(reach: PixelReachHardWallsEnv) -> None:
     states = np.array([[0.0, 0.5, 0.2], [0.2, 0.72, 0.15], [0.0, 0.5, 0.2]])
     reach.reset(seed=0)

@@ -23,6 +23,7 @@ from gymnasium_robotics.envs.maze.maps import LARGE_MAZE, MEDIUM_MAZE, U_MAZE  #
 from gymnasium_robotics.envs.maze.point_maze import PointMazeEnv  # noqa: E402
 
 from sb3_drag.envs.base import MIN_IMAGE_SIZE, PAPER_IMAGE_SIZE, PixelEnv, check_state_count  # noqa: E402
+from sb3_drag.envs.frame_cache import FrameCache  # noqa: E402
 from sb3_drag.envs.registration import POINT_MAZE_IDS  # noqa: E402
 
 #: map name -> Gymnasium-Robotics layout (1 = wall block, 0 = free cell; row 0 is the top)
@@ -98,6 +99,7 @@ class PixelPointMazeEnv(PixelEnv):
         distance = float(self.extent.max()) / (2 * np.tan(half_fovy))
         camera = FreeCamera(lookat=(0.0, 0.0, 0.0), distance=distance, azimuth=90.0, elevation=-90.0, orthographic=True)
         self._renderer = OffscreenRenderer(self._model, self.image_size, camera)
+        self._frame_cache = FrameCache(self._model, self.image_size, str(camera), (type(self), OffscreenRenderer))
         self._scratch = mujoco.MjData(self._model)
         self.observation_space = spaces.Box(0, 255, (self.image_size, self.image_size, 3), np.uint8)
         self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
@@ -140,8 +142,13 @@ class PixelPointMazeEnv(PixelEnv):
         return points[: int(n)]
 
     def render_states(self, states: np.ndarray) -> np.ndarray:
-        """The observations at ball positions ``states`` (n, 2) -> uint8 (n, H, W, 3); the env's state is untouched."""
-        states = self._check_states(states)
+        """The observations at ball positions ``states`` (n, 2) -> uint8 (n, H, W, 3); the env's state is untouched.
+
+        Sets of 10 states or more are rendered once per machine (:mod:`sb3_drag.envs.frame_cache`).
+        """
+        return self._frame_cache.render(self._check_states(states), self._render_states)
+
+    def _render_states(self, states: np.ndarray) -> np.ndarray:
         frames = np.empty((len(states), self.image_size, self.image_size, 3), dtype=np.uint8)
         for i, state in enumerate(states):
             self._place_ball(self._scratch, state)

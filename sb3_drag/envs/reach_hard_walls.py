@@ -28,6 +28,7 @@ from metaworld.envs.sawyer_reach_v3 import SawyerReachEnvV3  # noqa: E402
 from metaworld.types import Task  # noqa: E402
 
 from sb3_drag.envs.base import MIN_IMAGE_SIZE, PAPER_IMAGE_SIZE, PixelEnv, check_state_count  # noqa: E402
+from sb3_drag.envs.frame_cache import FrameCache  # noqa: E402
 
 #: the paper's walls (paper-notes §5.2): body name -> (centre, box half-sizes), in metres.
 #: Together they form a "#": x = ±0.15 for y in [0.31, 0.79], y = 0.35 and 0.65 for x in [-0.4, 0.4],
@@ -189,6 +190,8 @@ class PixelReachHardWallsEnv(PixelEnv):
         #: physics of the rendering-only placements of render_states (the env's own is untouched)
         self._scratch = mujoco.MjData(self._model)
         self._renderer = OffscreenRenderer(self._model, self.image_size, PAPER_CAMERA, plain=bool(fast_rendering))
+        settings = f"{PAPER_CAMERA}|plain={bool(fast_rendering)}"
+        self._frame_cache = FrameCache(self._model, self.image_size, settings, (type(self), OffscreenRenderer))
         self.observation_space = spaces.Box(0, 255, (self.image_size, self.image_size, 3), np.uint8)
         self.action_space = spaces.Box(-1.0, 1.0, (3,), np.float32)
 
@@ -235,8 +238,13 @@ class PixelReachHardWallsEnv(PixelEnv):
         return np.concatenate(accepted, axis=0) if accepted else np.empty((0, 3))
 
     def render_states(self, states: np.ndarray) -> np.ndarray:
-        """The observations at hand positions ``states`` (n, 3) -> uint8 (n, H, W, 3); the env's state is untouched."""
-        states = self._check_states(states)
+        """The observations at hand positions ``states`` (n, 3) -> uint8 (n, H, W, 3); the env's state is untouched.
+
+        Sets of 10 states or more are rendered once per machine (:mod:`sb3_drag.envs.frame_cache`).
+        """
+        return self._frame_cache.render(self._check_states(states), self._render_states)
+
+    def _render_states(self, states: np.ndarray) -> np.ndarray:
         frames = np.empty((len(states), self.image_size, self.image_size, 3), dtype=np.uint8)
         for i, state in enumerate(states):
             self._place_hand(self._scratch, state)
