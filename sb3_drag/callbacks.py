@@ -183,11 +183,12 @@ class CoverageEvalCallback(BaseCallback):
 
     Paper: Castanet et al. 2025 (arXiv 2505.17830), §4: SC(π) = 1/|Ĝ| Σ_g E[max_t 1[||s_t - g|| < δ]].
 
-    Every ``eval_freq`` agent steps, each of the ``n_goals`` goal states is rendered, encoded
-    with the EMA encoder and given as the desired goal; the deterministic policy runs from the
-    start distribution for the env's horizon T; a goal counts as reached when the **true** state
-    comes within the env's ``success_threshold`` at any step. Goals are evaluated in batches of
-    ``eval_env.num_envs``. Logs ``eval/success_coverage`` and the trustworthiness (k = 5) of the
+    Every ``eval_freq`` agent steps, each of the ``n_goals`` goal states (rendered once, when
+    training starts) is encoded with the EMA encoder and given as the desired goal; the
+    deterministic policy runs from the start distribution for the env's horizon T; a goal counts
+    as reached when the **true** state comes within the env's ``success_threshold`` at any step,
+    and its episode ends there. Goals are evaluated in batches of ``eval_env.num_envs``; a batch
+    ends when all its episodes have (one env is the cheapest where frames are slow, the arm). Logs ``eval/success_coverage`` and the trustworthiness (k = 5) of the
     goal encodings w.r.t. the true states and the pixels (when K > 10); writes rl-zoo's ``evaluations.npz``
     (``timesteps``, ``results``, ``ep_lengths``, ``successes`` per goal, plus ``goal_states``).
 
@@ -246,7 +247,7 @@ class CoverageEvalCallback(BaseCallback):
         self.threshold = float(eval_env.get_attr("success_threshold", indices=[0])[0])
         self.horizon = int(eval_env.get_attr("horizon", indices=[0])[0])
         self.goal_states = np.asarray(eval_env.env_method("sample_valid_states", n_goals, goal_seed, indices=[0])[0])
-        self._goal_frames: np.ndarray | None = None  # rendered at the first evaluation, not at start-up
+        self._goal_frames: np.ndarray | None = None  # rendered when training starts, not at construction
         self.first_eval = first_eval
         self.next_eval = self._next_eval_after(0)
         self._restored = False
@@ -258,7 +259,11 @@ class CoverageEvalCallback(BaseCallback):
 
     @property
     def goal_frames(self) -> np.ndarray:
-        """The frames of the goal states (uint8 (K, H, W, 3)), rendered at first use."""
+        """The frames of the goal states, uint8 (K, H, W, 3) (:meth:`render_goals`)."""
+        return self.render_goals()
+
+    def render_goals(self) -> np.ndarray:
+        """Render the goal states once (when training starts, or at first use) and return their frames."""
         if self._goal_frames is None:
             self._goal_frames = np.asarray(self.eval_env.env_method("render_states", self.goal_states, indices=[0])[0])
         return self._goal_frames
@@ -274,6 +279,7 @@ class CoverageEvalCallback(BaseCallback):
     def _init_callback(self) -> None:
         if not self._restored:  # a loaded model goes on from its step: no evaluation at once
             self.next_eval = self._next_eval_after(self.model.num_timesteps)
+        self.render_goals()  # in learn()'s set-up, not at construction (train.py: a signal there exits at once)
 
     def _on_training_start(self) -> None:
         self._on_step()  # an evaluation that a signal interrupted before the checkpoint

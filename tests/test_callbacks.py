@@ -180,7 +180,7 @@ def test_a_batch_of_goals_ends_when_every_episode_has_its_first_success() -> Non
     assert not reached.any() and np.all(lengths == cb.horizon) and eval_venv.steps == 3 * cb.horizon
 
 
-def test_goal_frames_are_rendered_at_the_first_evaluation_not_at_construction() -> None:
+def test_goal_frames_are_rendered_once_when_training_starts_not_at_construction() -> None:
     rep, env, model = make_agent("rig", n_envs=1)
     eval_venv = make_vec_env(ENV_ID, n_envs=2, seed=5, env_kwargs={"image_size": SIZE})
     base = eval_venv.envs[0].unwrapped

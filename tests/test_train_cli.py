@@ -743,3 +743,24 @@ def test_n_steps_equal_half_plus_resumed_half(tmp_path: Path) -> None:
     assert resumed.returncode == 0, resumed.stderr
     _assert_same_runs(run_a, run_b, 800)
     assert os.path.getsize(run_b / "progress.csv") > 0
+
+
+def test_sigint_while_the_callbacks_render_their_states_exits_at_once(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A first run of a MuJoCo env renders its goal and embedding-shift states for minutes inside learn()."""
+    from sb3_drag.envs.maze import PixelMazeEnv
+
+    conf = write_tiny_conf(tmp_path)
+    render_states, sent = PixelMazeEnv.render_states, []
+
+    def slow_render_with_sigint(self: PixelMazeEnv, states: np.ndarray) -> np.ndarray:
+        if not sent:
+            _sigint(sent)
+        for _ in range(300):  # 30 s of rendering, in Python steps as the MuJoCo envs' loops are
+            time.sleep(0.1)
+        return render_states(self, states)
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(PixelMazeEnv, "render_states", slow_render_with_sigint)
+    status = main(["-conf", str(conf), "--seed", "5", "-n", "800", "--verbose", "0", "--num-threads", "1", "--device", "cpu"])
+    assert status == 130 and time.perf_counter() - sent[0] < 10
+    assert not list(tmp_path.glob("logs/td3/*/checkpoints/step_*"))

@@ -31,7 +31,7 @@ from sb3_drag.cli.checkpoint import (
 )
 from sb3_drag.cli.logs import attach_monitor_file, build_logger
 from sb3_drag.cli.rng import restore_rng
-from sb3_drag.cli.signals import stop_on_signals
+from sb3_drag.cli.signals import TrainingStarted, stop_on_signals
 from sb3_drag.config import ExperimentConfig, build_experiment_config, default_conf_file, load_experiment_config, select_section
 from sb3_drag.diagnostics import AgentDiagnosticsCallback
 from sb3_drag.finite import NonFiniteError
@@ -305,7 +305,8 @@ def run(plan: Plan, command: str) -> int:
     plan.rep_callback.on_interrupt = checkpointer.stop_now
     if plan.eval_callback is not None:  # and an evaluation within one step; it runs again on resume
         plan.eval_callback.should_stop = plan.rep_callback.should_stop
-    callbacks = [checkpointer, plan.rep_callback, AgentDiagnosticsCallback()] + ([plan.eval_callback] if plan.eval_callback is not None else [])
+    started = TrainingStarted()  # first: a signal during the others' set-up exits at once
+    callbacks = [started, checkpointer, plan.rep_callback, AgentDiagnosticsCallback()] + ([plan.eval_callback] if plan.eval_callback is not None else [])
     assert args.n_timesteps is not None, "n_timesteps is resolved by planning"
     start_steps = model.num_timesteps if resumed is not None else 0  # -i restarts the counters (as rl-zoo)
     remaining = args.n_timesteps - start_steps
@@ -318,7 +319,7 @@ def run(plan: Plan, command: str) -> int:
     if warning is not None:
         print(f"train.py: warning: {warning}", file=sys.stderr, flush=True)
     start = time.perf_counter()
-    with stop_on_signals(stop):
+    with stop_on_signals(stop, graceful=lambda: started.started):
         model.learn(remaining, callback=callbacks, progress_bar=args.progress, reset_num_timesteps=resumed is None, **learn_kwargs)
         seconds = time.perf_counter() - start
         steps = model.num_timesteps - start_steps
