@@ -282,3 +282,20 @@ def gym_make(env_id: str):
     import sb3_drag  # noqa: F401
 
     return gym.make(env_id)
+
+
+def test_eval_noise_evaluates_a_finished_run_again_and_repeats_exactly_on_one_goal_set(tmp_path: Path) -> None:
+    import yaml
+    from test_plots import ENV_ID, TINY_CONFIG
+
+    from sb3_drag.cli import main as train_main
+
+    conf = tmp_path / "tiny.yml"
+    conf.write_text(yaml.safe_dump(TINY_CONFIG))
+    argv = ["--algo", "td3", "--method", "rig", "--env", ENV_ID, "-f", str(tmp_path / "logs"), "-conf", str(conf)]
+    assert train_main([*argv, "--device", "cpu", "--verbose", "0"]) == 0
+    (run_dir,) = (tmp_path / "logs" / "td3").iterdir()
+    results = load_benchmark("eval_noise").main([str(run_dir), "--goal-seeds", "0", "0", "1", "--n-eval-envs", "3"])
+    assert [r["goal_seed"] for r in results] == [0, 0, 1] and results[0] == {**results[1], "seconds": results[0]["seconds"]}
+    with np.load(run_dir / "evaluations.npz") as data:  # the run's last evaluation, of the same policy and goals
+        assert data["successes"][-1].astype(int).tolist() == results[0]["reached"]

@@ -45,3 +45,7 @@ sb3_drag/PixelReachHardWalls-v0:
   <<: *default
   representation:
     latent_dim: 3                # paper Table 1: 3 for the arm
+  evaluation:                    # sized to software rendering (~5-10 frames/s, benchmarks/results/arm-oracle/README.md):
+    n_goals: 16                  # 2 evaluations x 16 goals x <= 300 steps <= 10 % of a 100k run
+    eval_freq: 50000
+    n_eval_envs: 1               # each goal's episode ends at its first success; one env builds in ~5 s
