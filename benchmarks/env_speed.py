@@ -8,12 +8,16 @@ For each image size it measures, in this one process pinned to one CPU core:
 - images/s of a batch: ``render_states`` on 1,000 valid states for the pixel envs; for the
   reference, ``set_state`` + ``render()`` at states it visited;
 
-and prints each figure with its ratio to the reference at the same size.
+and prints each figure with its ratio to the reference at the same size. ``--clock cpu`` times
+with the process's CPU time instead of the wall clock: the rate one core gives when it is not
+shared (on a loaded machine the wall-clock rates fall with the load; OSMesa runs on one thread here,
+``LP_NUM_THREADS=1``).
 
 Usage::
 
     python benchmarks/env_speed.py                       # 48 and 82 px, about a minute
     python benchmarks/env_speed.py --sizes 82 --seconds 0.5 --envs PixelMaze1
+    python benchmarks/env_speed.py --envs Reach --seconds 3 --clock cpu   # the arm's frames/s, 48 and 82 px
 
 To add a row, append a :class:`Entry` to :data:`ENTRIES` (e.g.
 ``Entry("sb3_drag/PixelPointMaze-UMaze-v0", make_registered("sb3_drag/PixelPointMaze-UMaze-v0"))``);
@@ -44,6 +48,10 @@ from sb3_drag.envs import get_pixel_env  # noqa: E402
 
 #: prepares ``render()`` of a batch for an env: ``(env, n) -> callable drawing n images``
 BatchRenderer = Callable[[gym.Env, int], Callable[[], object]]
+#: the clocks of ``--clock``
+CLOCKS: dict[str, Callable[[], float]] = {"wall": time.perf_counter, "cpu": time.process_time}
+#: the clock every measurement uses (set by ``--clock``)
+clock = CLOCKS["wall"]
 
 
 def pixel_env_batch(env: gym.Env, n: int) -> Callable[[], object]:
@@ -124,8 +132,8 @@ def steps_per_second(entry: Entry, env: gym.Env, seconds: float) -> float:
     env.reset(seed=0)
     env.action_space.seed(0)
     actions = [env.action_space.sample() for _ in range(1024)]
-    steps, start = 0, time.perf_counter()
-    while (elapsed := time.perf_counter() - start) < seconds:
+    steps, start = 0, clock()
+    while (elapsed := clock() - start) < seconds:
         for action in actions[: entry.chunk]:
             _, _, terminated, truncated, _ = env.step(action)
             if entry.render_each_step:
@@ -140,8 +148,8 @@ def images_per_second(entry: Entry, env: gym.Env, seconds: float) -> float:
     """Images/s of the entry's batch renderer, repeated for about ``seconds``."""
     render = entry.batch(env, entry.batch_size)
     render()  # warm-up
-    calls, start = 0, time.perf_counter()
-    while (elapsed := time.perf_counter() - start) < seconds:
+    calls, start = 0, clock()
+    while (elapsed := clock() - start) < seconds:
         render()
         calls += 1
     return calls * entry.batch_size / elapsed
@@ -160,15 +168,18 @@ def main() -> None:
     parser.add_argument("--sizes", type=int, nargs="+", default=[48, 82], help="image sizes in pixels")
     parser.add_argument("--seconds", type=float, default=1.0, help="time spent on each measurement")
     parser.add_argument("--envs", nargs="*", default=[], help="only the rows whose name contains one of these")
+    parser.add_argument("--clock", choices=sorted(CLOCKS), default="wall", help="wall clock, or this process's CPU time")
     parser.add_argument("--cpu", type=int, default=min(os.sched_getaffinity(0)), help="CPU core to pin the process to")
     args = parser.parse_args()
+    global clock
+    clock = CLOCKS[args.clock]
     os.sched_setaffinity(0, {args.cpu})
     torch.set_num_threads(1)
     warnings.filterwarnings("ignore", module="gymnasium_robotics")
     entries = [e for e in ENTRIES if not args.envs or any(s in e.name for s in args.envs)]
 
     header = f"{'env':<38} {'px':>4} {'steps/s':>10} {'x MuJoCo':>9} {'images/s':>10} {'x MuJoCo':>9}"
-    print(f"one process pinned to CPU {args.cpu}; {args.seconds:g} s per measurement; images/s from batches of "
+    print(f"one process pinned to CPU {args.cpu}; {args.seconds:g} s ({args.clock} clock) per measurement; images/s from batches of "
           f"{ENTRIES[0].batch_size if ENTRIES else 0} (MuJoCo: {REFERENCE.batch_size}) states")
     print(header)
     print("-" * len(header))
