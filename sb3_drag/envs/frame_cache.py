@@ -46,6 +46,14 @@ def cache_dir() -> Path | None:
     return Path(value).expanduser()
 
 
+def _source_bytes(cls: type) -> bytes:
+    """The source file of ``cls``'s module, or its qualified name where it has none (an interactive session)."""
+    try:
+        return Path(inspect.getfile(cls)).read_bytes()
+    except (TypeError, OSError):
+        return f"{cls.__module__}.{cls.__qualname__}".encode()
+
+
 class FrameCache:
     """Frames of state sets, rendered once per machine and kept on disk.
 
@@ -72,8 +80,8 @@ class FrameCache:
             mujoco.mj_saveModel(self._model, None, model)
             digest.update(model.tobytes())
             digest.update(f"{mujoco.__version__}|{self._shape}|{self._settings}".encode())
-            for source in sorted({inspect.getfile(cls) for cls in (*self._sources, FrameCache)}):
-                digest.update(Path(source).read_bytes())
+            for cls in sorted({*self._sources, FrameCache}, key=lambda c: f"{c.__module__}.{c.__qualname__}"):
+                digest.update(_source_bytes(cls))
             self._key = digest.digest()
         return self._key
 
