@@ -16,7 +16,7 @@ from stable_baselines3.common.vec_env import VecEnv
 from sb3_drag import metrics
 from sb3_drag.buffer import DRAGBuffer
 from sb3_drag.representation import PhaseInterrupted, Representation
-from sb3_drag.results import EVALUATIONS_FILE, REPRESENTATION_FILE, atomic_path
+from sb3_drag.results import EVALUATIONS_FILE, REPRESENTATION_FILE, atomic_path, write_errors
 from sb3_drag.schedule import RepresentationSchedule
 from sb3_drag.threads import torch_threads
 from sb3_drag.wrappers import LatentGoalWrapper
@@ -157,7 +157,8 @@ class RepresentationCallback(BaseCallback):
             self.logger.record(f"representation/{key}", value)
         if self.save_path is not None:
             os.makedirs(self.save_path, exist_ok=True)
-            self.representation.save(os.path.join(self.save_path, REPRESENTATION_FILE))
+            with write_errors(f"{REPRESENTATION_FILE} after phase {self.representation.n_phases} in {self.save_path!r}", "the previous file is kept"):
+                self.representation.save(os.path.join(self.save_path, REPRESENTATION_FILE))
         if self.verbose:
             print(f"representation phase {self.representation.n_phases} at step {self.num_timesteps}: "
                   + ", ".join(f"{k}={v:.4g}" for k, v in stats.items()))
@@ -375,7 +376,7 @@ class CoverageEvalCallback(BaseCallback):
     def _save_evaluations(self, log_path: str) -> None:
         os.makedirs(log_path, exist_ok=True)
         successes = np.array(self.successes, dtype=np.float64)
-        with atomic_path(os.path.join(log_path, EVALUATIONS_FILE)) as tmp:
+        with write_errors(f"{EVALUATIONS_FILE} in {log_path!r}", "the previous file is kept"), atomic_path(os.path.join(log_path, EVALUATIONS_FILE)) as tmp:
             np.savez_compressed(  # SB3's keys; compressed, as the 0/1 outcomes shrink ~15x (results are committed)
                 tmp,
                 timesteps=np.array(self.timesteps),

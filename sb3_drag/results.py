@@ -7,6 +7,7 @@ the old file or the new one, never half of one.
 
 from __future__ import annotations
 
+import errno
 import os
 import re
 import secrets
@@ -202,6 +203,33 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
+
+
+class RunWriteError(RuntimeError):
+    """A run file or checkpoint could not be written (full disk, I/O error); nothing half-written is left."""
+
+
+@contextmanager
+def write_errors(what: str, kept: str) -> Iterator[None]:
+    """Turn an ``OSError`` (or torch's ``RuntimeError`` for a full disk) while writing ``what`` into one
+    :class:`RunWriteError` line naming the cause, what is kept and the fix.
+
+    >>> with write_errors("notes.txt", "nothing else changed"):
+    ...     raise OSError(28, "No space left on device")
+    Traceback (most recent call last):
+    sb3_drag.results.RunWriteError: cannot write notes.txt (No space left on device); nothing else changed: free disk space, then resume
+
+    :param what: the file, for the message
+    :param kept: what survives the failed write (``"the checkpoint at step 300 is kept"``)
+    """
+    try:
+        yield
+    except RunWriteError:
+        raise
+    except (OSError, RuntimeError) as e:  # torch.save reports a full disk as a RuntimeError
+        reason = e.strerror if isinstance(e, OSError) and e.strerror else str(e).splitlines()[0]
+        full = not isinstance(e, OSError) or e.errno in (errno.ENOSPC, errno.EDQUOT)  # torch names no cause
+        raise RunWriteError(f"cannot write {what} ({reason}); {kept}: {'free disk space' if full else 'fix the cause'}, then resume") from e
 
 
 def write_text_atomic(path: Path, text: str) -> None:

@@ -21,6 +21,7 @@ import numbers
 import os
 import shutil
 import time
+import warnings
 import zipfile
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -42,11 +43,13 @@ from sb3_drag.representation import Representation
 from sb3_drag.results import (
     LATEST_CHECKPOINT,
     RunPaths,
+    RunWriteError,
     atomic_path,
     checkpoint_folders,
     fsync,
     latest_checkpoint_step,
     read_yaml,
+    write_errors,
     write_yaml,
 )
 
@@ -81,8 +84,17 @@ def _sha256(path: Path) -> str:
     return digest.hexdigest()
 
 
-class CheckpointWriteError(RuntimeError):
-    """A checkpoint could not be written (full disk, I/O error); nothing half-written is left."""
+def check_finite(training: Training, what: str, checkpoints_dir: Path) -> None:
+    """Refuse to write ``what`` from a diverged run: no NaN/inf parameter is ever saved.
+
+    :param training: the run's objects
+    :param what: what would be written, for the message (``"the checkpoint at step 300"``)
+    :param checkpoints_dir: ``<run>/checkpoints``, to name the checkpoint that is kept
+    :raises NonFiniteError: naming the first non-finite tensors
+    """
+    broken = [f"policy.{name}" for name in nonfinite_tensors(training.model.policy)] + training.representation.nonfinite_parameters()
+    if broken:
+        raise NonFiniteError(f"not writing {what}: parameters hold NaN/inf ({describe(broken)}); {_kept(checkpoints_dir)}")
 
 
 def write_checkpoint(
@@ -108,34 +120,27 @@ def write_checkpoint(
     :param meta: run identity (algo, method, env, config) stored in ``meta.yml``/``state.pt``
     :param keep: checkpoints kept (the newest ones), >= 1
     :raises NonFiniteError: when parameters hold NaN/inf (nothing is written)
-    :raises CheckpointWriteError: when the disk is full or unwritable (the temporary folder is removed)
+    :raises RunWriteError: when the disk is full or unwritable (the temporary folder is removed)
     """
     model = training.model
     step = int(model.num_timesteps)
-    broken = [f"policy.{name}" for name in nonfinite_tensors(model.policy)] + training.representation.nonfinite_parameters()
-    if broken:
-        raise NonFiniteError(
-            f"not writing the checkpoint at step {step}: parameters hold NaN/inf ({describe(broken)}); {_kept(checkpoints_dir)}"
-        )
+    check_finite(training, f"the checkpoint at step {step}", checkpoints_dir)
     final = checkpoints_dir / f"step_{step:010d}"
     tmp = checkpoints_dir / f".tmp_step_{step:010d}_{os.getpid()}"
-    try:
-        checkpoints_dir.mkdir(exist_ok=True)
-        shutil.rmtree(tmp, ignore_errors=True)
-        tmp.mkdir()
-        _write_files(tmp, training, rep_callback, eval_callback, progress_csv, meta, step)
-        if final.exists():  # the same step again (a stop right after a periodic checkpoint)
-            shutil.rmtree(final)
-        os.replace(tmp, final)
-        write_yaml(checkpoints_dir / LATEST_CHECKPOINT, {"checkpoint": final.name, "step": step})
-        fsync(checkpoints_dir)
-    except (OSError, RuntimeError) as e:  # torch.save reports a full disk as a RuntimeError
-        shutil.rmtree(tmp, ignore_errors=True)
-        reason = e.strerror if isinstance(e, OSError) and e.strerror else str(e).splitlines()[0]
-        raise CheckpointWriteError(
-            f"cannot write the checkpoint at step {step} in {str(checkpoints_dir)!r} ({reason}); "
-            f"{_kept(checkpoints_dir)}: free disk space, then resume"
-        ) from e
+    with write_errors(f"the checkpoint at step {step} in {str(checkpoints_dir)!r}", _kept(checkpoints_dir)):
+        try:
+            checkpoints_dir.mkdir(exist_ok=True)
+            shutil.rmtree(tmp, ignore_errors=True)
+            tmp.mkdir()
+            _write_files(tmp, training, rep_callback, eval_callback, progress_csv, meta, step)
+            if final.exists():  # the same step again (a stop right after a periodic checkpoint)
+                shutil.rmtree(final)
+            os.replace(tmp, final)
+            write_yaml(checkpoints_dir / LATEST_CHECKPOINT, {"checkpoint": final.name, "step": step})
+            fsync(checkpoints_dir)
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
     for old in checkpoint_folders(checkpoints_dir)[keep:]:
         shutil.rmtree(old, ignore_errors=True)
     for stray in checkpoints_dir.glob(".tmp_step_*"):  # left by a process killed while writing
@@ -248,17 +253,23 @@ def read_checkpoint(checkpoints_dir: Path) -> Checkpoint:
 
 
 def write_final_files(training: Training, paths: RunPaths, with_replay_buffer: bool) -> None:
-    """The run's end-of-training files, each written to a temporary name and renamed into place.
+    """The run's end-of-training files, each written to a temporary name and renamed into place,
+    with the checks of a checkpoint: nothing non-finite, a full disk in one line.
 
     :param training: the run's objects
     :param paths: the run folder
     :param with_replay_buffer: also ``replay_buffer.pkl`` (``--save-replay-buffer``)
+    :raises NonFiniteError: when parameters hold NaN/inf (nothing is written)
+    :raises RunWriteError: when the disk is full or unwritable (each file is whole or as it was)
     """
     model = training.model
-    training.representation.save(paths.representation_file)  # atomic itself
+    check_finite(training, f"the final model at step {model.num_timesteps}", paths.checkpoints_dir)
+    kept = _kept(paths.checkpoints_dir)
+    with write_errors(f"{paths.representation_file.name} in {str(paths.run_dir)!r}", kept):
+        training.representation.save(paths.representation_file)  # atomic itself
     writers = [(paths.final_model, model.save)] + ([(paths.replay_buffer_file, model.save_replay_buffer)] if with_replay_buffer else [])
     for path, write in writers:
-        with atomic_path(path) as tmp:
+        with write_errors(f"{path.name} in {str(paths.run_dir)!r}", kept), atomic_path(path) as tmp:
             write(tmp)
 
 
@@ -317,14 +328,18 @@ class ResumeCheckpointCallback(BaseCallback):
         self.write_now()
         self.stopped = True
 
-    def _on_rollout_start(self) -> None:
-        # the losses the gradient updates just logged (O(1); the parameters are checked at each checkpoint)
+    def check_losses(self) -> None:
+        """Raise :class:`NonFiniteError` when the last gradient updates logged a non-finite loss
+        (O(1); the parameters are checked before anything is written)."""
         broken = [k for k, v in self.logger.name_to_value.items() if k.startswith("train/") and isinstance(v, numbers.Real) and not math.isfinite(v)]
         if broken:
             raise NonFiniteError(
                 f"the agent's gradient updates before step {self.num_timesteps} gave non-finite {', '.join(sorted(broken))}; "
                 f"usual cause: a learning rate too large (learning_rate={self.model.learning_rate})"
             )
+
+    def _on_rollout_start(self) -> None:
+        self.check_losses()
         if self.next_save is not None and self.num_timesteps >= self.next_save:
             self.write_now()
             self.next_save = (self.num_timesteps // self.save_freq + 1) * self.save_freq
@@ -358,10 +373,14 @@ def restore_training(
         representation = Representation(config.representation, device=device, seed=seed)
         representation.load_state_dict(state["representation"])
     latent_env, monitor, eval_env = build_envs(config, env_id, seed, representation)
-    latent_env.load_state_dict(state["env"])
+    # envs that cannot be pickled (MuJoCo renderers) restart their episodes: learn() resets the
+    # envs (and the monitor's running sums), and the buffer closes the episodes it was in
+    continued = latent_env.load_state_dict(state["env"])
     load_monitor_state(monitor, state["monitor"])
     algo_class = resolve_dotted(ALGO_CLASSES[algo], "--algo")
     with user_errors("--resume: the checkpoint's model does not fit config.yml"):
-        model = algo_class.load(checkpoint.path / "model.zip", env=monitor, device=device, force_reset=False, verbose=verbose)
-    model.load_replay_buffer(checkpoint.path / "replay_buffer.pkl", truncate_last_traj=False)
+        model = algo_class.load(checkpoint.path / "model.zip", env=monitor, device=device, force_reset=not continued, verbose=verbose)
+    with warnings.catch_warnings():  # SB3 warns that the last trajectory is truncated: here that is the point
+        warnings.filterwarnings("ignore", message="The last trajectory in the replay buffer will be truncated")
+        model.load_replay_buffer(checkpoint.path / "replay_buffer.pkl", truncate_last_traj=not continued)
     return Training(model, representation, latent_env, monitor, eval_env)

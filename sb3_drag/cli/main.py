@@ -20,9 +20,9 @@ from sb3_drag.cli.arguments import RunArgs, parse_args
 from sb3_drag.cli.assembly import Training, build_callbacks, build_training, check_env_id, resolve_device
 from sb3_drag.cli.checkpoint import (
     Checkpoint,
-    CheckpointWriteError,
     ResumeCheckpointCallback,
     StopRequest,
+    check_finite,
     final_files_complete,
     read_checkpoint,
     restore_training,
@@ -37,6 +37,7 @@ from sb3_drag.diagnostics import AgentDiagnosticsCallback
 from sb3_drag.finite import NonFiniteError
 from sb3_drag.results import (
     RunPaths,
+    RunWriteError,
     append_command,
     check_writable,
     create_run_dir,
@@ -325,6 +326,8 @@ def run(plan: Plan, command: str) -> int:
         if checkpointer.stopped:
             steps -= model.n_envs  # the step after the stop checkpoint is dropped
         else:
+            checkpointer.check_losses()  # the last rollout's gradient updates: no rollout start followed them
+            check_finite(training, f"the final files at step {model.num_timesteps}", paths.checkpoints_dir)
             if args.save_freq > 0:
                 checkpointer.write_now()
             _final_evaluation(plan.eval_callback, model.num_timesteps)
@@ -364,7 +367,7 @@ def main(argv: list[str] | None = None) -> int:
     except NonFiniteError as e:
         print(f"train.py: error: the run diverged: {e}", file=sys.stderr)
         return 1
-    except CheckpointWriteError as e:
+    except RunWriteError as e:
         print(f"train.py: error: {e}", file=sys.stderr)
         return 1
     except KeyboardInterrupt as e:
