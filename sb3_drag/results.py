@@ -8,6 +8,7 @@ the old file or the new one, never half of one.
 from __future__ import annotations
 
 import errno
+import fcntl
 import os
 import re
 import secrets
@@ -74,6 +75,11 @@ class RunPaths:
     @property
     def command_file(self) -> Path:
         return self.meta_dir / "command.txt"
+
+    @property
+    def lock_file(self) -> Path:
+        """``<run>/<EnvName>/train.lock``: the file of the one-writer lock (:class:`RunFolderLock`)."""
+        return self.meta_dir / "train.lock"
 
     @property
     def final_model(self) -> Path:
@@ -168,6 +174,60 @@ def create_run_dir(log_folder: str | Path, algo: str, name: str) -> RunPaths:
         paths = RunPaths(run_dir, name)
         paths.meta_dir.mkdir()
         return paths
+
+
+class RunFolderLock:
+    """One writer per run folder: an exclusive OS lock (``flock``) on :attr:`RunPaths.lock_file`,
+    held by one ``train.py`` process for its whole life. The OS releases it when the process
+    ends, however it ends (SIGKILL too); nothing is written to take it.
+
+    :param paths: the run folder
+    """
+
+    def __init__(self, paths: RunPaths) -> None:
+        self.paths = paths
+        self._fd: int | None = None
+
+    def acquire(self) -> None:
+        """Take the lock now, or fail at once.
+
+        :raises UsageError: when another process holds it (named by its PID), or the folder is unwritable
+        """
+        path = self.paths.lock_file
+        try:
+            fd = os.open(path, os.O_RDONLY | os.O_CREAT, 0o644)  # an existing file is not modified
+        except OSError as e:
+            raise UsageError(f"cannot open {str(path)!r} ({e.strerror or e}); the run folder must be writable") from e
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = _flock_holder(os.fstat(fd))
+            os.close(fd)
+            who = f"process {holder}" if holder is not None else "another process"
+            raise UsageError(
+                f"{str(self.paths.run_dir)!r} is in use by {who} (a train.py run or resume holds {path.name}); "
+                "wait for it to end, or stop it, then resume"
+            ) from None
+        self._fd = fd
+
+    def release(self) -> None:
+        """Release the lock (the file stays, so that no second process locks a new file beside it)."""
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+
+
+def _flock_holder(stat: os.stat_result) -> int | None:
+    """The PID holding a ``flock`` on the file of ``stat``, from Linux's ``/proc/locks`` (``None`` elsewhere)."""
+    try:
+        lines = Path("/proc/locks").read_text().splitlines()
+    except OSError:
+        return None
+    device = f"{os.major(stat.st_dev):02x}:{os.minor(stat.st_dev):02x}:{stat.st_ino}"
+    for fields in (line.split() for line in lines):
+        if len(fields) > 5 and fields[1] == "FLOCK" and fields[5] == device and fields[4].isdigit():
+            return int(fields[4])
+    return None
 
 
 def fsync(path: str | os.PathLike[str]) -> None:

@@ -8,22 +8,49 @@ from __future__ import annotations
 
 import errno
 import os
+import shutil
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import pytest
 import torch
 from stable_baselines3 import TD3
-from test_train_cli import ENV_NAME, load_model, write_tiny_conf
+from test_train_cli import ENV_NAME, TRAIN, _assert_same_runs, write_tiny_conf
 
 from sb3_drag.cli import main
 from sb3_drag.cli.checkpoint import read_checkpoint
-from sb3_drag.finite import nonfinite_tensors
+from sb3_drag.results import RunFolderLock, RunPaths, _flock_holder
 
 BASE = ["--num-threads", "1", "--device", "cpu", "--verbose", "0"]
 
 
 def run_dir(tmp_path: Path) -> Path:
     return tmp_path / "logs" / "td3" / f"{ENV_NAME}_1"
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A finished tiny run (seed 1, 400 steps) with checkpoints at 200 and 400."""
+    cwd = tmp_path_factory.mktemp("tiny")
+    conf = write_tiny_conf(cwd)
+    result = subprocess.run(
+        [sys.executable, str(TRAIN), *BASE, "-conf", str(conf), "--seed", "1", "-n", "400", "--save-freq", "200", "--save-replay-buffer"],
+        cwd=cwd, capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    return run_dir(cwd)
+
+
+def copy_run(run: Path, tmp_path: Path, name: str = "copy") -> Path:
+    copy = tmp_path / name / "td3" / run.name
+    shutil.copytree(run, copy)
+    return copy
+
+
+def snapshot(folder: Path) -> dict[Path, tuple[int, int]]:
+    return {p: (p.stat().st_mtime_ns, p.stat().st_size) for p in folder.rglob("*")}
 
 
 def one_error_line(err: str, *parts: str) -> None:
@@ -79,3 +106,56 @@ def test_a_full_disk_outside_the_checkpoints_is_one_line(
     assert main([*BASE, "-conf", str(conf), "--seed", "1", "-n", "200", "--eval-freq", "-1", *flags]) == 1
     one_error_line(capsys.readouterr().err, "cannot write", names, "free disk space, then resume")
     assert not list(run_dir(tmp_path).glob(".tmp_*"))
+
+
+# --- 6. one writer per run folder ----------------------------------------------------------------
+
+
+def test_a_resume_of_a_folder_in_use_is_refused_in_one_line_and_changes_nothing(
+    tiny_run: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    run = copy_run(tiny_run, tmp_path)
+    monkeypatch.chdir(tmp_path)
+    holder = RunFolderLock(RunPaths.of_existing(run))
+    holder.acquire()  # as a running train.py holds it (another open file: flock refuses this process too)
+    before = snapshot(run)
+    assert main([*BASE, "--resume", str(run), "-n", "600"]) == 2
+    one_error_line(capsys.readouterr().err, f"is in use by process {os.getpid()}", "wait for it to end")
+    assert snapshot(run) == before
+    holder.release()
+    assert main([*BASE, "--resume", str(run), "-n", "600"]) == 0
+
+
+@pytest.mark.slow
+def test_two_resumes_of_one_folder_one_runs_and_one_is_refused(tiny_run: Path, tmp_path: Path) -> None:
+    single, double = copy_run(tiny_run, tmp_path, "single"), copy_run(tiny_run, tmp_path, "double")
+    resume = [sys.executable, str(TRAIN), *BASE, "-n", "800", "--resume"]
+    alone = subprocess.run([*resume, str(single)], cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    assert alone.returncode == 0, alone.stderr
+    first = subprocess.Popen([*resume, str(double)], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    lock_file = RunPaths.of_existing(double).lock_file
+    deadline = time.monotonic() + 600  # start-up alone took 130 s at a load of 12 on 2 cores
+    while _flock_holder(lock_file.stat()) != first.pid:  # the first process has taken the folder
+        assert first.poll() is None and time.monotonic() < deadline, first.communicate()
+        time.sleep(0.05)
+    second = subprocess.run([*resume, str(double)], cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    assert first.poll() is None, "the first resume must still be running for the test to mean anything"
+    assert second.returncode == 2 and second.stdout == "", second.stderr
+    one_error_line(second.stderr, f"is in use by process {first.pid}")
+    _, err = first.communicate(timeout=600)
+    assert first.returncode == 0, err
+    _assert_same_runs(single, double, 800)
+    for name in ("progress.csv", "0.monitor.csv", f"{ENV_NAME}/config.yml", f"{ENV_NAME}/args.yml"):
+        assert _without_times(single / name) == _without_times(double / name), name
+    assert len((double / ENV_NAME / "command.txt").read_text().splitlines()) == 2  # the refused one added nothing
+
+
+def _without_times(path: Path) -> list[list[str]]:
+    """A csv or yml file's lines, without the wall-clock columns that differ between two runs."""
+    lines = path.read_text().splitlines()
+    if path.suffix != ".csv":
+        return [[line] for line in lines if not line.startswith("resume:")]
+    header = next(i for i, line in enumerate(lines) if not line.startswith("#"))
+    names = lines[header].split(",")
+    keep = [i for i, n in enumerate(names) if n not in ("t", "time/time_elapsed", "time/fps", "representation/phase_time")]
+    return [[row.split(",")[i] if i < len(row.split(",")) else "" for i in keep] for row in lines[header:]]

@@ -36,6 +36,7 @@ from sb3_drag.config import ExperimentConfig, build_experiment_config, default_c
 from sb3_drag.diagnostics import AgentDiagnosticsCallback
 from sb3_drag.finite import NonFiniteError
 from sb3_drag.results import (
+    RunFolderLock,
     RunPaths,
     RunWriteError,
     append_command,
@@ -64,6 +65,8 @@ class Plan:
     :param eval_callback: coverage evaluation, ``None`` when disabled
     :param paths: the run folder (planned for a new run)
     :param checkpoint: the checkpoint being resumed, ``None`` for a new run
+    :param lock: the run folder's writer lock, held from planning a resume (or creating a new
+        run's folder) to the end of the process's run
     """
 
     args: RunArgs
@@ -73,6 +76,7 @@ class Plan:
     eval_callback: CoverageEvalCallback | None
     paths: RunPaths
     checkpoint: Checkpoint | None = None
+    lock: RunFolderLock | None = None
 
 
 def _import_gym_packages(modules: list[str]) -> None:
@@ -134,13 +138,27 @@ def _check_resume_flags(args: RunArgs, saved: dict[str, Any]) -> None:
 
 
 def plan_resume(args: RunArgs) -> Plan:
-    """Check a ``--resume`` and rebuild the run from its last checkpoint, in memory.
+    """Lock the run folder, check a ``--resume`` and rebuild the run from its last checkpoint, in memory.
 
     :param args: the parsed command line (``args.resume`` set)
-    :raises UsageError: no run or checkpoint there, or flags / ``config.yml`` that do not fit it
+    :raises UsageError: no run or checkpoint there, another process writing it, or flags /
+        ``config.yml`` that do not fit it (the lock is released again)
     """
     assert args.resume is not None, "plan_resume needs --resume"
     paths = RunPaths.of_existing(args.resume)
+    lock = RunFolderLock(paths)
+    try:
+        lock.acquire()
+    except UsageError as e:
+        raise UsageError(f"--resume: {e}") from None
+    try:
+        return dataclasses.replace(_plan_resume(args, paths), lock=lock)
+    except BaseException:
+        lock.release()
+        raise
+
+
+def _plan_resume(args: RunArgs, paths: RunPaths) -> Plan:
     saved = read_yaml(paths.args_file)
     missing = [name for name in ("algo", "method", "env", "seed") if not isinstance(saved, dict) or name not in saved]
     if missing:
@@ -207,6 +225,8 @@ def _open_run_folder(plan: Plan, command: str) -> RunPaths:
     args = plan.args
     if plan.checkpoint is None:
         paths = create_run_dir(args.log_folder, args.algo, plan.paths.env_name)
+        plan.lock = RunFolderLock(paths)
+        plan.lock.acquire()  # a new folder: only a resume started right now could hold it
         if paths.run_dir != plan.paths.run_dir:  # another run took the planned id: write where this one is
             plan.rep_callback.save_path = str(paths.run_dir)
             if plan.eval_callback is not None:
@@ -364,6 +384,9 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     try:
         return run(plan, shlex.join(["python", "train.py", *argv]))
+    except UsageError as e:
+        print(f"train.py: error: {e}", file=sys.stderr)
+        return USAGE_EXIT_CODE
     except NonFiniteError as e:
         print(f"train.py: error: the run diverged: {e}", file=sys.stderr)
         return 1
@@ -373,3 +396,6 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt as e:
         print(f"train.py: {e or 'interrupted'}: exiting without a new checkpoint (the last one is kept)", file=sys.stderr)
         return 130
+    finally:
+        if plan.lock is not None:
+            plan.lock.release()
