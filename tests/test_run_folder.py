@@ -7,7 +7,9 @@ Each test reproduces one case measured on a tiny run (``test_train_cli.TINY``).
 from __future__ import annotations
 
 import errno
+import io
 import os
+import zipfile
 import shutil
 import subprocess
 import sys
@@ -16,11 +18,12 @@ from pathlib import Path
 
 import pytest
 import torch
+import yaml
 from stable_baselines3 import TD3
 from test_train_cli import ENV_NAME, TRAIN, _assert_same_runs, write_tiny_conf
 
 from sb3_drag.cli import main
-from sb3_drag.cli.checkpoint import read_checkpoint
+from sb3_drag.cli.checkpoint import FILES, MANIFEST, _sha256, read_checkpoint
 from sb3_drag.results import RunFolderLock, RunPaths, _flock_holder
 
 BASE = ["--num-threads", "1", "--device", "cpu", "--verbose", "0"]
@@ -159,3 +162,70 @@ def _without_times(path: Path) -> list[list[str]]:
     names = lines[header].split(",")
     keep = [i for i, n in enumerate(names) if n not in ("t", "time/time_elapsed", "time/fps", "representation/phase_time")]
     return [[row.split(",")[i] if i < len(row.split(",")) else "" for i in keep] for row in lines[header:]]
+
+
+# --- 2, 3. checkpoints belong to their run, and a checkpoint that cannot be used falls back ------
+
+STEP_200, STEP_400 = "step_0000000200", "step_0000000400"
+
+
+def reseal(folder: Path) -> None:
+    """Rewrite a checkpoint's manifest for its current files, as if it had been written so."""
+    files = {name: {"size": (folder / name).stat().st_size, "sha256": _sha256(folder / name)} for name in FILES}
+    (folder / MANIFEST).write_text(yaml.safe_dump({"format_version": 1, "files": files}))
+
+
+def another_runs_checkpoint(folder: Path) -> None:
+    """The checkpoint of a run with the same config and seed 12 (what its meta.yml says)."""
+    meta = yaml.safe_load((folder / "meta.yml").read_text())
+    (folder / "meta.yml").write_text(yaml.safe_dump({**meta, "seed": 12}))
+
+
+def renamed_to_step_300(folder: Path) -> None:
+    shutil.copytree(folder.parent / STEP_200, folder.parent / "step_0000000300")
+    shutil.rmtree(folder)
+
+
+def nan_in_the_representation(folder: Path) -> None:
+    state = torch.load(folder / "state.pt", weights_only=False)
+    next(iter(state["representation"]["vae"].values())).fill_(float("nan"))
+    torch.save(state, folder / "state.pt")
+
+
+def nan_in_the_policy(folder: Path) -> None:
+    with zipfile.ZipFile(folder / "model.zip") as archive:
+        entries = {name: archive.read(name) for name in archive.namelist()}
+    policy = torch.load(io.BytesIO(entries["policy.pth"]), weights_only=True)
+    next(iter(policy.values())).fill_(float("nan"))
+    buffer = io.BytesIO()
+    torch.save(policy, buffer)
+    entries["policy.pth"] = buffer.getvalue()
+    with zipfile.ZipFile(folder / "model.zip", "w") as archive:
+        for name, data in entries.items():
+            archive.writestr(name, data)
+
+
+@pytest.mark.parametrize(
+    ("edit", "reason"),
+    [
+        (another_runs_checkpoint, "another run's checkpoint (seed 12, this run's 1)"),
+        (renamed_to_step_300, "step_0000000300: its step is 200 (state.pt: 200), its folder's is 300"),
+        (nan_in_the_representation, "it holds NaN/inf (representation.vae."),
+        (nan_in_the_policy, "it holds NaN/inf (policy."),
+    ],
+    ids=["seed_12", "renamed_folder", "nan_representation", "nan_policy"],
+)  # fmt: skip
+def test_a_checkpoint_of_another_run_or_that_cannot_be_used_falls_back(
+    tiny_run: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], edit, reason: str
+) -> None:
+    run = copy_run(tiny_run, tmp_path)
+    newest = run / "checkpoints" / STEP_400
+    edit(newest)
+    for folder in (run / "checkpoints").glob("step_*"):
+        reseal(folder)  # every file matches its manifest: only what it holds is wrong
+    monkeypatch.chdir(tmp_path)
+    assert main([*BASE, "--resume", str(run), "-n", "600"]) == 0
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("train.py: warning: ") and reason in err, err
+    assert "resuming from step_0000000200" in err
+    assert read_checkpoint(run / "checkpoints").meta["step"] == 600

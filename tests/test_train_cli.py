@@ -407,7 +407,7 @@ def test_resume_falls_back_in_one_line_and_refuses_when_nothing_is_intact(
         _damage(folder / "state.pt", "truncated")
     assert main(["--resume", str(run), "-n", "1700", "--num-threads", "1"]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "no intact checkpoint" in err
+    assert err.count("\n") == 1 and "no usable checkpoint" in err
 
 
 def test_resume_of_a_run_killed_during_its_final_saves_only_writes_them(

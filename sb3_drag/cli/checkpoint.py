@@ -16,6 +16,7 @@ steps as an uninterrupted one.
 from __future__ import annotations
 
 import hashlib
+import io
 import math
 import numbers
 import os
@@ -28,6 +29,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 import yaml
 from stable_baselines3.common.callbacks import BaseCallback
@@ -216,15 +218,49 @@ def verify_checkpoint(path: Path) -> str | None:
     return None
 
 
-def read_checkpoint(checkpoints_dir: Path) -> Checkpoint:
-    """Read the newest intact checkpoint of a run.
+def _nonfinite_entries(value: Any, name: str) -> list[str]:
+    """Names of the NaN/inf float tensors and arrays in nested dicts and lists."""
+    if isinstance(value, dict):
+        return [n for k, v in value.items() for n in _nonfinite_entries(v, f"{name}.{k}")]
+    if isinstance(value, (list, tuple)):
+        return [n for i, v in enumerate(value) for n in _nonfinite_entries(v, f"{name}.{i}")]
+    if isinstance(value, torch.Tensor) and value.is_floating_point():
+        return [] if bool(torch.isfinite(value).all()) else [name]
+    if isinstance(value, np.ndarray) and np.issubdtype(value.dtype, np.floating):
+        return [] if bool(np.isfinite(value).all()) else [name]
+    return []
+
+
+def unusable(checkpoint: Checkpoint) -> str | None:
+    """Why a checkpoint whose files match their manifest still cannot be resumed (one phrase), or ``None``.
+
+    Its step must be its folder's (``meta.yml`` and ``state.pt`` agree), and the policy, the
+    representation and the env's latents must be finite: a run never resumes a diverged state.
+
+    :param checkpoint: a verified checkpoint
+    """
+    path, meta, state = checkpoint.path, checkpoint.meta, checkpoint.state
+    folder_step = int(path.name.rsplit("_", 1)[1])
+    if not (meta.get("step") == state.get("num_timesteps") == folder_step):
+        return f"its step is {meta.get('step')} (state.pt: {state.get('num_timesteps')}), its folder's is {folder_step}"
+    with zipfile.ZipFile(path / "model.zip") as archive, archive.open("policy.pth") as f:
+        policy = torch.load(io.BytesIO(f.read()), map_location="cpu", weights_only=True)
+    broken = _nonfinite_entries(policy, "policy") + _nonfinite_entries(state["representation"], "representation")
+    broken += _nonfinite_entries({k: state["env"][k] for k in ("latents", "goals", "start_latents")}, "env")
+    return f"it holds NaN/inf ({describe(broken)})" if broken else None
+
+
+def read_checkpoint(checkpoints_dir: Path, belongs: Callable[[Checkpoint], str | None] | None = None) -> Checkpoint:
+    """Read the newest usable checkpoint of a run.
 
     Every ``step_*`` folder is a candidate, newest first (``latest.yml`` is not needed). A
-    checkpoint is used only when all its files match its manifest and ``state.pt`` loads; damaged
-    newer ones are skipped and named in :attr:`Checkpoint.skipped`.
+    checkpoint is used only when all its files match its manifest, ``state.pt`` loads, it is
+    :func:`unusable` for no reason and it ``belongs`` to the run; the newer ones are skipped and
+    named in :attr:`Checkpoint.skipped`.
 
     :param checkpoints_dir: ``<run>/checkpoints``
-    :raises UsageError: when the run has no checkpoint, or none is intact
+    :param belongs: why a checkpoint is not the run's (one phrase), or ``None`` when it is
+    :raises UsageError: when the run has no checkpoint, or none is usable
     """
     folders = checkpoint_folders(checkpoints_dir)
     if not folders:
@@ -247,9 +283,15 @@ def read_checkpoint(checkpoints_dir: Path) -> Checkpoint:
                         f"--resume: checkpoint format {state.get('format_version')} is not {FORMAT_VERSION}; "
                         "resume it with the sb3_drag version that wrote it"
                     )
-                return Checkpoint(path, meta, state, skipped)
+                candidate = Checkpoint(path, meta, state, skipped)
+                try:
+                    problem = unusable(candidate) or (belongs(candidate) if belongs is not None else None)
+                except Exception as e:  # verified, yet not what train.py writes
+                    problem = f"its contents are unreadable ({type(e).__name__})"
+                if problem is None:
+                    return candidate
         skipped.append(f"{path.name}: {problem}")
-    raise UsageError(f"--resume: no intact checkpoint in {str(checkpoints_dir)!r} ({'; '.join(skipped)}); start a new run")
+    raise UsageError(f"--resume: no usable checkpoint in {str(checkpoints_dir)!r} ({'; '.join(skipped)}); start a new run")
 
 
 def write_final_files(training: Training, paths: RunPaths, with_replay_buffer: bool) -> None:

@@ -137,6 +137,16 @@ def _check_resume_flags(args: RunArgs, saved: dict[str, Any]) -> None:
             )
 
 
+#: what makes a checkpoint a run's own (its meta.yml, checksummed by its manifest, against args.yml)
+RUN_IDENTITY = ("algo", "method", "env", "seed")
+
+
+def _foreign(checkpoint: Checkpoint, run: RunArgs) -> str | None:
+    """Why a checkpoint was written by another run (one phrase), or ``None`` when it is this run's."""
+    differ = [f"{k} {checkpoint.meta.get(k)!r}, this run's {getattr(run, k)!r}" for k in RUN_IDENTITY if checkpoint.meta.get(k) != getattr(run, k)]
+    return f"another run's checkpoint ({', '.join(differ)})" if differ else None
+
+
 def plan_resume(args: RunArgs) -> Plan:
     """Lock the run folder, check a ``--resume`` and rebuild the run from its last checkpoint, in memory.
 
@@ -167,7 +177,7 @@ def _plan_resume(args: RunArgs, paths: RunPaths) -> Plan:
     saved_args = RunArgs(**{f.name: saved[f.name] for f in dataclasses.fields(RunArgs) if f.name in saved})
     _import_gym_packages(saved_args.gym_packages)
     check_env_id(saved_args.env)
-    checkpoint = read_checkpoint(paths.checkpoints_dir)
+    checkpoint = read_checkpoint(paths.checkpoints_dir, lambda candidate: _foreign(candidate, saved_args))
     offset = checkpoint.state["monitor"]["offset"]
     size = paths.monitor_file.stat().st_size if paths.monitor_file.is_file() else 0
     if offset is not None and size < offset:
@@ -176,11 +186,8 @@ def _plan_resume(args: RunArgs, paths: RunPaths) -> Plan:
             "(truncated or deleted file); restore it or start a new run"
         )
     if checkpoint.skipped:
-        print(f"train.py: warning: damaged newer checkpoint(s) skipped ({'; '.join(checkpoint.skipped)}); "
+        print(f"train.py: warning: newer checkpoint(s) skipped, damaged or not this run's ({'; '.join(checkpoint.skipped)}); "
               f"resuming from {checkpoint.path.name}", file=sys.stderr, flush=True)  # fmt: skip
-    for key in ("algo", "method", "env"):
-        if checkpoint.meta.get(key) != getattr(saved_args, key):
-            raise UsageError(f"--resume: incompatible checkpoint: its {key} is {checkpoint.meta.get(key)!r}, args.yml says {getattr(saved_args, key)!r}")
     section = dict(select_section(read_yaml(paths.config_file), saved_args.env, paths.config_file))
     n_timesteps = args.n_timesteps if args.n_timesteps is not None else int(section["n_timesteps"])
     step = int(checkpoint.state["num_timesteps"])
