@@ -11,6 +11,7 @@ import io
 import os
 import zipfile
 import shutil
+import signal
 import subprocess
 import sys
 import time
@@ -141,8 +142,11 @@ def test_two_resumes_of_one_folder_one_runs_and_one_is_refused(tiny_run: Path, t
     while _flock_holder(lock_file.stat()) != first.pid:  # the first process has taken the folder
         assert first.poll() is None and time.monotonic() < deadline, first.communicate()
         time.sleep(0.05)
-    second = subprocess.run([*resume, str(double)], cwd=tmp_path, capture_output=True, text=True, timeout=600)
-    assert first.poll() is None, "the first resume must still be running for the test to mean anything"
+    first.send_signal(signal.SIGSTOP)  # holds the folder while the second starts, however slow this machine is
+    try:
+        second = subprocess.run([*resume, str(double)], cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    finally:
+        first.send_signal(signal.SIGCONT)
     assert second.returncode == 2 and second.stdout == "", second.stderr
     one_error_line(second.stderr, f"is in use by process {first.pid}")
     _, err = first.communicate(timeout=600)
