@@ -239,7 +239,10 @@ def build_experiment_config(section: dict[str, Any], algo: str) -> ExperimentCon
     own["representation_schedule"] = from_mapping(RepresentationSchedule, own.get("representation_schedule"), "representation_schedule")
     with user_errors("representation"):
         own["representation"] = RepresentationConfig.from_dict(section["representation"])
-    _check_net_arch(section.get("policy_kwargs") or {})
+    policy_kwargs = section.get("policy_kwargs")
+    if policy_kwargs is not None and not isinstance(policy_kwargs, dict):
+        raise UsageError(f"policy_kwargs must be a mapping, got {policy_kwargs!r}; e.g. policy_kwargs: {{net_arch: [256, 256]}}")
+    _check_net_arch(policy_kwargs or {})
     algo_kwargs = _check_algo_kwargs(algo_class, {key: value for key, value in section.items() if key in algo_keys})
     return from_mapping(ExperimentConfig, {**own, "algo_kwargs": algo_kwargs}, "")
 
@@ -268,9 +271,12 @@ def _check_finite(value: Any, key: str) -> None:
         raise UsageError(f"key {key!r} is {value}: every number in the config must be finite; set a finite value")
 
 
+#: the largest float32: a learning rate beyond it is inf in the optimisers
+FLOAT32_MAX = 3.4028234663852886e38
+
 #: ranges of algorithm settings that SB3 would only trip over during training
 _ALGO_RANGES: dict[str, tuple[Any, str]] = {
-    "learning_rate": (lambda v: v > 0, "> 0"),
+    "learning_rate": (lambda v: 0 < v <= FLOAT32_MAX, f"> 0 and representable in float32 (<= {FLOAT32_MAX:.3g}), as the optimisers are"),
     "buffer_size": (lambda v: v >= 1, ">= 1"),
     "learning_starts": (lambda v: v >= 0, ">= 0"),
     "batch_size": (lambda v: v >= 1, ">= 1"),

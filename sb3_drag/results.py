@@ -146,6 +146,8 @@ def check_writable(folder: str | Path, flag: str) -> None:
     :param folder: the log folder
     :param flag: the flag that gave it, for the error message
     """
+    if not str(folder).strip():
+        raise UsageError(f"{flag}: the folder is empty; give one, e.g. {flag.split('/')[0]} logs")
     path = Path(folder).absolute()
     probe = path
     while not probe.exists():

@@ -335,6 +335,11 @@ BAD_INPUTS = [
     ("resume_finished_run", ["--resume", "RUN:copy"], "nothing left to train"),
     ("resume_truncated_monitor", ["--resume", "RUN:truncated_monitor", "-n", "3000"], "episodes were lost"),
     ("resume_truncated_args", ["--resume", "RUN:truncated_args", "-n", "3000"], "args.yml' is damaged (no method, env, seed)"),
+    ("policy_kwargs_not_a_mapping", ["-params", "policy_kwargs:hello"], "policy_kwargs must be a mapping, got 'hello'"),
+    ("policy_kwargs_a_number", ["-params", "policy_kwargs:5"], "policy_kwargs must be a mapping, got 5"),
+    ("learning_rate_beyond_float32", ["-params", "learning_rate:1e39"], "learning_rate must be > 0 and representable in float32"),
+    ("duplicate_yml_key", ["-conf", "twice.yml"], "found the key 'batch_size' twice"),
+    ("empty_log_folder", ["-f", ""], "-f/--log-folder: the folder is empty"),
     ("trained_agent_missing", ["-i", "agent.zip"], "no such model file"),
     ("trained_agent_without_representation", ["-i", "AGENT"], "no representation.pt beside"),
 ]
@@ -346,6 +351,7 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(
 ) -> None:
     (tmp_path / "a_file").write_text("not a folder")
     (tmp_path / "a_zip.yml").write_bytes(bytes(range(256)))
+    (tmp_path / "twice.yml").write_text("default:\n  n_timesteps: 100\n  batch_size: 32\n  batch_size: 64\n")
     argv = [str(_resume_copy(finished_run, tmp_path, a.split(":", 1)[1])) if a.startswith("RUN:") else a for a in argv]
     if "AGENT" in argv:  # a model without its representation.pt
         (tmp_path / "agent").mkdir()
