@@ -334,7 +334,7 @@ def read_yaml(path: str | os.PathLike[str]) -> dict[str, Any]:
     try:
         with open(path) as f:
             data = yaml.load(f, Loader=_YamlLoader)  # noqa: S506 - a SafeLoader subclass
-    except (OSError, yaml.YAMLError) as e:
+    except (OSError, yaml.YAMLError, UnicodeDecodeError) as e:
         raise UsageError(f"cannot read {str(path)!r}: {' '.join(str(e).split())}; the run folder is damaged") from e
     if not isinstance(data, dict):
         raise UsageError(f"{str(path)!r} does not hold a mapping; the run folder is damaged")

@@ -21,10 +21,12 @@ import pytest
 import torch
 import yaml
 from stable_baselines3 import TD3
+from stable_baselines3.common.logger import CSVOutputFormat
 from test_train_cli import ENV_NAME, TRAIN, _assert_same_runs, write_tiny_conf
 
 from sb3_drag.cli import main
 from sb3_drag.cli.checkpoint import FILES, MANIFEST, _sha256, read_checkpoint
+from sb3_drag.cli.logs import ProgressCSVOutputFormat
 from sb3_drag.results import RunFolderLock, RunPaths, _flock_holder
 
 BASE = ["--num-threads", "1", "--device", "cpu", "--verbose", "0"]
@@ -233,3 +235,62 @@ def test_a_checkpoint_of_another_run_or_that_cannot_be_used_falls_back(
     assert err.count("\n") == 1 and err.startswith("train.py: warning: ") and reason in err, err
     assert "resuming from step_0000000200" in err
     assert read_checkpoint(run / "checkpoints").meta["step"] == 600
+
+
+# --- 4, 5. logs that survive; every run file is untrusted input ----------------------------------
+
+
+def _cut_progress(run: Path) -> None:
+    path = run / "progress.csv"
+    path.write_text("".join(path.read_text().splitlines(keepends=True)[:3]))
+
+
+def _delete_progress(run: Path) -> None:
+    (run / "progress.csv").unlink()
+
+
+def _garble(name: str):
+    def garble(run: Path) -> None:
+        path = run / name
+        data = path.read_bytes()
+        path.write_bytes(data[:20] + b"\xff\xfe\xc3" + data[23:])  # same size, no longer UTF-8
+
+    return garble
+
+
+@pytest.mark.parametrize(
+    ("damage", "message"),
+    [
+        (_cut_progress, "progress.csv' holds 2 rows"),
+        (_delete_progress, "progress.csv' holds 0 rows"),
+        (_garble("progress.csv"), "progress.csv' is not UTF-8 text"),
+        (_garble(f"{ENV_NAME}/config.yml"), "config.yml'"),
+        (_garble(f"{ENV_NAME}/args.yml"), "args.yml'"),
+    ],
+    ids=["progress_cut", "progress_deleted", "progress_not_utf8", "config_not_utf8", "args_not_utf8"],
+)  # fmt: skip
+def test_a_damaged_run_file_is_refused_in_one_line_before_anything_is_rewritten(
+    tiny_run: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], damage, message: str
+) -> None:
+    run = copy_run(tiny_run, tmp_path)
+    damage(run)
+    monkeypatch.chdir(tmp_path)
+    before = snapshot(run)
+    assert main([*BASE, "--resume", str(run), "-n", "600"]) == 2
+    one_error_line(capsys.readouterr().err, message)
+    assert snapshot(run) == before
+
+
+def test_a_kill_while_a_resume_reopens_progress_csv_keeps_its_rows(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    path = tmp_path / "progress.csv"
+    path.write_text("time/total_timesteps\n0\n1\n2\n")
+    opened = CSVOutputFormat.__init__
+
+    def open_then_die(self: CSVOutputFormat, filename: str) -> None:
+        opened(self, filename)
+        raise KeyboardInterrupt  # as a SIGKILL right after the file was opened
+
+    monkeypatch.setattr(CSVOutputFormat, "__init__", open_then_die)
+    with pytest.raises(KeyboardInterrupt):
+        ProgressCSVOutputFormat(str(path), keep_rows=2)
+    assert path.read_text() == "time/total_timesteps\n0\n1\n2\n" and list(tmp_path.iterdir()) == [path]

@@ -12,8 +12,25 @@ from stable_baselines3.common.logger import CSVOutputFormat, HumanOutputFormat, 
 from stable_baselines3.common.monitor import ResultsWriter
 from stable_baselines3.common.vec_env import VecMonitor
 
+from sb3_drag.checks import UsageError
+from sb3_drag.results import atomic_path
+
 #: info keys the monitor file records besides r, l, t (rl-zoo's plot_train reads ``is_success``)
 MONITOR_INFO_KEYWORDS = ("is_success",)
+
+
+def read_progress_lines(path: Path) -> list[str]:
+    """The lines of a ``progress.csv`` (header first); none when it does not exist.
+
+    :raises UsageError: when it is not UTF-8 text (the run folder is damaged)
+    """
+    try:
+        with path.open(encoding="utf-8") as f:
+            return f.readlines()
+    except FileNotFoundError:
+        return []
+    except UnicodeDecodeError as e:
+        raise UsageError(f"{str(path)!r} is not UTF-8 text (garbled bytes); restore it or start a new run") from e
 
 
 class ProgressCSVOutputFormat(CSVOutputFormat):
@@ -21,20 +38,22 @@ class ProgressCSVOutputFormat(CSVOutputFormat):
 
     :param filename: the csv file
     :param keep_rows: when resuming, the number of data rows to keep (those written before the
-        checkpoint); ``None`` starts a new file
+        checkpoint); ``None`` starts a new file. The kept rows go to a new file that replaces the
+        old one atomically, so a kill at any moment leaves either the old rows or the kept ones.
     """
 
     def __init__(self, filename: str, keep_rows: int | None = None) -> None:
-        lines: list[str] = []
-        if keep_rows is not None and os.path.exists(filename):
-            with open(filename) as f:
-                lines = f.readlines()[: 1 + keep_rows]
-        super().__init__(filename)
         self.rows = 0
-        if lines:
-            self.keys = lines[0].rstrip("\n").split(self.separator)
+        if keep_rows is None or not os.path.exists(filename):
+            super().__init__(filename)
+            return
+        lines = read_progress_lines(Path(filename))[: 1 + keep_rows]
+        with atomic_path(filename) as tmp:  # the open file follows the rename
+            super().__init__(str(tmp))
             self.file.writelines(lines)
             self.file.flush()
+        if lines:
+            self.keys = lines[0].rstrip("\n").split(self.separator)
             self.rows = len(lines) - 1
 
     def write(self, key_values: dict[str, Any], key_excluded: dict[str, tuple[str, ...]], step: int = 0) -> None:

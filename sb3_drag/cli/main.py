@@ -29,13 +29,14 @@ from sb3_drag.cli.checkpoint import (
     write_checkpoint,
     write_final_files,
 )
-from sb3_drag.cli.logs import attach_monitor_file, build_logger
+from sb3_drag.cli.logs import attach_monitor_file, build_logger, read_progress_lines
 from sb3_drag.cli.rng import restore_rng
 from sb3_drag.cli.signals import stop_on_signals
 from sb3_drag.config import ExperimentConfig, build_experiment_config, default_conf_file, load_experiment_config, select_section
 from sb3_drag.diagnostics import AgentDiagnosticsCallback
 from sb3_drag.finite import NonFiniteError
 from sb3_drag.results import (
+    PROGRESS_FILE,
     RunFolderLock,
     RunPaths,
     RunWriteError,
@@ -183,6 +184,13 @@ def _plan_resume(args: RunArgs, paths: RunPaths) -> Plan:
     if offset is not None and size < offset:
         raise UsageError(
             f"--resume: {str(paths.monitor_file)!r} holds {size} bytes, {offset} at the checkpoint: episodes were lost "
+            "(truncated or deleted file); restore it or start a new run"
+        )
+    progress = paths.run_dir / PROGRESS_FILE
+    rows, kept = max(len(read_progress_lines(progress)) - 1, 0), int(checkpoint.state["progress_rows"])
+    if rows < kept:
+        raise UsageError(
+            f"--resume: {str(progress)!r} holds {rows} rows, {kept} at the checkpoint: rows were lost "
             "(truncated or deleted file); restore it or start a new run"
         )
     if checkpoint.skipped:
