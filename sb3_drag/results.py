@@ -7,6 +7,8 @@ the old file or the new one, never half of one.
 
 from __future__ import annotations
 
+import errno
+import fcntl
 import os
 import re
 import secrets
@@ -75,6 +77,11 @@ class RunPaths:
         return self.meta_dir / "command.txt"
 
     @property
+    def lock_file(self) -> Path:
+        """``<run>/<EnvName>/train.lock``: the file of the one-writer lock (:class:`RunFolderLock`)."""
+        return self.meta_dir / "train.lock"
+
+    @property
     def final_model(self) -> Path:
         """``<run>/<EnvName>.zip``: the model at the end of training."""
         return self.run_dir / f"{self.env_name}.zip"
@@ -139,6 +146,8 @@ def check_writable(folder: str | Path, flag: str) -> None:
     :param folder: the log folder
     :param flag: the flag that gave it, for the error message
     """
+    if not str(folder).strip():
+        raise UsageError(f"{flag}: the folder is empty; give one, e.g. {flag.split('/')[0]} logs")
     path = Path(folder).absolute()
     probe = path
     while not probe.exists():
@@ -167,6 +176,60 @@ def create_run_dir(log_folder: str | Path, algo: str, name: str) -> RunPaths:
         paths = RunPaths(run_dir, name)
         paths.meta_dir.mkdir()
         return paths
+
+
+class RunFolderLock:
+    """One writer per run folder: an exclusive OS lock (``flock``) on :attr:`RunPaths.lock_file`,
+    held by one ``train.py`` process for its whole life. The OS releases it when the process
+    ends, however it ends (SIGKILL too); nothing is written to take it.
+
+    :param paths: the run folder
+    """
+
+    def __init__(self, paths: RunPaths) -> None:
+        self.paths = paths
+        self._fd: int | None = None
+
+    def acquire(self) -> None:
+        """Take the lock now, or fail at once.
+
+        :raises UsageError: when another process holds it (named by its PID), or the folder is unwritable
+        """
+        path = self.paths.lock_file
+        try:
+            fd = os.open(path, os.O_RDONLY | os.O_CREAT, 0o644)  # an existing file is not modified
+        except OSError as e:
+            raise UsageError(f"cannot open {str(path)!r} ({e.strerror or e}); the run folder must be writable") from e
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = _flock_holder(os.fstat(fd))
+            os.close(fd)
+            who = f"process {holder}" if holder is not None else "another process"
+            raise UsageError(
+                f"{str(self.paths.run_dir)!r} is in use by {who} (a train.py run or resume holds {path.name}); "
+                "wait for it to end, or stop it, then resume"
+            ) from None
+        self._fd = fd
+
+    def release(self) -> None:
+        """Release the lock (the file stays, so that no second process locks a new file beside it)."""
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+
+
+def _flock_holder(stat: os.stat_result) -> int | None:
+    """The PID holding a ``flock`` on the file of ``stat``, from Linux's ``/proc/locks`` (``None`` elsewhere)."""
+    try:
+        lines = Path("/proc/locks").read_text().splitlines()
+    except OSError:
+        return None
+    device = f"{os.major(stat.st_dev):02x}:{os.minor(stat.st_dev):02x}:{stat.st_ino}"
+    for fields in (line.split() for line in lines):
+        if len(fields) > 5 and fields[1] == "FLOCK" and fields[5] == device and fields[4].isdigit():
+            return int(fields[4])
+    return None
 
 
 def fsync(path: str | os.PathLike[str]) -> None:
@@ -202,6 +265,33 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
+
+
+class RunWriteError(RuntimeError):
+    """A run file or checkpoint could not be written (full disk, I/O error); nothing half-written is left."""
+
+
+@contextmanager
+def write_errors(what: str, kept: str) -> Iterator[None]:
+    """Turn an ``OSError`` (or torch's ``RuntimeError`` for a full disk) while writing ``what`` into one
+    :class:`RunWriteError` line naming the cause, what is kept and the fix.
+
+    >>> with write_errors("notes.txt", "nothing else changed"):
+    ...     raise OSError(28, "No space left on device")
+    Traceback (most recent call last):
+    sb3_drag.results.RunWriteError: cannot write notes.txt (No space left on device); nothing else changed: free disk space, then resume
+
+    :param what: the file, for the message
+    :param kept: what survives the failed write (``"the checkpoint at step 300 is kept"``)
+    """
+    try:
+        yield
+    except RunWriteError:
+        raise
+    except (OSError, RuntimeError) as e:  # torch.save reports a full disk as a RuntimeError
+        reason = e.strerror if isinstance(e, OSError) and e.strerror else str(e).splitlines()[0]
+        full = not isinstance(e, OSError) or e.errno in (errno.ENOSPC, errno.EDQUOT)  # torch names no cause
+        raise RunWriteError(f"cannot write {what} ({reason}); {kept}: {'free disk space' if full else 'fix the cause'}, then resume") from e
 
 
 def write_text_atomic(path: Path, text: str) -> None:
@@ -244,7 +334,7 @@ def read_yaml(path: str | os.PathLike[str]) -> dict[str, Any]:
     try:
         with open(path) as f:
             data = yaml.load(f, Loader=_YamlLoader)  # noqa: S506 - a SafeLoader subclass
-    except (OSError, yaml.YAMLError) as e:
+    except (OSError, yaml.YAMLError, UnicodeDecodeError) as e:
         raise UsageError(f"cannot read {str(path)!r}: {' '.join(str(e).split())}; the run folder is damaged") from e
     if not isinstance(data, dict):
         raise UsageError(f"{str(path)!r} does not hold a mapping; the run folder is damaged")

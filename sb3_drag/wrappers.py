@@ -189,7 +189,7 @@ class LatentGoalWrapper(VecEnvWrapper):
                 }
                 self._finish_goal(i, bool(self._reached[i]))
         renewed = np.flatnonzero(self._reached & ~dones & self.new_goal_on_success)
-        for i in renewed:
+        for i in renewed.tolist():
             self._finish_goal(i, True)
 
         self._frames = frames

@@ -16,17 +16,20 @@ steps as an uninterrupted one.
 from __future__ import annotations
 
 import hashlib
+import io
 import math
 import numbers
 import os
 import shutil
 import time
+import warnings
 import zipfile
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 import yaml
 from stable_baselines3.common.callbacks import BaseCallback
@@ -42,11 +45,13 @@ from sb3_drag.representation import Representation
 from sb3_drag.results import (
     LATEST_CHECKPOINT,
     RunPaths,
+    RunWriteError,
     atomic_path,
     checkpoint_folders,
     fsync,
     latest_checkpoint_step,
     read_yaml,
+    write_errors,
     write_yaml,
 )
 
@@ -81,8 +86,17 @@ def _sha256(path: Path) -> str:
     return digest.hexdigest()
 
 
-class CheckpointWriteError(RuntimeError):
-    """A checkpoint could not be written (full disk, I/O error); nothing half-written is left."""
+def check_finite(training: Training, what: str, checkpoints_dir: Path) -> None:
+    """Refuse to write ``what`` from a diverged run: no NaN/inf parameter is ever saved.
+
+    :param training: the run's objects
+    :param what: what would be written, for the message (``"the checkpoint at step 300"``)
+    :param checkpoints_dir: ``<run>/checkpoints``, to name the checkpoint that is kept
+    :raises NonFiniteError: naming the first non-finite tensors
+    """
+    broken = [f"policy.{name}" for name in nonfinite_tensors(training.model.policy)] + training.representation.nonfinite_parameters()
+    if broken:
+        raise NonFiniteError(f"not writing {what}: parameters hold NaN/inf ({describe(broken)}); {_kept(checkpoints_dir)}")
 
 
 def write_checkpoint(
@@ -108,34 +122,27 @@ def write_checkpoint(
     :param meta: run identity (algo, method, env, config) stored in ``meta.yml``/``state.pt``
     :param keep: checkpoints kept (the newest ones), >= 1
     :raises NonFiniteError: when parameters hold NaN/inf (nothing is written)
-    :raises CheckpointWriteError: when the disk is full or unwritable (the temporary folder is removed)
+    :raises RunWriteError: when the disk is full or unwritable (the temporary folder is removed)
     """
     model = training.model
     step = int(model.num_timesteps)
-    broken = [f"policy.{name}" for name in nonfinite_tensors(model.policy)] + training.representation.nonfinite_parameters()
-    if broken:
-        raise NonFiniteError(
-            f"not writing the checkpoint at step {step}: parameters hold NaN/inf ({describe(broken)}); {_kept(checkpoints_dir)}"
-        )
+    check_finite(training, f"the checkpoint at step {step}", checkpoints_dir)
     final = checkpoints_dir / f"step_{step:010d}"
     tmp = checkpoints_dir / f".tmp_step_{step:010d}_{os.getpid()}"
-    try:
-        checkpoints_dir.mkdir(exist_ok=True)
-        shutil.rmtree(tmp, ignore_errors=True)
-        tmp.mkdir()
-        _write_files(tmp, training, rep_callback, eval_callback, progress_csv, meta, step)
-        if final.exists():  # the same step again (a stop right after a periodic checkpoint)
-            shutil.rmtree(final)
-        os.replace(tmp, final)
-        write_yaml(checkpoints_dir / LATEST_CHECKPOINT, {"checkpoint": final.name, "step": step})
-        fsync(checkpoints_dir)
-    except (OSError, RuntimeError) as e:  # torch.save reports a full disk as a RuntimeError
-        shutil.rmtree(tmp, ignore_errors=True)
-        reason = e.strerror if isinstance(e, OSError) and e.strerror else str(e).splitlines()[0]
-        raise CheckpointWriteError(
-            f"cannot write the checkpoint at step {step} in {str(checkpoints_dir)!r} ({reason}); "
-            f"{_kept(checkpoints_dir)}: free disk space, then resume"
-        ) from e
+    with write_errors(f"the checkpoint at step {step} in {str(checkpoints_dir)!r}", _kept(checkpoints_dir)):
+        try:
+            checkpoints_dir.mkdir(exist_ok=True)
+            shutil.rmtree(tmp, ignore_errors=True)
+            tmp.mkdir()
+            _write_files(tmp, training, rep_callback, eval_callback, progress_csv, meta, step)
+            if final.exists():  # the same step again (a stop right after a periodic checkpoint)
+                shutil.rmtree(final)
+            os.replace(tmp, final)
+            write_yaml(checkpoints_dir / LATEST_CHECKPOINT, {"checkpoint": final.name, "step": step})
+            fsync(checkpoints_dir)
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
     for old in checkpoint_folders(checkpoints_dir)[keep:]:
         shutil.rmtree(old, ignore_errors=True)
     for stray in checkpoints_dir.glob(".tmp_step_*"):  # left by a process killed while writing
@@ -211,15 +218,49 @@ def verify_checkpoint(path: Path) -> str | None:
     return None
 
 
-def read_checkpoint(checkpoints_dir: Path) -> Checkpoint:
-    """Read the newest intact checkpoint of a run.
+def _nonfinite_entries(value: Any, name: str) -> list[str]:
+    """Names of the NaN/inf float tensors and arrays in nested dicts and lists."""
+    if isinstance(value, dict):
+        return [n for k, v in value.items() for n in _nonfinite_entries(v, f"{name}.{k}")]
+    if isinstance(value, (list, tuple)):
+        return [n for i, v in enumerate(value) for n in _nonfinite_entries(v, f"{name}.{i}")]
+    if isinstance(value, torch.Tensor) and value.is_floating_point():
+        return [] if bool(torch.isfinite(value).all()) else [name]
+    if isinstance(value, np.ndarray) and np.issubdtype(value.dtype, np.floating):
+        return [] if bool(np.isfinite(value).all()) else [name]
+    return []
+
+
+def unusable(checkpoint: Checkpoint) -> str | None:
+    """Why a checkpoint whose files match their manifest still cannot be resumed (one phrase), or ``None``.
+
+    Its step must be its folder's (``meta.yml`` and ``state.pt`` agree), and the policy, the
+    representation and the env's latents must be finite: a run never resumes a diverged state.
+
+    :param checkpoint: a verified checkpoint
+    """
+    path, meta, state = checkpoint.path, checkpoint.meta, checkpoint.state
+    folder_step = int(path.name.rsplit("_", 1)[1])
+    if not (meta.get("step") == state.get("num_timesteps") == folder_step):
+        return f"its step is {meta.get('step')} (state.pt: {state.get('num_timesteps')}), its folder's is {folder_step}"
+    with zipfile.ZipFile(path / "model.zip") as archive, archive.open("policy.pth") as f:
+        policy = torch.load(io.BytesIO(f.read()), map_location="cpu", weights_only=True)
+    broken = _nonfinite_entries(policy, "policy") + _nonfinite_entries(state["representation"], "representation")
+    broken += _nonfinite_entries({k: state["env"][k] for k in ("latents", "goals", "start_latents")}, "env")
+    return f"it holds NaN/inf ({describe(broken)})" if broken else None
+
+
+def read_checkpoint(checkpoints_dir: Path, belongs: Callable[[Checkpoint], str | None] | None = None) -> Checkpoint:
+    """Read the newest usable checkpoint of a run.
 
     Every ``step_*`` folder is a candidate, newest first (``latest.yml`` is not needed). A
-    checkpoint is used only when all its files match its manifest and ``state.pt`` loads; damaged
-    newer ones are skipped and named in :attr:`Checkpoint.skipped`.
+    checkpoint is used only when all its files match its manifest, ``state.pt`` loads, it is
+    :func:`unusable` for no reason and it ``belongs`` to the run; the newer ones are skipped and
+    named in :attr:`Checkpoint.skipped`.
 
     :param checkpoints_dir: ``<run>/checkpoints``
-    :raises UsageError: when the run has no checkpoint, or none is intact
+    :param belongs: why a checkpoint is not the run's (one phrase), or ``None`` when it is
+    :raises UsageError: when the run has no checkpoint, or none is usable
     """
     folders = checkpoint_folders(checkpoints_dir)
     if not folders:
@@ -242,23 +283,35 @@ def read_checkpoint(checkpoints_dir: Path) -> Checkpoint:
                         f"--resume: checkpoint format {state.get('format_version')} is not {FORMAT_VERSION}; "
                         "resume it with the sb3_drag version that wrote it"
                     )
-                return Checkpoint(path, meta, state, skipped)
+                candidate = Checkpoint(path, meta, state, skipped)
+                try:
+                    problem = unusable(candidate) or (belongs(candidate) if belongs is not None else None)
+                except Exception as e:  # verified, yet not what train.py writes
+                    problem = f"its contents are unreadable ({type(e).__name__})"
+                if problem is None:
+                    return candidate
         skipped.append(f"{path.name}: {problem}")
-    raise UsageError(f"--resume: no intact checkpoint in {str(checkpoints_dir)!r} ({'; '.join(skipped)}); start a new run")
+    raise UsageError(f"--resume: no usable checkpoint in {str(checkpoints_dir)!r} ({'; '.join(skipped)}); start a new run")
 
 
 def write_final_files(training: Training, paths: RunPaths, with_replay_buffer: bool) -> None:
-    """The run's end-of-training files, each written to a temporary name and renamed into place.
+    """The run's end-of-training files, each written to a temporary name and renamed into place,
+    with the checks of a checkpoint: nothing non-finite, a full disk in one line.
 
     :param training: the run's objects
     :param paths: the run folder
     :param with_replay_buffer: also ``replay_buffer.pkl`` (``--save-replay-buffer``)
+    :raises NonFiniteError: when parameters hold NaN/inf (nothing is written)
+    :raises RunWriteError: when the disk is full or unwritable (each file is whole or as it was)
     """
     model = training.model
-    training.representation.save(paths.representation_file)  # atomic itself
+    check_finite(training, f"the final model at step {model.num_timesteps}", paths.checkpoints_dir)
+    kept = _kept(paths.checkpoints_dir)
+    with write_errors(f"{paths.representation_file.name} in {str(paths.run_dir)!r}", kept):
+        training.representation.save(paths.representation_file)  # atomic itself
     writers = [(paths.final_model, model.save)] + ([(paths.replay_buffer_file, model.save_replay_buffer)] if with_replay_buffer else [])
     for path, write in writers:
-        with atomic_path(path) as tmp:
+        with write_errors(f"{path.name} in {str(paths.run_dir)!r}", kept), atomic_path(path) as tmp:
             write(tmp)
 
 
@@ -317,14 +370,18 @@ class ResumeCheckpointCallback(BaseCallback):
         self.write_now()
         self.stopped = True
 
-    def _on_rollout_start(self) -> None:
-        # the losses the gradient updates just logged (O(1); the parameters are checked at each checkpoint)
+    def check_losses(self) -> None:
+        """Raise :class:`NonFiniteError` when the last gradient updates logged a non-finite loss
+        (O(1); the parameters are checked before anything is written)."""
         broken = [k for k, v in self.logger.name_to_value.items() if k.startswith("train/") and isinstance(v, numbers.Real) and not math.isfinite(v)]
         if broken:
             raise NonFiniteError(
                 f"the agent's gradient updates before step {self.num_timesteps} gave non-finite {', '.join(sorted(broken))}; "
                 f"usual cause: a learning rate too large (learning_rate={self.model.learning_rate})"
             )
+
+    def _on_rollout_start(self) -> None:
+        self.check_losses()
         if self.next_save is not None and self.num_timesteps >= self.next_save:
             self.write_now()
             self.next_save = (self.num_timesteps // self.save_freq + 1) * self.save_freq
@@ -358,10 +415,14 @@ def restore_training(
         representation = Representation(config.representation, device=device, seed=seed)
         representation.load_state_dict(state["representation"])
     latent_env, monitor, eval_env = build_envs(config, env_id, seed, representation)
-    latent_env.load_state_dict(state["env"])
+    # envs that cannot be pickled (MuJoCo renderers) restart their episodes: learn() resets the
+    # envs (and the monitor's running sums), and the buffer closes the episodes it was in
+    continued = latent_env.load_state_dict(state["env"])
     load_monitor_state(monitor, state["monitor"])
     algo_class = resolve_dotted(ALGO_CLASSES[algo], "--algo")
     with user_errors("--resume: the checkpoint's model does not fit config.yml"):
-        model = algo_class.load(checkpoint.path / "model.zip", env=monitor, device=device, force_reset=False, verbose=verbose)
-    model.load_replay_buffer(checkpoint.path / "replay_buffer.pkl", truncate_last_traj=False)
+        model = algo_class.load(checkpoint.path / "model.zip", env=monitor, device=device, force_reset=not continued, verbose=verbose)
+    with warnings.catch_warnings():  # SB3 warns that the last trajectory is truncated: here that is the point
+        warnings.filterwarnings("ignore", message="The last trajectory in the replay buffer will be truncated")
+        model.load_replay_buffer(checkpoint.path / "replay_buffer.pkl", truncate_last_traj=not continued)
     return Training(model, representation, latent_env, monitor, eval_env)

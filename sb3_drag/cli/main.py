@@ -22,16 +22,16 @@ from sb3_drag.cli.arguments import RunArgs, parse_args
 from sb3_drag.cli.assembly import Training, build_callbacks, build_training, check_env_id, resolve_device
 from sb3_drag.cli.checkpoint import (
     Checkpoint,
-    CheckpointWriteError,
     ResumeCheckpointCallback,
     StopRequest,
+    check_finite,
     final_files_complete,
     read_checkpoint,
     restore_training,
     write_checkpoint,
     write_final_files,
 )
-from sb3_drag.cli.logs import attach_monitor_file, build_logger
+from sb3_drag.cli.logs import attach_monitor_file, build_logger, read_progress_lines
 from sb3_drag.cli.rng import restore_rng
 from sb3_drag.cli.signals import TrainingStarted, stop_on_signals
 from sb3_drag.config import ExperimentConfig, build_experiment_config, default_conf_file, load_experiment_config, select_section
@@ -39,7 +39,10 @@ from sb3_drag.diagnostics import AgentDiagnosticsCallback
 from sb3_drag.finite import NonFiniteError
 from sb3_drag.frontier import GoalFrontierCallback
 from sb3_drag.results import (
+    PROGRESS_FILE,
+    RunFolderLock,
     RunPaths,
+    RunWriteError,
     append_command,
     check_writable,
     create_run_dir,
@@ -69,6 +72,8 @@ class Plan:
     :param eval_callback: coverage evaluation, ``None`` when disabled
     :param paths: the run folder (planned for a new run)
     :param checkpoint: the checkpoint being resumed, ``None`` for a new run
+    :param lock: the run folder's writer lock, held from planning a resume (or creating a new
+        run's folder) to the end of the process's run
     """
 
     args: RunArgs
@@ -78,6 +83,7 @@ class Plan:
     eval_callback: CoverageEvalCallback | None
     paths: RunPaths
     checkpoint: Checkpoint | None = None
+    lock: RunFolderLock | None = None
 
 
 @contextmanager
@@ -150,14 +156,38 @@ def _check_resume_flags(args: RunArgs, saved: dict[str, Any]) -> None:
             )
 
 
+#: what makes a checkpoint a run's own (its meta.yml, checksummed by its manifest, against args.yml)
+RUN_IDENTITY = ("algo", "method", "env", "seed")
+
+
+def _foreign(checkpoint: Checkpoint, run: RunArgs) -> str | None:
+    """Why a checkpoint was written by another run (one phrase), or ``None`` when it is this run's."""
+    differ = [f"{k} {checkpoint.meta.get(k)!r}, this run's {getattr(run, k)!r}" for k in RUN_IDENTITY if checkpoint.meta.get(k) != getattr(run, k)]
+    return f"another run's checkpoint ({', '.join(differ)})" if differ else None
+
+
 def plan_resume(args: RunArgs) -> Plan:
-    """Check a ``--resume`` and rebuild the run from its last checkpoint, in memory.
+    """Lock the run folder, check a ``--resume`` and rebuild the run from its last checkpoint, in memory.
 
     :param args: the parsed command line (``args.resume`` set)
-    :raises UsageError: no run or checkpoint there, or flags / ``config.yml`` that do not fit it
+    :raises UsageError: no run or checkpoint there, another process writing it, or flags /
+        ``config.yml`` that do not fit it (the lock is released again)
     """
     assert args.resume is not None, "plan_resume needs --resume"
     paths = RunPaths.of_existing(args.resume)
+    lock = RunFolderLock(paths)
+    try:
+        lock.acquire()
+    except UsageError as e:
+        raise UsageError(f"--resume: {e}") from None
+    try:
+        return dataclasses.replace(_plan_resume(args, paths), lock=lock)
+    except BaseException:
+        lock.release()
+        raise
+
+
+def _plan_resume(args: RunArgs, paths: RunPaths) -> Plan:
     saved = read_yaml(paths.args_file)
     missing = [name for name in ("algo", "method", "env", "seed") if not isinstance(saved, dict) or name not in saved]
     if missing:
@@ -168,7 +198,7 @@ def plan_resume(args: RunArgs) -> Plan:
     check_env_id(saved_args.env)
     verbose = args.verbose if "verbose" in args.given else int(saved.get("verbose", args.verbose))
     with _timed("Set-up: checkpoint verified and read", verbose):
-        checkpoint = read_checkpoint(paths.checkpoints_dir)
+        checkpoint = read_checkpoint(paths.checkpoints_dir, lambda candidate: _foreign(candidate, saved_args))
     offset = checkpoint.state["monitor"]["offset"]
     size = paths.monitor_file.stat().st_size if paths.monitor_file.is_file() else 0
     if offset is not None and size < offset:
@@ -176,12 +206,16 @@ def plan_resume(args: RunArgs) -> Plan:
             f"--resume: {str(paths.monitor_file)!r} holds {size} bytes, {offset} at the checkpoint: episodes were lost "
             "(truncated or deleted file); restore it or start a new run"
         )
+    progress = paths.run_dir / PROGRESS_FILE
+    rows, kept = max(len(read_progress_lines(progress)) - 1, 0), int(checkpoint.state["progress_rows"])
+    if rows < kept:
+        raise UsageError(
+            f"--resume: {str(progress)!r} holds {rows} rows, {kept} at the checkpoint: rows were lost "
+            "(truncated or deleted file); restore it or start a new run"
+        )
     if checkpoint.skipped:
-        print(f"train.py: warning: damaged newer checkpoint(s) skipped ({'; '.join(checkpoint.skipped)}); "
+        print(f"train.py: warning: newer checkpoint(s) skipped, damaged or not this run's ({'; '.join(checkpoint.skipped)}); "
               f"resuming from {checkpoint.path.name}", file=sys.stderr, flush=True)  # fmt: skip
-    for key in ("algo", "method", "env"):
-        if checkpoint.meta.get(key) != getattr(saved_args, key):
-            raise UsageError(f"--resume: incompatible checkpoint: its {key} is {checkpoint.meta.get(key)!r}, args.yml says {getattr(saved_args, key)!r}")
     section = dict(select_section(read_yaml(paths.config_file), saved_args.env, paths.config_file))
     n_timesteps = args.n_timesteps if args.n_timesteps is not None else int(section["n_timesteps"])
     step = int(checkpoint.state["num_timesteps"])
@@ -228,6 +262,8 @@ def _open_run_folder(plan: Plan, command: str) -> RunPaths:
     args = plan.args
     if plan.checkpoint is None:
         paths = create_run_dir(args.log_folder, args.algo, plan.paths.env_name)
+        plan.lock = RunFolderLock(paths)
+        plan.lock.acquire()  # a new folder: only a resume started right now could hold it
         if paths.run_dir != plan.paths.run_dir:  # another run took the planned id: write where this one is
             plan.rep_callback.save_path = str(paths.run_dir)
             if plan.eval_callback is not None:
@@ -362,6 +398,8 @@ def run(plan: Plan, command: str) -> int:
         if checkpointer.stopped:
             steps -= model.n_envs  # the step after the stop checkpoint is dropped
         else:
+            checkpointer.check_losses()  # the last rollout's gradient updates: no rollout start followed them
+            check_finite(training, f"the final files at step {model.num_timesteps}", paths.checkpoints_dir)
             if args.save_freq > 0:
                 checkpointer.write_now()
             _final_evaluation(plan.eval_callback, model.num_timesteps)
@@ -398,12 +436,18 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     try:
         return run(plan, shlex.join(["python", "train.py", *argv]))
+    except UsageError as e:
+        print(f"train.py: error: {e}", file=sys.stderr)
+        return USAGE_EXIT_CODE
     except NonFiniteError as e:
         print(f"train.py: error: the run diverged: {e}", file=sys.stderr)
         return 1
-    except CheckpointWriteError as e:
+    except RunWriteError as e:
         print(f"train.py: error: {e}", file=sys.stderr)
         return 1
     except KeyboardInterrupt as e:
         print(f"train.py: {e or 'interrupted'}: exiting without a new checkpoint (the last one is kept)", file=sys.stderr)
         return 130
+    finally:
+        if plan.lock is not None:
+            plan.lock.release()

@@ -1,0 +1,296 @@
+"""A run folder that defends itself (issue 31): a final save as safe as a checkpoint, one writer
+at a time, checkpoints that belong to their run, logs that survive a resume, untrusted files.
+
+Each test reproduces one case measured on a tiny run (``test_train_cli.TINY``).
+"""
+
+from __future__ import annotations
+
+import errno
+import io
+import os
+import zipfile
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+import yaml
+from stable_baselines3 import TD3
+from stable_baselines3.common.logger import CSVOutputFormat
+from test_train_cli import ENV_NAME, TRAIN, _assert_same_runs, write_tiny_conf
+
+from sb3_drag.cli import main
+from sb3_drag.cli.checkpoint import FILES, MANIFEST, _sha256, read_checkpoint
+from sb3_drag.cli.logs import ProgressCSVOutputFormat
+from sb3_drag.results import RunFolderLock, RunPaths, _flock_holder
+
+BASE = ["--num-threads", "1", "--device", "cpu", "--verbose", "0"]
+
+
+def run_dir(tmp_path: Path) -> Path:
+    return tmp_path / "logs" / "td3" / f"{ENV_NAME}_1"
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A finished tiny run (seed 1, 400 steps) with checkpoints at 200 and 400."""
+    cwd = tmp_path_factory.mktemp("tiny")
+    conf = write_tiny_conf(cwd)
+    result = subprocess.run(
+        [sys.executable, str(TRAIN), *BASE, "-conf", str(conf), "--seed", "1", "-n", "400", "--save-freq", "200", "--save-replay-buffer"],
+        cwd=cwd, capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    return run_dir(cwd)
+
+
+def copy_run(run: Path, tmp_path: Path, name: str = "copy") -> Path:
+    copy = tmp_path / name / "td3" / run.name
+    shutil.copytree(run, copy)
+    return copy
+
+
+def snapshot(folder: Path) -> dict[Path, tuple[int, int]]:
+    return {p: (p.stat().st_mtime_ns, p.stat().st_size) for p in folder.rglob("*")}
+
+
+def one_error_line(err: str, *parts: str) -> None:
+    assert err.count("\n") == 1 and err.startswith("train.py: error: ") and "Traceback" not in err, err
+    for part in parts:
+        assert part in err, err
+
+
+# --- 1. the final save is a checkpoint -----------------------------------------------------------
+
+#: learning rate 1e6 and 4 gradient steps in the very last rollout only (TINY: train_freq 4)
+DIVERGES_AT_THE_END = ["-n", "400", "--seed", "1", "--eval-freq", "-1", "-params", "learning_rate:1e6", "learning_starts:396",
+                       "gradient_steps:4", "representation_schedule.every:100000"]  # fmt: skip
+
+
+@pytest.mark.parametrize("save_freq", [[], ["--save-freq", "200"]], ids=["no_checkpoints", "with_checkpoints"])
+def test_a_run_that_diverges_in_its_last_updates_writes_no_final_model(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], save_freq: list[str]
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    conf = write_tiny_conf(tmp_path)
+    assert main([*BASE, "-conf", str(conf), *DIVERGES_AT_THE_END, *save_freq]) == 1
+    one_error_line(capsys.readouterr().err, "the run diverged", "before step 400")
+    run = run_dir(tmp_path)
+    assert not (run / f"{ENV_NAME}.zip").exists()
+    if save_freq:
+        assert read_checkpoint(run / "checkpoints").meta["step"] == 200  # the last sound state is kept
+
+
+def _full_disk(*args: object, **kwargs: object) -> None:
+    raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+
+def _torch_full_disk(*args: object, **kwargs: object) -> None:
+    raise RuntimeError("[enforce fail at inline_container.cc:626] . unexpected pos 128 vs 64")  # torch.save's words
+
+
+@pytest.mark.parametrize(
+    ("target", "fail", "flags", "names"),
+    [
+        (TD3, ("save_replay_buffer", _full_disk), ["--save-replay-buffer"], "replay_buffer.pkl in"),  # the final save
+        (TD3, ("save", _full_disk), [], f"{ENV_NAME}.zip in"),
+        (torch, ("save", _torch_full_disk), [], "representation.pt after phase 1 in"),  # the first phase's save
+    ],
+    ids=["final_replay_buffer", "final_model", "phase_representation"],
+)  # fmt: skip
+def test_a_full_disk_outside_the_checkpoints_is_one_line(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], target: object, fail: tuple, flags: list[str], names: str
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    conf = write_tiny_conf(tmp_path)
+    monkeypatch.setattr(target, *fail)
+    assert main([*BASE, "-conf", str(conf), "--seed", "1", "-n", "200", "--eval-freq", "-1", *flags]) == 1
+    one_error_line(capsys.readouterr().err, "cannot write", names, "free disk space, then resume")
+    assert not list(run_dir(tmp_path).glob(".tmp_*"))
+
+
+# --- 6. one writer per run folder ----------------------------------------------------------------
+
+
+def test_a_resume_of_a_folder_in_use_is_refused_in_one_line_and_changes_nothing(
+    tiny_run: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    run = copy_run(tiny_run, tmp_path)
+    monkeypatch.chdir(tmp_path)
+    holder = RunFolderLock(RunPaths.of_existing(run))
+    holder.acquire()  # as a running train.py holds it (another open file: flock refuses this process too)
+    before = snapshot(run)
+    assert main([*BASE, "--resume", str(run), "-n", "600"]) == 2
+    one_error_line(capsys.readouterr().err, f"is in use by process {os.getpid()}", "wait for it to end")
+    assert snapshot(run) == before
+    holder.release()
+    assert main([*BASE, "--resume", str(run), "-n", "600"]) == 0
+
+
+@pytest.mark.slow
+def test_two_resumes_of_one_folder_one_runs_and_one_is_refused(tiny_run: Path, tmp_path: Path) -> None:
+    single, double = copy_run(tiny_run, tmp_path, "single"), copy_run(tiny_run, tmp_path, "double")
+    resume = [sys.executable, str(TRAIN), *BASE, "-n", "800", "--resume"]
+    alone = subprocess.run([*resume, str(single)], cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    assert alone.returncode == 0, alone.stderr
+    first = subprocess.Popen([*resume, str(double)], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    lock_file = RunPaths.of_existing(double).lock_file
+    deadline = time.monotonic() + 600  # start-up alone took 130 s at a load of 12 on 2 cores
+    while _flock_holder(lock_file.stat()) != first.pid:  # the first process has taken the folder
+        assert first.poll() is None and time.monotonic() < deadline, first.communicate()
+        time.sleep(0.05)
+    first.send_signal(signal.SIGSTOP)  # holds the folder while the second starts, however slow this machine is
+    try:
+        second = subprocess.run([*resume, str(double)], cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    finally:
+        first.send_signal(signal.SIGCONT)
+    assert second.returncode == 2 and second.stdout == "", second.stderr
+    one_error_line(second.stderr, f"is in use by process {first.pid}")
+    _, err = first.communicate(timeout=600)
+    assert first.returncode == 0, err
+    _assert_same_runs(single, double, 800)
+    for name in ("progress.csv", "0.monitor.csv", f"{ENV_NAME}/config.yml", f"{ENV_NAME}/args.yml"):
+        assert _without_times(single / name) == _without_times(double / name), name
+    assert len((double / ENV_NAME / "command.txt").read_text().splitlines()) == 2  # the refused one added nothing
+
+
+def _without_times(path: Path) -> list[list[str]]:
+    """A csv or yml file's lines, without the wall-clock columns that differ between two runs."""
+    lines = path.read_text().splitlines()
+    if path.suffix != ".csv":
+        return [[line] for line in lines if not line.startswith("resume:")]
+    header = next(i for i, line in enumerate(lines) if not line.startswith("#"))
+    names = lines[header].split(",")
+    keep = [i for i, n in enumerate(names) if n not in ("t", "time/time_elapsed", "time/fps", "representation/phase_time")]
+    return [[row.split(",")[i] if i < len(row.split(",")) else "" for i in keep] for row in lines[header:]]
+
+
+# --- 2, 3. checkpoints belong to their run, and a checkpoint that cannot be used falls back ------
+
+STEP_200, STEP_400 = "step_0000000200", "step_0000000400"
+
+
+def reseal(folder: Path) -> None:
+    """Rewrite a checkpoint's manifest for its current files, as if it had been written so."""
+    files = {name: {"size": (folder / name).stat().st_size, "sha256": _sha256(folder / name)} for name in FILES}
+    (folder / MANIFEST).write_text(yaml.safe_dump({"format_version": 1, "files": files}))
+
+
+def another_runs_checkpoint(folder: Path) -> None:
+    """The checkpoint of a run with the same config and seed 12 (what its meta.yml says)."""
+    meta = yaml.safe_load((folder / "meta.yml").read_text())
+    (folder / "meta.yml").write_text(yaml.safe_dump({**meta, "seed": 12}))
+
+
+def renamed_to_step_300(folder: Path) -> None:
+    shutil.copytree(folder.parent / STEP_200, folder.parent / "step_0000000300")
+    shutil.rmtree(folder)
+
+
+def nan_in_the_representation(folder: Path) -> None:
+    state = torch.load(folder / "state.pt", weights_only=False)
+    next(iter(state["representation"]["vae"].values())).fill_(float("nan"))
+    torch.save(state, folder / "state.pt")
+
+
+def nan_in_the_policy(folder: Path) -> None:
+    with zipfile.ZipFile(folder / "model.zip") as archive:
+        entries = {name: archive.read(name) for name in archive.namelist()}
+    policy = torch.load(io.BytesIO(entries["policy.pth"]), weights_only=True)
+    next(iter(policy.values())).fill_(float("nan"))
+    buffer = io.BytesIO()
+    torch.save(policy, buffer)
+    entries["policy.pth"] = buffer.getvalue()
+    with zipfile.ZipFile(folder / "model.zip", "w") as archive:
+        for name, data in entries.items():
+            archive.writestr(name, data)
+
+
+@pytest.mark.parametrize(
+    ("edit", "reason"),
+    [
+        (another_runs_checkpoint, "another run's checkpoint (seed 12, this run's 1)"),
+        (renamed_to_step_300, "step_0000000300: its step is 200 (state.pt: 200), its folder's is 300"),
+        (nan_in_the_representation, "it holds NaN/inf (representation.vae."),
+        (nan_in_the_policy, "it holds NaN/inf (policy."),
+    ],
+    ids=["seed_12", "renamed_folder", "nan_representation", "nan_policy"],
+)  # fmt: skip
+def test_a_checkpoint_of_another_run_or_that_cannot_be_used_falls_back(
+    tiny_run: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], edit, reason: str
+) -> None:
+    run = copy_run(tiny_run, tmp_path)
+    newest = run / "checkpoints" / STEP_400
+    edit(newest)
+    for folder in (run / "checkpoints").glob("step_*"):
+        reseal(folder)  # every file matches its manifest: only what it holds is wrong
+    monkeypatch.chdir(tmp_path)
+    assert main([*BASE, "--resume", str(run), "-n", "600"]) == 0
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("train.py: warning: ") and reason in err, err
+    assert "resuming from step_0000000200" in err
+    assert read_checkpoint(run / "checkpoints").meta["step"] == 600
+
+
+# --- 4, 5. logs that survive; every run file is untrusted input ----------------------------------
+
+
+def _cut_progress(run: Path) -> None:
+    path = run / "progress.csv"
+    path.write_text("".join(path.read_text().splitlines(keepends=True)[:3]))
+
+
+def _delete_progress(run: Path) -> None:
+    (run / "progress.csv").unlink()
+
+
+def _garble(name: str):
+    def garble(run: Path) -> None:
+        path = run / name
+        data = path.read_bytes()
+        path.write_bytes(data[:20] + b"\xff\xfe\xc3" + data[23:])  # same size, no longer UTF-8
+
+    return garble
+
+
+@pytest.mark.parametrize(
+    ("damage", "message"),
+    [
+        (_cut_progress, "progress.csv' holds 2 rows"),
+        (_delete_progress, "progress.csv' holds 0 rows"),
+        (_garble("progress.csv"), "progress.csv' is not UTF-8 text"),
+        (_garble(f"{ENV_NAME}/config.yml"), "config.yml'"),
+        (_garble(f"{ENV_NAME}/args.yml"), "args.yml'"),
+    ],
+    ids=["progress_cut", "progress_deleted", "progress_not_utf8", "config_not_utf8", "args_not_utf8"],
+)  # fmt: skip
+def test_a_damaged_run_file_is_refused_in_one_line_before_anything_is_rewritten(
+    tiny_run: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], damage, message: str
+) -> None:
+    run = copy_run(tiny_run, tmp_path)
+    damage(run)
+    monkeypatch.chdir(tmp_path)
+    before = snapshot(run)
+    assert main([*BASE, "--resume", str(run), "-n", "600"]) == 2
+    one_error_line(capsys.readouterr().err, message)
+    assert snapshot(run) == before
+
+
+def test_a_kill_while_a_resume_reopens_progress_csv_keeps_its_rows(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    path = tmp_path / "progress.csv"
+    path.write_text("time/total_timesteps\n0\n1\n2\n")
+    opened = CSVOutputFormat.__init__
+
+    def open_then_die(self: CSVOutputFormat, filename: str) -> None:
+        opened(self, filename)
+        raise KeyboardInterrupt  # as a SIGKILL right after the file was opened
+
+    monkeypatch.setattr(CSVOutputFormat, "__init__", open_then_die)
+    with pytest.raises(KeyboardInterrupt):
+        ProgressCSVOutputFormat(str(path), keep_rows=2)
+    assert path.read_text() == "time/total_timesteps\n0\n1\n2\n" and list(tmp_path.iterdir()) == [path]
