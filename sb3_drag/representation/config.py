@@ -21,8 +21,6 @@ from sb3_drag.representation.precision import PRECISIONS
 from sb3_drag.representation.vae import LIKELIHOODS, conv_spatial_sizes
 
 METHODS = ("rig", "skewfit", "drag")
-#: the settings that may be infinite: λ → ∞ is RIG's uniform weighting; min_latent_spread = ∞ always rescales
-INFINITE_ALLOWED = ("lam", "min_latent_spread")
 
 
 @dataclass(frozen=True)
@@ -93,8 +91,8 @@ class RepresentationConfig:
     #: uniform for RIG), the distribution whose aggregate posterior the weighted VAE fits to N(0, I)
     standardize_weighted: bool = False
     #: the refit raises the latents' (weighted) RMS spread to at least this, and leaves a larger
-    #: spread as the VAE has it (0 never rescales); ``inf`` always scales to unit spread
-    min_latent_spread: float = math.inf
+    #: spread as the VAE has it (0 never rescales); ``None`` (default) always scales to unit spread
+    min_latent_spread: float | None = None
     #: number N of frames drawn from the buffer at every epoch of a phase [1000]
     train_size: int = 1000
     #: minibatch size n of the weighter and VAE steps [100]
@@ -123,7 +121,7 @@ class RepresentationConfig:
     def _validate(self) -> None:
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
-            if isinstance(value, float) and not math.isfinite(value) and not (f.name in INFINITE_ALLOWED and value == math.inf):
+            if isinstance(value, float) and not math.isfinite(value) and not (f.name == "lam" and value == math.inf):
                 raise ValueError(f"{f.name} must be a finite number, got {value}; e.g. {f.name}={f.default!r}")
         if self.method not in METHODS:
             raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
@@ -137,8 +135,8 @@ class RepresentationConfig:
             raise ValueError("lam=inf makes DRAG's weights uniform: use method='rig' instead, or a finite lam")
         if self.alpha > 0:
             raise ValueError(f"alpha (α) must be <= 0, got {self.alpha}; the paper uses alpha=-1")
-        if not self.min_latent_spread >= 0:
-            raise ValueError(f"min_latent_spread must be >= 0, got {self.min_latent_spread}; inf always rescales to unit spread")
+        if self.min_latent_spread is not None and not self.min_latent_spread >= 0:
+            raise ValueError(f"min_latent_spread must be >= 0 or None, got {self.min_latent_spread}; None always rescales to unit spread")
         if self.n_importance_samples < 1:
             raise ValueError(f"n_importance_samples (M) must be >= 1, got {self.n_importance_samples}")
         if not 0 < self.tau <= 1:

@@ -7,7 +7,6 @@ Paper: Castanet et al. 2025, Algorithm 1 (App. B), Eq. (5)-(6) and App. A.2 (pap
 from __future__ import annotations
 
 import copy
-import math
 import os
 import time
 from collections.abc import Callable
@@ -409,7 +408,7 @@ class Representation:
             weights = self.sample_weights(frames) if c.standardize_weighted else np.ones(len(frames))
             self.offset, spread = weighted_spread(raw, weights)
             tiny = float(np.finfo(np.float32).tiny)
-            scale = spread if math.isinf(c.min_latent_spread) else min(1.0, spread / max(c.min_latent_spread, tiny))
+            scale = spread if c.min_latent_spread is None else min(1.0, spread / max(c.min_latent_spread, tiny))
             self.alignment = self.alignment / max(scale, tiny)
         if reference is None:
             return 0.0
