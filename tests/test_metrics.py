@@ -295,9 +295,9 @@ def test_task_probability_of_improvement_is_the_mean_over_tasks_of_their_own_run
     from sb3_drag import metrics
 
     x, y = [np.array([0.9, 0.8, 0.7, 0.6]), np.array([0.1, 0.2])], [np.array([0.5, 0.5]), np.array([0.3, 0.15, 0.4])]
-    # maze 1: every x beats every y (1.0); maze 2: x pairs beat 0.15 once each and tie nowhere: 2 / 6
+    # maze 1: every x beats every y (1.0); maze 2: of the 6 pairs only 0.2 > 0.15 wins, no tie: 1 / 6
     result = metrics.task_probability_of_improvement(x, y, reps=200)
-    assert result.point == pytest.approx((1.0 + 2 / 6) / 2)
+    assert result.point == pytest.approx((1.0 + 1 / 6) / 2)
     assert result.low <= result.point <= result.high
     square = metrics.probability_of_improvement(np.array([[0.9, 0.1], [0.8, 0.2]]), np.array([[0.5, 0.3], [0.5, 0.15]]), reps=200)
     assert square.point == pytest.approx(metrics.task_probability_of_improvement([np.array([0.9, 0.8]), np.array([0.1, 0.2])],

@@ -392,7 +392,8 @@ def test_success_map_of_an_env_without_walls_scatters_the_goals() -> None:
 def test_command_line_writes_every_figure_as_png_and_pdf(log_folder: Path, tmp_path: Path) -> None:
     out = tmp_path / "figures"
     assert plots.main([str(log_folder), "-o", str(out)]) == 0
-    stems = ["coverage", "coverage_vs_time", "representation_curves", "success_maps", "aggregates", "weight_map_PixelMaze1-v0", "prior_samples_PixelMaze1-v0"]
+    stems = ["coverage", "coverage_vs_time", "representation_curves", "success_maps", "goal_frontier", "aggregates",
+             "weight_map_PixelMaze1-v0", "prior_samples_PixelMaze1-v0"]
     stems += [f"{kind}_PixelMaze1-v0_{m}" for kind in ("latent_map", "imagined_goals") for m in ("rig", "skewfit", "drag")]
     assert sorted(p.name for p in out.iterdir()) == sorted(f"{s}.{ext}" for s in stems for ext in ("png", "pdf"))
     for stem in stems:
