@@ -53,6 +53,7 @@ import sb3_drag  # noqa: F401  (registers the envs)
 from sb3_drag import Representation, RepresentationConfig
 from sb3_drag.config import default_conf_file, load_experiment_config
 from sb3_drag.envs.maze import MazeCanvas, PixelMazeEnv
+from sb3_drag.frontier import nearest_index
 from sb3_drag.metrics import trustworthiness
 
 REPO = Path(__file__).resolve().parents[1]
@@ -146,13 +147,6 @@ def cell_entropy(cells: np.ndarray, n_cells: int) -> float:
     return float(-(p[p > 0] * np.log(p[p > 0])).sum())
 
 
-def nearest(queries: np.ndarray, references: np.ndarray) -> np.ndarray:
-    """Index of the nearest reference row (Euclidean) for every query row (the encoder view)."""
-    queries, references = queries.astype(np.float32), references.astype(np.float32)
-    distances = (queries**2).sum(1)[:, None] - 2 * queries @ references.T + (references**2).sum(1)[None]
-    return distances.argmin(axis=1)
-
-
 def locate_agent(frames: np.ndarray, canvas: MazeCanvas) -> tuple[np.ndarray, np.ndarray]:
     """Where decoded frames show the agent: the centroid of their reddest pixels, in maze coordinates.
 
@@ -225,7 +219,7 @@ def measure_prior(representation: Representation, env: PixelMazeEnv, pool_states
     reference_states = env.sample_valid_states(N_REFERENCE, REFERENCE_SEED)
     reference_latents = representation.encode(env.render_states(reference_states))
     prior = np.random.default_rng(job.seed + 1).standard_normal((job.prior_samples, representation.latent_dim)).astype(np.float32)
-    by_encoder = reference_states[nearest(prior, reference_latents)]
+    by_encoder = reference_states[nearest_index(prior, reference_latents)]
     by_decoder, shows_agent = locate_agent(representation.decode(prior), env.canvas)
     cells_encoder = env.cell_index_of(by_encoder)
     cells_decoder = env.geometry.cell_index_of(by_decoder[shows_agent])

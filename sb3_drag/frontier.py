@@ -21,6 +21,18 @@ RARE_SHARE = 0.01
 REFERENCE_SEED = 54321
 
 
+def nearest_index(queries: np.ndarray, references: np.ndarray) -> np.ndarray:
+    """Index of the nearest reference row (Euclidean) for every query row.
+
+    :param queries: (n, d)
+    :param references: (m, d)
+    :return: int (n,)
+    """
+    queries, references = np.asarray(queries, np.float32), np.asarray(references, np.float32)
+    distances = (queries**2).sum(1)[:, None] - 2 * queries @ references.T + (references**2).sum(1)[None]
+    return distances.argmin(axis=1)
+
+
 def nearest_cells(goals: np.ndarray, reference_latents: np.ndarray, reference_cells: np.ndarray) -> np.ndarray:
     """The cell of the valid state whose encoding is nearest (Euclidean) to each goal.
 
@@ -29,9 +41,7 @@ def nearest_cells(goals: np.ndarray, reference_latents: np.ndarray, reference_ce
     :param reference_cells: (m,) cell index of each reference state
     :return: int (n,)
     """
-    goals, reference_latents = np.asarray(goals, np.float64), np.asarray(reference_latents, np.float64)
-    distances = (goals**2).sum(1)[:, None] - 2 * goals @ reference_latents.T + (reference_latents**2).sum(1)[None]
-    return np.asarray(reference_cells)[distances.argmin(axis=1)]
+    return np.asarray(reference_cells)[nearest_index(goals, reference_latents)]
 
 
 def frontier_statistics(

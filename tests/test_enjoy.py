@@ -9,21 +9,12 @@ import numpy as np
 import pytest
 import yaml
 from PIL import Image
+from latent_agent import TINY_RUN as TINY
 
 from sb3_drag.cli import main as train_main
 from sb3_drag.cli.enjoy import animation_frames, load_agent, main, rollout, run_paths, side_by_side
 
 ENV_NAME = "sb3_drag-PixelMaze1-v0"
-#: 32 px, tiny networks, a phase every 200 steps, checkpoints at 200 and 400
-TINY = {
-    "default": {
-        "n_timesteps": 400, "learning_starts": 100, "batch_size": 32, "buffer_size": 2000, "train_freq": 4,
-        "gradient_steps": 1, "noise_type": "normal", "policy_kwargs": {"net_arch": [32, 32]},
-        "representation": {"image_size": 32, "channels": [8, 16], "dense": [32], "train_size": 100, "batch_size": 50, "n_epochs": 1},
-        "representation_schedule": {"every": 200},
-        "evaluation": {"n_goals": 16, "eval_freq": 300, "n_eval_envs": 16},
-    }
-}  # fmt: skip
 
 
 @pytest.fixture(scope="module")

@@ -81,8 +81,6 @@ def test_the_callback_logs_the_goals_of_each_phase_in_a_real_run() -> None:
 def test_the_callback_refuses_an_env_without_cells() -> None:
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    from sb3_drag.frontier import GoalFrontierCallback as Callback
-
     class NoCells(DummyVecEnv):
         def has_attr(self, attr_name: str) -> bool:
             return attr_name != "cell_index_of" and super().has_attr(attr_name)
@@ -90,4 +88,4 @@ def test_the_callback_refuses_an_env_without_cells() -> None:
     rep, env, model = make_agent("rig", n_envs=1)
     env.venv.__class__ = NoCells
     with pytest.raises(ValueError, match="needs an env with cells"):
-        model.learn(10, callback=Callback())
+        model.learn(10, callback=GoalFrontierCallback())

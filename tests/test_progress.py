@@ -8,22 +8,13 @@ from pathlib import Path
 
 import pytest
 import yaml
+from latent_agent import TINY_RUN as TINY
 
 from sb3_drag.cli import main
 
 cli_main_module = importlib.import_module("sb3_drag.cli.main")  # the package's ``main`` is the function
 
 RUN = "sb3_drag-PixelMaze1-v0"
-#: 32 px, tiny networks; phases at 100 (learning_starts), 300, 500; evaluations every 300 steps
-TINY = {
-    "default": {
-        "n_timesteps": 400, "learning_starts": 100, "batch_size": 32, "buffer_size": 2000, "train_freq": 4,
-        "gradient_steps": 1, "noise_type": "normal", "policy_kwargs": {"net_arch": [32, 32]},
-        "representation": {"image_size": 32, "channels": [8, 16], "dense": [32], "train_size": 100, "batch_size": 50, "n_epochs": 1},
-        "representation_schedule": {"every": 200},
-        "evaluation": {"n_goals": 16, "eval_freq": 300, "n_eval_envs": 16},
-    }
-}  # fmt: skip
 PHASE_LINE = re.compile(
     r"^Representation phase (\d+) at step (\d+): [\d.]+ s \(networks [\d.]+ s, then the buffer re-encoded\), "
     r"loss -?[\d.e+-]+, ESS \d+ of 50, embedding shift [\d.e+-]+ x the latent spread$",
