@@ -377,6 +377,7 @@ def report_markdown(rows: list[dict[str, Any]], command: str, preset: Preset, ti
         *tables.endpoint_lines(runs, PRIMARY_ENDPOINT, "Primary endpoint (pre-registered)"),
         "",
         *(line for name in SECONDARY_ENDPOINTS for line in [*tables.endpoint_lines(runs, name, "Secondary endpoint"), ""]),
+        *tables.frontier_lines(runs),
         *summary_lines(rows),
         "",
         *wall_time_lines(rows),

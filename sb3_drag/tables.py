@@ -4,7 +4,8 @@
 the aggregates (IQM, mean, optimality gap) and the probability of improvement of one method
 over the others, both with 95 % stratified-bootstrap CIs (Agarwal et al. 2021).
 ``compare.py`` leads with :func:`endpoint_lines` of its pre-registered endpoint
-(:mod:`sb3_drag.endpoints`): every run of every env, with permutation tests.
+(:mod:`sb3_drag.endpoints`): every run of every env, with permutation tests, and gives the
+mechanism inside RL with :func:`frontier_lines`.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from sb3_drag import endpoints, metrics, plots
+from sb3_drag.frontier import RARE_SHARE
 from sb3_drag.results import Run
 
 
@@ -142,3 +144,42 @@ def _poi(tasks_x: Sequence[np.ndarray], tasks_y: Sequence[np.ndarray]) -> str:
 
 def _p(test: metrics.PermutationTest) -> str:
     return f"{test.p_value:.3f}" + ("" if test.exact else " (sampled)")
+
+
+#: the first env step whose ``goals/*`` rows :func:`frontier_lines` averages: the phases before it
+#: read an encoder trained on the warm-up's random-action frames only
+FRONTIER_FROM_STEP = 10_000
+
+
+def frontier_means(run: Run, key: str, from_step: int = FRONTIER_FROM_STEP) -> float:
+    """The mean of one run's ``goals/*`` key (:class:`sb3_drag.frontier.GoalFrontierCallback`) over its
+    phases at ``from_step`` and later; nan when it logged none there."""
+    steps, values = run.logged(key)
+    kept = values[(steps >= from_step) & np.isfinite(values)]
+    return float(kept.mean()) if len(kept) else float("nan")
+
+
+def frontier_lines(runs: Sequence[Run], from_step: int = FRONTIER_FROM_STEP) -> list[str]:
+    """The mechanism inside RL per env and method: where the training goals given to the agent lay.
+
+    Each run's ``goals/*`` values are averaged over its phases from ``from_step`` on; the table gives
+    the mean ± std of those run means over seeds, then a blank line. ``[]`` when no run logged ``goals/*``.
+    """
+    keys = [key for key in plots.GOAL_CURVES if any(np.isfinite(frontier_means(run, key, from_step)) for run in runs)]
+    if not keys:
+        return []
+    lines = [
+        f"## The mechanism inside RL: the training goals' cells, mean over phases from {from_step:,} steps (mean ± std over runs)",
+        "",
+        "Each training goal is read as its nearest encoded valid state; a cell is rare when it holds less than "
+        f"{100 * RARE_SHARE:.0f} % of the buffer's states (`goals/*` in `progress.csv`, figure `goal_frontier`).",
+        "",
+        "| env | method | runs | " + " | ".join(plots.GOAL_CURVES[k] for k in keys) + " |",
+        "|---|---|---|" + "---|" * len(keys),
+    ]
+    for env, by_method in plots.group_runs(runs).items():
+        for method in plots.ordered_methods(by_method):
+            means = {k: np.array([frontier_means(run, k, from_step) for run in by_method[method]]) for k in keys}
+            cells = [f"{np.nanmean(v):.3f} ± {np.nanstd(v):.3f}" if np.isfinite(v).any() else "-" for v in means.values()]
+            lines.append(f"| {env.split('/')[-1]} | {plots.method_label(method)} | {len(by_method[method])} | " + " | ".join(cells) + " |")
+    return [*lines, ""]

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from sb3_drag import metrics, tables
@@ -89,3 +90,27 @@ def test_endpoint_table_keeps_every_seed_of_every_env() -> None:
     assert overall.endswith(f"p = {1 / (70 * 6):.3f}")
     assert maze1.startswith("1.00") and maze1.endswith(f"p = {1 / 70:.3f}")
     assert not any(line.startswith("| DRAG > Skew-Fit") for line in lines)  # no Skew-Fit run: no row
+
+
+def _logged_run(tmp_path: Path, method: str, seed: int, rare_share: list[float]) -> Run:
+    """A run whose progress.csv logged ``goals/rare_share`` at the phases 5k, 10k, 15k, ..."""
+    run = _run(method, MAZES[0], seed, 0.5)
+    run.path = tmp_path / f"{method}_{seed}"
+    run.path.mkdir()
+    steps = 5_000 * np.arange(1, len(rare_share) + 1)
+    pd.DataFrame({"time/total_timesteps": steps, "goals/rare_share": rare_share}).to_csv(run.path / "progress.csv", index=False)
+    return run
+
+
+def test_frontier_table_averages_each_run_from_its_first_counted_phase(tmp_path: Path) -> None:
+    runs = [
+        _logged_run(tmp_path, "drag", 0, [0.9, 0.2, 0.4]),  # the 5k phase is left out: (0.2 + 0.4) / 2
+        _logged_run(tmp_path, "drag", 1, [0.9, 0.4, 0.6]),
+        _logged_run(tmp_path, "rig", 0, [0.0, 0.1, float("nan")]),
+    ]
+    lines = tables.frontier_lines(runs)
+    assert lines[0].startswith("## The mechanism inside RL") and lines[-1] == ""
+    assert "| PixelMaze1-v0 | DRAG | 2 | 0.400 ± 0.100 |" in lines  # run means 0.3 and 0.5
+    assert "| PixelMaze1-v0 | RIG | 1 | 0.100 ± 0.000 |" in lines  # the nan phase is not counted
+    assert tables.frontier_lines(runs, from_step=20_000) == []
+    assert tables.frontier_lines([_run("rig", MAZES[0], 0, 0.5)]) == []  # no progress.csv
