@@ -138,3 +138,14 @@ def test_min_latent_spread_only_raises_a_small_spread(floor: float) -> None:
     mean, spread = weighted_spread(rep.encode(x), np.ones(len(x)))
     np.testing.assert_allclose(mean, 0, atol=1e-4 * max(raw_spread, floor))
     assert spread == pytest.approx(max(raw_spread, floor), rel=1e-3)
+
+
+def test_an_uncentred_refit_scales_about_the_vaes_origin() -> None:
+    x = squares(200, 1)
+    rep = Representation(method="rig", seed=0, align_latents=False, standardize_latents=True, centre_latents=False, **SMALL)
+    raw = rep.encode(x)
+    rep.fit_coordinates(x)
+    np.testing.assert_allclose(rep.encode(x), raw / weighted_spread(raw, np.ones(len(x)))[1], rtol=1e-4, atol=1e-6)
+    kept = Representation(method="rig", seed=0, align_latents=False, standardize_latents=True, centre_latents=False, min_latent_spread=0.0, **SMALL)
+    kept.fit_coordinates(x)
+    np.testing.assert_array_equal(kept.encode(x), raw)  # never rescaled, never moved: the VAE's own coordinates

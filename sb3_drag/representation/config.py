@@ -93,6 +93,10 @@ class RepresentationConfig:
     #: the refit raises the latents' (weighted) RMS spread to at least this, and leaves a larger
     #: spread as the VAE has it (0 never rescales); ``None`` (default) always scales to unit spread
     min_latent_spread: float | None = None
+    #: the refit moves the centre to the (weighted) mean latent; False scales about the VAE's own
+    #: origin, the centre of its prior N(0, I), and with ``min_latent_spread`` leaves a large enough
+    #: spread exactly as the VAE has it
+    centre_latents: bool = True
     #: number N of frames drawn from the buffer at every epoch of a phase [1000]
     train_size: int = 1000
     #: minibatch size n of the weighter and VAE steps [100]

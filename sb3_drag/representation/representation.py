@@ -392,7 +392,9 @@ class Representation:
         - ``standardize_latents``: m is the frames' mean latent and s their RMS spread (one scalar
           for all dimensions, so the latent map keeps its shape): the latents then spread like
           the prior N(0, I) whatever the VAE's own scale, and δ and prior goals keep their meaning;
-          otherwise m = 0, s = 1.
+          otherwise m = 0, s = 1. ``standardize_weighted`` weights both by the method's sample
+          weights, ``min_latent_spread`` only raises a smaller s to it, ``centre_latents=False``
+          keeps m = 0.
         - ``reference`` (``align_latents``): R is the orthogonal map that minimises
           ``||z(frames) - reference||`` (orthogonal Procrustes, Schönemann 1966), e.g. onto the
           frames' encodings before a phase; N(0, I) is invariant under R. Otherwise R = I.
@@ -406,7 +408,8 @@ class Representation:
         raw = self.encode(frames)
         if c.standardize_latents:
             weights = self.sample_weights(frames) if c.standardize_weighted else np.ones(len(frames))
-            self.offset, spread = weighted_spread(raw, weights)
+            mean, spread = weighted_spread(raw, weights)
+            self.offset = mean if c.centre_latents else self.offset
             tiny = float(np.finfo(np.float32).tiny)
             scale = spread if c.min_latent_spread is None else min(1.0, spread / max(c.min_latent_spread, tiny))
             self.alignment = self.alignment / max(scale, tiny)
