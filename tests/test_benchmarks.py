@@ -314,3 +314,20 @@ def test_eval_noise_evaluates_a_finished_run_again_and_repeats_exactly_on_one_go
     assert [r["goal_seed"] for r in results] == [0, 0, 1] and results[0] == {**results[1], "seconds": results[0]["seconds"]}
     with np.load(run_dir / "evaluations.npz") as data:  # the run's last evaluation, of the same policy and goals
         assert data["successes"][-1].astype(int).tolist() == results[0]["reached"]
+
+
+def test_arms_report_gives_each_arm_and_its_paired_difference_from_the_first(tmp_path) -> None:
+    arms = load_benchmark("arms")
+    numbers = lambda rare, cov: {"goals/rare_share": rare, "goals/unvisited_share": 0.0, "goals/rare_success": 0.5, "coverage": cov}  # noqa: E731
+    table = {
+        ("sb3_drag/PixelMaze2-v0", "drag", 3): {"current": numbers(0.1, 20.0), "candidate": numbers(0.25, 18.0)},
+        ("sb3_drag/PixelMaze2-v0", "rig", 3): {"current": numbers(0.2, 22.0)},  # its candidate run is missing
+    }
+    lines = arms.report_lines(table, ["current", "candidate"])
+    assert "| env | method | seed | current | candidate | candidate − current |" in lines
+    assert "| PixelMaze2-v0 | DRAG | 3 | 0.100 | 0.250 | +0.150 |" in lines
+    assert "| PixelMaze2-v0 | DRAG | 3 | 20.0 | 18.0 | -2.0 |" in lines
+    assert "| PixelMaze2-v0 | RIG | 3 | 0.200 | - | - |" in lines
+    assert lines.index("## coverage (%)") > lines.index("## rare share")
+    with pytest.raises(SystemExit, match="no runs in .*candidate/runs"):
+        arms.collect(tmp_path, ["candidate"], 10_000, 2)
