@@ -76,6 +76,10 @@ SIGNATURE_BLOCKS: dict[str, tuple[type, tuple[str, ...], dict[str, Any]]] = {
 }
 
 
+#: the most env steps a run may ask for: 10^12 steps is decades at the paper's speed, so more is a typo
+MAX_TIMESTEPS = 10**12
+
+
 @dataclass
 class ExperimentConfig:
     """Every setting of one training run, as read from one yml section.
@@ -134,8 +138,8 @@ class ExperimentConfig:
                 f"env_kwargs.image_size is {env_size} but representation.image_size is {rep_size}; "
                 "the VAE must see the env's frames: set representation.image_size only (the env gets it from there)"
             )
-        if self.n_timesteps <= 0:
-            raise ValueError(f"n_timesteps must be > 0, got {self.n_timesteps}")
+        if not 0 < self.n_timesteps <= MAX_TIMESTEPS:
+            raise ValueError(f"n_timesteps must be in 1..{MAX_TIMESTEPS:.0e}, got {self.n_timesteps:.3g}; e.g. 2e5 for the cpu scale")
         if self.n_envs < 1:
             raise ValueError(f"n_envs must be >= 1, got {self.n_envs}")
         if self.noise_type is not None and self.noise_type not in NOISE_TYPES:

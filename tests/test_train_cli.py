@@ -323,6 +323,8 @@ BAD_INPUTS = [
     ("no_evaluation_goals", ["--eval-episodes", "0"], "--eval-episodes must be >= 1, got 0"),
     ("no_evaluation_goals_in_yml", ["-params", "evaluation.n_goals:0"], "evaluation.n_goals must be >= 1, got 0"),
     ("no_timesteps", ["-n", "0"], "-n/--n-timesteps must be >= 1, got 0"),
+    ("absurd_timesteps", ["-params", "n_timesteps:1e100"], "n_timesteps must be in 1..1e+12, got 1e+100"),
+    ("zero_log_interval", ["--log-interval", "0"], "--log-interval must be -1 (the default) or >= 1, got 0"),
     ("no_envs", ["--n-envs", "-2"], "--n-envs must be >= 1, got -2"),
     ("unknown_policy_kwarg", ["-params", "policy_kwargs.netarch:[8]"], "did you mean 'net_arch'"),
     ("unknown_class", ["-params", "policy_kwargs.activation_fn:torch.nn.Relu"], "did you mean 'ReLU'"),

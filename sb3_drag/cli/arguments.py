@@ -179,7 +179,7 @@ def parse_args(argv: list[str] | None) -> RunArgs:
         raise UsageError("--resume and -i/--trained-agent exclude each other: --resume continues a run, -i starts a new one")
     if args.seed < -1:
         raise UsageError(f"--seed must be >= 0, or -1 to draw one, got {args.seed}")
-    for flag in ("num_threads", "phase_threads"):
+    for flag in ("num_threads", "phase_threads", "log_interval"):
         value = getattr(args, flag)
         if value == 0 or value < -1:
             raise UsageError(f"--{flag.replace('_', '-')} must be -1 (the default) or >= 1, got {value}")
