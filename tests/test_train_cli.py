@@ -25,6 +25,7 @@ import yaml
 from stable_baselines3 import TD3
 from stable_baselines3.common.logger import CSVOutputFormat
 from stable_baselines3.common.monitor import load_results
+from stable_baselines3.common.save_util import load_from_zip_file, save_to_zip_file
 
 from sb3_drag import CoverageEvalCallback, DRAGBuffer, LatentGoalWrapper, Representation, RepresentationSchedule
 from sb3_drag.checks import UsageError
@@ -33,6 +34,7 @@ from sb3_drag.cli.arguments import parse_args
 from sb3_drag.cli.checkpoint import read_checkpoint, verify_checkpoint
 from sb3_drag.cli.logs import ProgressCSVOutputFormat
 from sb3_drag.config import N_EVAL_ENVS, build_experiment_config, load_experiment_config, resolve_section
+from sb3_drag.results import REPRESENTATION_FILE
 from sb3_drag.yml import parse_key_values, parse_value
 
 REPO = Path(__file__).resolve().parents[1]
@@ -345,6 +347,7 @@ BAD_INPUTS = [
     ("empty_log_folder", ["-f", ""], "-f/--log-folder: the folder is empty"),
     ("trained_agent_missing", ["-i", "agent.zip"], "no such model file"),
     ("trained_agent_without_representation", ["-i", "AGENT"], "no representation.pt beside"),
+    ("trained_agent_with_nan_weights", ["-i", "NAN_AGENT", *FAST], "holds NaN/inf (actor."),
 ]
 
 
@@ -359,6 +362,13 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(
     if "AGENT" in argv:  # a model without its representation.pt
         (tmp_path / "agent").mkdir()
         argv[argv.index("AGENT")] = str(shutil.copy(finished_run / f"{ENV_NAME}.zip", tmp_path / "agent"))
+    if "NAN_AGENT" in argv:  # a model whose policy diverged, with its representation
+        (tmp_path / "nan_agent").mkdir()
+        shutil.copy(finished_run / REPRESENTATION_FILE, tmp_path / "nan_agent")
+        data, params, variables = load_from_zip_file(finished_run / f"{ENV_NAME}.zip", device="cpu")
+        next(iter(params["policy"].values())).fill_(float("nan"))
+        save_to_zip_file(tmp_path / "nan_agent" / "agent.zip", data=data, params=params, pytorch_variables=variables)
+        argv[argv.index("NAN_AGENT")] = str(tmp_path / "nan_agent" / "agent.zip")
     monkeypatch.chdir(tmp_path)
     before = {p: p.stat().st_mtime_ns for p in tmp_path.rglob("*")}
     assert main(["--num-threads", "1", *argv]) == 2

@@ -27,6 +27,7 @@ from sb3_drag.checks import UsageError, check_keys, did_you_mean, keyword_parame
 from sb3_drag.cli.logs import MONITOR_INFO_KEYWORDS
 from sb3_drag.config import ALGO_CLASSES, ExperimentConfig
 from sb3_drag.envs import get_pixel_env
+from sb3_drag.finite import describe, nonfinite_tensors
 from sb3_drag.goals import make_goal_strategy
 from sb3_drag.representation import Representation
 from sb3_drag.results import REPLAY_BUFFER_FILE, REPRESENTATION_FILE
@@ -231,6 +232,9 @@ def build_training(
     else:
         with user_errors("-i/--trained-agent"):
             model = algo_class.load(trained_agent, env=monitor, device=device, seed=seed, verbose=verbose, **arguments)
+        broken = nonfinite_tensors(model.policy) + [f"representation {name}" for name in representation.nonfinite_parameters()]
+        if broken:
+            raise UsageError(f"-i/--trained-agent: {trained_agent!r} holds NaN/inf ({describe(broken)}); continue from an earlier checkpoint's model")
         buffer = Path(trained_agent).with_name(REPLAY_BUFFER_FILE)
         if buffer.exists():
             model.load_replay_buffer(buffer)
