@@ -28,6 +28,7 @@ from matplotlib.cm import ScalarMappable
 from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
+from matplotlib.ticker import EngFormatter
 
 from sb3_drag import metrics
 from sb3_drag.envs import PixelEnv
@@ -244,6 +245,7 @@ def _plot_logged(runs: Sequence[Run], curves: dict[str, str], log_scale: Sequenc
                 ax.set_yscale("log")
             ax.set_title(_short_env(env))
             ax.set_xlabel("environment steps")
+            ax.xaxis.set_major_formatter(EngFormatter(sep=""))  # 10k, 20k: a narrow panel's ticks stay apart
             ax.set_ylabel(label)
             ax.grid(alpha=0.3)
             ax.legend(fontsize="small")
