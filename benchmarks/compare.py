@@ -57,9 +57,9 @@ import numpy as np
 import torch
 
 from sb3_drag import endpoints, metrics, plots, results, tables
+from sb3_drag.representation.methods import BUILTIN_METHODS, methods
 
 REPO = Path(__file__).resolve().parents[1]
-METHODS = ("rig", "skewfit", "drag")
 MAZES = tuple(f"sb3_drag/PixelMaze{i}-v0" for i in range(1, 5))
 #: the pre-registered endpoints (``sb3_drag.endpoints``; ``benchmarks/results/campaign-200k/PLAN.md`` says why):
 #: the report leads with the primary one, then gives the secondary ones in this order
@@ -93,15 +93,15 @@ class Preset:
 
 PRESETS: dict[str, Preset] = {
     # this machine: 2 cores, 3 methods x 2 seeds = 3 waves of 2 parallel runs, each <= ~30 min
-    "cpu": Preset("td3", METHODS, (0, 1), ("sb3_drag/PixelMaze1-v0",), steps=60_000, eval_freq=5_000, eval_episodes=1000),
+    "cpu": Preset("td3", BUILTIN_METHODS, (0, 1), ("sb3_drag/PixelMaze1-v0",), steps=60_000, eval_freq=5_000, eval_episodes=1000),
     # the paper's Table 7 question on 2 cores: 2 mazes x 3 methods x 3 seeds x 200k steps; ~58 min a run
     # two at a time on a 2-core Xeon, so ~4.5 h a maze (benchmarks/results/cpu-200k)
     "table7": Preset(
-        "td3", METHODS, (0, 1, 2), ("sb3_drag/PixelMaze1-v0", "sb3_drag/PixelMaze3-v0"),
+        "td3", BUILTIN_METHODS, (0, 1, 2), ("sb3_drag/PixelMaze1-v0", "sb3_drag/PixelMaze3-v0"),
         steps=200_000, eval_freq=10_000, eval_episodes=1000,
     ),
     # the paper (Fig. 3): TQC, 82x82 images (tqc.yml), 6 seeds, 4M steps on the four mazes
-    "paper": Preset("tqc", METHODS, tuple(range(6)), MAZES, steps=4_000_000, eval_freq=100_000, eval_episodes=1000),
+    "paper": Preset("tqc", BUILTIN_METHODS, tuple(range(6)), MAZES, steps=4_000_000, eval_freq=100_000, eval_episodes=1000),
 }  # fmt: skip
 #: the paper's success coverage (%) after 1, 3 and 11 V100-hours (Table 7: 82 px, the runs of Fig. 3)
 PAPER_TABLE7: dict[int, dict[str, int]] = {
@@ -390,7 +390,7 @@ def report_markdown(rows: list[dict[str, Any]], command: str, preset: Preset, ti
         "| method | env | seed | last eval step | final cov. (%) | last 5 (%) | AUC (%) | best (%) | trust. states | trust. pixels | wall (min) | steps/s | exit |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for r in sorted(rows, key=lambda r: (r["env"], METHODS.index(r["method"]) if r["method"] in METHODS else 99, r["seed"])):
+    for r in sorted(rows, key=lambda r: (r["env"], methods().index(r["method"]) if r["method"] in methods() else 99, r["seed"])):
         lines.append(
             f"| {r['method']} | {r['env'].split('/')[-1]} | {r['seed']} | {r['final_step']:,} | {100 * r['final_coverage']:.1f} "
             f"| {100 * r['last5_coverage']:.1f} | {100 * r['auc_coverage']:.1f} | {100 * r['best_coverage']:.1f} | {r['trustworthiness_states']:.3f} "
@@ -412,7 +412,7 @@ def parse_args(argv: Sequence[str] | None) -> tuple[argparse.Namespace, Preset]:
         help="cpu: PixelMaze1, 3 methods x 2 seeds x 60k steps (~90 min on 2 cores); table7: PixelMaze1 and 3, "
         "3 seeds x 200k steps (~4.5 h a maze on 2 cores); paper: TQC, 82 px, 4 mazes, 6 seeds, 4M steps (GPUs)",
     )  # fmt: skip
-    parser.add_argument("--methods", nargs="+", choices=METHODS, help="methods (default: all three)")
+    parser.add_argument("--methods", nargs="+", choices=methods(), help="methods (default: the paper's three)")
     parser.add_argument("--seeds", nargs="+", type=int, help="seeds (default: preset's)")
     parser.add_argument("--envs", nargs="+", help="gym ids (default: preset's)")
     parser.add_argument("--algo", choices=("td3", "sac", "tqc"), help="RL algorithm (default: preset's)")
@@ -465,7 +465,7 @@ def merged_preset(folder: Preset, added: Preset, out: Path) -> Preset:
                 "give another --out, or the same settings"
             )
     return Preset(
-        **{**asdict(folder), "methods": tuple(m for m in METHODS if m in folder.methods + added.methods),
+        **{**asdict(folder), "methods": tuple(m for m in methods() if m in folder.methods + added.methods),
            "envs": tuple(sorted({*folder.envs, *added.envs})), "seeds": tuple(sorted({*folder.seeds, *added.seeds}))}
     )  # fmt: skip
 

@@ -28,7 +28,8 @@ import time
 import numpy as np
 import torch
 
-from sb3_drag.representation import METHODS, Representation, RepresentationConfig
+from sb3_drag.representation import Representation, RepresentationConfig
+from sb3_drag.representation.methods import BUILTIN_METHODS as METHODS  # the paper's three
 
 
 def frame_pool(image_size: int, size: int = 2000, seed: int = 0) -> np.ndarray:

@@ -34,7 +34,7 @@ from sb3_drag.checks import (
     to_plain,
     user_errors,
 )
-from sb3_drag.representation import METHODS, RepresentationConfig
+from sb3_drag.representation import RepresentationConfig, methods as registered_methods
 from sb3_drag.schedule import RepresentationSchedule
 from sb3_drag.wrappers import LatentGoalWrapper
 from sb3_drag.yml import deep_merge, load_yaml, set_dotted
@@ -201,8 +201,8 @@ def apply_method(section: dict[str, Any], method: str) -> dict[str, Any]:
     section = copy.deepcopy(section)
     methods = section.pop("methods", None) or {}
     if not isinstance(methods, dict):
-        raise UsageError(f"methods: expected a mapping with keys among {', '.join(METHODS)}, got {methods!r}")
-    check_keys("methods", methods, METHODS)
+        raise UsageError(f"methods: expected a mapping with keys among {', '.join(registered_methods())}, got {methods!r}")
+    check_keys("methods", methods, registered_methods())
     override = methods.get(method) or {}
     if not isinstance(override, dict):
         raise UsageError(f"methods.{method}: expected a mapping of overrides, got {override!r}")

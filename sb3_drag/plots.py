@@ -32,28 +32,29 @@ from matplotlib.patches import Rectangle
 from sb3_drag import metrics
 from sb3_drag.envs import PixelEnv
 from sb3_drag.imagined_goals import load_imagined_goals
+from sb3_drag.representation.methods import methods, weighting_class
 from sb3_drag.representation.weighting import effective_sample_size
 from sb3_drag.results import EVALUATIONS_FILE, REPRESENTATION_FILE, Run, find_runs, latest_checkpoint_step, read_yaml
 
-#: methods in the paper's order, with their display names and colours
-METHOD_LABELS: dict[str, str] = {"rig": "RIG", "skewfit": "Skew-Fit", "drag": "DRAG"}
-METHOD_COLOURS: dict[str, str] = {"rig": "tab:blue", "skewfit": "tab:orange", "drag": "tab:green"}
 AGGREGATE_LABELS: dict[str, str] = {"median": "Median", "iqm": "IQM", "mean": "Mean", "optimality_gap": "Optimality Gap"}
 
 
-def ordered_methods(methods: Iterable[str]) -> list[str]:
-    """Methods in the paper's order (RIG, Skew-Fit, DRAG), any others after them alphabetically."""
-    unique = set(methods)
-    return [m for m in METHOD_LABELS if m in unique] + sorted(unique - set(METHOD_LABELS))
+def ordered_methods(names: Iterable[str]) -> list[str]:
+    """Methods in the registry's order (RIG, Skew-Fit, DRAG, then registered ones), others after them alphabetically."""
+    unique, registered = set(names), methods()
+    return [m for m in registered if m in unique] + sorted(unique - set(registered))
 
 
 def method_label(method: str) -> str:
-    """The display name of a method (``drag`` -> ``DRAG``); unknown names as they are."""
-    return METHOD_LABELS.get(method, method)
+    """The display name of a registered method (``drag`` -> ``DRAG``, :attr:`Weighting.label`); others as they are."""
+    return (weighting_class(method).label or method) if method in methods() else method
 
 
 def _colour(method: str, index: int) -> str:
-    return METHOD_COLOURS.get(method, f"C{index + 3}")
+    """Matplotlib's default colour ``C<k>`` of the method's place k in the registry (RIG tab:blue,
+    Skew-Fit tab:orange, DRAG tab:green); an unregistered name the ``index``-th after them."""
+    registered = methods()
+    return f"C{registered.index(method) if method in registered else len(registered) + index}"
 
 
 def _short_env(env_id: str) -> str:

@@ -115,9 +115,8 @@ def test_weighted_spread_is_the_weighted_mean_and_rms() -> None:
 
 def test_weighted_standardization_uses_the_methods_own_weights() -> None:
     rep = Representation(method="drag", seed=0, align_latents=False, standardize_latents=True, standardize_weighted=True, **SMALL)
-    assert rep.weighter is not None
     with torch.no_grad():  # a weighter that clearly prefers some frames
-        for p in rep.weighter.parameters():
+        for p in rep.weighting.modules()["weighter"].parameters():
             p.mul_(3.0)  # ESS ~72 % of the frames
     x = squares(200, 1)
     weights = rep.sample_weights(x)

@@ -59,13 +59,16 @@ def test_weighter_architecture_defaults_to_the_encoders() -> None:
         return [m.out_channels if isinstance(m, torch.nn.Conv2d) else m.out_features
                 for m in module.modules() if isinstance(m, (torch.nn.Conv2d, torch.nn.Linear))]
 
+    def weighter(rep: Representation) -> torch.nn.Module:
+        return rep.weighting.modules()["weighter"]
+
     paper = Representation(RepresentationConfig.paper(), seed=0)
-    assert layer_sizes(paper.weighter) == [32, 64, 128, 256, 512, 128, 1]
-    assert layer_sizes(paper.weighter)[:-1] == layer_sizes(paper.vae.encoder.trunk)
+    assert layer_sizes(weighter(paper)) == [32, 64, 128, 256, 512, 128, 1]
+    assert layer_sizes(weighter(paper))[:-1] == layer_sizes(paper.vae.encoder.trunk)
     cpu = Representation(seed=0)
-    assert layer_sizes(cpu.weighter) == [16, 32, 64, 128, 1]
+    assert layer_sizes(weighter(cpu)) == [16, 32, 64, 128, 1]
     same = Representation(weighter_channels=None, weighter_dense=None, seed=0)
-    assert layer_sizes(same.weighter)[:-1] == layer_sizes(same.vae.encoder.trunk) == [32, 64, 128, 256]
+    assert layer_sizes(weighter(same))[:-1] == layer_sizes(same.vae.encoder.trunk) == [32, 64, 128, 256]
     with pytest.raises(ValueError, match="weighter_channels and weighter_dense need"):
         RepresentationConfig(weighter_dense=())
 
@@ -130,7 +133,7 @@ def test_to_dict_is_yaml_safe_and_round_trips() -> None:
 def test_representation_overrides_and_lazy_export() -> None:
     rep = sb3_drag.Representation(RepresentationConfig(method="skewfit"), method="rig", image_size=S, seed=0)
     assert rep.method == "rig" and rep.image_shape == (S, S, 3) and rep.latent_dim == 2
-    assert rep.weighter is None and sb3_drag.RepresentationConfig is RepresentationConfig
+    assert rep.weighting.modules() == {} and sb3_drag.RepresentationConfig is RepresentationConfig
     with pytest.raises(TypeError, match="config must be a RepresentationConfig"):
         Representation({"method": "rig"})  # type: ignore[arg-type]
 

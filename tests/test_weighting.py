@@ -185,19 +185,19 @@ def test_weighter_loss_minimised_by_free_logits_at_closed_form() -> None:
     optimizer = torch.optim.Adam([f], lr=0.05)
     for _ in range(2000):
         optimizer.zero_grad()
-        weighter_loss(f, log_px, lam).backward()
+        weighter_loss(f, -log_px, lam).backward()
         optimizer.step()
     torch.testing.assert_close(drag_weights(f.detach()), target, rtol=1e-3, atol=0)
     # the closed-form logits are a stationary point of J_ψ
     f_star = (-log_px / lam).requires_grad_(True)
-    (grad,) = torch.autograd.grad(weighter_loss(f_star, log_px, lam), f_star)
+    (grad,) = torch.autograd.grad(weighter_loss(f_star, -log_px, lam), f_star)
     assert grad.abs().max() < 1e-10
 
 
 def test_weighter_loss_does_not_backpropagate_into_the_vae() -> None:
     log_px = torch.randn(5, requires_grad=True)
     f = torch.randn(5, requires_grad=True)
-    weighter_loss(f, log_px, 100.0).backward()
+    weighter_loss(f, -log_px, 100.0).backward()
     assert log_px.grad is None and f.grad is not None
 
 
@@ -215,7 +215,7 @@ def test_weighter_network_converges_to_closed_form_weights() -> None:
     optimizer = torch.optim.Adam(weighter.parameters(), lr=1e-3)
     for _ in range(300):
         optimizer.zero_grad()
-        weighter_loss(weighter(x), log_px, lam).backward()
+        weighter_loss(weighter(x), -log_px, lam).backward()
         optimizer.step()
     with torch.no_grad():
         r_psi = drag_weights(weighter(x))

@@ -10,7 +10,7 @@ from typing import Any, NoReturn
 
 from sb3_drag.checks import UsageError, check_choice
 from sb3_drag.config import ALGO_CLASSES, ExperimentConfig
-from sb3_drag.representation import METHODS
+from sb3_drag.representation import methods
 from sb3_drag.yml import get_dotted, parse_key_values
 
 ALGOS = tuple(ALGO_CLASSES)
@@ -45,7 +45,7 @@ class RunArgs:
     """
 
     algo: str = _flag("--algo", "RL algorithm: " + ", ".join(ALGOS), "td3")
-    method: str = _flag("--method", "representation method: " + ", ".join(METHODS), "drag")
+    method: str = _flag("--method", "representation method: " + ", ".join(methods()), "drag")
     env: str = _flag("--env", "Gymnasium id of a pixel env", DEFAULT_ENV)
     n_timesteps: int | None = _flag("-n --n-timesteps", "total env steps (default: the yml's n_timesteps); with --resume, the run's new total")
     seed: int = _flag("--seed", "random seed, -1 draws one (written to args.yml)", -1)
@@ -174,7 +174,7 @@ def parse_args(argv: list[str] | None) -> RunArgs:
             given.discard(key)
     args = RunArgs(**values, given=frozenset(given))
     check_algo(args.algo)
-    check_choice("--method", args.method, METHODS)
+    check_choice("--method", args.method, methods())
     if args.resume is not None and args.trained_agent is not None:
         raise UsageError("--resume and -i/--trained-agent exclude each other: --resume continues a run, -i starts a new one")
     if args.seed < -1:

@@ -23,7 +23,7 @@ from stable_baselines3.common.env_util import make_vec_env
 from sb3_drag.checks import USAGE_EXIT_CODE, UsageError, resolve_dotted, user_errors
 from sb3_drag.cli.arguments import ALGOS, DEFAULT_ENV, check_algo
 from sb3_drag.config import ALGO_CLASSES, ExperimentConfig, build_experiment_config, select_section
-from sb3_drag.representation import METHODS, Representation
+from sb3_drag.representation import Representation, methods
 from sb3_drag.results import RunPaths, checkpoint_folders, env_name, read_yaml
 from sb3_drag.wrappers import LatentGoalWrapper
 
@@ -46,7 +46,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--env", default=DEFAULT_ENV, help=f"Gymnasium id (default: {DEFAULT_ENV!r})")
     p.add_argument("-f", "--folder", default="logs", help="log root of train.py's -f (default: 'logs')")
     p.add_argument("--exp-id", type=int, default=0, help="run id <EnvName>_<id>; 0: the latest run (default: 0)")
-    p.add_argument("--method", default=None, help="check that the run used this method: " + ", ".join(METHODS))
+    p.add_argument("--method", default=None, help="check that the run used this method: " + ", ".join(methods()))
     p.add_argument("--load-best", action="store_true", help="load best_model.zip (with the final representation.pt)")
     p.add_argument("--load-checkpoint", type=int, default=None, metavar="STEP", help="load the checkpoint of step STEP (model and representation)")
     p.add_argument("-n", "--n-timesteps", type=int, default=1000, help="env steps to run (default: 1000)")

@@ -17,10 +17,10 @@ from typing import Any
 
 from sb3_drag.checks import check_fields, did_you_mean
 from sb3_drag.envs.base import DEFAULT_IMAGE_SIZE, PAPER_IMAGE_SIZE
+from sb3_drag.representation.methods import weighting_class
 from sb3_drag.representation.precision import PRECISIONS
 from sb3_drag.representation.vae import LIKELIHOODS, conv_spatial_sizes
-
-METHODS = ("rig", "skewfit", "drag")
+from sb3_drag.representation.weighting import check_lam
 
 
 @dataclass(frozen=True)
@@ -54,7 +54,8 @@ class RepresentationConfig:
     likelihood: str = "bernoulli"
     #: pixel std of the "gaussian" likelihood (unused for "bernoulli")
     gaussian_std: float = 0.1
-    #: sample weighting of the VAE loss: "rig" (uniform), "skewfit" (p(x)^α) or "drag" (r_ψ)
+    #: sample weighting of the VAE loss: "rig" (uniform), "skewfit" (p(x)^α), "drag" (r_ψ), or another
+    #: name registered with :func:`sb3_drag.representation.register_weighting`
     method: str = "drag"
     #: DRO temperature λ > 0 of DRAG, for log-likelihoods summed over pixels [100, see paper-notes §3.3]
     lam: float = 100.0
@@ -123,16 +124,12 @@ class RepresentationConfig:
             value = getattr(self, f.name)
             if isinstance(value, float) and not math.isfinite(value) and not (f.name == "lam" and value == math.inf):
                 raise ValueError(f"{f.name} must be a finite number, got {value}; e.g. {f.name}={f.default!r}")
-        if self.method not in METHODS:
-            raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
+        weighting_class(self.method).check_config(self)  # ValueError for an unknown method or what it cannot use
         if self.training_precision not in PRECISIONS:
             raise ValueError(f"training_precision must be one of {PRECISIONS}, got {self.training_precision!r}")
         if self.likelihood not in LIKELIHOODS:
             raise ValueError(f"likelihood must be one of {LIKELIHOODS}, got {self.likelihood!r}")
-        if not self.lam > 0:
-            raise ValueError(f"lam (λ) must be > 0, got {self.lam}; the paper uses lam=100 (λ → inf is RIG)")
-        if self.method == "drag" and math.isinf(self.lam):
-            raise ValueError("lam=inf makes DRAG's weights uniform: use method='rig' instead, or a finite lam")
+        check_lam(self.lam)
         if self.alpha > 0:
             raise ValueError(f"alpha (α) must be <= 0, got {self.alpha}; the paper uses alpha=-1")
         if self.min_latent_spread is not None and not self.min_latent_spread >= 0:
@@ -192,4 +189,4 @@ class RepresentationConfig:
         return {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(self).items()}
 
 
-__all__ = ["METHODS", "RepresentationConfig"]
+__all__ = ["RepresentationConfig"]

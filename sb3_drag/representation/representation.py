@@ -6,10 +6,11 @@ Paper: Castanet et al. 2025, Algorithm 1 (App. B), Eq. (5)-(6) and App. A.2 (pap
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import numpy as np
@@ -19,21 +20,15 @@ from torch import nn
 
 from sb3_drag.finite import NonFiniteError, describe, nonfinite_tensors
 from sb3_drag.representation.config import RepresentationConfig
+from sb3_drag.representation.methods import LogPx, Weighting, weighting_class
 from sb3_drag.representation.precision import autocast, training_dtype
 from sb3_drag.representation.vae import ConvBetaVAE, check_frame_batch, frames_to_tensor, tensor_to_frames
-from sb3_drag.representation.weighting import (
-    DROWeighter,
-    drag_weights,
-    effective_sample_size,
-    estimate_log_px,
-    skewfit_weights,
-    weighted_negative_elbo,
-    weighter_loss,
-)
+from sb3_drag.representation.weighting import effective_sample_size, estimate_log_px, weighted_negative_elbo
 from sb3_drag.results import atomic_path
 from sb3_drag.threads import SMALL_BATCH, torch_threads
 
-STATE_FORMAT_VERSION = 2
+#: 3: the weighting's state under "weighting" (2 had DRAG's "weighter" and "weighter_optimizer" at the top)
+STATE_FORMAT_VERSION = 3
 #: seed of the (fixed) noise :meth:`Representation.sample_weights` uses, so plots are reproducible
 SAMPLE_WEIGHTS_SEED = 0
 
@@ -49,6 +44,20 @@ def weighted_spread(latents: np.ndarray, weights: np.ndarray) -> tuple[np.ndarra
     z = np.asarray(latents, dtype=np.float64)
     mean = w @ z
     return mean.astype(np.float32), float(np.sqrt(w @ ((z - mean) ** 2).mean(axis=1)))
+
+
+#: how :func:`phase_statistics` reduces a per-step statistic over a phase (default: the mean)
+PHASE_REDUCTIONS: dict[str, Callable[[torch.Tensor], torch.Tensor]] = {"weight_min": torch.min, "weight_max": torch.max}
+
+
+def phase_statistics(steps: list[dict[str, torch.Tensor]]) -> dict[str, float]:
+    """The statistics of a phase from those of its steps, by name: the mean over the steps, or the
+    reduction :data:`PHASE_REDUCTIONS` names (the min and max over all the phase's weights).
+
+    :param steps: one dict of scalar tensors per step, all with the same keys
+    """
+    names = steps[0].keys() if steps else ()
+    return {k: float(PHASE_REDUCTIONS.get(k, torch.mean)(torch.stack([s[k] for s in steps]).cpu())) for k in names}
 
 
 class PhaseInterrupted(Exception):
@@ -68,13 +77,15 @@ def ema_update(target: nn.Module, source: nn.Module, tau: float) -> None:
 
 
 class Representation:
-    """β-VAE, its delayed encoder and the VAE sample weighting of RIG, Skew-Fit or DRAG.
+    """β-VAE, its delayed encoder and the VAE sample weighting of RIG, Skew-Fit, DRAG or a registered method.
 
     Paper: Castanet et al. 2025, "Imagine Beyond! Distributionally Robust Auto-Encoding for State
     Space Coverage in Online Reinforcement Learning", Algorithm 1.
 
     The agent sees the *delayed* encoder (:meth:`encode`); :meth:`train_phase` trains the current
-    VAE (and DRAG's weighter) and then moves the delayed encoder towards it.
+    VAE (and a learned weighting such as DRAG's weighter) and then moves the delayed encoder
+    towards it. The weighting is the :class:`~sb3_drag.representation.methods.Weighting` registered
+    as ``config.method`` (:attr:`weighting`).
 
     :param config: all settings; ``None`` uses the defaults (cpu scale)
     :param device: torch device of the networks
@@ -114,19 +125,16 @@ class Representation:
         self.device = torch.device(device)
         self.seed = int(np.random.SeedSequence().generate_state(1)[0]) if seed is None else int(seed)
         c = config
+        #: autocast dtype of the training phase (``None``: float32), from ``config.training_precision``
+        self.training_dtype = training_dtype(c.training_precision, self.device)
         with torch.random.fork_rng(devices=[]):  # seeded initialisation, global RNG untouched
             torch.manual_seed(self.seed)
             self.vae = ConvBetaVAE(c.image_size, c.latent_dim, c.channels, c.dense, c.beta, c.likelihood, c.gaussian_std)
-            self.weighter = DROWeighter(c.image_size, *c.weighter_architecture) if c.method == "drag" else None
+            #: the sample weighting r_i of Eq. (5), built right after the VAE from the same seed
+            self.weighting: Weighting = weighting_class(c.method)(c, self.device, self._precision)
         self.vae.to(self.device)
-        #: autocast dtype of the training phase (``None``: float32), from ``config.training_precision``
-        self.training_dtype = training_dtype(c.training_precision, self.device)
         self.ema_encoder = copy.deepcopy(self.vae.encoder).requires_grad_(False)
         self.vae_optimizer = torch.optim.Adam(self.vae.parameters(), lr=c.vae_lr)
-        self.weighter_optimizer: torch.optim.Optimizer | None = None
-        if self.weighter is not None:
-            self.weighter.to(self.device)
-            self.weighter_optimizer = torch.optim.Adam(self.weighter.parameters(), lr=c.weighter_lr)
         self._generator = torch.Generator(device=self.device)
         self._generator.manual_seed(self.seed)
         self._np_rng = np.random.default_rng(self.seed)
@@ -138,7 +146,7 @@ class Representation:
     # ----------------------------------------------------------------------------- properties
     @property
     def method(self) -> str:
-        """``"rig"``, ``"skewfit"`` or ``"drag"``."""
+        """``"rig"``, ``"skewfit"``, ``"drag"`` or a registered method's name."""
         return self.config.method
 
     @property
@@ -245,40 +253,31 @@ class Representation:
         return self._minibatch_weights(self._to_input(frames), generator).double().cpu().numpy()
 
     def nonfinite_parameters(self) -> list[str]:
-        """Names of the networks' parameters (VAE, delayed encoder, weighter) that hold NaN or inf."""
-        modules = {"vae": self.vae, "ema_encoder": self.ema_encoder, "weighter": self.weighter}
-        return [f"{prefix}.{name}" for prefix, module in modules.items() if module is not None for name in nonfinite_tensors(module)]
+        """Names of the networks' parameters (VAE, delayed encoder, weighting's) that hold NaN or inf."""
+        modules = {"vae": self.vae, "ema_encoder": self.ema_encoder, **self.weighting.modules()}
+        return [f"{prefix}.{name}" for prefix, module in modules.items() for name in nonfinite_tensors(module)]
 
     # ----------------------------------------------------------------------------- training
-    @torch.no_grad()
-    def _log_px(self, x: torch.Tensor, generator: torch.Generator) -> torch.Tensor:
-        """L̃(x) under the current VAE, without gradient (paper-notes §9.1 (ii))."""
-        return estimate_log_px(x, self.vae.encode, self.vae.log_likelihood, self.config.n_importance_samples, generator)
+    def _precision(self) -> contextlib.AbstractContextManager[Any]:
+        """The autocast of the training phase (``config.training_precision``)."""
+        return autocast(self.device, self.training_dtype)
+
+    def _log_px(self, x: torch.Tensor, generator: torch.Generator) -> LogPx:
+        """L̃(x) under the current VAE on demand, without gradient (paper-notes §9.1 (ii))."""
+        @torch.no_grad()
+        def log_px() -> torch.Tensor:
+            return estimate_log_px(x, self.vae.encode, self.vae.log_likelihood, self.config.n_importance_samples, generator)
+
+        return log_px
 
     @torch.no_grad()
     def _minibatch_weights(self, x: torch.Tensor, generator: torch.Generator) -> torch.Tensor:
-        """r_i of Eq. (5) for one minibatch: 1 (RIG), n·softmax(α L̃) (Skew-Fit), r_ψ (DRAG)."""
-        if self.method == "rig":
-            return torch.ones(x.shape[0], device=self.device)
-        if self.method == "skewfit":
-            return skewfit_weights(self._log_px(x, generator), self.config.alpha)
-        assert self.weighter is not None, "method 'drag' builds a weighter"
-        return drag_weights(self.weighter(x))
+        """r_i of Eq. (5) for one minibatch, from the method's weighting."""
+        return self.weighting.weights(x, self._log_px(x, generator))
 
-    def _weighter_step(self, x: torch.Tensor) -> torch.Tensor:
-        """One Adam step of ψ on J_ψ with L̃ from the current VAE (Alg. 1, lines 9-12)."""
-        assert self.weighter is not None and self.weighter_optimizer is not None, "only DRAG has a weighter"
-        with autocast(self.device, self.training_dtype):
-            log_px = self._log_px(x, self._generator)
-            loss = weighter_loss(self.weighter(x), log_px, self.config.lam)
-        self.weighter_optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        self.weighter_optimizer.step()
-        return loss.detach()
-
-    def _vae_step(self, x: torch.Tensor) -> torch.Tensor:
+    def _vae_step(self, x: torch.Tensor) -> dict[str, torch.Tensor]:
         """One Adam step of (φ, θ) on the weighted negative ELBO of Eq. (5); returns its statistics."""
-        with autocast(self.device, self.training_dtype):
+        with self._precision():
             r = self._minibatch_weights(x, self._generator)
             log_likelihood, kl = self.vae(x, self._generator)
             loss = weighted_negative_elbo(log_likelihood, kl, r, self.vae.beta)  # Eq. (5)
@@ -288,103 +287,101 @@ class Representation:
         if self.config.ema_per_step:
             ema_update(self.ema_encoder, self.vae.encoder, self.config.tau)
         ll, kl = log_likelihood.detach(), kl.detach()
-        return torch.stack(
-            [-ll.mean(), kl.mean(), (ll - kl).mean(), loss.detach(), r.min(), r.max(), r.mean(), effective_sample_size(r)]
-        )
+        return {
+            "recon": -ll.mean(), "kl": kl.mean(), "elbo": (ll - kl).mean(), "loss": loss.detach(),
+            "weight_min": r.min(), "weight_max": r.max(), "weight_mean": r.mean(), "ess": effective_sample_size(r),
+        }
 
     def train_phase(
         self, sample_images: Callable[[int], np.ndarray], should_stop: Callable[[], bool] | None = None
     ) -> dict[str, float]:
         """One representation phase of Algorithm 1.
 
-        ``n_epochs`` times: draw Γ = ``sample_images(N)``; (DRAG) one weighter step per minibatch
-        of n frames of Γ; one weighted-VAE step per minibatch of the same Γ. Then the EMA update of
-        the delayed encoder (after every VAE step instead if ``ema_per_step``).
+        ``n_epochs`` times: draw Γ = ``sample_images(N)``; (a learned weighting such as DRAG's) one
+        weighter step per minibatch of n frames of Γ; one weighted-VAE step per minibatch of the
+        same Γ. Then the EMA update of the delayed encoder (after every VAE step instead if
+        ``ema_per_step``).
 
         :param sample_images: ``sample_images(N)`` returns N uint8 frames (N, H, W, 3), e.g.
             uniformly from the replay buffer
-        :param should_stop: checked before every weighter and VAE step; when it returns true the
-            representation is put back as it was before the phase and :class:`PhaseInterrupted`
-            is raised (a Ctrl-C within one step, and the phase can be rerun exactly)
+        :param should_stop: checked before every weighter and VAE step; when it returns true
+            :class:`PhaseInterrupted` is raised (a Ctrl-C within one step, and the phase can be
+            rerun exactly)
         :raises NonFiniteError: when the parameters hold NaN/inf before the phase, or a step
-            gives a non-finite loss or weight; the representation is then left as before the phase
+            gives a non-finite loss or weight. On any error the representation is left as before
+            the phase (:meth:`restored_on_error`)
         :return: phase statistics: ``recon`` (mean −log p(x|z), summed over pixels), ``kl``,
             ``elbo`` (mean β = 1 ELBO), ``loss`` (weighted loss of Eq. 5), ``weight_min``,
             ``weight_max``, ``weight_mean``, ``ess`` (mean Kish effective sample size of a
-            minibatch, out of n), ``phase_time`` (s), ``n_phases``; DRAG adds ``weighter_loss``
-            (mean J_ψ). Means are over the phase's VAE steps; min/max over all its weights.
+            minibatch, out of n), ``phase_time`` (s), ``n_phases``, and the weighting's step
+            statistics (DRAG: ``weighter_loss``, mean J_ψ). Means are over the phase's steps;
+            min/max over all its weights (:func:`phase_statistics`).
         """
-        c = self.config
-        start = time.perf_counter()
-        phase = self.n_phases + 1
+        c, start, phase = self.config, time.perf_counter(), self.n_phases + 1
         broken = self.nonfinite_parameters()
         if broken:
             raise NonFiniteError(f"representation phase {phase}: the parameters hold NaN/inf before it ({describe(broken)})")
-        before_phase = copy.deepcopy(self.state_dict())
-
-        def check() -> None:
-            if should_stop is not None and should_stop():
-                self.load_state_dict(before_phase)
-                raise PhaseInterrupted(f"representation phase {phase} interrupted; the representation is as before it")
-
-        def check_finite(values: torch.Tensor, step: str) -> None:
-            if not bool(torch.isfinite(values).all()):
-                self.load_state_dict(before_phase)
+        weighting_steps: list[dict[str, torch.Tensor]] = []
+        vae_steps: list[dict[str, torch.Tensor]] = []
+        with self.restored_on_error():
+            if c.align_latents or c.standardize_latents:
+                reference = sample_images(c.train_size)
+                before = self.encode(reference) if c.align_latents else None
+            for _ in range(c.n_epochs):
+                frames = sample_images(c.train_size)
+                if len(frames) != c.train_size:
+                    raise ValueError(f"sample_images({c.train_size}) returned {len(frames)} frames")
+                minibatches = self._to_input(frames).split(c.batch_size)  # Γ of Algorithm 1
+                for x in minibatches if self.weighting.learned else ():  # Alg. 1, lines 9-12
+                    self._check_stop(should_stop, phase)
+                    weighting_steps.append(self.weighting.step(x, self._log_px(x, self._generator)))
+                    self._check_finite(weighting_steps[-1], phase, f"weighter step {len(weighting_steps)}")
+                for x in minibatches:  # Alg. 1, lines 13-16
+                    self._check_stop(should_stop, phase)
+                    vae_steps.append(self._vae_step(x))
+                    self._check_finite(vae_steps[-1], phase, f"VAE step {len(vae_steps)}")
+            if not c.ema_per_step:
+                ema_update(self.ema_encoder, self.vae.encoder, c.tau)  # Eq. (6), once per phase
+            broken = self.nonfinite_parameters()
+            if broken:
                 raise NonFiniteError(
-                    f"representation phase {phase}: non-finite loss or weights at its {step}; the representation is left "
-                    f"as before the phase. Usual cause: a learning rate too large (vae_lr={c.vae_lr:g}"
-                    + (f", weighter_lr={c.weighter_lr:g})" if self.weighter is not None else ")")
+                    f"representation phase {phase}: its last step left non-finite parameters ({describe(broken)}); the "
+                    f"representation is left as before the phase. Usual cause: a learning rate too large (vae_lr={c.vae_lr:g})"
                 )
-
-        if c.align_latents or c.standardize_latents:
-            reference = sample_images(c.train_size)
-            before = self.encode(reference) if c.align_latents else None
-        vae_stats: list[torch.Tensor] = []
-        weighter_losses: list[torch.Tensor] = []
-        for _ in range(c.n_epochs):
-            frames = sample_images(c.train_size)
-            if len(frames) != c.train_size:
-                raise ValueError(f"sample_images({c.train_size}) returned {len(frames)} frames")
-            epoch_frames = self._to_input(frames)  # Γ of Algorithm 1
-            minibatches = epoch_frames.split(c.batch_size)
-            if self.weighter is not None:
-                for x in minibatches:
-                    check()
-                    weighter_losses.append(self._weighter_step(x))
-                    check_finite(weighter_losses[-1], f"weighter step {len(weighter_losses)}")
-            for x in minibatches:
-                check()
-                vae_stats.append(self._vae_step(x))
-                check_finite(vae_stats[-1], f"VAE step {len(vae_stats)}")
-        if not c.ema_per_step:
-            ema_update(self.ema_encoder, self.vae.encoder, c.tau)  # Eq. (6), once per phase
-        broken = self.nonfinite_parameters()
-        if broken:
-            self.load_state_dict(before_phase)
-            raise NonFiniteError(
-                f"representation phase {phase}: its last step left non-finite parameters ({describe(broken)}); the "
-                f"representation is left as before the phase. Usual cause: a learning rate too large (vae_lr={c.vae_lr:g})"
-            )
-        if c.align_latents or c.standardize_latents:
-            self.fit_coordinates(reference, before)
+            if c.align_latents or c.standardize_latents:
+                self.fit_coordinates(reference, before)
         self.n_phases += 1
-        s = torch.stack(vae_stats).cpu()
-        stats = {
-            "recon": s[:, 0].mean(),
-            "kl": s[:, 1].mean(),
-            "elbo": s[:, 2].mean(),
-            "loss": s[:, 3].mean(),
-            "weight_min": s[:, 4].min(),
-            "weight_max": s[:, 5].max(),
-            "weight_mean": s[:, 6].mean(),
-            "ess": s[:, 7].mean(),
-        }
-        if weighter_losses:
-            stats["weighter_loss"] = torch.stack(weighter_losses).mean()
-        out = {k: float(v) for k, v in stats.items()}
-        out["n_phases"] = float(self.n_phases)
-        out["phase_time"] = time.perf_counter() - start
-        return out
+        stats = {**phase_statistics(vae_steps), **phase_statistics(weighting_steps), "n_phases": float(self.n_phases)}
+        return {**stats, "phase_time": time.perf_counter() - start}
+
+    @contextlib.contextmanager
+    def restored_on_error(self) -> Iterator[None]:
+        """Put the representation back as it was on entry when the block raises (and re-raise).
+
+        :meth:`train_phase` runs inside one; a caller that does more after a phase (e.g. re-encode
+        a replay buffer, which can be interrupted too) wraps both in one, so that an error in the
+        second undoes the first.
+        """
+        before = copy.deepcopy(self.state_dict())
+        try:
+            yield
+        except BaseException:
+            self.load_state_dict(before)
+            raise
+
+    @staticmethod
+    def _check_stop(should_stop: Callable[[], bool] | None, phase: int) -> None:
+        if should_stop is not None and should_stop():
+            raise PhaseInterrupted(f"representation phase {phase} interrupted; the representation is as before it")
+
+    def _check_finite(self, stats: dict[str, torch.Tensor], phase: int, step: str) -> None:
+        if not all(bool(torch.isfinite(value).all()) for value in stats.values()):
+            c = self.config
+            raise NonFiniteError(
+                f"representation phase {phase}: non-finite loss or weights at its {step}; the representation is left "
+                f"as before the phase. Usual cause: a learning rate too large (vae_lr={c.vae_lr:g}"
+                + (f", weighter_lr={c.weighter_lr:g})" if self.weighting.learned else ")")
+            )
 
     def fit_coordinates(self, frames: np.ndarray, reference: np.ndarray | None = None) -> float:
         """Refit the acting coordinates ``z = (μ - m) / s · R`` of the encoder's means μ on ``frames``.
@@ -428,8 +425,7 @@ class Representation:
             "vae": self.vae.state_dict(),
             "ema_encoder": self.ema_encoder.state_dict(),
             "vae_optimizer": self.vae_optimizer.state_dict(),
-            "weighter": None if self.weighter is None else self.weighter.state_dict(),
-            "weighter_optimizer": None if self.weighter_optimizer is None else self.weighter_optimizer.state_dict(),
+            "weighting": self.weighting.state_dict(),
             "torch_generator": self._generator.get_state(),
             "generator_device_type": self.device.type,
             "numpy_rng": self._np_rng.bit_generator.state,
@@ -457,9 +453,10 @@ class Representation:
         # deep copies: torch's Optimizer.load_state_dict keeps the given state tensors, which
         # another live representation's optimiser would otherwise go on updating in place
         self.vae_optimizer.load_state_dict(copy.deepcopy(state["vae_optimizer"]))
-        if self.weighter is not None and self.weighter_optimizer is not None:
-            self.weighter.load_state_dict(state["weighter"])
-            self.weighter_optimizer.load_state_dict(copy.deepcopy(state["weighter_optimizer"]))
+        if "weighting" in state:
+            self.weighting.load_state_dict(state["weighting"])
+        elif state.get("weighter") is not None:  # format 2: DRAG's weighter at the top level
+            self.weighting.load_state_dict({k: state[k] for k in ("weighter", "weighter_optimizer")})
         self.seed = int(state["seed"])
         self.n_phases = int(state["n_phases"])
         if state["generator_device_type"] == self.device.type:

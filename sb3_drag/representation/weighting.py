@@ -65,6 +65,18 @@ def estimate_log_px(
     return torch.logsumexp(log_px_given_z + log_pz - log_qz, dim=0) - math.log(n_samples)
 
 
+def check_lam(lam: float, finite: bool = False) -> None:
+    """ValueError unless the DRO temperature λ is > 0; ``inf`` (uniform weights) only if not ``finite``.
+
+    :param lam: λ
+    :param finite: whether λ must be finite, as for a learned weighter (its weights would be uniform)
+    """
+    if not lam > 0:
+        raise ValueError(f"lam (λ) must be > 0, got {lam}; the paper uses lam=100 (λ → inf gives uniform weights, RIG)")
+    if finite and math.isinf(lam):
+        raise ValueError("lam=inf makes the DRO weights uniform: use method='rig' (uniform weights) instead, or a finite lam")
+
+
 def dro_closed_form_weights(losses: torch.Tensor, lam: float) -> torch.Tensor:
     """Non-parametric solution of the KL-regularised DRO problem: r_i = n·softmax(ℓ/λ)_i.
 
@@ -74,8 +86,7 @@ def dro_closed_form_weights(losses: torch.Tensor, lam: float) -> torch.Tensor:
     :param lam: temperature λ > 0; ``float('inf')`` gives uniform weights (plain ELBO, RIG)
     :return: weights (n,), non-negative, summing to n
     """
-    if not lam > 0:
-        raise ValueError(f"lam (λ) must be > 0, got {lam}")
+    check_lam(lam)
     if math.isinf(lam):
         return torch.ones_like(losses)
     return losses.shape[0] * torch.softmax(losses / lam, dim=0)  # closed-form solution of Eq. (1)
@@ -107,22 +118,21 @@ def drag_weights(f_psi: torch.Tensor) -> torch.Tensor:
     return f_psi.shape[0] * torch.softmax(f_psi, dim=0)  # Eq. (2)
 
 
-def weighter_loss(f_psi: torch.Tensor, log_px: torch.Tensor, lam: float) -> torch.Tensor:
-    """Adversarial loss of the weighter, J_ψ = −mean(r_ψ·(−L̃)) + λ·mean(r_ψ log r_ψ).
+def weighter_loss(f_psi: torch.Tensor, losses: torch.Tensor, lam: float) -> torch.Tensor:
+    """Adversarial loss of the weighter, J_ψ = −mean(r_ψ·ℓ) + λ·mean(r_ψ log r_ψ).
 
-    Paper: Castanet et al. 2025, Eq. (4), inner maximisation (paper-notes §3.3). Its minimiser
-    over free weights is ``dro_closed_form_weights(-log_px, lam)``. ``log_px`` is detached: the
-    weighter does not move the VAE.
+    Paper: Castanet et al. 2025, Eq. (4), inner maximisation (paper-notes §3.3), with ℓ = −L̃(x)
+    for the DRO-VAE. Its minimiser over free weights is ``dro_closed_form_weights(losses, lam)``.
+    ``losses`` is detached: the weighter does not move the model whose loss it weights.
 
     :param f_psi: weighter outputs (n,) with gradient
-    :param log_px: L̃(x_i) from the current VAE (n,)
+    :param losses: per-sample losses ℓ_i (n,), e.g. −L̃(x_i) from the current VAE
     :param lam: temperature λ > 0 (finite)
     :return: scalar J_ψ
     """
     r_psi = drag_weights(f_psi)
     log_r_psi = math.log(f_psi.shape[0]) + torch.log_softmax(f_psi, dim=0)
-    nll = -log_px.detach()
-    return -(r_psi * nll).mean() + lam * (r_psi * log_r_psi).mean()  # Eq. (4)
+    return -(r_psi * losses.detach()).mean() + lam * (r_psi * log_r_psi).mean()  # Eq. (4)
 
 
 def weighted_negative_elbo(

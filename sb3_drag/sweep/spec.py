@@ -33,7 +33,7 @@ import yaml
 from sb3_drag.checks import UsageError, check_choice, check_keys, coerce, user_errors
 from sb3_drag.cli.arguments import ALGOS, parse_args
 from sb3_drag.cli.main import load_run_config
-from sb3_drag.representation import METHODS
+from sb3_drag.representation import methods as registered_methods
 from sb3_drag.results import env_name
 from sb3_drag.yml import load_yaml
 
@@ -289,7 +289,7 @@ def _listed_variants(value: Any) -> list[Variant]:
         if not isinstance(item, dict) or "method" not in item:
             raise ValueError(f"variants[{i}] must be a mapping with a 'method' (and optional 'name', 'hyperparams'), got {item!r}")
         check_keys(f"variants[{i}]", item, _VARIANT_KEYS)
-        check_choice(f"variants[{i}].method", item["method"], METHODS)
+        check_choice(f"variants[{i}].method", item["method"], registered_methods())
         hyperparams = _mapping(f"variants[{i}].hyperparams", item.get("hyperparams"))
         name = item.get("name") or Variant.default_name(item["method"], hyperparams)
         if not isinstance(name, str) or _NAME_CHARS.search(name):
@@ -351,7 +351,7 @@ def parse_sweep(data: Any, name: str, out: str | Path | None = None) -> SweepSpe
         check_choice("algos", algo, ALGOS)
     methods = _strings("methods", data["methods"], "methods: [rig, skewfit, drag]") if "methods" in data else ()
     for method in methods:
-        check_choice("methods", method, METHODS)
+        check_choice("methods", method, registered_methods())
     variants = _grid_variants(methods, _mapping("grid", data.get("grid"))) + _listed_variants(data.get("variants"))
     if not variants:
         raise ValueError("sweep file: no variant to run; give methods: [...] (with an optional grid) and/or variants: [...]")
