@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import copy
 import os
 import time
 from collections.abc import Callable
@@ -145,13 +144,11 @@ class RepresentationCallback(BaseCallback):
         """One representation phase, buffer refresh and logging; returns the phase statistics."""
         shift_frames = self._shift_frames
         before = self.representation.encode_current(shift_frames) if shift_frames is not None else None
-        before_phase = copy.deepcopy(self.representation.state_dict()) if self.should_stop is not None else None
         start = time.perf_counter()
-        with torch_threads(self.phase_threads):
+        # an interrupted or failed refresh keeps the buffer as it was: the phase is undone with it
+        with torch_threads(self.phase_threads), self.representation.restored_on_error():
             stats = dict(self.representation.train_phase(self.buffer.sample_images, self.should_stop))
-            if not self.buffer.refresh_latents(self.should_stop):  # the buffer is unchanged: undo the phase too
-                assert before_phase is not None, "only should_stop interrupts a refresh"
-                self.representation.load_state_dict(before_phase)
+            if not self.buffer.refresh_latents(self.should_stop):
                 raise PhaseInterrupted(f"the buffer refresh after representation phase {self.representation.n_phases + 1} was interrupted")
         # SB3 has no setter for the observation the next step acts on: it must be in the new latent space
         self.model._last_obs = self.latent_env.reencode()  # type: ignore[assignment]

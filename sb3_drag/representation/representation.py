@@ -328,10 +328,7 @@ class Representation:
                 reference = sample_images(c.train_size)
                 before = self.encode(reference) if c.align_latents else None
             for _ in range(c.n_epochs):
-                frames = sample_images(c.train_size)
-                if len(frames) != c.train_size:
-                    raise ValueError(f"sample_images({c.train_size}) returned {len(frames)} frames")
-                minibatches = self._to_input(frames).split(c.batch_size)  # Γ of Algorithm 1
+                minibatches = self._draw_minibatches(sample_images)
                 for x in minibatches if self.weighting.learned else ():  # Alg. 1, lines 9-12
                     self._check_stop(should_stop, phase)
                     weighting_steps.append(self.weighting.step(x, self._log_px(x, self._generator)))
@@ -368,6 +365,13 @@ class Representation:
         except BaseException:
             self.load_state_dict(before)
             raise
+
+    def _draw_minibatches(self, sample_images: Callable[[int], np.ndarray]) -> tuple[torch.Tensor, ...]:
+        """One epoch's Γ = ``sample_images(N)`` of Algorithm 1, split into minibatches of n."""
+        frames = sample_images(self.config.train_size)
+        if len(frames) != self.config.train_size:
+            raise ValueError(f"sample_images({self.config.train_size}) returned {len(frames)} frames")
+        return self._to_input(frames).split(self.config.batch_size)
 
     @staticmethod
     def _check_stop(should_stop: Callable[[], bool] | None, phase: int) -> None:
