@@ -4,7 +4,7 @@ Paper: Castanet et al. 2025 (DRAG), §3 and Fig. 1. Trained on the frames of an 
 buffer, which over-represent the start, RIG's β-VAE gives the rarely visited states a sliver of the
 latent space, so goals drawn from the prior land near the start. DRAG's weighter up-weights the
 frames the VAE models worst (Eq. 5), so the prior keeps covering the frontier. Skew-Fit weights by
-p_θ(x)^α.
+p_θ(x)^α; ``skewfit_clipped`` caps those weights at 5 (``sb3_drag/representation/clipped_skewfit.py``).
 
 Each job trains one method's :class:`~sb3_drag.Representation` (the settings of
 ``zoo_configs/td3.yml`` for that method, plus the variant's overrides) for ``--phases`` phases
@@ -24,7 +24,7 @@ valid states, and the mean effective sample size of the phases' weights. Seeds a
 with 95 % t-intervals. Variants name a method and overrides: ``drag``, ``drag:lam=30``,
 ``skewfit:alpha=-0.1``.
 
-    python benchmarks/imagination.py                                   # 3 methods x 3 seeds, PixelMaze1
+    python benchmarks/imagination.py                                   # 4 methods x 3 seeds, PixelMaze1
     python benchmarks/imagination.py --env sb3_drag/PixelMaze3-v0 --out benchmarks/results/imagination/maze3
     python benchmarks/imagination.py --variants drag:lam=3 drag:lam=10 drag:lam=30 drag:lam=100 drag:lam=300 \\
         --out benchmarks/results/imagination/lam
@@ -342,7 +342,7 @@ def _square(centre: np.ndarray, colour: tuple[float, float, float]) -> Any:
 def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--env", default="sb3_drag/PixelMaze1-v0")
-    parser.add_argument("--variants", nargs="+", default=["rig", "skewfit", "drag"])
+    parser.add_argument("--variants", nargs="+", default=["rig", "skewfit", "drag", "skewfit_clipped"])
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--skew", choices=["rollouts", "bfs"], default="rollouts")
     parser.add_argument("--episodes", type=int, default=200, help="pool size in episodes of 50 states")
