@@ -33,17 +33,18 @@ from stable_baselines3.common.noise import NormalActionNoise
 
 import sb3_drag  # noqa: F401  (registers the envs)
 from sb3_drag import CoverageEvalCallback, DRAGBuffer, LatentGoalWrapper, Representation
+from sb3_drag.config import default_conf_file, load_experiment_config
 from sb3_drag.goals import GoalStrategy, PriorGoalStrategy
 from sb3_drag.metrics import trustworthiness
 from sb3_drag.policies import ExplorationPolicy
 
 
 #: RL settings: "pixel" = the pixel runs' (zoo_configs/td3.yml: HER exploration, 0.5 updates per step,
-#: a new goal at each latent success); "oracle" = the state-based oracle's of shared/docs/calibration.md
+#: the latent reward read from the yml: a new goal at each latent success); "oracle" = the state-based oracle's of shared/docs/calibration.md
 #: (plain TD3, 1 update per step, episodes end on success; its -1/0 reward is the 0/1 latent reward here)
 RL_SETTINGS: dict[str, dict] = {
     "pixel": dict(policy=ExplorationPolicy, policy_kwargs=dict(action_l2=1.0, random_action_prob=0.3),
-                  train_freq=4, gradient_steps=2, latent_reward=dict(new_goal_on_success=True)),
+                  train_freq=4, gradient_steps=2, latent_reward=None),
     "oracle": dict(policy="MultiInputPolicy", policy_kwargs={}, train_freq=1, gradient_steps=1,
                    latent_reward=dict(terminate_on_success=True)),
 }
@@ -88,7 +89,10 @@ def run(goals: str, args: argparse.Namespace) -> dict:
     strategy = EncodedStateGoals(latents) if goals == "valid" else PriorGoalStrategy()
     venv = make_vec_env(args.env, n_envs=1, seed=args.seed, env_kwargs={"image_size": 48})
     settings = RL_SETTINGS[args.rl]
-    env = LatentGoalWrapper(venv, rep, strategy, seed=args.seed, **settings["latent_reward"])
+    latent_reward = settings["latent_reward"]
+    if latent_reward is None:  # td3.yml's, as train.py runs it
+        latent_reward = load_experiment_config(default_conf_file("td3"), args.env, "td3", "rig").latent_reward
+    env = LatentGoalWrapper(venv, rep, strategy, seed=args.seed, **latent_reward)
     model = TD3(
         settings["policy"], env, replay_buffer_class=DRAGBuffer, learning_starts=2500, batch_size=256,
         train_freq=settings["train_freq"], gradient_steps=settings["gradient_steps"], gamma=0.98,

@@ -35,6 +35,7 @@ from sb3_drag.checks import (
     user_errors,
 )
 from sb3_drag.representation import RepresentationConfig, methods as registered_methods
+from sb3_drag.representation.config import INFINITE_ALLOWED
 from sb3_drag.schedule import RepresentationSchedule
 from sb3_drag.wrappers import LatentGoalWrapper
 from sb3_drag.yml import deep_merge, load_yaml, set_dotted
@@ -255,8 +256,8 @@ def _check_net_arch(policy_kwargs: dict[str, Any]) -> None:
         raise UsageError(f"policy_kwargs.net_arch must list layer widths >= 1, got {arch!r}; e.g. net_arch: [256, 256]")
 
 
-#: the one key where an infinite value has a meaning (λ → inf: uniform weights, RIG)
-_INFINITE_ALLOWED = ("representation.lam",)
+#: the keys where an infinite value has a meaning (:data:`sb3_drag.representation.config.INFINITE_ALLOWED`)
+_INFINITE_ALLOWED = tuple(f"representation.{name}" for name in INFINITE_ALLOWED)
 
 
 def _check_finite(value: Any, key: str) -> None:

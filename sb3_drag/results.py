@@ -1,8 +1,8 @@
 """Run folders, read and written in one place: rl-zoo's ``<log_folder>/<algo>/<EnvName>_<id>/``.
 
 The callbacks, ``train.py``, the sweeps, the plots and ``benchmarks/compare.py`` write and read
-runs through this module. Every file is written atomically (:func:`atomic_path`): a crash leaves
-the old file or the new one, never half of one.
+runs through this module. Every file is written atomically (:func:`sb3_drag.files.atomic_path`,
+re-exported here): a crash leaves the old file or the new one, never half of one.
 """
 
 from __future__ import annotations
@@ -11,7 +11,6 @@ import errno
 import fcntl
 import os
 import re
-import secrets
 import tempfile
 from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
@@ -27,6 +26,7 @@ import yaml
 from sb3_drag import metrics
 from sb3_drag.checks import UsageError
 from sb3_drag.envs import PixelEnv, get_pixel_env
+from sb3_drag.files import atomic_path, write_text_atomic
 
 if TYPE_CHECKING:
     from sb3_drag.representation import Representation
@@ -232,41 +232,6 @@ def _flock_holder(stat: os.stat_result) -> int | None:
     return None
 
 
-def fsync(path: str | os.PathLike[str]) -> None:
-    """Flush a file or a folder (the names in it) to the disk.
-
-    :param path: the file or folder
-    """
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
-@contextmanager
-def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
-    """A temporary path beside ``path`` to write to; on success it is fsynced and renamed onto ``path``.
-
-    The temporary name keeps the file's suffix (``np.savez`` and ``model.save`` would add theirs).
-    On an error (or an interrupt) it is removed and ``path`` is left as it was.
-
-    >>> with atomic_path(Path(tempfile.mkdtemp()) / "note.txt") as tmp:
-    ...     _ = tmp.write_text("written")
-
-    :param path: the file to write
-    """
-    path = Path(path)
-    tmp = path.with_name(f".tmp_{os.getpid()}_{secrets.token_hex(4)}_{path.name}")  # created by the writer (umask)
-    try:
-        yield tmp
-        fsync(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-
-
 class RunWriteError(RuntimeError):
     """A run file or checkpoint could not be written (full disk, I/O error); nothing half-written is left."""
 
@@ -292,16 +257,6 @@ def write_errors(what: str, kept: str) -> Iterator[None]:
         reason = e.strerror if isinstance(e, OSError) and e.strerror else str(e).splitlines()[0]
         full = not isinstance(e, OSError) or e.errno in (errno.ENOSPC, errno.EDQUOT)  # torch names no cause
         raise RunWriteError(f"cannot write {what} ({reason}); {kept}: {'free disk space' if full else 'fix the cause'}, then resume") from e
-
-
-def write_text_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` atomically (:func:`atomic_path`).
-
-    :param path: the file
-    :param text: its new content
-    """
-    with atomic_path(path) as tmp:
-        tmp.write_text(text)
 
 
 def write_yaml(path: Path, data: dict[str, Any]) -> None:
@@ -501,7 +456,7 @@ class Run:
             path = self.path / REPRESENTATION_FILE
             if not path.is_file():
                 raise FileNotFoundError(f"{path} not found: the run saved no representation (RepresentationCallback save_path)")
-            from sb3_drag.representation import Representation  # here: representation.py saves through this module
+            from sb3_drag.representation import Representation  # lazy: only loading a representation needs torch
 
             self._cache["representation"] = Representation.load(path)
         return self._cache["representation"]

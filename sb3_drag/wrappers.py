@@ -131,12 +131,16 @@ class LatentGoalWrapper(VecEnvWrapper):
         """Vectorised latent reward for batches of goals (leading dimensions broadcast)."""
         distance = np.linalg.norm(np.asarray(achieved_goal) - np.asarray(desired_goal), axis=-1)
         if self.reward_type == "sparse":
-            return (distance < self.distance_threshold).astype(np.float32)
+            return self._within(distance).astype(np.float32)
         return -distance.astype(np.float32)
 
     def is_success(self, achieved_goal: np.ndarray, desired_goal: np.ndarray) -> np.ndarray:
         """``||z - z_g|| < δ`` per row."""
-        return np.linalg.norm(np.asarray(achieved_goal) - np.asarray(desired_goal), axis=-1) < self.distance_threshold
+        return self._within(np.linalg.norm(np.asarray(achieved_goal) - np.asarray(desired_goal), axis=-1))
+
+    def _within(self, distance: np.ndarray) -> np.ndarray:
+        """The latent success test, distance < δ."""
+        return distance < self.distance_threshold
 
     # -- VecEnv API --------------------------------------------------------------------
     def reset(self) -> VecEnvObs:
@@ -161,7 +165,7 @@ class LatentGoalWrapper(VecEnvWrapper):
         next_latents, reset_latents = latents[: self.num_envs], latents[self.num_envs :]
         rewards = self.compute_reward(next_latents, self._goals)
         distance = np.linalg.norm(next_latents - self._goals, axis=-1)
-        self._reached |= distance < self.distance_threshold
+        self._reached |= self._within(distance)
 
         if self.terminate_on_success:
             newly_done = np.flatnonzero(self._reached & ~dones)

@@ -40,15 +40,14 @@ from sb3_drag.cli.assembly import Training, build_envs
 from sb3_drag.cli.logs import ProgressCSVOutputFormat, load_monitor_state, monitor_state
 from sb3_drag.cli.rng import capture_rng
 from sb3_drag.config import ALGO_CLASSES, ExperimentConfig
+from sb3_drag.files import atomic_path, fsync
 from sb3_drag.finite import NonFiniteError, describe, nonfinite_tensors
 from sb3_drag.representation import Representation
 from sb3_drag.results import (
     LATEST_CHECKPOINT,
     RunPaths,
     RunWriteError,
-    atomic_path,
     checkpoint_folders,
-    fsync,
     latest_checkpoint_step,
     read_yaml,
     write_errors,

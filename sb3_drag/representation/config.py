@@ -22,6 +22,9 @@ from sb3_drag.representation.precision import PRECISIONS
 from sb3_drag.representation.vae import LIKELIHOODS, conv_spatial_sizes
 from sb3_drag.representation.weighting import check_lam
 
+#: the fields where an infinite value has a meaning (λ → inf: uniform weights, RIG)
+INFINITE_ALLOWED = ("lam",)
+
 
 @dataclass(frozen=True)
 class RepresentationConfig:
@@ -122,7 +125,7 @@ class RepresentationConfig:
     def _validate(self) -> None:
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
-            if isinstance(value, float) and not math.isfinite(value) and not (f.name == "lam" and value == math.inf):
+            if isinstance(value, float) and not math.isfinite(value) and not (f.name in INFINITE_ALLOWED and value == math.inf):
                 raise ValueError(f"{f.name} must be a finite number, got {value}; e.g. {f.name}={f.default!r}")
         weighting_class(self.method).check_config(self)  # ValueError for an unknown method or what it cannot use
         if self.training_precision not in PRECISIONS:
@@ -189,4 +192,4 @@ class RepresentationConfig:
         return {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(self).items()}
 
 
-__all__ = ["RepresentationConfig"]
+__all__ = ["INFINITE_ALLOWED", "RepresentationConfig"]

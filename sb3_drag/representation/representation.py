@@ -18,13 +18,13 @@ import torch
 from scipy.linalg import orthogonal_procrustes
 from torch import nn
 
+from sb3_drag.files import atomic_path
 from sb3_drag.finite import NonFiniteError, describe, nonfinite_tensors
 from sb3_drag.representation.config import RepresentationConfig
 from sb3_drag.representation.methods import LogPx, Weighting, weighting_class
 from sb3_drag.representation.precision import autocast, training_dtype
 from sb3_drag.representation.vae import ConvBetaVAE, check_frame_batch, frames_to_tensor, tensor_to_frames
 from sb3_drag.representation.weighting import effective_sample_size, estimate_log_px, weighted_negative_elbo
-from sb3_drag.results import atomic_path
 from sb3_drag.threads import SMALL_BATCH, torch_threads
 
 #: 3: the weighting's state under "weighting" (2 had DRAG's "weighter" and "weighter_optimizer" at the top)
@@ -473,7 +473,7 @@ class Representation:
             self.alignment = state["alignment"].cpu().numpy().astype(np.float32)
 
     def save(self, path: str | os.PathLike[str]) -> None:
-        """Write :meth:`state_dict` to ``path`` atomically (:func:`sb3_drag.results.atomic_path`)."""
+        """Write :meth:`state_dict` to ``path`` atomically (:func:`sb3_drag.files.atomic_path`)."""
         with atomic_path(path) as tmp:
             torch.save(self.state_dict(), tmp)
 
