@@ -82,7 +82,7 @@ def test_weighter_architecture_defaults_to_the_encoders() -> None:
         ({"alpha": 0.5}, r"alpha \(α\) must be <= 0, got 0.5"),
         ({"n_importance_samples": 0}, r"n_importance_samples \(M\) must be >= 1, got 0"),
         ({"batch_size": 200, "train_size": 100}, r"batch_size \(n=200\) must be <= train_size \(N=100\)"),
-        ({"method": "vae"}, r"method must be one of \('rig', 'skewfit', 'drag'\), got 'vae'"),
+        ({"method": "vae"}, r"method must be one of \('rig', 'skewfit', 'drag'.*\), got 'vae'"),
         ({"image_size": 16}, r"image_size=16 .* image sizes >= 22"),
         ({"likelihood": "poisson"}, "likelihood must be one of"),
         ({"tau": 0.0}, r"tau \(τ\) must be in \(0, 1\]"),
