@@ -139,16 +139,21 @@ def test_a_weighting_must_define_its_weights() -> None:
         unregister_weighting("nothing")
 
 
+def code_before_the_plugins(folder: Path, *paths: str) -> Path:
+    """``paths`` of the repository at :data:`BEFORE_PLUGINS`, extracted into ``folder`` (skips without git history)."""
+    if shutil.which("git") is None or subprocess.run(["git", "-C", str(REPO), "cat-file", "-e", BEFORE_PLUGINS]).returncode:
+        pytest.skip(f"needs git and commit {BEFORE_PLUGINS[:7]} (a clone with history)")
+    folder.mkdir()
+    archive = subprocess.run(["git", "-C", str(REPO), "archive", BEFORE_PLUGINS, *paths], check=True, capture_output=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(folder)], input=archive, check=True)
+    return folder
+
+
 @pytest.mark.slow
 def test_phases_are_bit_identical_to_the_code_before_the_plugins(tmp_path: Path) -> None:
     """Two seeded phases of each paper method, every weight, output and statistic, against the
     last commit before the weighting plug-ins (``tests/phase_digest.py`` under both)."""
-    if shutil.which("git") is None or subprocess.run(["git", "-C", str(REPO), "cat-file", "-e", BEFORE_PLUGINS]).returncode:
-        pytest.skip(f"needs git and commit {BEFORE_PLUGINS[:7]} (a clone with history)")
-    old = tmp_path / "old"
-    old.mkdir()
-    archive = subprocess.run(["git", "-C", str(REPO), "archive", BEFORE_PLUGINS, "sb3_drag"], check=True, capture_output=True).stdout
-    subprocess.run(["tar", "-x", "-C", str(old)], input=archive, check=True)
+    old = code_before_the_plugins(tmp_path / "old", "sb3_drag")
     digests = {}
     for name, root in (("before", old), ("now", REPO)):
         out = tmp_path / f"{name}.npz"
@@ -160,3 +165,32 @@ def test_phases_are_bit_identical_to_the_code_before_the_plugins(tmp_path: Path)
     assert any(k.startswith("drag/weighter/") for k in now) and now["skewfit/sample_weights"].std() > 0
     differ = [k for k in before if not np.array_equal(before[k], now[k])]
     assert differ == [], differ
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("method", BUILTIN_METHODS)
+def test_a_seeded_train_run_is_bit_identical_to_the_code_before_the_plugins(tmp_path: Path, method: str) -> None:
+    """train.py's tiny run (4 phases, 2 evaluations): the same evaluations.npz and representation.pt tensors."""
+    import yaml
+    from latent_agent import TINY_RUN
+
+    old = code_before_the_plugins(tmp_path / "old", "sb3_drag", "train.py", "zoo_configs")
+    (tmp_path / "tiny.yml").write_text(yaml.safe_dump(TINY_RUN))
+    folders = {}
+    for name, root in (("before", old), ("now", REPO)):
+        command = [sys.executable, str(root / "train.py"), "--num-threads", "1", "--device", "cpu", "-conf", "tiny.yml",
+                   "--method", method, "--seed", "3", "-n", "700", "-f", f"logs_{name}", "--verbose", "0"]  # fmt: skip
+        subprocess.run(command, check=True, cwd=tmp_path, env={**os.environ, "PYTHONPATH": str(root)}, capture_output=True)
+        (folders[name],) = (tmp_path / f"logs_{name}" / "td3").iterdir()
+    before, now = (dict(np.load(folders[k] / "evaluations.npz")) for k in ("before", "now"))
+    assert sorted(before) == sorted(now) and len(now["timesteps"]) == 2
+    assert all(np.array_equal(before[k], now[k]) for k in before), [k for k in before if not np.array_equal(before[k], now[k])]
+    tensors = {}
+    for name, folder in folders.items():
+        state = torch.load(folder / "representation.pt", weights_only=True)
+        weighter = state.get("weighting") or {"weighter": state.get("weighter") or {}}  # format 3 / format 2
+        assert state["n_phases"] == 4  # at steps 100, 300, 500, 700
+        tensors[name] = {**{f"vae.{k}": v for k, v in state["vae"].items()}, **{f"ema.{k}": v for k, v in state["ema_encoder"].items()},
+                         **{f"weighter.{k}": v for k, v in weighter["weighter"].items()}}  # fmt: skip
+    assert sorted(tensors["before"]) == sorted(tensors["now"]) and ("weighter.head.weight" in tensors["now"]) == (method == "drag")
+    assert all(torch.equal(tensors["before"][k], tensors["now"][k]) for k in tensors["now"])
