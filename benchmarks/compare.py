@@ -263,18 +263,18 @@ def collect(out: Path, timings: dict[str, dict[str, Any]], steps: int) -> list[d
 
 
 def _mean_std(values: Sequence[float], scale: float = 1.0, digits: int = 1) -> str:
-    values = np.asarray(values, dtype=np.float64) * scale
-    if len(values) == 0 or np.all(np.isnan(values)):
+    scaled = np.asarray(values, dtype=np.float64) * scale
+    if len(scaled) == 0 or np.all(np.isnan(scaled)):
         return "–"
-    return f"{np.nanmean(values):.{digits}f} ± {np.nanstd(values):.{digits}f}"
+    return f"{np.nanmean(scaled):.{digits}f} ± {np.nanstd(scaled):.{digits}f}"
 
 
 def _mean_ci(values: Sequence[float]) -> str:
     """Mean with its 95% bootstrap CI over seeds, in %."""
-    values = np.asarray([v for v in values if np.isfinite(v)], dtype=np.float64)
-    if len(values) == 0:
+    finite = np.asarray([v for v in values if np.isfinite(v)], dtype=np.float64)
+    if len(finite) == 0:
         return "–"
-    return tables.percent(metrics.aggregate_scores({"x": values[:, None]})["x"]["mean"])
+    return tables.percent(metrics.aggregate_scores({"x": finite[:, None]})["x"]["mean"])
 
 
 def _groups(rows: list[dict[str, Any]]) -> list[tuple[str, str, list[dict[str, Any]]]]:
@@ -336,8 +336,8 @@ def wall_time_lines(rows: list[dict[str, Any]]) -> list[str]:
     if ends:
         lines.append(f"Runs ended after {min(ends):.0f}-{max(ends):.0f} min of training.")
     for env, method, group in _groups(rows):
-        cells = ", ".join(f"{m} min {_mean_ci([r[f'coverage_{m}min'] for r in group])}" for m in WALL_TIME_MINUTES)
-        lines.append(f"- {env.split('/')[-1]}, {plots.method_label(method)}: {cells}")
+        line = ", ".join(f"{m} min {_mean_ci([r[f'coverage_{m}min'] for r in group])}" for m in WALL_TIME_MINUTES)
+        lines.append(f"- {env.split('/')[-1]}, {plots.method_label(method)}: {line}")
     return lines
 
 
@@ -368,7 +368,7 @@ def report_markdown(rows: list[dict[str, Any]], command: str, preset: Preset, ti
         f"- `{preset.algo}`, {preset.steps:,} env steps per run, coverage on {preset.eval_episodes} fixed valid goal states "
         f"every {preset.eval_freq:,} steps; seeds {list(preset.seeds)}",
         missing_line(rows, preset),
-        f"- success coverage = share of the goals reached (true distance < δ at any step, deterministic policy); "
+        "- success coverage = share of the goals reached (true distance < δ at any step, deterministic policy); "
         "'last 5' = mean of the last 5 evaluations, 'AUC' = time-averaged coverage over the curve (single evaluations are noisy)",
         "- trustworthiness (k = 5) of the encoder at the last evaluation on the evaluation goals, input space = true states or flattened pixels",
         "- training time = `time/time_elapsed` at the last evaluation; wall time = the whole train.py process "
@@ -433,7 +433,7 @@ def parse_args(argv: Sequence[str] | None) -> tuple[argparse.Namespace, Preset]:
     preset = Preset(**{**asdict(base), **{k: v for k, v in chosen.items() if v is not None}})
     preset = Preset(**{**asdict(preset), "train_args": (*base.train_args, *args.train_args)})
     for name in ("steps", "eval_freq", "eval_episodes", "jobs"):
-        value = getattr(preset, name, None) if name != "jobs" else args.jobs
+        value = args.jobs if name == "jobs" else getattr(preset, name)
         if value < 1:
             raise SystemExit(f"--{name.replace('_', '-')} must be >= 1, got {value}")
     unknown = [env for env in preset.envs if env not in gym.registry]
@@ -445,7 +445,8 @@ def parse_args(argv: Sequence[str] | None) -> tuple[argparse.Namespace, Preset]:
 def load_preset(out: Path) -> Preset:
     """The settings of the comparison in ``out`` (its ``preset.json``)."""
     saved = json.loads((out / "preset.json").read_text())
-    return Preset(**{k: tuple(v) if isinstance(v, list) else v for k, v in saved.items()})
+    fields: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in saved.items()}
+    return Preset(**fields)
 
 
 #: the Preset fields a command may narrow; the others change the numbers and must agree within a folder

@@ -24,13 +24,14 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 from sb3_contrib import TQC  # noqa: E402
 from stable_baselines3 import SAC, TD3  # noqa: E402
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm  # noqa: E402
 from stable_baselines3.common.env_util import make_vec_env  # noqa: E402
 
 import sb3_drag  # noqa: E402, F401  (registers the envs)
 from sb3_drag import CoverageEvalCallback  # noqa: E402
 from sb3_drag.results import Run, RunPaths  # noqa: E402
 
-ALGOS = {"td3": TD3, "sac": SAC, "tqc": TQC}
+ALGOS: dict[str, type[OffPolicyAlgorithm]] = {"td3": TD3, "sac": SAC, "tqc": TQC}
 
 
 def main(argv: list[str] | None = None) -> list[dict]:

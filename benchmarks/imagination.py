@@ -42,7 +42,7 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import gymnasium as gym
 import numpy as np
@@ -186,7 +186,7 @@ def run_job(job: Job) -> list[dict[str, Any]]:
     torch.set_num_threads(1)
     start = time.perf_counter()
     config = representation_config(job.env_id, job.variant)
-    env: PixelMazeEnv = gym.make(job.env_id, image_size=config.image_size).unwrapped
+    env = cast(PixelMazeEnv, gym.make(job.env_id, image_size=config.image_size).unwrapped)
     rng = np.random.default_rng(job.seed)
     pool_states = skewed_states(env, job, rng)
     pool = env.render_states(pool_states)
@@ -286,7 +286,7 @@ def plot(results: list[dict[str, Any]], variants: list[str], env_id: str, out: P
 
     from sb3_drag.plots import _draw_walls, save_figure
 
-    env: PixelMazeEnv = gym.make(env_id, image_size=48).unwrapped
+    env = cast(PixelMazeEnv, gym.make(env_id, image_size=48).unwrapped)
     fig = Figure(figsize=(3.4 * len(variants), 6.8), layout="constrained")
     axes = fig.subplots(2, len(variants), squeeze=False)
     for column, variant in enumerate(variants):

@@ -34,6 +34,7 @@ from stable_baselines3.common.noise import NormalActionNoise
 import sb3_drag  # noqa: F401  (registers the envs)
 from sb3_drag import CoverageEvalCallback, DRAGBuffer, LatentGoalWrapper, Representation
 from sb3_drag.config import default_conf_file, load_experiment_config
+from sb3_drag.envs import get_pixel_env
 from sb3_drag.goals import GoalStrategy, PriorGoalStrategy
 from sb3_drag.metrics import trustworthiness
 from sb3_drag.policies import ExplorationPolicy
@@ -70,7 +71,7 @@ def pretrained_representation(env_id: str, min_phases: int, max_phases: int, see
     w.r.t. the true states exceeds ``MIN_TRUSTWORTHINESS`` (the escape from the collapsed start
     happens at a seed-dependent phase) or ``max_phases`` ran. Returns the representation, the states, their frames and the phase count.
     """
-    maze = gym.make(env_id, image_size=48).unwrapped
+    maze = get_pixel_env(gym.make(env_id, image_size=48))
     states = maze.sample_valid_states(20_000, seed)
     frames = maze.render_states(states)
     rep = Representation(method="rig", seed=seed)

@@ -127,6 +127,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     venv = make_vec_env(args.env, n_envs=1, seed=args.seed, env_kwargs=env_kwargs, wrapper_class=StateGoalEnv)
     eval_envs = [StateGoalEnv(gym.make(args.env, **env_kwargs)) for _ in range(args.eval_envs)]
     goals = eval_envs[0].base.sample_valid_states(args.eval_goals, args.goal_seed)
+    assert venv.action_space.shape is not None, "the mazes and arms have Box actions"
     n_actions = venv.action_space.shape[0]
     model = TD3(
         "MultiInputPolicy", venv, replay_buffer_class=HerReplayBuffer,

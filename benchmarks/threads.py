@@ -39,7 +39,9 @@ def run_once(flags: list[str], args: argparse.Namespace, folder: Path) -> float:
         f"representation.n_epochs:{args.epochs}",
     ]  # fmt: skip
     out = subprocess.run(command, cwd=REPO, capture_output=True, text=True, check=True)
-    steps, seconds = SUMMARY.search(out.stdout).groups()
+    summary = SUMMARY.search(out.stdout)
+    assert summary is not None, f"train.py printed no summary line:\n{out.stdout[-2000:]}"
+    steps, seconds = summary.groups()
     return int(steps) / float(seconds)
 
 

@@ -46,7 +46,6 @@ def run_one(method: str, args: argparse.Namespace) -> dict:
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.env_util import make_vec_env
 
-    import sb3_drag
     from sb3_drag import DRAGBuffer, LatentGoalWrapper, Representation, RepresentationCallback, RepresentationSchedule
 
     class Timer(BaseCallback):
@@ -91,6 +90,7 @@ def run_one(method: str, args: argparse.Namespace) -> dict:
     start = time.perf_counter()
     model.learn(args.steps, callback=[timer, *callbacks])
     end = time.perf_counter()
+    assert timer.steady_start is not None, "the run is longer than learning_starts"
     wall, steady = end - start, end - timer.steady_start
     return {
         "method": method, "wall_s": wall, "steps_per_s": args.steps / wall,

@@ -26,7 +26,7 @@ import yaml
 from sb3_drag import metrics
 from sb3_drag.checks import UsageError
 from sb3_drag.envs import PixelEnv, get_pixel_env
-from sb3_drag.files import atomic_path, write_text_atomic
+from sb3_drag.files import atomic_path as atomic_path, write_text_atomic  # atomic_path: re-exported for the run writers
 
 if TYPE_CHECKING:
     from sb3_drag.representation import Representation

@@ -46,7 +46,6 @@ from sb3_drag.representation import Representation
 from sb3_drag.results import (
     LATEST_CHECKPOINT,
     RunPaths,
-    RunWriteError,
     checkpoint_folders,
     latest_checkpoint_step,
     read_yaml,
