@@ -65,7 +65,10 @@ def fit(dro: bool, steps: int = 1000, lam: float = 2.0, seed: int = 0) -> dict[s
         if dro:
             r_psi, closed_form = weighter.weights(torch.cat([x, y], dim=1)), dro_closed_form_weights(losses, lam)
             for name, group in (("rare", rare), ("common", ~rare)):
-                out[f"{name}_weight"], out[f"{name}_closed_form_weight"] = float(r_psi[group].mean()), float(closed_form[group].mean())
+                out[f"{name}_weight"], out[f"{name}_closed_form_weight"] = (
+                    float(r_psi[group].mean()),
+                    float(closed_form[group].mean()),
+                )
     return out
 
 
@@ -74,5 +77,7 @@ if __name__ == "__main__":
     print(f"uniform weights: rare group MSE {uniform['rare_mse']:.3f}, common group MSE {uniform['common_mse']:.3f}")
     print(f"DRO weighter:    rare group MSE {dro['rare_mse']:.3f}, common group MSE {dro['common_mse']:.3f}")
     for group in ("rare", "common"):
-        print(f"mean weight of the {group} group: r_psi {dro[f'{group}_weight']:.2f}, "
-              f"closed form n softmax(loss / lam) {dro[f'{group}_closed_form_weight']:.2f}")
+        print(
+            f"mean weight of the {group} group: r_psi {dro[f'{group}_weight']:.2f}, "
+            f"closed form n softmax(loss / lam) {dro[f'{group}_closed_form_weight']:.2f}"
+        )

@@ -18,8 +18,17 @@ import torch
 from sb3_drag.representation import Representation
 
 S = 32  # image size
-CONFIG = dict(image_size=S, channels=(8, 16, 32), dense=(64,), weighter_channels=(8, 16), weighter_dense=(32,),
-              train_size=40, batch_size=20, n_epochs=2, standardize_weighted=True)
+CONFIG = dict(
+    image_size=S,
+    channels=(8, 16, 32),
+    dense=(64,),
+    weighter_channels=(8, 16),
+    weighter_dense=(32,),
+    train_size=40,
+    batch_size=20,
+    n_epochs=2,
+    standardize_weighted=True,
+)
 
 
 def squares(rng: np.random.Generator, n: int) -> np.ndarray:

@@ -49,7 +49,9 @@ def test_state_dict_restores_the_next_step_exactly() -> None:
     torch.testing.assert_close(a.weights(x), b.weights(x), rtol=0, atol=0)
 
 
-@pytest.mark.parametrize(("lam", "match"), [(0.0, "lam .* must be > 0"), (float("inf"), "lam=inf makes the DRO weights uniform")])
+@pytest.mark.parametrize(
+    ("lam", "match"), [(0.0, "lam .* must be > 0"), (float("inf"), "lam=inf makes the DRO weights uniform")]
+)
 def test_bad_temperatures_are_rejected(lam: float, match: str) -> None:
     with pytest.raises(ValueError, match=match):
         AdversarialWeighter(nn.Linear(3, 1), lam=lam, lr=1e-2)

@@ -14,7 +14,14 @@ import numpy as np
 import pytest
 import torch
 
-from sb3_drag.representation import Representation, RepresentationConfig, Weighting, methods, register_weighting, unregister_weighting
+from sb3_drag.representation import (
+    Representation,
+    RepresentationConfig,
+    Weighting,
+    methods,
+    register_weighting,
+    unregister_weighting,
+)
 from sb3_drag.representation.methods import BUILTIN_METHODS, LogPx, weighting_class
 
 REPO = Path(__file__).resolve().parents[1]
@@ -144,7 +151,9 @@ def code_before_the_plugins(folder: Path, *paths: str) -> Path:
     if shutil.which("git") is None or subprocess.run(["git", "-C", str(REPO), "cat-file", "-e", BEFORE_PLUGINS]).returncode:
         pytest.skip(f"needs git and commit {BEFORE_PLUGINS[:7]} (a clone with history)")
     folder.mkdir()
-    archive = subprocess.run(["git", "-C", str(REPO), "archive", BEFORE_PLUGINS, *paths], check=True, capture_output=True).stdout
+    archive = subprocess.run(
+        ["git", "-C", str(REPO), "archive", BEFORE_PLUGINS, *paths], check=True, capture_output=True
+    ).stdout
     subprocess.run(["tar", "-x", "-C", str(folder)], input=archive, check=True)
     return folder
 
@@ -192,5 +201,7 @@ def test_a_seeded_train_run_is_bit_identical_to_the_code_before_the_plugins(tmp_
         assert state["n_phases"] == 4  # at steps 100, 300, 500, 700
         tensors[name] = {**{f"vae.{k}": v for k, v in state["vae"].items()}, **{f"ema.{k}": v for k, v in state["ema_encoder"].items()},
                          **{f"weighter.{k}": v for k, v in weighter["weighter"].items()}}  # fmt: skip
-    assert sorted(tensors["before"]) == sorted(tensors["now"]) and ("weighter.head.weight" in tensors["now"]) == (method == "drag")
+    assert sorted(tensors["before"]) == sorted(tensors["now"]) and ("weighter.head.weight" in tensors["now"]) == (
+        method == "drag"
+    )
     assert all(torch.equal(tensors["before"][k], tensors["now"][k]) for k in tensors["now"])
