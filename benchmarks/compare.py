@@ -57,9 +57,9 @@ import numpy as np
 import torch
 
 from sb3_drag import endpoints, metrics, plots, results, tables
+from sb3_drag.representation.methods import BUILTIN_METHODS, methods
 
 REPO = Path(__file__).resolve().parents[1]
-METHODS = ("rig", "skewfit", "drag")
 MAZES = tuple(f"sb3_drag/PixelMaze{i}-v0" for i in range(1, 5))
 #: the pre-registered endpoints (``sb3_drag.endpoints``; ``benchmarks/results/campaign-200k/PLAN.md`` says why):
 #: the report leads with the primary one, then gives the secondary ones in this order
@@ -93,15 +93,15 @@ class Preset:
 
 PRESETS: dict[str, Preset] = {
     # this machine: 2 cores, 3 methods x 2 seeds = 3 waves of 2 parallel runs, each <= ~30 min
-    "cpu": Preset("td3", METHODS, (0, 1), ("sb3_drag/PixelMaze1-v0",), steps=60_000, eval_freq=5_000, eval_episodes=1000),
+    "cpu": Preset("td3", BUILTIN_METHODS, (0, 1), ("sb3_drag/PixelMaze1-v0",), steps=60_000, eval_freq=5_000, eval_episodes=1000),
     # the paper's Table 7 question on 2 cores: 2 mazes x 3 methods x 3 seeds x 200k steps; ~58 min a run
     # two at a time on a 2-core Xeon, so ~4.5 h a maze (benchmarks/results/cpu-200k)
     "table7": Preset(
-        "td3", METHODS, (0, 1, 2), ("sb3_drag/PixelMaze1-v0", "sb3_drag/PixelMaze3-v0"),
+        "td3", BUILTIN_METHODS, (0, 1, 2), ("sb3_drag/PixelMaze1-v0", "sb3_drag/PixelMaze3-v0"),
         steps=200_000, eval_freq=10_000, eval_episodes=1000,
     ),
     # the paper (Fig. 3): TQC, 82x82 images (tqc.yml), 6 seeds, 4M steps on the four mazes
-    "paper": Preset("tqc", METHODS, tuple(range(6)), MAZES, steps=4_000_000, eval_freq=100_000, eval_episodes=1000),
+    "paper": Preset("tqc", BUILTIN_METHODS, tuple(range(6)), MAZES, steps=4_000_000, eval_freq=100_000, eval_episodes=1000),
 }  # fmt: skip
 #: the paper's success coverage (%) after 1, 3 and 11 V100-hours (Table 7: 82 px, the runs of Fig. 3)
 PAPER_TABLE7: dict[int, dict[str, int]] = {
@@ -263,18 +263,18 @@ def collect(out: Path, timings: dict[str, dict[str, Any]], steps: int) -> list[d
 
 
 def _mean_std(values: Sequence[float], scale: float = 1.0, digits: int = 1) -> str:
-    values = np.asarray(values, dtype=np.float64) * scale
-    if len(values) == 0 or np.all(np.isnan(values)):
+    scaled = np.asarray(values, dtype=np.float64) * scale
+    if len(scaled) == 0 or np.all(np.isnan(scaled)):
         return "–"
-    return f"{np.nanmean(values):.{digits}f} ± {np.nanstd(values):.{digits}f}"
+    return f"{np.nanmean(scaled):.{digits}f} ± {np.nanstd(scaled):.{digits}f}"
 
 
 def _mean_ci(values: Sequence[float]) -> str:
     """Mean with its 95% bootstrap CI over seeds, in %."""
-    values = np.asarray([v for v in values if np.isfinite(v)], dtype=np.float64)
-    if len(values) == 0:
+    finite = np.asarray([v for v in values if np.isfinite(v)], dtype=np.float64)
+    if len(finite) == 0:
         return "–"
-    return tables.percent(metrics.aggregate_scores({"x": values[:, None]})["x"]["mean"])
+    return tables.percent(metrics.aggregate_scores({"x": finite[:, None]})["x"]["mean"])
 
 
 def _groups(rows: list[dict[str, Any]]) -> list[tuple[str, str, list[dict[str, Any]]]]:
@@ -336,8 +336,8 @@ def wall_time_lines(rows: list[dict[str, Any]]) -> list[str]:
     if ends:
         lines.append(f"Runs ended after {min(ends):.0f}-{max(ends):.0f} min of training.")
     for env, method, group in _groups(rows):
-        cells = ", ".join(f"{m} min {_mean_ci([r[f'coverage_{m}min'] for r in group])}" for m in WALL_TIME_MINUTES)
-        lines.append(f"- {env.split('/')[-1]}, {plots.method_label(method)}: {cells}")
+        line = ", ".join(f"{m} min {_mean_ci([r[f'coverage_{m}min'] for r in group])}" for m in WALL_TIME_MINUTES)
+        lines.append(f"- {env.split('/')[-1]}, {plots.method_label(method)}: {line}")
     return lines
 
 
@@ -368,7 +368,7 @@ def report_markdown(rows: list[dict[str, Any]], command: str, preset: Preset, ti
         f"- `{preset.algo}`, {preset.steps:,} env steps per run, coverage on {preset.eval_episodes} fixed valid goal states "
         f"every {preset.eval_freq:,} steps; seeds {list(preset.seeds)}",
         missing_line(rows, preset),
-        f"- success coverage = share of the goals reached (true distance < δ at any step, deterministic policy); "
+        "- success coverage = share of the goals reached (true distance < δ at any step, deterministic policy); "
         "'last 5' = mean of the last 5 evaluations, 'AUC' = time-averaged coverage over the curve (single evaluations are noisy)",
         "- trustworthiness (k = 5) of the encoder at the last evaluation on the evaluation goals, input space = true states or flattened pixels",
         "- training time = `time/time_elapsed` at the last evaluation; wall time = the whole train.py process "
@@ -391,7 +391,7 @@ def report_markdown(rows: list[dict[str, Any]], command: str, preset: Preset, ti
         "| method | env | seed | last eval step | final cov. (%) | last 5 (%) | AUC (%) | best (%) | trust. states | trust. pixels | wall (min) | steps/s | exit |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for r in sorted(rows, key=lambda r: (r["env"], METHODS.index(r["method"]) if r["method"] in METHODS else 99, r["seed"])):
+    for r in sorted(rows, key=lambda r: (r["env"], methods().index(r["method"]) if r["method"] in methods() else 99, r["seed"])):
         lines.append(
             f"| {r['method']} | {r['env'].split('/')[-1]} | {r['seed']} | {r['final_step']:,} | {100 * r['final_coverage']:.1f} "
             f"| {100 * r['last5_coverage']:.1f} | {100 * r['auc_coverage']:.1f} | {100 * r['best_coverage']:.1f} | {r['trustworthiness_states']:.3f} "
@@ -413,7 +413,7 @@ def parse_args(argv: Sequence[str] | None) -> tuple[argparse.Namespace, Preset]:
         help="cpu: PixelMaze1, 3 methods x 2 seeds x 60k steps (~90 min on 2 cores); table7: PixelMaze1 and 3, "
         "3 seeds x 200k steps (~4.5 h a maze on 2 cores); paper: TQC, 82 px, 4 mazes, 6 seeds, 4M steps (GPUs)",
     )  # fmt: skip
-    parser.add_argument("--methods", nargs="+", choices=METHODS, help="methods (default: all three)")
+    parser.add_argument("--methods", nargs="+", choices=methods(), help="methods (default: the paper's three)")
     parser.add_argument("--seeds", nargs="+", type=int, help="seeds (default: preset's)")
     parser.add_argument("--envs", nargs="+", help="gym ids (default: preset's)")
     parser.add_argument("--algo", choices=("td3", "sac", "tqc"), help="RL algorithm (default: preset's)")
@@ -434,7 +434,7 @@ def parse_args(argv: Sequence[str] | None) -> tuple[argparse.Namespace, Preset]:
     preset = Preset(**{**asdict(base), **{k: v for k, v in chosen.items() if v is not None}})
     preset = Preset(**{**asdict(preset), "train_args": (*base.train_args, *args.train_args)})
     for name in ("steps", "eval_freq", "eval_episodes", "jobs"):
-        value = getattr(preset, name, None) if name != "jobs" else args.jobs
+        value = args.jobs if name == "jobs" else getattr(preset, name)
         if value < 1:
             raise SystemExit(f"--{name.replace('_', '-')} must be >= 1, got {value}")
     unknown = [env for env in preset.envs if env not in gym.registry]
@@ -446,7 +446,8 @@ def parse_args(argv: Sequence[str] | None) -> tuple[argparse.Namespace, Preset]:
 def load_preset(out: Path) -> Preset:
     """The settings of the comparison in ``out`` (its ``preset.json``)."""
     saved = json.loads((out / "preset.json").read_text())
-    return Preset(**{k: tuple(v) if isinstance(v, list) else v for k, v in saved.items()})
+    fields: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in saved.items()}
+    return Preset(**fields)
 
 
 #: the Preset fields a command may narrow; the others change the numbers and must agree within a folder
@@ -466,7 +467,7 @@ def merged_preset(folder: Preset, added: Preset, out: Path) -> Preset:
                 "give another --out, or the same settings"
             )
     return Preset(
-        **{**asdict(folder), "methods": tuple(m for m in METHODS if m in folder.methods + added.methods),
+        **{**asdict(folder), "methods": tuple(m for m in methods() if m in folder.methods + added.methods),
            "envs": tuple(sorted({*folder.envs, *added.envs})), "seeds": tuple(sorted({*folder.seeds, *added.seeds}))}
     )  # fmt: skip
 

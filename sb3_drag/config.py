@@ -34,7 +34,8 @@ from sb3_drag.checks import (
     to_plain,
     user_errors,
 )
-from sb3_drag.representation import METHODS, RepresentationConfig
+from sb3_drag.representation import RepresentationConfig, methods as registered_methods
+from sb3_drag.representation.config import INFINITE_ALLOWED
 from sb3_drag.schedule import RepresentationSchedule
 from sb3_drag.wrappers import LatentGoalWrapper
 from sb3_drag.yml import deep_merge, load_yaml, set_dotted
@@ -205,8 +206,8 @@ def apply_method(section: dict[str, Any], method: str) -> dict[str, Any]:
     section = copy.deepcopy(section)
     methods = section.pop("methods", None) or {}
     if not isinstance(methods, dict):
-        raise UsageError(f"methods: expected a mapping with keys among {', '.join(METHODS)}, got {methods!r}")
-    check_keys("methods", methods, METHODS)
+        raise UsageError(f"methods: expected a mapping with keys among {', '.join(registered_methods())}, got {methods!r}")
+    check_keys("methods", methods, registered_methods())
     override = methods.get(method) or {}
     if not isinstance(override, dict):
         raise UsageError(f"methods.{method}: expected a mapping of overrides, got {override!r}")
@@ -259,8 +260,8 @@ def _check_net_arch(policy_kwargs: dict[str, Any]) -> None:
         raise UsageError(f"policy_kwargs.net_arch must list layer widths >= 1, got {arch!r}; e.g. net_arch: [256, 256]")
 
 
-#: the one key where an infinite value has a meaning (λ → inf: uniform weights, RIG)
-_INFINITE_ALLOWED = ("representation.lam",)
+#: the keys where an infinite value has a meaning (:data:`sb3_drag.representation.config.INFINITE_ALLOWED`)
+_INFINITE_ALLOWED = tuple(f"representation.{name}" for name in INFINITE_ALLOWED)
 
 
 def _check_finite(value: Any, key: str) -> None:
