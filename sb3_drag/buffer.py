@@ -13,6 +13,7 @@ from stable_baselines3.common.type_aliases import DictReplayBufferSamples
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 from stable_baselines3.her.her_replay_buffer import HerReplayBuffer
 
+from sb3_drag.latent_cache import CacheInterrupted
 from sb3_drag.representation import Representation
 from sb3_drag.wrappers import LatentGoalWrapper, find_latent_wrapper
 
@@ -263,7 +264,7 @@ class DRAGBuffer(HerReplayBuffer):
 
     # -- latent refresh ----------------------------------------------------------------------------
     def refresh_latents(self, should_stop: Callable[[], bool] | None = None) -> bool:
-        """Re-encode every stored frame with the current (EMA) encoder, in bounded chunks.
+        """Re-encode every stored frame with the current (EMA) encoder, in bounded chunks of distinct frames.
 
         Observation and achieved-goal latents come from the frames; next latents are the
         following transition's, the episode's terminal frame, or, for the latest transition of
@@ -276,21 +277,19 @@ class DRAGBuffer(HerReplayBuffer):
         """
         if not self.pixel_mode or self.size() == 0:
             return True
-        representation = self.representation
+        cache = self.latent_wrapper.latent_cache  # each distinct frame is encoded once (sb3_drag.latent_cache)
         upper = self.size()
         flat_frames = self.frames[:upper].reshape(upper * self.n_envs, *self.frames.shape[2:])
-        chunks = []
-        for start in range(0, len(flat_frames), self.refresh_batch_size):
-            if should_stop is not None and should_stop():
-                return False
-            chunks.append(representation.encode(flat_frames[start : start + self.refresh_batch_size]))
-        latents = np.concatenate(chunks).reshape(upper, self.n_envs, -1)
+        try:
+            latents = cache.encode(flat_frames, self.refresh_batch_size, should_stop).reshape(upper, self.n_envs, -1)
+        except CacheInterrupted:
+            return False
         next_latents = np.roll(latents, -1, axis=0)  # transition t continues at t + 1 (same env)
         last_written = (self.pos - 1) % self.buffer_size
-        next_latents[last_written] = representation.encode(self.last_next_frames)
+        next_latents[last_written] = cache.encode(self.last_next_frames)
         if self.terminal_frames:
             keys = list(self.terminal_frames)
-            terminal = representation.encode(np.stack([self.terminal_frames[key] for key in keys]))
+            terminal = cache.encode(np.stack([self.terminal_frames[key] for key in keys]))
             positions, envs = (np.array(index) for index in zip(*keys))
             next_latents[positions, envs] = terminal
         for key in ("observation", "achieved_goal"):

@@ -17,6 +17,7 @@ from stable_baselines3.common.vec_env import VecEnv
 from sb3_drag import metrics
 from sb3_drag.buffer import DRAGBuffer
 from sb3_drag.imagined_goals import record_imagined_goals
+from sb3_drag.latent_cache import LatentCache
 from sb3_drag.representation import PhaseInterrupted, Representation
 from sb3_drag.results import EVALUATIONS_FILE, REPRESENTATION_FILE, atomic_path, write_errors
 from sb3_drag.schedule import RepresentationSchedule
@@ -344,7 +345,8 @@ class CoverageEvalCallback(BaseCallback):
 
         :raises EvaluationInterrupted: when ``should_stop`` returns true
         """
-        goal_latents = self.representation.encode(self.goal_frames)
+        cache = LatentCache(self.representation)  # the episodes' frames repeat: each distinct one is encoded once
+        goal_latents = cache.encode(self.goal_frames)
         n_envs = self.eval_env.num_envs
         successes = np.zeros(self.n_goals, bool)
         lengths = np.full(self.n_goals, self.horizon, np.int64)
@@ -361,7 +363,7 @@ class CoverageEvalCallback(BaseCallback):
             for t in range(self.horizon):
                 if self.should_stop is not None and self.should_stop():
                     raise EvaluationInterrupted(f"the coverage evaluation at step {self.num_timesteps} was interrupted")
-                z = self.representation.encode(frames)
+                z = cache.encode(frames)
                 obs = {"observation": z, "achieved_goal": z, "desired_goal": goals}
                 actions, _ = self.model.predict(obs, deterministic=self.deterministic)
                 observations, _, dones, infos = self.eval_env.step(actions)

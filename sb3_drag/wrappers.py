@@ -12,6 +12,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs, VecEnvStepReturn
 
 from sb3_drag.goals import GoalStrategy, PriorGoalStrategy
+from sb3_drag.latent_cache import LatentCache
 from sb3_drag.representation import Representation
 
 REWARD_TYPES = ("sparse", "dense")
@@ -103,6 +104,8 @@ class LatentGoalWrapper(VecEnvWrapper):
         observation_space = spaces.Dict({"observation": latent, "achieved_goal": latent, "desired_goal": latent})
         super().__init__(venv, observation_space=observation_space)
         self.representation = representation
+        #: the latents of the frames seen since the encoder last changed (shared with DRAGBuffer's refresh)
+        self.latent_cache = LatentCache(representation)
         self.distance_threshold = float(distance_threshold)
         self.reward_type = reward_type
         self.terminate_on_success = terminate_on_success
@@ -141,7 +144,7 @@ class LatentGoalWrapper(VecEnvWrapper):
     # -- VecEnv API --------------------------------------------------------------------
     def reset(self) -> VecEnvObs:
         self._frames = np.asarray(self.venv.reset(), dtype=np.uint8)
-        self._latents = self.representation.encode(self._frames)
+        self._latents = self.latent_cache.encode(self._frames)
         self._start_episodes(np.arange(self.num_envs))
         return self._observation()
 
@@ -157,7 +160,7 @@ class LatentGoalWrapper(VecEnvWrapper):
             next_frames[i] = infos[i]["terminal_observation"]
         # one encoder pass for the frames after the step and the reset frames of ended episodes
         ended = np.flatnonzero(dones)
-        latents = self.representation.encode(np.concatenate([next_frames, frames[ended]]))
+        latents = self.latent_cache.encode(np.concatenate([next_frames, frames[ended]]))
         next_latents, reset_latents = latents[: self.num_envs], latents[self.num_envs :]
         rewards = self.compute_reward(next_latents, self._goals)
         distance = np.linalg.norm(next_latents - self._goals, axis=-1)
@@ -171,7 +174,7 @@ class LatentGoalWrapper(VecEnvWrapper):
             if len(newly_done):  # encode only the new reset frames, then merge in env order
                 first_latents = np.zeros_like(next_latents)
                 first_latents[ended] = reset_latents
-                first_latents[newly_done] = self.representation.encode(frames[newly_done])
+                first_latents[newly_done] = self.latent_cache.encode(frames[newly_done])
                 dones[newly_done] = True
                 ended = np.flatnonzero(dones)
                 reset_latents = first_latents[ended]
@@ -252,7 +255,7 @@ class LatentGoalWrapper(VecEnvWrapper):
         The episodes' first frames are re-encoded too (goal strategies learn from start latents);
         goals are latent codes with no frame and are kept as drawn.
         """
-        latents = self.representation.encode(np.concatenate([self._frames, self._start_frames]))
+        latents = self.latent_cache.encode(np.concatenate([self._frames, self._start_frames]))
         self._latents, self._start_latents = latents[: self.num_envs], latents[self.num_envs :]
         return self._observation()
 

@@ -165,7 +165,7 @@ def test_a_stopped_refresh_leaves_the_buffer_as_it_was() -> None:
     buffer = model.replay_buffer
     stored = {key: value.copy() for key, value in buffer.observations.items()}
     rep.train_phase(buffer.sample_images)
-    buffer.refresh_batch_size, calls = 100, []
+    buffer.refresh_batch_size, calls = 10, []  # chunks of distinct frames
     assert not buffer.refresh_latents(lambda: calls.append(1) or len(calls) > 1)  # stops before its 2nd chunk
     for key, value in stored.items():
         np.testing.assert_array_equal(buffer.observations[key], value)

@@ -115,7 +115,8 @@ def test_success_termination_encodes_each_frame_once() -> None:
     rep.encode = lambda frames: encoded.append(len(frames)) or encode(frames)  # type: ignore[method-assign]
     obs, _, dones, infos = env.step(np.zeros((3, 2), np.float32))
     assert dones.all() and [info["TimeLimit.truncated"] for info in infos] == [True, False, False]
-    assert sum(encoded) == 6, encoded  # 3 frames after the step + 3 first frames of the new episodes
+    # at most 3 frames after the step + 3 first frames of the new episodes: frames seen before are looked up (LatentCache)
+    assert 0 < sum(encoded) <= 6, encoded
     np.testing.assert_allclose(obs["observation"], encode(env.current_frames), atol=1e-6)
     for info in infos:
         np.testing.assert_allclose(info["terminal_observation"]["observation"], encode(info["next_frame"][None])[0], atol=1e-6)
