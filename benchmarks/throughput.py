@@ -19,15 +19,27 @@ Then times ``refresh_latents`` for a buffer of ``--refresh-transitions`` frames.
 
     python benchmarks/throughput.py                       # 20k steps, phases every 5k (~10 min)
     python benchmarks/throughput.py --steps 6000 --phase-every 2000 --learning-starts 1000
+
+With ``--baseline REF`` it instead compares two commits side by side on the same machine: REF is
+checked out into a temporary ``git worktree``, and the default ``python train.py --algo td3
+--method M`` run (``--steps`` env steps, phases and coverage evaluations included, seed 0, 1 torch
+thread) runs once per side and method, the two sides of a method at the same time (2 runs at
+once), the order of the sides alternating between methods. It reports each run's wall time
+(process start to exit), the ratio new/old per method and DRAG/RIG per side:
+
+    python benchmarks/throughput.py --baseline main --steps 20000
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -123,6 +135,64 @@ def time_refresh(args: argparse.Namespace) -> dict:
     return {"transitions": buffer.size() * n_envs, "refresh_s": time.perf_counter() - start}
 
 
+REPOSITORY = Path(__file__).resolve().parent.parent
+#: the methods of a side-by-side comparison (``--baseline``)
+TRAIN_METHODS = ("rig", "skewfit", "drag")
+
+
+def train_command(tree: Path, method: str, steps: int, log_folder: str) -> list[str]:
+    """The default ``train.py`` run of ``method`` in source tree ``tree``, one torch thread, seed 0."""
+    return [sys.executable, str(tree / "train.py"), "--algo", "td3", "--method", method, "-n", str(steps),
+            "--seed", "0", "--num-threads", "1", "--phase-threads", "1", "-f", log_folder]
+
+
+def run_pair(commands: list[tuple[Path, list[str]]]) -> list[float]:
+    """Start the commands at once (each importing sb3_drag from its own tree); their wall times in s."""
+    processes, starts = [], []
+    for tree, command in commands:
+        env = {**os.environ, "PYTHONPATH": str(tree), "MUJOCO_GL": os.environ.get("MUJOCO_GL", "osmesa")}
+        starts.append(time.perf_counter())
+        processes.append(subprocess.Popen(command, cwd=tree, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True))
+    walls = [0.0] * len(processes)
+    for i, process in enumerate(processes):
+        output, _ = process.communicate()
+        walls[i] = time.perf_counter() - starts[i]
+        if process.returncode != 0:
+            raise RuntimeError(f"{' '.join(commands[i][1])} failed ({process.returncode}):\n{output[-2000:]}")
+    return walls
+
+
+def compare_commits(baseline: str, steps: int, methods: list[str]) -> dict[str, dict[str, float]]:
+    """Wall time of each method's default run on ``baseline`` (old) and on this tree (new), side by side."""
+    with tempfile.TemporaryDirectory(prefix="throughput-") as tmp:
+        old_tree = Path(tmp) / "baseline"
+        subprocess.run(["git", "-C", str(REPOSITORY), "worktree", "add", "--detach", str(old_tree), baseline],
+                       check=True, capture_output=True)
+        try:
+            walls: dict[str, dict[str, float]] = {}
+            for i, method in enumerate(methods):
+                sides = [("old", old_tree), ("new", REPOSITORY)]
+                if i % 2:
+                    sides.reverse()
+                runs = [(tree, train_command(tree, method, steps, str(Path(tmp) / f"logs-{side}"))) for side, tree in sides]
+                walls[method] = dict(zip([side for side, _ in sides], run_pair(runs)))
+                print(method, {k: round(v, 1) for k, v in walls[method].items()}, flush=True)
+        finally:
+            subprocess.run(["git", "-C", str(REPOSITORY), "worktree", "remove", "--force", str(old_tree)], check=False)
+    return walls
+
+
+def print_comparison(walls: dict[str, dict[str, float]], baseline: str, steps: int, load: float) -> None:
+    print(f"\n{steps} steps, train.py defaults (td3.yml), 1 torch thread, old = {baseline}, new = this tree, "
+          f"2 runs at once; load average before {load:.2f}, after {os.getloadavg()[0]:.2f}")
+    print(f"{'method':10s} {'old s':>8s} {'new s':>8s} {'new/old':>8s}")
+    for method, wall in walls.items():
+        print(f"{method:10s} {wall['old']:8.1f} {wall['new']:8.1f} {wall['new'] / wall['old']:8.3f}")
+    if {"rig", "drag"} <= walls.keys():
+        for side in ("old", "new"):
+            print(f"[{side}] DRAG/RIG wall time: {walls['drag'][side] / walls['rig'][side]:.3f}  (target <= 1.10)")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--env", default="sb3_drag/PixelMaze1-v0")
@@ -138,8 +208,14 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=1, help="torch CPU threads of every configuration")
     parser.add_argument("--refresh-transitions", type=int, default=100_000)
     parser.add_argument("--methods", nargs="+", default=["rig", "skewfit", "drag", "state"])
+    parser.add_argument("--baseline", metavar="GIT_REF", help="compare train.py runs of this commit and of this tree side by side")
     parser.add_argument("--single", help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.baseline:
+        methods = [m for m in args.methods if m in TRAIN_METHODS]
+        load = os.getloadavg()[0]
+        print_comparison(compare_commits(args.baseline, args.steps, methods), args.baseline, args.steps, load)
+        return
     if args.single:
         result = time_refresh(args) if args.single == "refresh" else run_one(args.single, args)
         print(json.dumps(result))

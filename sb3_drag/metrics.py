@@ -12,7 +12,6 @@ from collections.abc import Callable, Sequence
 from typing import NamedTuple
 
 import numpy as np
-from sklearn import manifold
 
 #: the four rliable aggregates of paper Fig. 3 (bottom), in the paper's order
 AGGREGATES: tuple[str, ...] = ("median", "iqm", "mean", "optimality_gap")
@@ -81,6 +80,8 @@ def trustworthiness(inputs: np.ndarray, latents: np.ndarray, n_neighbors: int = 
             f"n_neighbors must be an integer in [1, n/2) = [1, {x.shape[0] / 2}) for n={x.shape[0]} points, "
             f"got {n_neighbors!r}; pass more points or a smaller n_neighbors"
         )
+    from sklearn import manifold  # imported on first use: scikit-learn takes seconds to import, before the start line
+
     return float(manifold.trustworthiness(x, z, n_neighbors=int(n_neighbors)))
 
 

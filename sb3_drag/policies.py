@@ -67,6 +67,15 @@ class ExplorationPolicy(MultiInputPolicy):
         critic_kwargs = self._update_features_extractor(self.critic_kwargs, features_extractor)
         return ActionPenaltyCritic(**critic_kwargs, action_l2=self.action_l2).to(self.device)
 
+    def set_training_mode(self, mode: bool) -> None:
+        """SB3's, skipped when the actor and the critic are in ``mode`` already.
+
+        SB3 calls it before every action and every ``train``, and it walks all ~40 submodules each
+        time; these networks have no dropout or batch norm, so the mode changes nothing they compute.
+        """
+        if not (self.training == self.actor.training == self.critic.training == mode):
+            super().set_training_mode(mode)
+
     def _predict(self, observation: Any, deterministic: bool = False) -> th.Tensor:
         actions = super()._predict(observation, deterministic)
         if deterministic or self.random_action_prob == 0:

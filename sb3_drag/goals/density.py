@@ -14,14 +14,16 @@ episode starts would never be read, so none are run.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
-from sklearn.neighbors import KernelDensity
 
 from sb3_drag.goals.base import LatentSampler
 from sb3_drag.goals.validation import check_float, check_int
+
+if TYPE_CHECKING:  # imported on first use: scikit-learn takes seconds to import, before the start line
+    from sklearn.neighbors import KernelDensity
 
 
 class LatentDensity:
@@ -54,6 +56,8 @@ class LatentDensity:
     def fit(self, latents: np.ndarray, num_timesteps: int) -> None:
         """Fit the KDE on ``latents`` (float (n, latent_dim)) at agent step ``num_timesteps``."""
         self.fit_latents = np.asarray(latents, dtype=np.float32)
+        from sklearn.neighbors import KernelDensity
+
         self.kde = KernelDensity(kernel="gaussian", bandwidth=self.bandwidth).fit(self.fit_latents)
         self.fitted_at = num_timesteps
 
