@@ -146,24 +146,28 @@ def train_command(tree: Path, method: str, steps: int, log_folder: str) -> list[
             "--seed", "0", "--num-threads", "1", "--phase-threads", "1", "-f", log_folder]
 
 
-def run_pair(commands: list[tuple[Path, list[str]]]) -> list[float]:
-    """Start the commands at once (each importing sb3_drag from its own tree); their wall times in s."""
+def run_pair(commands: list[tuple[Path, list[str]]]) -> list[tuple[float, str]]:
+    """Start the commands at once (each importing sb3_drag from its own tree); their wall times in s
+    and the coverage line of their summaries."""
     processes, starts = [], []
     for tree, command in commands:
         env = {**os.environ, "PYTHONPATH": str(tree), "MUJOCO_GL": os.environ.get("MUJOCO_GL", "osmesa")}
         starts.append(time.perf_counter())
         processes.append(subprocess.Popen(command, cwd=tree, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True))
-    walls = [0.0] * len(processes)
+    results = []
     for i, process in enumerate(processes):
         output, _ = process.communicate()
-        walls[i] = time.perf_counter() - starts[i]
+        wall = time.perf_counter() - starts[i]
         if process.returncode != 0:
             raise RuntimeError(f"{' '.join(commands[i][1])} failed ({process.returncode}):\n{output[-2000:]}")
-    return walls
+        coverage = [line for line in output.splitlines() if line.startswith("Success coverage")]
+        results.append((wall, coverage[-1] if coverage else "no coverage line"))
+    return results
 
 
 def compare_commits(baseline: str, steps: int, methods: list[str]) -> dict[str, dict[str, float]]:
-    """Wall time of each method's default run on ``baseline`` (old) and on this tree (new), side by side."""
+    """Wall time of each method's default run on ``baseline`` (old) and on this tree (new), side by side
+    (each run's coverage line is printed as it ends)."""
     with tempfile.TemporaryDirectory(prefix="throughput-") as tmp:
         old_tree = Path(tmp) / "baseline"
         subprocess.run(["git", "-C", str(REPOSITORY), "worktree", "add", "--detach", str(old_tree), baseline],
@@ -175,8 +179,10 @@ def compare_commits(baseline: str, steps: int, methods: list[str]) -> dict[str, 
                 if i % 2:
                     sides.reverse()
                 runs = [(tree, train_command(tree, method, steps, str(Path(tmp) / f"logs-{side}"))) for side, tree in sides]
-                walls[method] = dict(zip([side for side, _ in sides], run_pair(runs)))
-                print(method, {k: round(v, 1) for k, v in walls[method].items()}, flush=True)
+                results = dict(zip([side for side, _ in sides], run_pair(runs)))
+                walls[method] = {side: wall for side, (wall, _) in results.items()}
+                for side, (wall, coverage) in sorted(results.items(), reverse=True):
+                    print(f"{method} {side}: {wall:.1f} s; {coverage}", flush=True)
         finally:
             subprocess.run(["git", "-C", str(REPOSITORY), "worktree", "remove", "--force", str(old_tree)], check=False)
     return walls
