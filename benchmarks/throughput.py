@@ -146,22 +146,29 @@ def train_command(tree: Path, method: str, steps: int, log_folder: str) -> list[
             "--seed", "0", "--num-threads", "1", "--phase-threads", "1", "-f", log_folder]
 
 
-def run_pair(commands: list[tuple[Path, list[str]]]) -> list[tuple[float, str]]:
+def run_pair(commands: list[tuple[Path, list[str]]], log_dir: Path) -> list[tuple[float, str]]:
     """Start the commands at once (each importing sb3_drag from its own tree); their wall times in s
-    and the coverage line of their summaries."""
-    processes, starts = [], []
-    for tree, command in commands:
+    and the coverage line of their summaries (outputs in ``log_dir``)."""
+    processes, starts, outputs = [], [], []
+    for i, (tree, command) in enumerate(commands):
         env = {**os.environ, "PYTHONPATH": str(tree), "MUJOCO_GL": os.environ.get("MUJOCO_GL", "osmesa")}
+        outputs.append(log_dir / f"run-{len(list(log_dir.glob('run-*')))}-{i}.txt")
         starts.append(time.perf_counter())
-        processes.append(subprocess.Popen(command, cwd=tree, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True))
+        with open(outputs[-1], "w") as out:
+            processes.append(subprocess.Popen(command, cwd=tree, env=env, stdout=out, stderr=subprocess.STDOUT))
+    walls: list[float | None] = [None] * len(processes)
+    while any(wall is None for wall in walls):
+        for i, process in enumerate(processes):
+            if walls[i] is None and process.poll() is not None:
+                walls[i] = time.perf_counter() - starts[i]
+        time.sleep(0.2)
     results = []
-    for i, process in enumerate(processes):
-        output, _ = process.communicate()
-        wall = time.perf_counter() - starts[i]
+    for wall, process, output, (_, command) in zip(walls, processes, outputs, commands):
+        text = output.read_text()
         if process.returncode != 0:
-            raise RuntimeError(f"{' '.join(commands[i][1])} failed ({process.returncode}):\n{output[-2000:]}")
-        coverage = [line for line in output.splitlines() if line.startswith("Success coverage")]
-        results.append((wall, coverage[-1] if coverage else "no coverage line"))
+            raise RuntimeError(f"{' '.join(command)} failed ({process.returncode}):\n{text[-2000:]}")
+        coverage = [line for line in text.splitlines() if line.startswith("Success coverage")]
+        results.append((float(wall or 0.0), coverage[-1] if coverage else "no coverage line"))
     return results
 
 
@@ -179,7 +186,7 @@ def compare_commits(baseline: str, steps: int, methods: list[str]) -> dict[str, 
                 if i % 2:
                     sides.reverse()
                 runs = [(tree, train_command(tree, method, steps, str(Path(tmp) / f"logs-{side}"))) for side, tree in sides]
-                results = dict(zip([side for side, _ in sides], run_pair(runs)))
+                results = dict(zip([side for side, _ in sides], run_pair(runs, Path(tmp))))
                 walls[method] = {side: wall for side, (wall, _) in results.items()}
                 for side, (wall, coverage) in sorted(results.items(), reverse=True):
                     print(f"{method} {side}: {wall:.1f} s; {coverage}", flush=True)
