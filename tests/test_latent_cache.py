@@ -94,3 +94,21 @@ def test_the_wrapper_and_the_refresh_give_the_latents_of_encode() -> None:
     np.testing.assert_allclose(buffer.observations["observation"][:size], fresh, rtol=0, atol=1e-4)
     obs = env.reencode()
     np.testing.assert_allclose(obs["observation"], rep.encode(env.current_frames), rtol=0, atol=1e-4)
+
+
+def test_the_coverage_evaluation_gives_the_same_outcomes_as_encoding_every_frame(monkeypatch: pytest.MonkeyPatch) -> None:
+    from sb3_drag import CoverageEvalCallback
+
+    rep, env, model = make_agent("rig", n_envs=1)
+    model.learn(300)
+    rep.train_phase(model.replay_buffer.sample_images)  # a trained encoder, a policy that moves
+    cb = CoverageEvalCallback(make_vec_env(ENV_ID, n_envs=10, seed=5, env_kwargs={"image_size": SIZE}), rep, n_goals=40, eval_freq=0, verbose=0)
+    cb.init_callback(model)
+    cb.threshold = 0.5  # some goals reached early, some not
+    cached = cb.rollout_goals()
+    monkeypatch.setattr(LatentCache, "encode", lambda self, frames, *args, **kwargs: self.representation.encode(frames))
+    direct = cb.rollout_goals()
+    assert 0 < cached[0].sum() < len(cached[0])
+    np.testing.assert_array_equal(cached[0], direct[0])
+    np.testing.assert_array_equal(cached[1], direct[1])
+    np.testing.assert_allclose(cached[2], direct[2], rtol=0, atol=1e-5)
