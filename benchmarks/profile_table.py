@@ -16,7 +16,7 @@ import pstats
 
 #: (row, [(file suffix, function name)], caller (file suffix, function name) or None, indented)
 ROWS = [
-    ("start-up (imports, envs, model, goals)", [("cli/main.py", "plan_new_run"), ("train.py", "<module>")], None, False),
+    ("set-up (envs, representation, model, goals: plan_new_run)", [("cli/main.py", "plan_new_run")], None, False),
     ("learn() in all", [("off_policy_algorithm.py", "learn")], None, False),
     ("representation phases (run_phase)", [("callbacks.py", "run_phase")], None, True),
     ("of which train_phase", [("representation.py", "train_phase")], ("callbacks.py", "run_phase"), True),
@@ -63,6 +63,8 @@ def main() -> None:
     print("| part | " + " | ".join(f"{p}: s (calls, share)" for p in args.profiles) + " |")
     print("|---|" + "---|" * len(columns))
     print("| whole run | " + " | ".join(f"{t:.1f}" for t in totals) + " |")
+    imports = [cumulative(stats, [("train.py", "<module>")], None)[0] - cumulative(stats, [("cli/main.py", "main")], None)[0] for stats in columns]
+    print("| imports (train.py's module level) | " + " | ".join(f"{t:.1f} ({100 * t / total:.0f} %)" for t, total in zip(imports, totals)) + " |")
     for row, functions, caller, indented in ROWS:
         cells = []
         for stats, total in zip(columns, totals):
