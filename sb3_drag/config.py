@@ -34,7 +34,8 @@ from sb3_drag.checks import (
     to_plain,
     user_errors,
 )
-from sb3_drag.representation import METHODS, RepresentationConfig
+from sb3_drag.representation import RepresentationConfig, methods as registered_methods
+from sb3_drag.representation.config import INFINITE_ALLOWED
 from sb3_drag.schedule import RepresentationSchedule
 from sb3_drag.wrappers import LatentGoalWrapper
 from sb3_drag.yml import deep_merge, load_yaml, set_dotted
@@ -74,6 +75,10 @@ SIGNATURE_BLOCKS: dict[str, tuple[type, tuple[str, ...], dict[str, Any]]] = {
         {"n_eval_envs": N_EVAL_ENVS},
     ),
 }
+
+
+#: the most env steps a run may ask for: 10^12 steps is decades at the paper's speed, so more is a typo
+MAX_TIMESTEPS = 10**12
 
 
 @dataclass
@@ -134,8 +139,8 @@ class ExperimentConfig:
                 f"env_kwargs.image_size is {env_size} but representation.image_size is {rep_size}; "
                 "the VAE must see the env's frames: set representation.image_size only (the env gets it from there)"
             )
-        if self.n_timesteps <= 0:
-            raise ValueError(f"n_timesteps must be > 0, got {self.n_timesteps}")
+        if not 0 < self.n_timesteps <= MAX_TIMESTEPS:
+            raise ValueError(f"n_timesteps must be in 1..{MAX_TIMESTEPS:.0e}, got {self.n_timesteps:.3g}; e.g. 2e5 for the cpu scale")
         if self.n_envs < 1:
             raise ValueError(f"n_envs must be >= 1, got {self.n_envs}")
         if self.noise_type is not None and self.noise_type not in NOISE_TYPES:
@@ -201,8 +206,8 @@ def apply_method(section: dict[str, Any], method: str) -> dict[str, Any]:
     section = copy.deepcopy(section)
     methods = section.pop("methods", None) or {}
     if not isinstance(methods, dict):
-        raise UsageError(f"methods: expected a mapping with keys among {', '.join(METHODS)}, got {methods!r}")
-    check_keys("methods", methods, METHODS)
+        raise UsageError(f"methods: expected a mapping with keys among {', '.join(registered_methods())}, got {methods!r}")
+    check_keys("methods", methods, registered_methods())
     override = methods.get(method) or {}
     if not isinstance(override, dict):
         raise UsageError(f"methods.{method}: expected a mapping of overrides, got {override!r}")
@@ -255,8 +260,8 @@ def _check_net_arch(policy_kwargs: dict[str, Any]) -> None:
         raise UsageError(f"policy_kwargs.net_arch must list layer widths >= 1, got {arch!r}; e.g. net_arch: [256, 256]")
 
 
-#: the one key where an infinite value has a meaning (λ → inf: uniform weights, RIG)
-_INFINITE_ALLOWED = ("representation.lam",)
+#: the keys where an infinite value has a meaning (:data:`sb3_drag.representation.config.INFINITE_ALLOWED`)
+_INFINITE_ALLOWED = tuple(f"representation.{name}" for name in INFINITE_ALLOWED)
 
 
 def _check_finite(value: Any, key: str) -> None:

@@ -115,9 +115,8 @@ def test_weighted_spread_is_the_weighted_mean_and_rms() -> None:
 
 def test_weighted_standardization_uses_the_methods_own_weights() -> None:
     rep = Representation(method="drag", seed=0, align_latents=False, standardize_latents=True, standardize_weighted=True, **SMALL)
-    assert rep.weighter is not None
     with torch.no_grad():  # a weighter that clearly prefers some frames
-        for p in rep.weighter.parameters():
+        for p in rep.weighting.modules()["weighter"].parameters():
             p.mul_(3.0)  # ESS ~72 % of the frames
     x = squares(200, 1)
     weights = rep.sample_weights(x)
@@ -138,3 +137,14 @@ def test_min_latent_spread_only_raises_a_small_spread(floor: float) -> None:
     mean, spread = weighted_spread(rep.encode(x), np.ones(len(x)))
     np.testing.assert_allclose(mean, 0, atol=1e-4 * max(raw_spread, floor))
     assert spread == pytest.approx(max(raw_spread, floor), rel=1e-3)
+
+
+def test_an_uncentred_refit_scales_about_the_vaes_origin() -> None:
+    x = squares(200, 1)
+    rep = Representation(method="rig", seed=0, align_latents=False, standardize_latents=True, centre_latents=False, **SMALL)
+    raw = rep.encode(x)
+    rep.fit_coordinates(x)
+    np.testing.assert_allclose(rep.encode(x), raw / weighted_spread(raw, np.ones(len(x)))[1], rtol=1e-4, atol=1e-6)
+    kept = Representation(method="rig", seed=0, align_latents=False, standardize_latents=True, centre_latents=False, min_latent_spread=0.0, **SMALL)
+    kept.fit_coordinates(x)
+    np.testing.assert_array_equal(kept.encode(x), raw)  # never rescaled, never moved: the VAE's own coordinates
