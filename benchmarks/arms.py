@@ -29,7 +29,9 @@ def run_numbers(run: results.Run, from_step: int, last: int) -> dict[str, float]
     return {**numbers, "coverage": 100 * endpoints.last_mean(run, last)}
 
 
-def collect(folder: Path, arms: Sequence[str], from_step: int, last: int) -> dict[tuple[str, str, int], dict[str, dict[str, float]]]:
+def collect(
+    folder: Path, arms: Sequence[str], from_step: int, last: int
+) -> dict[tuple[str, str, int], dict[str, dict[str, float]]]:
     """``(env, method, seed) -> arm -> numbers`` for every run under ``folder/<arm>/runs``."""
     table: dict[tuple[str, str, int], dict[str, dict[str, float]]] = {}
     for arm in arms:
@@ -48,7 +50,12 @@ def report_lines(table: dict[tuple[str, str, int], dict[str, dict[str, float]]],
     lines: list[str] = []
     for column, label in COLUMNS.items():
         diffs = [f"{arm} − {arms[0]}" for arm in arms[1:]]
-        lines += [f"## {label}", "", "| env | method | seed | " + " | ".join([*arms, *diffs]) + " |", "|---|---|---|" + "---|" * (len(arms) + len(diffs))]
+        lines += [
+            f"## {label}",
+            "",
+            "| env | method | seed | " + " | ".join([*arms, *diffs]) + " |",
+            "|---|---|---|" + "---|" * (len(arms) + len(diffs)),
+        ]
         for env, method, seed in keys:
             values = [table[(env, method, seed)].get(arm, {}).get(column, float("nan")) for arm in arms]
             digits = 1 if column == "coverage" else 3
@@ -63,7 +70,9 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("folder", type=Path, help="the folder holding one compare.py folder per arm")
     parser.add_argument("--arms", nargs="+", required=True, help="arm folder names; the first is the reference")
-    parser.add_argument("--from-step", type=int, default=tables.FRONTIER_FROM_STEP, help="first phase step the goals/* means count")
+    parser.add_argument(
+        "--from-step", type=int, default=tables.FRONTIER_FROM_STEP, help="first phase step the goals/* means count"
+    )
     parser.add_argument("--last", type=int, default=5, help="evaluations averaged for the coverage column")
     args = parser.parse_args(argv)
     lines = report_lines(collect(args.folder, args.arms, args.from_step, args.last), args.arms)

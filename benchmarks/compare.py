@@ -170,7 +170,11 @@ def is_finished(out: Path, task: Task, steps: int, timings: dict[str, dict[str, 
 
 def resumable(out: Path, task: Task) -> Path | None:
     """The newest run folder of ``task`` with a checkpoint (an interrupted try), else ``None``."""
-    folders = [f for f in task_folders(out, task) if results.latest_checkpoint_step(results.RunPaths.of_existing(f).checkpoints_dir) is not None]
+    folders = [
+        f
+        for f in task_folders(out, task)
+        if results.latest_checkpoint_step(results.RunPaths.of_existing(f).checkpoints_dir) is not None
+    ]
     return folders[-1] if folders else None
 
 
@@ -202,7 +206,16 @@ def run_tasks(preset: Preset, tasks: Sequence[Task], out: Path, jobs: int) -> di
             set_aside(out, task)
             command, before_s = train_command(preset, task, out, num_threads), 0.0
         else:
-            command = [sys.executable, str(REPO / "train.py"), "--resume", str(resume_dir), "-n", str(preset.steps), "--num-threads", str(num_threads)]
+            command = [
+                sys.executable,
+                str(REPO / "train.py"),
+                "--resume",
+                str(resume_dir),
+                "-n",
+                str(preset.steps),
+                "--num-threads",
+                str(num_threads),
+            ]
             before_s = float(timings.get(task.name, {}).get("wall_s", 0.0))
         start = time.perf_counter()
         with open(out / "logs" / f"{task.name}.txt", "a" if resume_dir else "w") as log:
@@ -211,7 +224,12 @@ def run_tasks(preset: Preset, tasks: Sequence[Task], out: Path, jobs: int) -> di
             returncode = subprocess.run(command, cwd=REPO, stdout=log, stderr=subprocess.STDOUT, env=child_env).returncode
         wall_s = before_s + time.perf_counter() - start
         first_command = timings.get(task.name, {}).get("command") if resume_dir else None
-        timings[task.name] = {"wall_s": wall_s, "returncode": returncode, "command": first_command or shown(command), **asdict(task)}
+        timings[task.name] = {
+            "wall_s": wall_s,
+            "returncode": returncode,
+            "command": first_command or shown(command),
+            **asdict(task),
+        }
         results.write_text_atomic(timings_file, json.dumps(timings, indent=1))
         print(f"{task.name}: exit {returncode} after {wall_s / 60:.1f} min", flush=True)
 
@@ -350,7 +368,14 @@ def missing_line(rows: list[dict[str, Any]], preset: Preset) -> str:
     return line + (f"; still to run (the same command runs them): {', '.join(missing)}" if missing else "")
 
 
-def report_markdown(rows: list[dict[str, Any]], command: str, preset: Preset, timings: dict[str, dict[str, Any]], plot_files: list[Path], out: Path) -> str:
+def report_markdown(
+    rows: list[dict[str, Any]],
+    command: str,
+    preset: Preset,
+    timings: dict[str, dict[str, Any]],
+    plot_files: list[Path],
+    out: Path,
+) -> str:
     """The markdown report: summary per env and method, wall-clock table, rliable statistics, runs, figures, commands."""
     runs = results.find_runs([out / "runs"])
     lines = [
@@ -391,7 +416,9 @@ def report_markdown(rows: list[dict[str, Any]], command: str, preset: Preset, ti
         "| method | env | seed | last eval step | final cov. (%) | last 5 (%) | AUC (%) | best (%) | trust. states | trust. pixels | wall (min) | steps/s | exit |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for r in sorted(rows, key=lambda r: (r["env"], methods().index(r["method"]) if r["method"] in methods() else 99, r["seed"])):
+    for r in sorted(
+        rows, key=lambda r: (r["env"], methods().index(r["method"]) if r["method"] in methods() else 99, r["seed"])
+    ):
         lines.append(
             f"| {r['method']} | {r['env'].split('/')[-1]} | {r['seed']} | {r['final_step']:,} | {100 * r['final_coverage']:.1f} "
             f"| {100 * r['last5_coverage']:.1f} | {100 * r['auc_coverage']:.1f} | {100 * r['best_coverage']:.1f} | {r['trustworthiness_states']:.3f} "
@@ -400,7 +427,9 @@ def report_markdown(rows: list[dict[str, Any]], command: str, preset: Preset, ti
     failed = [name for name, t in timings.items() if t.get("returncode") != 0]
     if failed:
         lines += ["", f"**Failed runs** (see `logs/`): {', '.join(sorted(failed))}"]
-    pngs = sorted({*(p for p in plot_files if p.suffix == ".png"), *(out / "plots").glob("*.png")})  # maps of runs whose weights are gone too
+    pngs = sorted(
+        {*(p for p in plot_files if p.suffix == ".png"), *(out / "plots").glob("*.png")}
+    )  # maps of runs whose weights are gone too
     lines += ["", "## Figures", ""] + [f"![{p.stem}]({p.relative_to(out).as_posix()})" for p in pngs]
     lines += ["", "## train.py commands", "", "```"] + [timings[name]["command"] for name in sorted(timings)] + ["```", ""]
     return "\n".join(lines)
@@ -420,7 +449,9 @@ def parse_args(argv: Sequence[str] | None) -> tuple[argparse.Namespace, Preset]:
     parser.add_argument("--steps", type=int, help="env steps per run (default: preset's)")
     parser.add_argument("--eval-freq", type=int, help="env steps between evaluations (default: preset's)")
     parser.add_argument("--eval-episodes", type=int, help="number of evaluation goals (default: preset's)")
-    parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="runs in parallel (default: the number of cores)")
+    parser.add_argument(
+        "--jobs", type=int, default=os.cpu_count() or 1, help="runs in parallel (default: the number of cores)"
+    )
     parser.add_argument("--out", type=Path, default=Path("compare_results"), help="output folder")
     parser.add_argument("--report-only", action="store_true", help="rebuild report and plots from the runs already in --out")
     parser.add_argument("train_args", nargs="*", help="extra train.py arguments after '--', e.g. -- -params batch_size:128")
@@ -439,7 +470,9 @@ def parse_args(argv: Sequence[str] | None) -> tuple[argparse.Namespace, Preset]:
             raise SystemExit(f"--{name.replace('_', '-')} must be >= 1, got {value}")
     unknown = [env for env in preset.envs if env not in gym.registry]
     if unknown:
-        raise SystemExit(f"--envs: unknown gym ids {unknown}; sb3_drag registers {sorted(e for e in gym.registry if e.startswith('sb3_drag/'))}")
+        raise SystemExit(
+            f"--envs: unknown gym ids {unknown}; sb3_drag registers {sorted(e for e in gym.registry if e.startswith('sb3_drag/'))}"
+        )
     return args, preset
 
 
@@ -503,7 +536,9 @@ def main(argv: Sequence[str] | None = None) -> None:
         command = (out / "command.txt").read_text().strip()
         preset = load_preset(out)
     if not (out / "runs").is_dir():
-        raise SystemExit(f"{out} holds no run folder yet (runs/): no train.py run got far enough; their output is in {out / 'logs'}")
+        raise SystemExit(
+            f"{out} holds no run folder yet (runs/): no train.py run got far enough; their output is in {out / 'logs'}"
+        )
     timings = json.loads((out / "timings.json").read_text()) if (out / "timings.json").exists() else {}
     rows = collect(out, timings, preset.steps)
     results.write_text_atomic(out / "results.json", json.dumps(rows, indent=1))

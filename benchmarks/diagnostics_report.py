@@ -70,10 +70,14 @@ def table(runs: dict[str, Path]) -> str:
     for name, folder in runs.items():
         rows, start = read_run(folder)
         end = float(rows[STEP].max())
-        cells = [f"{mean_between(rows, c, 0, start):.3f} / {mean_between(rows, c, start, end):.3f}"
-                 for c in ("diagnostics/saturated_actions", "diagnostics/unchanged_frames")]
-        after = [f"{mean_between(rows, c, start, end):.3f}"
-                 for c in ("diagnostics/relabelled_reward", "diagnostics/real_reward", "diagnostics/latent_std")]
+        cells = [
+            f"{mean_between(rows, c, 0, start):.3f} / {mean_between(rows, c, start, end):.3f}"
+            for c in ("diagnostics/saturated_actions", "diagnostics/unchanged_frames")
+        ]
+        after = [
+            f"{mean_between(rows, c, start, end):.3f}"
+            for c in ("diagnostics/relabelled_reward", "diagnostics/real_reward", "diagnostics/latent_std")
+        ]
         evals = ", ".join(f"{t // 1000}k: {100 * c:.1f} %" for t, c in coverage(folder))
         lines.append(f"| {name} | {int(end)} | {' | '.join(cells)} | {' | '.join(after)} | {evals or '-'} |")
     return "\n".join(lines)

@@ -112,7 +112,14 @@ def make_point_maze(image_size: int) -> gym.Env:
 
 
 #: the MuJoCo figure every ratio is taken against
-REFERENCE = Entry("PointMaze_UMaze-v3 (MuJoCo, osmesa)", make_point_maze, render_each_step=True, batch=point_maze_batch, batch_size=100, chunk=256)
+REFERENCE = Entry(
+    "PointMaze_UMaze-v3 (MuJoCo, osmesa)",
+    make_point_maze,
+    render_each_step=True,
+    batch=point_maze_batch,
+    batch_size=100,
+    chunk=256,
+)
 ENTRIES: list[Entry] = [Entry(f"sb3_drag/PixelMaze{i}-v0", make_registered(f"sb3_drag/PixelMaze{i}-v0")) for i in range(1, 5)]
 # the MuJoCo pixel envs (software rendering on CPU): render_states places the ball / the arm, then renders
 ENTRIES += [
@@ -179,8 +186,10 @@ def main() -> None:
     entries = [e for e in ENTRIES if not args.envs or any(s in e.name for s in args.envs)]
 
     header = f"{'env':<38} {'px':>4} {'steps/s':>10} {'x MuJoCo':>9} {'images/s':>10} {'x MuJoCo':>9}"
-    print(f"one process pinned to CPU {args.cpu}; {args.seconds:g} s ({args.clock} clock) per measurement; images/s from batches of "
-          f"{ENTRIES[0].batch_size if ENTRIES else 0} (MuJoCo: {REFERENCE.batch_size}) states")
+    print(
+        f"one process pinned to CPU {args.cpu}; {args.seconds:g} s ({args.clock} clock) per measurement; images/s from batches of "
+        f"{ENTRIES[0].batch_size if ENTRIES else 0} (MuJoCo: {REFERENCE.batch_size}) states"
+    )
     print(header)
     print("-" * len(header))
     for size in args.sizes:
@@ -188,7 +197,9 @@ def main() -> None:
         print(f"{REFERENCE.name:<38} {size:>4} {ref_steps:>10,.0f} {1.0:>9.1f} {ref_images:>10,.0f} {1.0:>9.1f}")
         for entry in entries:
             steps, images = measure(entry, size, args.seconds)
-            print(f"{entry.name:<38} {size:>4} {steps:>10,.0f} {steps / ref_steps:>9.1f} {images:>10,.0f} {images / ref_images:>9.1f}")
+            print(
+                f"{entry.name:<38} {size:>4} {steps:>10,.0f} {steps / ref_steps:>9.1f} {images:>10,.0f} {images / ref_images:>9.1f}"
+            )
     print("targets (issue 2): >= 20,000 steps/s at 82 px; render_states >= 50,000 images/s at 48 px; >= 50x MuJoCo")
 
 

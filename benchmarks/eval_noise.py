@@ -56,13 +56,29 @@ def main(argv: list[str] | None = None) -> list[dict]:
         evaluation.init_callback(model)  # renders the goals
         start = time.perf_counter()
         reached, lengths, _ = evaluation.rollout_goals()
-        results.append({"goal_seed": goal_seed, "coverage": round(float(reached.mean()), 4), "env_steps": int(lengths.sum()),
-                        "seconds": round(time.perf_counter() - start, 1), "reached": reached.astype(int).tolist()})
+        results.append(
+            {
+                "goal_seed": goal_seed,
+                "coverage": round(float(reached.mean()), 4),
+                "env_steps": int(lengths.sum()),
+                "seconds": round(time.perf_counter() - start, 1),
+                "reached": reached.astype(int).tolist(),
+            }
+        )
         print(json.dumps(results[-1]), flush=True)
     coverages = np.array([r["coverage"] for r in results])
     p = float(coverages.mean())
-    print(json.dumps({"run": str(args.run_dir), "n_goals": n_goals, "mean": round(p, 4), "sd": round(float(coverages.std(ddof=1)), 4)
-                      if len(coverages) > 1 else None, "binomial_sd": round(float(np.sqrt(p * (1 - p) / n_goals)), 4)}))
+    print(
+        json.dumps(
+            {
+                "run": str(args.run_dir),
+                "n_goals": n_goals,
+                "mean": round(p, 4),
+                "sd": round(float(coverages.std(ddof=1)), 4) if len(coverages) > 1 else None,
+                "binomial_sd": round(float(np.sqrt(p * (1 - p) / n_goals)), 4),
+            }
+        )
+    )
     return results
 
 

@@ -63,8 +63,16 @@ N_REFERENCE = 4000
 REFERENCE_SEED = 12345
 #: the metrics of one job, in table order
 METRICS = (
-    "rare_share_encoder", "rare_share_decoder", "far_share_decoder", "entropy_encoder", "entropy_decoder", "decoded_agent",
-    "trustworthiness", "ess", "vae_spread", "vae_weighted_spread",
+    "rare_share_encoder",
+    "rare_share_decoder",
+    "far_share_decoder",
+    "entropy_encoder",
+    "entropy_decoder",
+    "decoded_agent",
+    "trustworthiness",
+    "ess",
+    "vae_spread",
+    "vae_weighted_spread",
 )
 #: the metrics the report also gives seed by seed (the issue's criteria hold per seed)
 PER_SEED = ("rare_share_decoder", "far_share_decoder", "trustworthiness", "ess")
@@ -205,8 +213,17 @@ def run_job(job: Job) -> list[dict[str, Any]]:
             representation.config = replace(config, **parse_variant(f"readout:{readout}")[1])
             representation.fit_coordinates(refit_frames)
         name = f"{job.variant}@{readout}" if readout else job.variant
-        rows.append({**asdict(job), "variant": name, "method": config.method, **trained, "vae_spread": spread,
-                     "vae_weighted_spread": weighted_spread, **measure_prior(representation, env, pool_states, job)})
+        rows.append(
+            {
+                **asdict(job),
+                "variant": name,
+                "method": config.method,
+                **trained,
+                "vae_spread": spread,
+                "vae_weighted_spread": weighted_spread,
+                **measure_prior(representation, env, pool_states, job),
+            }
+        )
     return rows
 
 
@@ -218,7 +235,9 @@ def measure_prior(representation: Representation, env: PixelMazeEnv, pool_states
     far = env.cell_distance_from_start > np.median(env.cell_distance_from_start)  # the far half of the maze
     reference_states = env.sample_valid_states(N_REFERENCE, REFERENCE_SEED)
     reference_latents = representation.encode(env.render_states(reference_states))
-    prior = np.random.default_rng(job.seed + 1).standard_normal((job.prior_samples, representation.latent_dim)).astype(np.float32)
+    prior = (
+        np.random.default_rng(job.seed + 1).standard_normal((job.prior_samples, representation.latent_dim)).astype(np.float32)
+    )
     by_encoder = reference_states[nearest_index(prior, reference_latents)]
     by_decoder, shows_agent = locate_agent(representation.decode(prior), env.canvas)
     cells_encoder = env.cell_index_of(by_encoder)
@@ -264,8 +283,13 @@ def summarise(results: list[dict[str, Any]], variants: list[str]) -> str:
             cells.append(f"{mean:.3f} [{low:.3f}, {high:.3f}]")
         lines.append(f"| {variant} | {len(rows)} | " + " | ".join(cells) + f" | {np.mean([r['seconds'] for r in rows]):.0f} |")
     seeds = sorted({r["seed"] for r in results})
-    lines += ["", "Per seed (" + ", ".join(f"seed {s}" for s in seeds) + "):", "",
-              "| variant | " + " | ".join(PER_SEED) + " |", "|---|" + "---|" * len(PER_SEED)]
+    lines += [
+        "",
+        "Per seed (" + ", ".join(f"seed {s}" for s in seeds) + "):",
+        "",
+        "| variant | " + " | ".join(PER_SEED) + " |",
+        "|---|" + "---|" * len(PER_SEED),
+    ]
     for variant in variants:
         by_seed = {r["seed"]: r for r in results if r["variant"] == variant}
         cells = [" / ".join(f"{by_seed[s][key]:.3f}" if s in by_seed else "-" for s in seeds) for key in PER_SEED]
@@ -300,8 +324,11 @@ def plot(results: list[dict[str, Any]], variants: list[str], env_id: str, out: P
             points = np.asarray(run[f"by_{view}"]).reshape(-1, 2)
             ax.scatter(points[:, 0], points[:, 1], s=3, c="tab:red", alpha=0.5, linewidths=0)
             _draw_walls(ax, env, env.cells)
-            ax.set_title(f"{variant}, seed {run['seed']}, via the {view}\nrare share {run[f'rare_share_{view}']:.3f}, "
-                         f"entropy {run[f'entropy_{view}']:.2f}", fontsize=9)
+            ax.set_title(
+                f"{variant}, seed {run['seed']}, via the {view}\nrare share {run[f'rare_share_{view}']:.3f}, "
+                f"entropy {run[f'entropy_{view}']:.2f}",
+                fontsize=9,
+            )
     save_figure(fig, out, "prior_on_maze")
 
 
@@ -348,11 +375,17 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
     parser.add_argument("--episodes", type=int, default=200, help="pool size in episodes of 50 states")
     parser.add_argument("--tau", type=float, default=2.0, help="bfs skew: temperature of exp(-d / tau)")
     parser.add_argument("--phases", type=int, default=10, help="representation phases per job")
-    parser.add_argument("--rare", type=float, default=0.01, help="a cell is rare when it holds less than this share of the pool")
+    parser.add_argument(
+        "--rare", type=float, default=0.01, help="a cell is rare when it holds less than this share of the pool"
+    )
     parser.add_argument("--prior-samples", type=int, default=1000)
-    parser.add_argument("--readouts", nargs="+", default=[],
-                        help="refit settings the same trained VAE is also read in, e.g. standardize_latents=false "
-                             "'standardize_weighted=true' 'min_latent_spread=1' (one row per variant and read-out)")
+    parser.add_argument(
+        "--readouts",
+        nargs="+",
+        default=[],
+        help="refit settings the same trained VAE is also read in, e.g. standardize_latents=false "
+        "'standardize_weighted=true' 'min_latent_spread=1' (one row per variant and read-out)",
+    )
     parser.add_argument("--jobs", type=int, default=max(1, min(2, os.cpu_count() or 1)), help="processes, 1 torch thread each")
     parser.add_argument("--out", type=Path, default=REPO / "benchmarks" / "results" / "imagination" / "maze1")
     args = parser.parse_args(argv)
@@ -364,7 +397,18 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
             except (TypeError, ValueError) as e:
                 raise SystemExit(f"imagination.py: error: readout {readout!r}: {e}") from None
     jobs = [
-        Job(variant, seed, args.env, args.skew, args.phases, args.episodes, args.tau, args.rare, args.prior_samples, tuple(args.readouts))
+        Job(
+            variant,
+            seed,
+            args.env,
+            args.skew,
+            args.phases,
+            args.episodes,
+            args.tau,
+            args.rare,
+            args.prior_samples,
+            tuple(args.readouts),
+        )
         for seed in args.seeds
         for variant in args.variants
     ]

@@ -44,10 +44,20 @@ from sb3_drag.policies import ExplorationPolicy
 #: the latent reward read from the yml: a new goal at each latent success); "oracle" = the state-based oracle's of shared/docs/calibration.md
 #: (plain TD3, 1 update per step, episodes end on success; its -1/0 reward is the 0/1 latent reward here)
 RL_SETTINGS: dict[str, dict] = {
-    "pixel": dict(policy=ExplorationPolicy, policy_kwargs=dict(action_l2=1.0, random_action_prob=0.3),
-                  train_freq=4, gradient_steps=2, latent_reward=None),
-    "oracle": dict(policy="MultiInputPolicy", policy_kwargs={}, train_freq=1, gradient_steps=1,
-                   latent_reward=dict(terminate_on_success=True)),
+    "pixel": dict(
+        policy=ExplorationPolicy,
+        policy_kwargs=dict(action_l2=1.0, random_action_prob=0.3),
+        train_freq=4,
+        gradient_steps=2,
+        latent_reward=None,
+    ),
+    "oracle": dict(
+        policy="MultiInputPolicy",
+        policy_kwargs={},
+        train_freq=1,
+        gradient_steps=1,
+        latent_reward=dict(terminate_on_success=True),
+    ),
 }
 
 #: latent maps above this trustworthiness (k = 5) count as faithful (the pixel runs reach 0.90-0.95)
@@ -64,7 +74,9 @@ class EncodedStateGoals(GoalStrategy):
         return self.goal_latents[self.rng.integers(0, len(self.goal_latents), len(start_latents))]
 
 
-def pretrained_representation(env_id: str, min_phases: int, max_phases: int, seed: int) -> tuple[Representation, np.ndarray, np.ndarray, int]:
+def pretrained_representation(
+    env_id: str, min_phases: int, max_phases: int, seed: int
+) -> tuple[Representation, np.ndarray, np.ndarray, int]:
     """A cpu-scale RIG VAE trained on frames of uniform valid states until its latent map is faithful.
 
     At least ``min_phases`` phases run, then more until the trustworthiness of the encodings
@@ -95,14 +107,24 @@ def run(goals: str, args: argparse.Namespace) -> dict:
         latent_reward = load_experiment_config(default_conf_file("td3"), args.env, "td3", "rig").latent_reward
     env = LatentGoalWrapper(venv, rep, strategy, seed=args.seed, **latent_reward)
     model = TD3(
-        settings["policy"], env, replay_buffer_class=DRAGBuffer, learning_starts=2500, batch_size=256,
-        train_freq=settings["train_freq"], gradient_steps=settings["gradient_steps"], gamma=0.98,
-        buffer_size=max(args.steps, 10_000), seed=args.seed,
+        settings["policy"],
+        env,
+        replay_buffer_class=DRAGBuffer,
+        learning_starts=2500,
+        batch_size=256,
+        train_freq=settings["train_freq"],
+        gradient_steps=settings["gradient_steps"],
+        gamma=0.98,
+        buffer_size=max(args.steps, 10_000),
+        seed=args.seed,
         policy_kwargs=dict(net_arch=[256, 256], **settings["policy_kwargs"]),
-        action_noise=NormalActionNoise(np.zeros(2), 0.1 * np.ones(2)), device="cpu",
+        action_noise=NormalActionNoise(np.zeros(2), 0.1 * np.ones(2)),
+        device="cpu",
     )
     eval_env = make_vec_env(args.env, n_envs=50, seed=args.seed + 1, env_kwargs={"image_size": 48})
-    evaluation = CoverageEvalCallback(eval_env, rep, n_goals=args.eval_goals, eval_freq=args.eval_freq, log_path=args.out, verbose=0)
+    evaluation = CoverageEvalCallback(
+        eval_env, rep, n_goals=args.eval_goals, eval_freq=args.eval_freq, log_path=args.out, verbose=0
+    )
     start = time.perf_counter()
     model.learn(args.steps, callback=evaluation)
     return {

@@ -23,15 +23,45 @@ ROWS = [
     ("of which refresh_latents", [("buffer.py", "refresh_latents")], ("callbacks.py", "run_phase"), True),
     ("TD3 gradient steps (TD3.train)", [("td3/td3.py", "train")], ("off_policy_algorithm.py", "learn"), True),
     ("of which HER sampling (buffer.sample)", [("buffer.py", "sample")], ("td3/td3.py", "train"), True),
-    ("env steps (VecEnv.step, latents included)", [("base_vec_env.py", "step")], ("off_policy_algorithm.py", "collect_rollouts"), True),
-    ("of which the pixel env (DummyVecEnv.step_wait)", [("dummy_vec_env.py", "step_wait")], ("wrappers.py", "step_wait"), True),
-    ("of which encoding (wrapper)", [("representation.py", "encode"), ("latent_cache.py", "encode")], ("wrappers.py", "step_wait"), True),
-    ("acting (policy, noise)", [("off_policy_algorithm.py", "_sample_action")], ("off_policy_algorithm.py", "collect_rollouts"), True),
-    ("replay buffer add", [("off_policy_algorithm.py", "_store_transition")], ("off_policy_algorithm.py", "collect_rollouts"), True),
+    (
+        "env steps (VecEnv.step, latents included)",
+        [("base_vec_env.py", "step")],
+        ("off_policy_algorithm.py", "collect_rollouts"),
+        True,
+    ),
+    (
+        "of which the pixel env (DummyVecEnv.step_wait)",
+        [("dummy_vec_env.py", "step_wait")],
+        ("wrappers.py", "step_wait"),
+        True,
+    ),
+    (
+        "of which encoding (wrapper)",
+        [("representation.py", "encode"), ("latent_cache.py", "encode")],
+        ("wrappers.py", "step_wait"),
+        True,
+    ),
+    (
+        "acting (policy, noise)",
+        [("off_policy_algorithm.py", "_sample_action")],
+        ("off_policy_algorithm.py", "collect_rollouts"),
+        True,
+    ),
+    (
+        "replay buffer add",
+        [("off_policy_algorithm.py", "_store_transition")],
+        ("off_policy_algorithm.py", "collect_rollouts"),
+        True,
+    ),
     ("diagnostics callback", [("diagnostics.py", "_on_step")], None, True),
     ("goal frontier callback", [("frontier.py", "_on_rollout_end"), ("frontier.py", "_init_callback")], None, True),
     ("coverage evaluations", [("callbacks.py", "evaluate")], None, True),
-    ("checkpoints and final files", [("cli/checkpoint.py", "write_checkpoint"), ("cli/checkpoint.py", "write_final_files")], None, False),
+    (
+        "checkpoints and final files",
+        [("cli/checkpoint.py", "write_checkpoint"), ("cli/checkpoint.py", "write_final_files")],
+        None,
+        False,
+    ),
 ]
 
 
@@ -63,8 +93,15 @@ def main() -> None:
     print("| part | " + " | ".join(f"{p}: s (calls, share)" for p in args.profiles) + " |")
     print("|---|" + "---|" * len(columns))
     print("| whole run | " + " | ".join(f"{t:.1f}" for t in totals) + " |")
-    imports = [cumulative(stats, [("train.py", "<module>")], None)[0] - cumulative(stats, [("cli/main.py", "main")], None)[0] for stats in columns]
-    print("| imports (train.py's module level) | " + " | ".join(f"{t:.1f} ({100 * t / total:.0f} %)" for t, total in zip(imports, totals)) + " |")
+    imports = [
+        cumulative(stats, [("train.py", "<module>")], None)[0] - cumulative(stats, [("cli/main.py", "main")], None)[0]
+        for stats in columns
+    ]
+    print(
+        "| imports (train.py's module level) | "
+        + " | ".join(f"{t:.1f} ({100 * t / total:.0f} %)" for t, total in zip(imports, totals))
+        + " |"
+    )
     for row, functions, caller, indented in ROWS:
         cells = []
         for stats, total in zip(columns, totals):

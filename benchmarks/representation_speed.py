@@ -101,8 +101,13 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=1, help="phases timed per method (median reported)")
     parser.add_argument("--paper-epochs", type=int, default=1, help="epochs run at the paper scale (of 50)")
     parser.add_argument("--threads", type=int, default=1, help="torch CPU threads")
-    parser.add_argument("--precisions", nargs="+", choices=["float32", "bfloat16", "auto"], default=["float32", "bfloat16"],
-                        help="training precisions to time (RepresentationConfig.training_precision)")
+    parser.add_argument(
+        "--precisions",
+        nargs="+",
+        choices=["float32", "bfloat16", "auto"],
+        default=["float32", "bfloat16"],
+        help="training precisions to time (RepresentationConfig.training_precision)",
+    )
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     print(f"torch {torch.__version__}, device {args.device}, {torch.get_num_threads()} CPU thread(s)")

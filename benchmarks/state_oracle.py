@@ -64,7 +64,9 @@ class StateGoalEnv(gym.Wrapper):
         state = np.asarray(state, np.float32)
         return {"observation": state, "achieved_goal": state, "desired_goal": self.goal.copy()}
 
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         """Reset; the goal is ``options["goal"]`` if given, else a uniform valid state."""
         _, info = self.env.reset(seed=seed)
         if options is not None and "goal" in options:
@@ -87,7 +89,9 @@ class StateGoalEnv(gym.Wrapper):
         return -(np.linalg.norm(achieved_goal - desired_goal, axis=-1) >= self.threshold).astype(np.float32)
 
 
-def success_coverage(model: Any, envs: list[StateGoalEnv], goals: np.ndarray, start_seed: int) -> tuple[np.ndarray, np.ndarray]:
+def success_coverage(
+    model: Any, envs: list[StateGoalEnv], goals: np.ndarray, start_seed: int
+) -> tuple[np.ndarray, np.ndarray]:
     """The paper's success coverage of ``goals``: (reached (K,), first-success steps (K,), T if never).
 
     Goals run in batches of ``len(envs)``, goal k from seed ``start_seed + k``; each env stops at its first success.
@@ -130,14 +134,30 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     assert venv.action_space.shape is not None, "the mazes and arms have Box actions"
     n_actions = venv.action_space.shape[0]
     model = TD3(
-        "MultiInputPolicy", venv, replay_buffer_class=HerReplayBuffer,
+        "MultiInputPolicy",
+        venv,
+        replay_buffer_class=HerReplayBuffer,
         replay_buffer_kwargs=dict(goal_selection_strategy="future", n_sampled_goal=4),
-        learning_starts=2500, batch_size=256, train_freq=args.train_freq, gradient_steps=args.gradient_steps,
-        gamma=0.98, buffer_size=max(args.steps, 10_000), policy_kwargs=dict(net_arch=[256, 256]),
-        action_noise=NormalActionNoise(np.zeros(n_actions), 0.1 * np.ones(n_actions)), seed=args.seed, device="cpu",
+        learning_starts=2500,
+        batch_size=256,
+        train_freq=args.train_freq,
+        gradient_steps=args.gradient_steps,
+        gamma=0.98,
+        buffer_size=max(args.steps, 10_000),
+        policy_kwargs=dict(net_arch=[256, 256]),
+        action_noise=NormalActionNoise(np.zeros(n_actions), 0.1 * np.ones(n_actions)),
+        seed=args.seed,
+        device="cpu",
     )
     os.makedirs(args.out, exist_ok=True)
-    history: dict[str, list] = {"timesteps": [], "coverage": [], "wall_min": [], "eval_s": [], "successes": [], "ep_lengths": []}
+    history: dict[str, list] = {
+        "timesteps": [],
+        "coverage": [],
+        "wall_min": [],
+        "eval_s": [],
+        "successes": [],
+        "ep_lengths": [],
+    }
     start = time.perf_counter()
 
     class Evaluation(BaseCallback):
@@ -156,13 +176,28 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         history["successes"].append(reached)
         history["ep_lengths"].append(lengths)
         successes = np.array(history["successes"], np.float64)
-        np.savez_compressed(os.path.join(args.out, "evaluations.npz"), timesteps=np.array(history["timesteps"]), results=successes,
-                            ep_lengths=np.array(history["ep_lengths"]), successes=successes, goal_states=goals)
+        np.savez_compressed(
+            os.path.join(args.out, "evaluations.npz"),
+            timesteps=np.array(history["timesteps"]),
+            results=successes,
+            ep_lengths=np.array(history["ep_lengths"]),
+            successes=successes,
+            goal_states=goals,
+        )
         summary = {k: v for k, v in history.items() if k not in ("successes", "ep_lengths")}
         with open(os.path.join(args.out, "results.json"), "w") as f:
             json.dump({"env": args.env, "seed": args.seed, "eval_goals": args.eval_goals, **summary}, f, indent=1)
-        print(json.dumps({"step": step, "coverage": history["coverage"][-1], "eval_s": history["eval_s"][-1],
-                          "wall_min": history["wall_min"][-1]}), flush=True)
+        print(
+            json.dumps(
+                {
+                    "step": step,
+                    "coverage": history["coverage"][-1],
+                    "eval_s": history["eval_s"][-1],
+                    "wall_min": history["wall_min"][-1],
+                }
+            ),
+            flush=True,
+        )
 
     model.learn(args.steps, callback=Evaluation())
     return {"env": args.env, "seed": args.seed, "coverage": history["coverage"], "timesteps": history["timesteps"]}

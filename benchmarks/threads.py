@@ -52,7 +52,9 @@ def main() -> None:
     parser.add_argument("--learning-starts", type=int, default=500)
     parser.add_argument("--phase-every", type=int, default=750)
     parser.add_argument("--epochs", type=int, default=4)
-    parser.add_argument("--load", type=int, nargs="+", default=[1], help="busy processes beside the run (0 = alone is always measured)")
+    parser.add_argument(
+        "--load", type=int, nargs="+", default=[1], help="busy processes beside the run (0 = alone is always measured)"
+    )
     args = parser.parse_args()
     results: dict[tuple[int, str], float] = {}
     with tempfile.TemporaryDirectory() as tmp:
@@ -67,8 +69,10 @@ def main() -> None:
                 for process in busy:
                     process.kill()
     reference = "--num-threads 1 --phase-threads 1"
-    print(f"\n{args.steps} steps ({args.method}), learning_starts {args.learning_starts}, a phase every "
-          f"{args.phase_every} steps ({args.epochs} epochs), no evaluation")
+    print(
+        f"\n{args.steps} steps ({args.method}), learning_starts {args.learning_starts}, a phase every "
+        f"{args.phase_every} steps ({args.epochs} epochs), no evaluation"
+    )
     print(f"{'busy processes':>14s}  {'setting':38s} {'steps/s':>8s} {'vs 1/1':>7s}")
     for (load, name), rate in results.items():
         print(f"{load:14d}  {name:38s} {rate:8.1f} {rate / results[load, reference]:7.2f}")

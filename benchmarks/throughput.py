@@ -46,9 +46,15 @@ import numpy as np
 
 def td3_kwargs(args: argparse.Namespace) -> dict:
     return dict(
-        learning_starts=args.learning_starts, batch_size=args.batch_size, train_freq=args.train_freq,
-        gradient_steps=args.gradient_steps, gamma=0.98, buffer_size=max(args.steps, 10_000),
-        policy_kwargs=dict(net_arch=[args.net_width] * args.net_depth), seed=0, device="cpu",
+        learning_starts=args.learning_starts,
+        batch_size=args.batch_size,
+        train_freq=args.train_freq,
+        gradient_steps=args.gradient_steps,
+        gamma=0.98,
+        buffer_size=max(args.steps, 10_000),
+        policy_kwargs=dict(net_arch=[args.net_width] * args.net_depth),
+        seed=0,
+        device="cpu",
     )
 
 
@@ -87,8 +93,14 @@ def run_one(method: str, args: argparse.Namespace) -> dict:
     if method == "state":
         from state_oracle import StateGoalEnv  # the oracle of calibration.md (benchmarks/state_oracle.py)
 
-        venv = make_vec_env(args.env, n_envs=1, seed=0, env_kwargs=env_kwargs, wrapper_class=StateGoalEnv,
-                            wrapper_kwargs=dict(terminate_on_success=False))
+        venv = make_vec_env(
+            args.env,
+            n_envs=1,
+            seed=0,
+            env_kwargs=env_kwargs,
+            wrapper_class=StateGoalEnv,
+            wrapper_kwargs=dict(terminate_on_success=False),
+        )
         model = TD3("MultiInputPolicy", venv, replay_buffer_class=HerReplayBuffer, **td3_kwargs(args))
         callbacks = []
     else:
@@ -105,10 +117,14 @@ def run_one(method: str, args: argparse.Namespace) -> dict:
     assert timer.steady_start is not None, "the run is longer than learning_starts"
     wall, steady = end - start, end - timer.steady_start
     return {
-        "method": method, "wall_s": wall, "steps_per_s": args.steps / wall,
-        "steady_s": steady, "steady_steps_per_s": (args.steps - args.learning_starts) / steady,
+        "method": method,
+        "wall_s": wall,
+        "steps_per_s": args.steps / wall,
+        "steady_s": steady,
+        "steady_steps_per_s": (args.steps - args.learning_starts) / steady,
         "phases": sum(cb.representation.n_phases for cb in callbacks),
-        "phase_s": sum(cb.phase_seconds for cb in callbacks), "training_precision": precision,
+        "phase_s": sum(cb.phase_seconds for cb in callbacks),
+        "training_precision": precision,
     }
 
 
@@ -142,8 +158,24 @@ TRAIN_METHODS = ("rig", "skewfit", "drag")
 
 def train_command(tree: Path, method: str, steps: int, log_folder: str) -> list[str]:
     """The default ``train.py`` run of ``method`` in source tree ``tree``, one torch thread, seed 0."""
-    return [sys.executable, str(tree / "train.py"), "--algo", "td3", "--method", method, "-n", str(steps),
-            "--seed", "0", "--num-threads", "1", "--phase-threads", "1", "-f", log_folder]
+    return [
+        sys.executable,
+        str(tree / "train.py"),
+        "--algo",
+        "td3",
+        "--method",
+        method,
+        "-n",
+        str(steps),
+        "--seed",
+        "0",
+        "--num-threads",
+        "1",
+        "--phase-threads",
+        "1",
+        "-f",
+        log_folder,
+    ]
 
 
 def run_pair(commands: list[tuple[Path, list[str]]], log_dir: Path) -> list[tuple[float, str]]:
@@ -177,8 +209,11 @@ def compare_commits(baseline: str, steps: int, methods: list[str]) -> dict[str, 
     (each run's coverage line is printed as it ends)."""
     with tempfile.TemporaryDirectory(prefix="throughput-") as tmp:
         old_tree = Path(tmp) / "baseline"
-        subprocess.run(["git", "-C", str(REPOSITORY), "worktree", "add", "--detach", str(old_tree), baseline],
-                       check=True, capture_output=True)
+        subprocess.run(
+            ["git", "-C", str(REPOSITORY), "worktree", "add", "--detach", str(old_tree), baseline],
+            check=True,
+            capture_output=True,
+        )
         try:
             walls: dict[str, dict[str, float]] = {}
             for i, method in enumerate(methods):
@@ -196,8 +231,10 @@ def compare_commits(baseline: str, steps: int, methods: list[str]) -> dict[str, 
 
 
 def print_comparison(walls: dict[str, dict[str, float]], baseline: str, steps: int, load: float) -> None:
-    print(f"\n{steps} steps, train.py defaults (td3.yml), 1 torch thread, old = {baseline}, new = this tree, "
-          f"2 runs at once; load average before {load:.2f}, after {os.getloadavg()[0]:.2f}")
+    print(
+        f"\n{steps} steps, train.py defaults (td3.yml), 1 torch thread, old = {baseline}, new = this tree, "
+        f"2 runs at once; load average before {load:.2f}, after {os.getloadavg()[0]:.2f}"
+    )
     print(f"{'method':10s} {'old s':>8s} {'new s':>8s} {'new/old':>8s}")
     for method, wall in walls.items():
         print(f"{method:10s} {wall['old']:8.1f} {wall['new']:8.1f} {wall['new'] / wall['old']:8.3f}")
@@ -221,7 +258,9 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=1, help="torch CPU threads of every configuration")
     parser.add_argument("--refresh-transitions", type=int, default=100_000)
     parser.add_argument("--methods", nargs="+", default=["rig", "skewfit", "drag", "state"])
-    parser.add_argument("--baseline", metavar="GIT_REF", help="compare train.py runs of this commit and of this tree side by side")
+    parser.add_argument(
+        "--baseline", metavar="GIT_REF", help="compare train.py runs of this commit and of this tree side by side"
+    )
     parser.add_argument("--single", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.baseline:
@@ -235,16 +274,24 @@ def main() -> None:
         return
     results = {}
     for name in [*args.methods, "refresh"]:
-        out = subprocess.run([sys.executable, __file__, *sys.argv[1:], "--single", name], capture_output=True, text=True, check=True)
+        out = subprocess.run(
+            [sys.executable, __file__, *sys.argv[1:], "--single", name], capture_output=True, text=True, check=True
+        )
         results[name] = json.loads(out.stdout.strip().splitlines()[-1])
         print(name, results[name], flush=True)
-    print(f"\n{args.steps} steps, learning_starts {args.learning_starts}, a phase every {args.phase_every} steps, "
-          f"{args.threads} torch thread(s)")
-    print(f"{'method':10s} {'precision':>9s} {'wall s':>8s} {'steps/s':>8s} {'steady s':>9s} {'steady/s':>9s} {'phases':>6s} {'phase s':>8s}")
+    print(
+        f"\n{args.steps} steps, learning_starts {args.learning_starts}, a phase every {args.phase_every} steps, "
+        f"{args.threads} torch thread(s)"
+    )
+    print(
+        f"{'method':10s} {'precision':>9s} {'wall s':>8s} {'steps/s':>8s} {'steady s':>9s} {'steady/s':>9s} {'phases':>6s} {'phase s':>8s}"
+    )
     for name in args.methods:
         r = results[name]
-        print(f"{name:10s} {r['training_precision']:>9s} {r['wall_s']:8.1f} {r['steps_per_s']:8.1f} {r['steady_s']:9.1f} "
-              f"{r['steady_steps_per_s']:9.1f} {r['phases']:6d} {r['phase_s']:8.1f}")
+        print(
+            f"{name:10s} {r['training_precision']:>9s} {r['wall_s']:8.1f} {r['steps_per_s']:8.1f} {r['steady_s']:9.1f} "
+            f"{r['steady_steps_per_s']:9.1f} {r['phases']:6d} {r['phase_s']:8.1f}"
+        )
     for label, wall, rate in [("overall", "wall_s", "steps_per_s"), ("steady", "steady_s", "steady_steps_per_s")]:
         if {"rig", "drag"} <= results.keys():
             print(f"[{label}] DRAG/RIG wall time: {results['drag'][wall] / results['rig'][wall]:.3f}  (target <= 1.15)")
@@ -254,7 +301,9 @@ def main() -> None:
             ratio = results["drag"][rate] / results["state"][rate]
             print(f"[{label}] DRAG steps/s / state-based steps/s: {ratio:.3f}  (target >= 0.5)")
     r = results["refresh"]
-    print(f"refresh_latents: {r['transitions']} transitions at {args.image_size} px in {r['refresh_s']:.2f} s  (target <= 15 s)")
+    print(
+        f"refresh_latents: {r['transitions']} transitions at {args.image_size} px in {r['refresh_s']:.2f} s  (target <= 15 s)"
+    )
 
 
 if __name__ == "__main__":

@@ -150,7 +150,9 @@ class RepresentationCallback(BaseCallback):
         with torch_threads(self.phase_threads), self.representation.restored_on_error():
             stats = dict(self.representation.train_phase(self.buffer.sample_images, self.should_stop))
             if not self.buffer.refresh_latents(self.should_stop):
-                raise PhaseInterrupted(f"the buffer refresh after representation phase {self.representation.n_phases + 1} was interrupted")
+                raise PhaseInterrupted(
+                    f"the buffer refresh after representation phase {self.representation.n_phases + 1} was interrupted"
+                )
         # SB3 has no setter for the observation the next step acts on: it must be in the new latent space
         self.model._last_obs = self.latent_env.reencode()  # type: ignore[assignment]
         if before is not None and shift_frames is not None:
@@ -161,7 +163,10 @@ class RepresentationCallback(BaseCallback):
             self.logger.record(f"representation/{key}", value)
         if self.save_path is not None:
             os.makedirs(self.save_path, exist_ok=True)
-            with write_errors(f"{REPRESENTATION_FILE} after phase {self.representation.n_phases} in {self.save_path!r}", "the previous file is kept"):
+            with write_errors(
+                f"{REPRESENTATION_FILE} after phase {self.representation.n_phases} in {self.save_path!r}",
+                "the previous file is kept",
+            ):
                 self.representation.save(os.path.join(self.save_path, REPRESENTATION_FILE))
             record_imagined_goals(self.save_path, self.representation, self.num_timesteps)  # phases 1, 2, 4, ...
         if self.verbose:
@@ -405,7 +410,10 @@ class CoverageEvalCallback(BaseCallback):
     def _save_evaluations(self, log_path: str) -> None:
         os.makedirs(log_path, exist_ok=True)
         successes = np.array(self.successes, dtype=np.float64)
-        with write_errors(f"{EVALUATIONS_FILE} in {log_path!r}", "the previous file is kept"), atomic_path(os.path.join(log_path, EVALUATIONS_FILE)) as tmp:
+        with (
+            write_errors(f"{EVALUATIONS_FILE} in {log_path!r}", "the previous file is kept"),
+            atomic_path(os.path.join(log_path, EVALUATIONS_FILE)) as tmp,
+        ):
             np.savez_compressed(  # SB3's keys; compressed, as the 0/1 outcomes shrink ~15x (results are committed)
                 tmp,
                 timesteps=np.array(self.timesteps),

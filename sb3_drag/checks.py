@@ -166,7 +166,11 @@ def from_mapping(cls: type[T], mapping: Any, where: str) -> T:
         raise UsageError(f"{where}: expected a mapping of keys to values, got {mapping!r}")
     fields = {f.name: f for f in dataclasses.fields(cls) if f.init}  # type: ignore[arg-type]
     check_keys(where, mapping, fields)
-    missing = [n for n, f in fields.items() if n not in mapping and f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING]
+    missing = [
+        n
+        for n, f in fields.items()
+        if n not in mapping and f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
+    ]
     if missing:
         raise UsageError(f"{where}: missing required key {missing[0]!r}")
     with user_errors(where):
@@ -197,7 +201,11 @@ def keyword_parameters(factory: Callable[..., Any], skip: Iterable[str] = ()) ->
     :param skip: names to leave out
     """
     skipped = {"self", *skip}
-    inits = [c.__dict__["__init__"] for c in factory.__mro__ if "__init__" in c.__dict__] if isinstance(factory, type) else [factory]
+    inits = (
+        [c.__dict__["__init__"] for c in factory.__mro__ if "__init__" in c.__dict__]
+        if isinstance(factory, type)
+        else [factory]
+    )
     names: list[str] = []
     for init in inits:
         params = inspect.signature(init).parameters.values()
@@ -212,7 +220,9 @@ def keyword_parameters(factory: Callable[..., Any], skip: Iterable[str] = ()) ->
     return names
 
 
-def signature_kwargs(cls: type, mapping: Any, where: str, keys: Iterable[str], extra: dict[str, Any] | None = None) -> dict[str, Any]:
+def signature_kwargs(
+    cls: type, mapping: Any, where: str, keys: Iterable[str], extra: dict[str, Any] | None = None
+) -> dict[str, Any]:
     """A yml block of keyword arguments of ``cls``, checked against its ``__init__`` and completed with its defaults.
 
     Each setting keeps the one default of the constructor it configures.
@@ -228,7 +238,10 @@ def signature_kwargs(cls: type, mapping: Any, where: str, keys: Iterable[str], e
     if not isinstance(mapping, dict):
         raise UsageError(f"{where}: expected a mapping of keys to values, got {mapping!r}")
     parameters, hints = inspect.signature(cls).parameters, typing.get_type_hints(cls.__init__)  # type: ignore[misc]
-    defaults = {**{key: (parameters[key].default, hints[key]) for key in keys}, **{k: (v, type(v)) for k, v in (extra or {}).items()}}
+    defaults = {
+        **{key: (parameters[key].default, hints[key]) for key in keys},
+        **{k: (v, type(v)) for k, v in (extra or {}).items()},
+    }
     check_keys(where, mapping, defaults)
     with user_errors(where):
         return {key: coerce(key, mapping.get(key, default), annotation) for key, (default, annotation) in defaults.items()}

@@ -140,7 +140,9 @@ class ExperimentConfig:
                 "the VAE must see the env's frames: set representation.image_size only (the env gets it from there)"
             )
         if not 0 < self.n_timesteps <= MAX_TIMESTEPS:
-            raise ValueError(f"n_timesteps must be in 1..{MAX_TIMESTEPS:.0e}, got {self.n_timesteps:.3g}; e.g. 2e5 for the cpu scale")
+            raise ValueError(
+                f"n_timesteps must be in 1..{MAX_TIMESTEPS:.0e}, got {self.n_timesteps:.3g}; e.g. 2e5 for the cpu scale"
+            )
         if self.n_envs < 1:
             raise ValueError(f"n_envs must be >= 1, got {self.n_envs}")
         if self.noise_type is not None and self.noise_type not in NOISE_TYPES:
@@ -241,12 +243,16 @@ def build_experiment_config(section: dict[str, Any], algo: str) -> ExperimentCon
     if "n_timesteps" not in section:
         raise UsageError("missing key 'n_timesteps' in the yml section; add it or pass -n")
     own = {key: value for key, value in section.items() if key in _OWN_KEYS}
-    own["representation_schedule"] = from_mapping(RepresentationSchedule, own.get("representation_schedule"), "representation_schedule")
+    own["representation_schedule"] = from_mapping(
+        RepresentationSchedule, own.get("representation_schedule"), "representation_schedule"
+    )
     with user_errors("representation"):
         own["representation"] = RepresentationConfig.from_dict(section["representation"])
     policy_kwargs = section.get("policy_kwargs")
     if policy_kwargs is not None and not isinstance(policy_kwargs, dict):
-        raise UsageError(f"policy_kwargs must be a mapping, got {policy_kwargs!r}; e.g. policy_kwargs: {{net_arch: [256, 256]}}")
+        raise UsageError(
+            f"policy_kwargs must be a mapping, got {policy_kwargs!r}; e.g. policy_kwargs: {{net_arch: [256, 256]}}"
+        )
     _check_net_arch(policy_kwargs or {})
     algo_kwargs = _check_algo_kwargs(algo_class, {key: value for key, value in section.items() if key in algo_keys})
     return from_mapping(ExperimentConfig, {**own, "algo_kwargs": algo_kwargs}, "")
@@ -281,7 +287,10 @@ FLOAT32_MAX = 3.4028234663852886e38
 
 #: ranges of algorithm settings that SB3 would only trip over during training
 _ALGO_RANGES: dict[str, tuple[Any, str]] = {
-    "learning_rate": (lambda v: 0 < v <= FLOAT32_MAX, f"> 0 and representable in float32 (<= {FLOAT32_MAX:.3g}), as the optimisers are"),
+    "learning_rate": (
+        lambda v: 0 < v <= FLOAT32_MAX,
+        f"> 0 and representable in float32 (<= {FLOAT32_MAX:.3g}), as the optimisers are",
+    ),
     "buffer_size": (lambda v: v >= 1, ">= 1"),
     "learning_starts": (lambda v: v >= 0, ">= 0"),
     "batch_size": (lambda v: v >= 1, ">= 1"),

@@ -136,6 +136,8 @@ class GoalFrontierCallback(BaseCallback):
             for key, value in self.last_stats.items():
                 self.logger.record(key, value)
             if self.verbose:
-                print(f"goals before phase {self.latent_env.representation.n_phases}: "
-                      + ", ".join(f"{k.split('/')[1]}={v:.3g}" for k, v in self.last_stats.items()))
+                print(
+                    f"goals before phase {self.latent_env.representation.n_phases}: "
+                    + ", ".join(f"{k.split('/')[1]}={v:.3g}" for k, v in self.last_stats.items())
+                )
         self._encode_reference()

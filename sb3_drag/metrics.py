@@ -36,9 +36,7 @@ def success_coverage(successes: np.ndarray) -> float:
     """
     successes = np.asarray(successes, dtype=np.float64)
     if successes.ndim not in (1, 2) or successes.shape[-1] == 0:
-        raise ValueError(
-            f"successes must have shape (K,) or (n_episodes, K) with K >= 1 goals, got shape {successes.shape}"
-        )
+        raise ValueError(f"successes must have shape (K,) or (n_episodes, K) with K >= 1 goals, got shape {successes.shape}")
     if np.any(~np.isfinite(successes)) or successes.min() < 0.0 or successes.max() > 1.0:
         raise ValueError(
             f"successes must lie in [0, 1] (per-goal 0/1 outcomes or rates), got values in "
@@ -72,9 +70,7 @@ def trustworthiness(inputs: np.ndarray, latents: np.ndarray, n_neighbors: int = 
     x = _as_matrix("inputs", inputs)
     z = _as_matrix("latents", latents)
     if x.shape[0] != z.shape[0]:
-        raise ValueError(
-            f"inputs and latents must hold the same points, got {x.shape[0]} inputs and {z.shape[0]} latents"
-        )
+        raise ValueError(f"inputs and latents must hold the same points, got {x.shape[0]} inputs and {z.shape[0]} latents")
     if not isinstance(n_neighbors, (int, np.integer)) or not 1 <= n_neighbors < x.shape[0] / 2:
         raise ValueError(
             f"n_neighbors must be an integer in [1, n/2) = [1, {x.shape[0] / 2}) for n={x.shape[0]} points, "
@@ -213,9 +209,7 @@ def aggregate_scores(
     result: dict[str, dict[str, Interval]] = {}
     for method, matrix in matrices.items():
         point, low, high = _stratified_bootstrap(_aggregates, [matrix], reps, confidence, rng)
-        result[method] = {
-            name: Interval(float(point[i]), float(low[i]), float(high[i])) for i, name in enumerate(AGGREGATES)
-        }
+        result[method] = {name: Interval(float(point[i]), float(low[i]), float(high[i])) for i, name in enumerate(AGGREGATES)}
     return result
 
 

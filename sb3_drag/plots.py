@@ -67,7 +67,10 @@ def group_runs(runs: Sequence[Run]) -> dict[str, dict[str, list[Run]]]:
     groups: dict[str, dict[str, list[Run]]] = defaultdict(lambda: defaultdict(list))
     for run in runs:
         groups[run.env_id][run.method].append(run)
-    return {env: {m: sorted(by_method[m], key=lambda r: r.seed) for m in ordered_methods(by_method)} for env, by_method in sorted(groups.items())}
+    return {
+        env: {m: sorted(by_method[m], key=lambda r: r.seed) for m in ordered_methods(by_method)}
+        for env, by_method in sorted(groups.items())
+    }
 
 
 def final_scores(runs: Sequence[Run]) -> dict[str, np.ndarray]:
@@ -387,7 +390,10 @@ def plot_success_maps(runs: Sequence[Run]) -> Figure:
 
     :param runs: the runs (those without an evaluation are left out)
     """
-    groups = {env: {m: [r for r in rs if len(r.timesteps)] for m, rs in by_method.items()} for env, by_method in group_runs(runs).items()}
+    groups = {
+        env: {m: [r for r in rs if len(r.timesteps)] for m, rs in by_method.items()}
+        for env, by_method in group_runs(runs).items()
+    }
     methods = ordered_methods(m for by_method in groups.values() for m, rs in by_method.items() if rs)
     if not methods:
         raise ValueError("no run has an evaluation: nothing to map")
@@ -431,7 +437,9 @@ def plot_weight_map(runs: Sequence[Run]) -> Figure:
         shown = np.clip(w[order], MIN_SHOWN_WEIGHT, None)
         mappable = ax.scatter(run.goal_states[order, 0], run.goal_states[order, 1], c=shown, cmap="magma", norm=norm, s=10)
         _draw_walls(ax, run.pixel_env, run.goal_states)
-        ax.set_title(f"{method_label(run.method)}: ESS {float(effective_sample_size(torch.as_tensor(w))) / len(w):.0%} of {len(w)}")
+        ax.set_title(
+            f"{method_label(run.method)}: ESS {float(effective_sample_size(torch.as_tensor(w))) / len(w):.0%} of {len(w)}"
+        )
     if mappable is not None:
         fig.colorbar(mappable, ax=axes, label="sample weight (batch mean 1)")
     return fig
@@ -505,7 +513,9 @@ def missing_evaluations_hint(log_dirs: Sequence[str | os.PathLike[str]]) -> str:
         return f"{len(folders)} run folder(s), none with {EVALUATIONS_FILE}: {run} trains with evaluation off (evaluation.eval_freq {eval_freq}); train with --eval-freq N"
     due = [x for x in (first, eval_freq) if isinstance(x, int) and x > 0]
     step = latest_checkpoint_step(run / "checkpoints")
-    where = (f"due at step {min(due)}; " if due else "") + (f"last checkpoint at step {step}" if step is not None else "no checkpoint")
+    where = (f"due at step {min(due)}; " if due else "") + (
+        f"last checkpoint at step {step}" if step is not None else "no checkpoint"
+    )
     return (
         f"{len(folders)} run folder(s), none with {EVALUATIONS_FILE} yet: {run} stopped before its first evaluation "
         f"({where}); continue it with python train.py --resume {run}"
@@ -566,7 +576,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     out = args.out if args.out is not None else os.path.join(args.log_dirs[0], "plots")
     missing = [d for d in args.log_dirs if not Path(d).is_dir()]
     if missing:
-        print(f"python -m sb3_drag.plots: error: no folder {missing[0]!r}; give train.py's -f folder (e.g. logs)", file=sys.stderr)
+        print(
+            f"python -m sb3_drag.plots: error: no folder {missing[0]!r}; give train.py's -f folder (e.g. logs)",
+            file=sys.stderr,
+        )
         return 2
     if not any(any(Path(d).rglob(EVALUATIONS_FILE)) for d in args.log_dirs):
         print(f"python -m sb3_drag.plots: error: {missing_evaluations_hint(args.log_dirs)}", file=sys.stderr)

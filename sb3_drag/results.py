@@ -256,7 +256,9 @@ def write_errors(what: str, kept: str) -> Iterator[None]:
     except (OSError, RuntimeError) as e:  # torch.save reports a full disk as a RuntimeError
         reason = e.strerror if isinstance(e, OSError) and e.strerror else str(e).splitlines()[0]
         full = not isinstance(e, OSError) or e.errno in (errno.ENOSPC, errno.EDQUOT)  # torch names no cause
-        raise RunWriteError(f"cannot write {what} ({reason}); {kept}: {'free disk space' if full else 'fix the cause'}, then resume") from e
+        raise RunWriteError(
+            f"cannot write {what} ({reason}); {kept}: {'free disk space' if full else 'fix the cause'}, then resume"
+        ) from e
 
 
 def write_yaml(path: Path, data: dict[str, Any]) -> None:
@@ -455,7 +457,9 @@ class Run:
         if "representation" not in self._cache:
             path = self.path / REPRESENTATION_FILE
             if not path.is_file():
-                raise FileNotFoundError(f"{path} not found: the run saved no representation (RepresentationCallback save_path)")
+                raise FileNotFoundError(
+                    f"{path} not found: the run saved no representation (RepresentationCallback save_path)"
+                )
             from sb3_drag.representation import Representation  # lazy: only loading a representation needs torch
 
             self._cache["representation"] = Representation.load(path)
@@ -498,5 +502,7 @@ def find_runs(log_dirs: Iterable[str | os.PathLike[str]]) -> list[Run]:
         folders.update(p.parent for p in log_dir.rglob(EVALUATIONS_FILE))
     runs = [Run.from_folder(folder) for folder in sorted(folders)]
     if not runs:
-        raise FileNotFoundError(f"no {EVALUATIONS_FILE} under {[str(d) for d in log_dirs]}: train with an eval frequency first")
+        raise FileNotFoundError(
+            f"no {EVALUATIONS_FILE} under {[str(d) for d in log_dirs]}: train with an eval frequency first"
+        )
     return runs

@@ -74,7 +74,10 @@ def improvement_lines(runs: Sequence[Run], reference: str) -> list[str]:
     for other in others:
         y = scores[other]
         try:
-            cells = [metrics.probability_of_improvement(x, y), *(metrics.probability_of_improvement(x[:, [j]], y[:, [j]]) for j in range(len(envs)))]
+            cells = [
+                metrics.probability_of_improvement(x, y),
+                *(metrics.probability_of_improvement(x[:, [j]], y[:, [j]]) for j in range(len(envs))),
+            ]
         except ImportError as e:  # rliable (the plots extra) missing
             return [f"probability of improvement skipped: {e}"]
         row = " | ".join(f"{i.point:.2f} [{i.low:.2f}, {i.high:.2f}]" for i in cells)
@@ -89,7 +92,10 @@ PAPER_PAIRS: tuple[tuple[str, str], ...] = (("drag", "rig"), ("drag", "skewfit")
 def scores_by_env(runs: Sequence[Run], name: str) -> dict[str, dict[str, np.ndarray]]:
     """``env -> method -> endpoint of each run (by seed)``, every run kept (envs may differ in seeds)."""
     measure = endpoints.endpoint(name)
-    return {env: {m: np.array([measure(r) for r in rs]) for m, rs in by_method.items()} for env, by_method in plots.group_runs(runs).items()}
+    return {
+        env: {m: np.array([measure(r) for r in rs]) for m, rs in by_method.items()}
+        for env, by_method in plots.group_runs(runs).items()
+    }
 
 
 def endpoint_lines(runs: Sequence[Run], name: str, heading: str, pairs: Sequence[tuple[str, str]] = PAPER_PAIRS) -> list[str]:
@@ -105,8 +111,14 @@ def endpoint_lines(runs: Sequence[Run], name: str, heading: str, pairs: Sequence
     scores = scores_by_env(runs, name)
     methods = plots.ordered_methods(m for by_method in scores.values() for m in by_method)
     label = endpoints.ENDPOINTS[name][1]
-    lines = [f"## {heading}: {label} (`{name}`)", "", "Success coverage (%), mean [95 % bootstrap CI] (n runs):", "",
-             "| env | " + " | ".join(plots.method_label(m) for m in methods) + " |", "|---|" + "---|" * len(methods)]
+    lines = [
+        f"## {heading}: {label} (`{name}`)",
+        "",
+        "Success coverage (%), mean [95 % bootstrap CI] (n runs):",
+        "",
+        "| env | " + " | ".join(plots.method_label(m) for m in methods) + " |",
+        "|---|" + "---|" * len(methods),
+    ]
     for env, by_method in scores.items():
         cells = [_mean_interval(by_method[m]) if m in by_method else "-" for m in methods]
         lines.append(f"| {env.split('/')[-1]} | " + " | ".join(cells) + " |")
@@ -120,11 +132,18 @@ def endpoint_lines(runs: Sequence[Run], name: str, heading: str, pairs: Sequence
             cells = [_poi(tasks_x, tasks_y), *(_poi([a], [b]) for a, b in zip(tasks_x, tasks_y))]
         except ImportError as e:  # rliable (the plots extra) missing
             return [*lines, "", f"probability of improvement skipped: {e}"]
-        tests = [metrics.permutation_test(tasks_x, tasks_y), *(metrics.permutation_test([a], [b]) for a, b in zip(tasks_x, tasks_y))]
+        tests = [
+            metrics.permutation_test(tasks_x, tasks_y),
+            *(metrics.permutation_test([a], [b]) for a, b in zip(tasks_x, tasks_y)),
+        ]
         rows.append((f"{plots.method_label(x)} > {plots.method_label(y)}", envs, cells, tests))
     if rows:
-        lines += ["", "P(X > Y) [95 % stratified-bootstrap CI] / one-sided stratified permutation p (X > Y); "
-                  "'all' = the envs both methods ran, each env weighted alike:", ""]
+        lines += [
+            "",
+            "P(X > Y) [95 % stratified-bootstrap CI] / one-sided stratified permutation p (X > Y); "
+            "'all' = the envs both methods ran, each env weighted alike:",
+            "",
+        ]
         envs = rows[0][1]
         lines += ["| X > Y | all | " + " | ".join(e.split("/")[-1] for e in envs) + " |", "|---|---|" + "---|" * len(envs)]
         for pair, pair_envs, cells, tests in rows:
@@ -181,5 +200,9 @@ def frontier_lines(runs: Sequence[Run], from_step: int = FRONTIER_FROM_STEP) -> 
         for method in plots.ordered_methods(by_method):
             means = {k: np.array([frontier_means(run, k, from_step) for run in by_method[method]]) for k in keys}
             cells = [f"{np.nanmean(v):.3f} ± {np.nanstd(v):.3f}" if np.isfinite(v).any() else "-" for v in means.values()]
-            lines.append(f"| {env.split('/')[-1]} | {plots.method_label(method)} | {len(by_method[method])} | " + " | ".join(cells) + " |")
+            lines.append(
+                f"| {env.split('/')[-1]} | {plots.method_label(method)} | {len(by_method[method])} | "
+                + " | ".join(cells)
+                + " |"
+            )
     return [*lines, ""]

@@ -94,9 +94,7 @@ class LatentGoalWrapper(VecEnvWrapper):
         if reward_type not in REWARD_TYPES:
             raise ValueError(f"reward_type must be one of {REWARD_TYPES}, got {reward_type!r}")
         if terminate_on_success and new_goal_on_success:
-            raise ValueError(
-                "terminate_on_success and new_goal_on_success both act on a latent success; set one of them"
-            )
+            raise ValueError("terminate_on_success and new_goal_on_success both act on a latent success; set one of them")
         if not distance_threshold > 0:
             raise ValueError(f"distance_threshold must be > 0, got {distance_threshold}")
         d = representation.latent_dim
@@ -128,9 +126,7 @@ class LatentGoalWrapper(VecEnvWrapper):
         self._finished_reached: deque[bool] = deque(maxlen=MAX_FINISHED_GOALS)
 
     # -- latent reward ---------------------------------------------------------------
-    def compute_reward(
-        self, achieved_goal: np.ndarray, desired_goal: np.ndarray, _info: Any = None
-    ) -> np.ndarray:
+    def compute_reward(self, achieved_goal: np.ndarray, desired_goal: np.ndarray, _info: Any = None) -> np.ndarray:
         """Vectorised latent reward for batches of goals (leading dimensions broadcast)."""
         distance = np.linalg.norm(np.asarray(achieved_goal) - np.asarray(desired_goal), axis=-1)
         if self.reward_type == "sparse":

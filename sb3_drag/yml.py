@@ -24,7 +24,9 @@ class ConfigLoader(yaml.SafeLoader):
                 continue
             key = self.construct_object(key_node)
             if key in seen:
-                raise yaml.constructor.ConstructorError("while reading a mapping", node.start_mark, f"found the key {key!r} twice", key_node.start_mark)
+                raise yaml.constructor.ConstructorError(
+                    "while reading a mapping", node.start_mark, f"found the key {key!r} twice", key_node.start_mark
+                )
             seen.add(key)
         return super().construct_mapping(node, deep=deep)
 
@@ -82,7 +84,7 @@ def parse_value(text: str) -> Any:
         value = yaml.load(text, Loader=ConfigLoader)  # noqa: S506 (a SafeLoader subclass)
     except yaml.YAMLError as e:
         first_line = str(e).splitlines()[0] if str(e) else type(e).__name__
-        raise UsageError(f"malformed value {text!r} ({first_line}); quote it, e.g. key:\"[64, 64]\"") from e
+        raise UsageError(f'malformed value {text!r} ({first_line}); quote it, e.g. key:"[64, 64]"') from e
     if isinstance(value, str):
         try:
             return ast.literal_eval(value)

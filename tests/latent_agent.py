@@ -14,7 +14,11 @@ ENV_ID = "sb3_drag/PixelMaze1-v0"
 SIZE = 48
 TINY_REP = dict(image_size=SIZE, channels=(8, 16, 32), dense=(64,), train_size=200, batch_size=50, n_epochs=2)
 TINY_AGENT = dict(
-    learning_starts=200, batch_size=64, buffer_size=5_000, train_freq=4, gradient_steps=1,
+    learning_starts=200,
+    batch_size=64,
+    buffer_size=5_000,
+    train_freq=4,
+    gradient_steps=1,
     policy_kwargs=dict(net_arch=[32, 32]),
 )
 
@@ -39,7 +43,9 @@ def assert_latents_fresh(buffer: DRAGBuffer, rep: Representation) -> None:
     np.testing.assert_allclose(buffer.observations["observation"][:size], fresh, atol=1e-3)
     np.testing.assert_allclose(buffer.observations["achieved_goal"][:size], fresh, atol=1e-3)
     for (pos, env_idx), frame in buffer.terminal_frames.items():
-        np.testing.assert_allclose(buffer.next_observations["achieved_goal"][pos, env_idx], rep.encode(frame[None])[0], atol=1e-3)
+        np.testing.assert_allclose(
+            buffer.next_observations["achieved_goal"][pos, env_idx], rep.encode(frame[None])[0], atol=1e-3
+        )
     continuing = [(p, e) for p in range(size - 1) for e in range(buffer.n_envs) if (p, e) not in buffer.terminal_frames]
     for p, e in continuing:
         np.testing.assert_allclose(buffer.next_observations["achieved_goal"][p, e], fresh[p + 1, e], atol=1e-3)

@@ -77,7 +77,16 @@ def test_phases_move_the_encodings_less_with_alignment() -> None:
     pool = squares(400, 0)
     moved = {}
     for align in (False, True):
-        rep = Representation(method="rig", seed=0, align_latents=align, standardize_latents=False, image_size=S, train_size=100, batch_size=50, n_epochs=5)
+        rep = Representation(
+            method="rig",
+            seed=0,
+            align_latents=align,
+            standardize_latents=False,
+            image_size=S,
+            train_size=100,
+            batch_size=50,
+            n_epochs=5,
+        )
         rng = np.random.default_rng(0)
         moved[align] = 0.0
         for _ in range(6):
@@ -114,7 +123,9 @@ def test_weighted_spread_is_the_weighted_mean_and_rms() -> None:
 
 
 def test_weighted_standardization_uses_the_methods_own_weights() -> None:
-    rep = Representation(method="drag", seed=0, align_latents=False, standardize_latents=True, standardize_weighted=True, **SMALL)
+    rep = Representation(
+        method="drag", seed=0, align_latents=False, standardize_latents=True, standardize_weighted=True, **SMALL
+    )
     with torch.no_grad():  # a weighter that clearly prefers some frames
         for p in rep.weighting.modules()["weighter"].parameters():
             p.mul_(3.0)  # ESS ~72 % of the frames
@@ -145,6 +156,14 @@ def test_an_uncentred_refit_scales_about_the_vaes_origin() -> None:
     raw = rep.encode(x)
     rep.fit_coordinates(x)
     np.testing.assert_allclose(rep.encode(x), raw / weighted_spread(raw, np.ones(len(x)))[1], rtol=1e-4, atol=1e-6)
-    kept = Representation(method="rig", seed=0, align_latents=False, standardize_latents=True, centre_latents=False, min_latent_spread=0.0, **SMALL)
+    kept = Representation(
+        method="rig",
+        seed=0,
+        align_latents=False,
+        standardize_latents=True,
+        centre_latents=False,
+        min_latent_spread=0.0,
+        **SMALL,
+    )
     kept.fit_coordinates(x)
     np.testing.assert_array_equal(kept.encode(x), raw)  # never rescaled, never moved: the VAE's own coordinates

@@ -36,15 +36,21 @@ def fake_run_folder(out: Path, task, run_id: int, last_step: int, checkpoint: bo
     """What train.py leaves for a task: ``out/runs/<method>/td3/<EnvName>_<id>/`` with evaluations and args."""
     folder = out / "runs" / task.method / "td3" / f"{task.env.replace('/', '-')}_{run_id}"
     (folder / task.env.replace("/", "-")).mkdir(parents=True)
-    np.savez(folder / "evaluations.npz", timesteps=np.array([last_step]), successes=np.zeros((1, 2)), goal_states=np.zeros((2, 2)))
-    (folder / task.env.replace("/", "-") / "args.yml").write_text(f"method: {task.method}\nenv: {task.env}\nseed: {task.seed}\n")
+    np.savez(
+        folder / "evaluations.npz", timesteps=np.array([last_step]), successes=np.zeros((1, 2)), goal_states=np.zeros((2, 2))
+    )
+    (folder / task.env.replace("/", "-") / "args.yml").write_text(
+        f"method: {task.method}\nenv: {task.env}\nseed: {task.seed}\n"
+    )
     if checkpoint:
         (folder / "checkpoints" / f"step_{last_step}").mkdir(parents=True)
         (folder / "checkpoints" / "latest.yml").write_text(f"step: {last_step}\n")
     return folder
 
 
-def test_a_comparison_runs_only_what_did_not_finish_and_resumes_what_was_stopped(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_a_comparison_runs_only_what_did_not_finish_and_resumes_what_was_stopped(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     import json
     import subprocess
 
@@ -55,10 +61,14 @@ def test_a_comparison_runs_only_what_did_not_finish_and_resumes_what_was_stopped
     fake_run_folder(tmp_path, done, 1, preset.steps)
     failed_dir = fake_run_folder(tmp_path, failed, 1, 10_000)
     stopped_dir = fake_run_folder(tmp_path, stopped, 2, 150_000, checkpoint=True)  # SIGTERM: a checkpoint and exit 0
-    timings = {t.name: {"returncode": rc, "wall_s": 60.0, "command": "first"} for t, rc in [(done, 0), (failed, 1), (stopped, 0)]}
+    timings = {
+        t.name: {"returncode": rc, "wall_s": 60.0, "command": "first"} for t, rc in [(done, 0), (failed, 1), (stopped, 0)]
+    }
     (tmp_path / "timings.json").write_text(json.dumps(timings))
     ran = []
-    monkeypatch.setattr(compare.subprocess, "run", lambda command, **_: ran.append(command) or subprocess.CompletedProcess(command, 0))
+    monkeypatch.setattr(
+        compare.subprocess, "run", lambda command, **_: ran.append(command) or subprocess.CompletedProcess(command, 0)
+    )
     timings = compare.run_tasks(preset, [done, failed, stopped, new], tmp_path, jobs=1)
 
     resumed = [c for c in ran if "--resume" in c]
@@ -68,7 +78,9 @@ def test_a_comparison_runs_only_what_did_not_finish_and_resumes_what_was_stopped
     assert resumed[0][resumed[0].index("-n") + 1] == str(preset.steps)
     assert stopped_dir.is_dir() and timings[stopped.name]["command"] == "first"
     assert timings[stopped.name]["wall_s"] > 60.0 and timings[new.name]["wall_s"] < 60.0  # the stopped try's time is kept
-    assert timings[done.name] == {"returncode": 0, "wall_s": 60.0, "command": "first"} and timings[failed.name]["returncode"] == 0
+    assert (
+        timings[done.name] == {"returncode": 0, "wall_s": 60.0, "command": "first"} and timings[failed.name]["returncode"] == 0
+    )
     assert json.loads((tmp_path / "timings.json").read_text()) == timings
     assert not failed_dir.exists() and len(list((tmp_path / "failed").rglob("evaluations.npz"))) == 1  # set aside, not read
 
@@ -79,10 +91,25 @@ def test_a_subset_into_a_comparison_folder_keeps_the_whole_comparison(tmp_path: 
 
     compare = load_compare()
     ran = []
-    monkeypatch.setattr(compare.subprocess, "run", lambda command, **_: ran.append(command) or subprocess.CompletedProcess(command, 1))
+    monkeypatch.setattr(
+        compare.subprocess, "run", lambda command, **_: ran.append(command) or subprocess.CompletedProcess(command, 1)
+    )
     out = tmp_path / "cmp"
-    subset = ["--preset", "table7", "--out", str(out), "--methods", "skewfit", "--seeds", "2", "--envs", "sb3_drag/PixelMaze3-v0"]
-    with pytest.raises(SystemExit, match=r"holds no run folder yet \(runs/\): no train.py run got far enough; their output is in .*logs"):
+    subset = [
+        "--preset",
+        "table7",
+        "--out",
+        str(out),
+        "--methods",
+        "skewfit",
+        "--seeds",
+        "2",
+        "--envs",
+        "sb3_drag/PixelMaze3-v0",
+    ]
+    with pytest.raises(
+        SystemExit, match=r"holds no run folder yet \(runs/\): no train.py run got far enough; their output is in .*logs"
+    ):
         compare.main(subset)  # the fake train.py fails and leaves no run folder
     assert (out / "command.txt").read_text() == (
         f"python benchmarks/compare.py --preset table7 --out {out} --methods skewfit --seeds 2 --envs sb3_drag/PixelMaze3-v0\n"
@@ -93,12 +120,16 @@ def test_a_subset_into_a_comparison_folder_keeps_the_whole_comparison(tmp_path: 
     folder = compare.load_preset(out)  # the union, in the paper's method order
     assert folder.methods == ("rig", "skewfit", "drag") and folder.seeds == (0, 1, 2)
     assert folder.envs == ("sb3_drag/PixelMaze1-v0", "sb3_drag/PixelMaze3-v0")
-    assert (out / "command.txt").read_text() == f"python benchmarks/compare.py --preset table7 --out {out}\n"  # the whole preset
+    assert (
+        out / "command.txt"
+    ).read_text() == f"python benchmarks/compare.py --preset table7 --out {out}\n"  # the whole preset
 
     before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
     with pytest.raises(SystemExit, match=r"holds a comparison with steps=200000, not 600; give another --out"):
         compare.main(["--preset", "table7", "--out", str(out), "--steps", "600"])
-    assert {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()} == before and len(ran) == 9  # nothing run or rewritten
+    assert {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()} == before and len(
+        ran
+    ) == 9  # nothing run or rewritten
     assert json.loads((out / "preset.json").read_text())["steps"] == 200_000
 
 
@@ -117,9 +148,24 @@ def test_the_report_regenerates_from_the_small_result_files(tmp_path: Path) -> N
     timings = {}
     for method in ("rig", "drag"):
         for seed in (0, 1):
-            argv = ["--algo", "td3", "--method", method, "--env", ENV_ID, "--seed", str(seed), "-f", str(out / "runs" / method)]
+            argv = [
+                "--algo",
+                "td3",
+                "--method",
+                method,
+                "--env",
+                ENV_ID,
+                "--seed",
+                str(seed),
+                "-f",
+                str(out / "runs" / method),
+            ]
             assert train_main([*argv, "-conf", str(conf), "--device", "cpu", "--verbose", "0"]) == 0
-            timings[compare.Task(method, ENV_ID, seed).name] = {"wall_s": 60.0, "returncode": 0, "command": "python train.py ..."}
+            timings[compare.Task(method, ENV_ID, seed).name] = {
+                "wall_s": 60.0,
+                "returncode": 0,
+                "command": "python train.py ...",
+            }
     for big in [*out.rglob("*.pt"), *out.rglob("*.zip")]:  # what a result folder does not commit
         big.unlink()
     _, preset = compare.parse_args(["--methods", "rig", "drag", "--steps", "300"])
@@ -177,8 +223,13 @@ def test_imagination_skews_and_measures() -> None:
     share = np.bincount(env.cell_index_of(states), minlength=25) / len(states)
     distance = env.cell_distance_from_start
     assert share[distance == 0].sum() > share[distance == 1].sum() / 2 > share[distance >= 3].sum()
-    rollouts = imagination.skewed_states(env, imagination.Job(**{**job.__dict__, "skew": "rollouts", "episodes": 4}), np.random.default_rng(0))
-    assert len(rollouts) == 4 * env.horizon and (env.cell_index_of(rollouts[:: env.horizon]) == env.cell_index_of(env.geometry.start_cell[None])[0]).all()
+    rollouts = imagination.skewed_states(
+        env, imagination.Job(**{**job.__dict__, "skew": "rollouts", "episodes": 4}), np.random.default_rng(0)
+    )
+    assert (
+        len(rollouts) == 4 * env.horizon
+        and (env.cell_index_of(rollouts[:: env.horizon]) == env.cell_index_of(env.geometry.start_cell[None])[0]).all()
+    )
     assert imagination.cell_entropy(np.arange(25), 25) == pytest.approx(np.log(25))
     assert imagination.cell_entropy(np.zeros(7, int), 25) == 0.0
     assert imagination.parse_variant("drag:lam=30,weighter_lr=1e-4") == ("drag", {"lam": 30.0, "weighter_lr": 1e-4})
@@ -188,7 +239,11 @@ def test_imagination_skews_and_measures() -> None:
     with pytest.raises(SystemExit, match="expected key=value"):
         imagination.parse_variant("drag:lam")
     assert imagination.representation_config("sb3_drag/PixelMaze1-v0", "skewfit:alpha=-0.1").alpha == -0.1
-    for variant, match in [("drag:lamb=3", "unexpected keyword argument 'lamb'"), ("drag:lam=x", "neither a number nor true/false"), ("drag:lam=-1", "must be > 0")]:
+    for variant, match in [
+        ("drag:lamb=3", "unexpected keyword argument 'lamb'"),
+        ("drag:lam=x", "neither a number nor true/false"),
+        ("drag:lam=-1", "must be > 0"),
+    ]:
         with pytest.raises(SystemExit, match=match):
             imagination.representation_config("sb3_drag/PixelMaze1-v0", variant)
 
@@ -197,8 +252,10 @@ def test_imagination_report_gives_each_seed() -> None:
     imagination = load_benchmark("imagination")
     metrics = {key: 0.5 for key in imagination.METRICS}
     common = dict(rare_cells=17, pool_share=[0.5, 0.5], rare=0.01, rare_area=0.68, seconds=1.0)
-    results = [{**common, **metrics, "variant": v, "seed": seed, "rare_share_decoder": value}
-               for v, seed, value in [("drag", 1, 0.133), ("drag", 0, 0.06), ("rig", 0, 0.017)]]
+    results = [
+        {**common, **metrics, "variant": v, "seed": seed, "rare_share_decoder": value}
+        for v, seed, value in [("drag", 1, 0.133), ("drag", 0, 0.06), ("rig", 0, 0.017)]
+    ]
     table = imagination.summarise(results, ["rig", "drag"])
     assert "| drag | 2 | " in table and "0.097 [" in table  # mean of 0.06 and 0.133
     assert "| drag | 0.060 / 0.133 | 0.500 / 0.500 |" in table and "| rig | 0.017 / - |" in table
@@ -209,7 +266,10 @@ def test_imagination_reads_one_trained_vae_in_several_refits() -> None:
     readouts = ("standardize_latents=false", "standardize_weighted=true,min_latent_spread=0")
     job = imagination.Job("drag", 0, "sb3_drag/PixelMaze1-v0", "bfs", 1, 4, 2.0, 0.01, 20, readouts)
     off, floor = imagination.run_job(job)
-    assert (off["variant"], floor["variant"]) == ("drag@standardize_latents=false", "drag@standardize_weighted=true,min_latent_spread=0")
+    assert (off["variant"], floor["variant"]) == (
+        "drag@standardize_latents=false",
+        "drag@standardize_weighted=true,min_latent_spread=0",
+    )
     for key in ("ess", "recon", "vae_spread", "pool_share"):  # one training, two read-outs
         assert off[key] == floor[key]
     # a floor of 0 never rescales: only the weighted centring separates the two read-outs
@@ -263,8 +323,22 @@ def test_the_state_oracle_sees_true_states_and_measures_coverage_as_the_paper(tm
         assert terminated == info["is_success"] and truncated == (t == env.base.horizon)
     # a real TD3 trained for a few hundred updates, then the paper's coverage on 10 fixed goals
     out = tmp_path / "oracle"
-    oracle.main(["--env", "sb3_drag/PixelMaze1-v0", "--steps", "3000", "--eval-freq", "3000", "--eval-goals", "10",
-                 "--eval-envs", "4", "--out", str(out)])
+    oracle.main(
+        [
+            "--env",
+            "sb3_drag/PixelMaze1-v0",
+            "--steps",
+            "3000",
+            "--eval-freq",
+            "3000",
+            "--eval-goals",
+            "10",
+            "--eval-envs",
+            "4",
+            "--out",
+            str(out),
+        ]
+    )
     results = json.loads((out / "results.json").read_text())
     assert results["timesteps"] == [3000] and 0.0 <= results["coverage"][0] <= 1.0
     with np.load(out / "evaluations.npz") as data:
@@ -318,7 +392,10 @@ def test_eval_noise_evaluates_a_finished_run_again_and_repeats_exactly_on_one_go
 
 def test_arms_report_gives_each_arm_and_its_paired_difference_from_the_first(tmp_path) -> None:
     arms = load_benchmark("arms")
-    numbers = lambda rare, cov: {"goals/rare_share": rare, "goals/unvisited_share": 0.0, "goals/rare_success": 0.5, "coverage": cov}  # noqa: E731
+
+    def numbers(rare: float, cov: float) -> dict[str, float]:
+        return {"goals/rare_share": rare, "goals/unvisited_share": 0.0, "goals/rare_success": 0.5, "coverage": cov}
+
     table = {
         ("sb3_drag/PixelMaze2-v0", "drag", 3): {"current": numbers(0.1, 20.0), "candidate": numbers(0.25, 18.0)},
         ("sb3_drag/PixelMaze2-v0", "rig", 3): {"current": numbers(0.2, 22.0)},  # its candidate run is missing

@@ -94,8 +94,9 @@ def test_save_and_load_replay_buffer_keeps_frames(tmp_path) -> None:
     # the truncated episode keeps its last next frame: refreshed latents stay exact
     np.testing.assert_array_equal(loaded.terminal_frames[(loaded.pos - 1, 0)], pending[0])
     loaded.refresh_latents()
-    np.testing.assert_allclose(loaded.next_observations["achieved_goal"][loaded.pos - 1, 0],
-                               env2.representation.encode(pending)[0], atol=1e-3)
+    np.testing.assert_allclose(
+        loaded.next_observations["achieved_goal"][loaded.pos - 1, 0], env2.representation.encode(pending)[0], atol=1e-3
+    )
     loaded.sample(32)
 
 
@@ -139,8 +140,12 @@ def test_sampled_rewards_follow_the_latent_rule_on_the_next_achieved_goal(reward
 
 def test_prior_goals_and_info_copies_are_rejected_where_they_make_no_sense() -> None:
     with pytest.raises(ValueError, match="prior_goal_fraction"):
-        TD3("MultiInputPolicy", BitFlippingEnv(n_bits=4, continuous=True), replay_buffer_class=DRAGBuffer,
-            replay_buffer_kwargs=dict(prior_goal_fraction=0.5))
+        TD3(
+            "MultiInputPolicy",
+            BitFlippingEnv(n_bits=4, continuous=True),
+            replay_buffer_class=DRAGBuffer,
+            replay_buffer_kwargs=dict(prior_goal_fraction=0.5),
+        )
     rep = Representation(method="rig", **TINY_REP)
     env = LatentGoalWrapper(make_vec_env(ENV_ID, n_envs=1, env_kwargs={"image_size": SIZE}), rep)
     with pytest.raises(ValueError, match="copy_info_dict"):

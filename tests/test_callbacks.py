@@ -26,9 +26,13 @@ from sb3_drag import (
 @pytest.mark.parametrize("method", ["rig", "skewfit", "drag"])
 def test_td3_end_to_end(method: str, tmp_path) -> None:
     rep, env, model = make_agent(method)
-    rep_cb = RepresentationCallback(rep, RepresentationSchedule(every=400, first=400), save_path=str(tmp_path), n_shift_states=64)
+    rep_cb = RepresentationCallback(
+        rep, RepresentationSchedule(every=400, first=400), save_path=str(tmp_path), n_shift_states=64
+    )
     eval_venv = make_vec_env(ENV_ID, n_envs=8, seed=100, env_kwargs={"image_size": SIZE})
-    eval_cb = CoverageEvalCallback(eval_venv, rep, n_goals=20, eval_freq=600, log_path=str(tmp_path), best_model_save_path=str(tmp_path), verbose=0)
+    eval_cb = CoverageEvalCallback(
+        eval_venv, rep, n_goals=20, eval_freq=600, log_path=str(tmp_path), best_model_save_path=str(tmp_path), verbose=0
+    )
     model.learn(1200, callback=[rep_cb, eval_cb])
     buffer = model.replay_buffer
     assert rep.n_phases >= 2
@@ -107,8 +111,13 @@ def test_a_stop_during_the_refresh_undoes_the_phase_and_keeps_it_pending() -> No
     rep, env, model = make_agent("drag", n_envs=1)
     model.learn(150)
     stop = []
-    callback = RepresentationCallback(rep, RepresentationSchedule(first=100, every=100), n_shift_states=0,
-                                      should_stop=lambda: bool(stop), on_interrupt=lambda: None)
+    callback = RepresentationCallback(
+        rep,
+        RepresentationSchedule(first=100, every=100),
+        n_shift_states=0,
+        should_stop=lambda: bool(stop),
+        on_interrupt=lambda: None,
+    )
     before = copy.deepcopy(rep.state_dict())
     refresh = model.replay_buffer.refresh_latents
 
@@ -127,7 +136,9 @@ def test_an_interrupted_evaluation_stays_due_and_runs_when_training_starts_again
     rep, env, model = make_agent("rig", n_envs=1)
     eval_venv = make_vec_env(ENV_ID, n_envs=4, seed=100, env_kwargs={"image_size": SIZE})
     stop = [False]
-    cb = CoverageEvalCallback(eval_venv, rep, n_goals=4, eval_freq=200, log_path=str(tmp_path), should_stop=lambda: stop[0], verbose=0)
+    cb = CoverageEvalCallback(
+        eval_venv, rep, n_goals=4, eval_freq=200, log_path=str(tmp_path), should_stop=lambda: stop[0], verbose=0
+    )
     model.learn(196, callback=cb)
     stop[0] = True
     model.learn(10, callback=cb, reset_num_timesteps=False)

@@ -43,7 +43,10 @@ def test_logged_fractions_match_the_stored_transitions(tmp_path) -> None:
     unchanged = np.mean(np.all(buffer.frames[:600, 0] == next_frames(buffer), axis=(1, 2, 3)))
     assert np.isclose(rows["diagnostics/saturated_actions"].mean(), saturated)
     assert np.isclose(rows["diagnostics/unchanged_frames"].mean(), unchanged)
-    pinned = np.mean(np.all(buffer.frames[:600, 0] == next_frames(buffer), axis=(1, 2, 3)) & (np.abs(buffer.actions[:600, 0]).max(axis=1) >= 0.5))
+    pinned = np.mean(
+        np.all(buffer.frames[:600, 0] == next_frames(buffer), axis=(1, 2, 3))
+        & (np.abs(buffer.actions[:600, 0]).max(axis=1) >= 0.5)
+    )
     assert np.isclose(rows["diagnostics/pinned_steps"].mean(), pinned) and 0 < pinned < unchanged
     assert rows["diagnostics/latent_success"].between(0, 1).all()
     # an untrained encoder squeezes every frame together: every hindsight reward fires, no prior goal is reached

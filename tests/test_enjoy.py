@@ -22,7 +22,20 @@ def logs(tmp_path_factory: pytest.TempPathFactory) -> Path:
     folder = tmp_path_factory.mktemp("enjoy")
     conf = folder / "tiny.yml"
     conf.write_text(yaml.safe_dump(TINY))
-    argv = ["-conf", str(conf), "-f", str(folder / "logs"), "--seed", "0", "--save-freq", "200", "--device", "cpu", "--verbose", "0"]
+    argv = [
+        "-conf",
+        str(conf),
+        "-f",
+        str(folder / "logs"),
+        "--seed",
+        "0",
+        "--save-freq",
+        "200",
+        "--device",
+        "cpu",
+        "--verbose",
+        "0",
+    ]
     assert train_main(argv) == 0
     return folder / "logs"
 
@@ -41,7 +54,9 @@ def test_the_goal_shown_is_the_decoders_output(logs: Path) -> None:
     agent = load_agent(run_paths(logs / "td3" / f"{ENV_NAME}_1"))
     steps = rollout(agent, 70, seed=3, verbose=False)
     assert steps.frames.shape == (70, 32, 32, 3) and steps.episodes == [(50, steps.episodes[0][1])]
-    assert (steps.goals[:50] == steps.goals[0]).all() and not (steps.goals[50] == steps.goals[0]).all()  # a prior goal per episode
+    assert (steps.goals[:50] == steps.goals[0]).all() and not (
+        steps.goals[50] == steps.goals[0]
+    ).all()  # a prior goal per episode
     images = animation_frames(agent.representation, steps)
     assert len(images) == 70
     for t in (0, 49, 50, 69):
@@ -70,7 +85,9 @@ def test_load_checkpoint_takes_its_representation(logs: Path) -> None:
         (["-n", "0"], "must be >= 1"),
     ],
 )  # fmt: skip
-def test_bad_input_is_one_line_and_status_2(logs: Path, argv: list[str], message: str, capsys: pytest.CaptureFixture[str]) -> None:
+def test_bad_input_is_one_line_and_status_2(
+    logs: Path, argv: list[str], message: str, capsys: pytest.CaptureFixture[str]
+) -> None:
     assert main(["-f", str(logs), *argv]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("enjoy.py: error: ")

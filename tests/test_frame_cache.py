@@ -69,7 +69,9 @@ def test_other_states_or_small_sets_or_a_disabled_cache_render(folder: Path, mon
     assert render.calls == 5
 
 
-def test_a_damaged_file_is_rendered_again_and_an_unwritable_folder_only_costs_time(folder: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_a_damaged_file_is_rendered_again_and_an_unwritable_folder_only_costs_time(
+    folder: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     render, frames_cache = Renderer(), cache()
     expected = frames_cache.render(states(), render)
     (path,) = folder.glob("*.npy")

@@ -120,7 +120,11 @@ def test_mega_picks_the_lowest_density_candidate_of_a_bimodal_distribution():
     mega = MegaGoalStrategy(n_candidates=4)
     mega.setup(2, np.random.default_rng(0))
     rng = np.random.default_rng(1)
-    mega.attach_latent_sampler(lambda n: (np.array([2.0, 0.0]) * rng.choice([-1, 1], size=(n, 1)) + 0.5 * rng.standard_normal((n, 2))).astype(np.float32))
+    mega.attach_latent_sampler(
+        lambda n: (np.array([2.0, 0.0]) * rng.choice([-1, 1], size=(n, 1)) + 0.5 * rng.standard_normal((n, 2))).astype(
+            np.float32
+        )
+    )
     candidates = np.array([[2.0, 0.0], [1.0, 0.0], [0.0, 0.0], [-2.0, 0.0]])
     fix_candidates(mega, candidates)
     goals = mega.sample_goals(np.zeros((5, 2), np.float32))
@@ -186,7 +190,9 @@ def test_lge_with_p_one_is_mega():
 # ---------------------------------------------------------------- GOID and SVGG
 
 
-def known_d_strategy(cls: type[PredictorGoalStrategy], d_values: list[float], **kwargs) -> tuple[PredictorGoalStrategy, np.ndarray]:
+def known_d_strategy(
+    cls: type[PredictorGoalStrategy], d_values: list[float], **kwargs
+) -> tuple[PredictorGoalStrategy, np.ndarray]:
     strategy = cls(n_candidates=len(d_values), **kwargs)
     strategy.setup(2, np.random.default_rng(0))
     make_known_predictor(strategy)
@@ -456,14 +462,25 @@ def test_state_dict_round_trip_through_a_file_gives_the_same_choices(name, tmp_p
 
 @pytest.mark.parametrize("name", ["prior", "mega", "lge", "goid", "svgg"])
 def test_each_strategy_runs_in_a_short_td3_training_on_pixel_maze1(name):
-    settings = {"prior": {}, "mega": {"n_fit_samples": 1000}, "lge": {"n_fit_samples": 1000}}.get(name, {"train_interval": 200})
+    settings = {"prior": {}, "mega": {"n_fit_samples": 1000}, "lge": {"n_fit_samples": 1000}}.get(
+        name, {"train_interval": 200}
+    )
     strategy = make_goal_strategy(name, **settings)
-    rep = Representation(method="drag", seed=0, image_size=32, channels=(8, 16), dense=(32,), train_size=100, batch_size=50, n_epochs=1)
+    rep = Representation(
+        method="drag", seed=0, image_size=32, channels=(8, 16), dense=(32,), train_size=100, batch_size=50, n_epochs=1
+    )
     venv = make_vec_env("sb3_drag/PixelMaze1-v0", n_envs=2, seed=0, env_kwargs={"image_size": 32})
     env = LatentGoalWrapper(venv, rep, goal_strategy=strategy, seed=0)
     model = TD3(
-        "MultiInputPolicy", env, replay_buffer_class=DRAGBuffer, seed=0, learning_starts=200, batch_size=32,
-        buffer_size=2_000, train_freq=4, policy_kwargs=dict(net_arch=[16, 16]),
+        "MultiInputPolicy",
+        env,
+        replay_buffer_class=DRAGBuffer,
+        seed=0,
+        learning_starts=200,
+        batch_size=32,
+        buffer_size=2_000,
+        train_freq=4,
+        policy_kwargs=dict(net_arch=[16, 16]),
     )
     model.learn(600, callback=RepresentationCallback(rep, RepresentationSchedule(every=300), n_shift_states=0))
     n_episodes = 600 // 50  # two envs, horizon 50

@@ -102,7 +102,9 @@ def test_the_coverage_evaluation_gives_the_same_outcomes_as_encoding_every_frame
     rep, env, model = make_agent("rig", n_envs=1)
     model.learn(300)
     rep.train_phase(model.replay_buffer.sample_images)  # a trained encoder, a policy that moves
-    cb = CoverageEvalCallback(make_vec_env(ENV_ID, n_envs=10, seed=5, env_kwargs={"image_size": SIZE}), rep, n_goals=40, eval_freq=0, verbose=0)
+    cb = CoverageEvalCallback(
+        make_vec_env(ENV_ID, n_envs=10, seed=5, env_kwargs={"image_size": SIZE}), rep, n_goals=40, eval_freq=0, verbose=0
+    )
     cb.init_callback(model)
     cb.threshold = 0.5  # some goals reached early, some not
     cached = cb.rollout_goals()

@@ -37,7 +37,12 @@ def test_success_coverage_averages_episodes_per_goal_then_goals() -> None:
 
 @pytest.mark.parametrize(
     ("successes", "match"),
-    [(np.zeros((2, 2, 2)), "shape"), (np.zeros(0), "shape"), (np.array([0.0, 2.0]), r"\[0, 1\]"), (np.array([np.nan]), r"\[0, 1\]")],
+    [
+        (np.zeros((2, 2, 2)), "shape"),
+        (np.zeros(0), "shape"),
+        (np.array([0.0, 2.0]), r"\[0, 1\]"),
+        (np.array([np.nan]), r"\[0, 1\]"),
+    ],
 )
 def test_success_coverage_rejects_bad_input(successes: np.ndarray, match: str) -> None:
     with pytest.raises(ValueError, match=match):
@@ -268,7 +273,12 @@ def _brute_force_p(tasks_x: list[np.ndarray], tasks_y: list[np.ndarray]) -> floa
     per_task = []
     for x, y in zip(tasks_x, tasks_y):
         pooled = np.concatenate([x, y])
-        per_task.append([pooled[list(c)].mean() - np.delete(pooled, list(c)).mean() for c in itertools.combinations(range(len(pooled)), len(x))])
+        per_task.append(
+            [
+                pooled[list(c)].mean() - np.delete(pooled, list(c)).mean()
+                for c in itertools.combinations(range(len(pooled)), len(x))
+            ]
+        )
     sums = [sum(combo) for combo in itertools.product(*per_task)]
     return float(np.mean(np.array(sums) >= observed - 1e-12))
 
@@ -299,6 +309,11 @@ def test_task_probability_of_improvement_is_the_mean_over_tasks_of_their_own_run
     result = metrics.task_probability_of_improvement(x, y, reps=200)
     assert result.point == pytest.approx((1.0 + 1 / 6) / 2)
     assert result.low <= result.point <= result.high
-    square = metrics.probability_of_improvement(np.array([[0.9, 0.1], [0.8, 0.2]]), np.array([[0.5, 0.3], [0.5, 0.15]]), reps=200)
-    assert square.point == pytest.approx(metrics.task_probability_of_improvement([np.array([0.9, 0.8]), np.array([0.1, 0.2])],
-                                                                                 [np.array([0.5, 0.5]), np.array([0.3, 0.15])], reps=200).point)
+    square = metrics.probability_of_improvement(
+        np.array([[0.9, 0.1], [0.8, 0.2]]), np.array([[0.5, 0.3], [0.5, 0.15]]), reps=200
+    )
+    assert square.point == pytest.approx(
+        metrics.task_probability_of_improvement(
+            [np.array([0.9, 0.8]), np.array([0.1, 0.2])], [np.array([0.5, 0.5]), np.array([0.3, 0.15])], reps=200
+        ).point
+    )

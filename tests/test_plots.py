@@ -34,7 +34,14 @@ TINY_CONFIG = {
         "n_timesteps": 300,
         "n_envs": 2,
         "env_kwargs": {"image_size": SIZE},
-        "representation": {"image_size": SIZE, "channels": [8, 16], "dense": [32], "train_size": 100, "batch_size": 50, "n_epochs": 1},
+        "representation": {
+            "image_size": SIZE,
+            "channels": [8, 16],
+            "dense": [32],
+            "train_size": 100,
+            "batch_size": 50,
+            "n_epochs": 1,
+        },
         "representation_schedule": {"every": 150},
         "learning_starts": 100,
         "batch_size": 32,
@@ -127,7 +134,9 @@ def write_progress(run_dir: Path, rows: list[dict[str, float]]) -> None:
     pd.DataFrame(rows).to_csv(run_dir / results.PROGRESS_FILE, index=False)
 
 
-def test_wall_time_of_an_evaluation_is_the_next_rollout_row_and_a_resume_adds_up(runs: list[results.Run], tmp_path: Path) -> None:
+def test_wall_time_of_an_evaluation_is_the_next_rollout_row_and_a_resume_adds_up(
+    runs: list[results.Run], tmp_path: Path
+) -> None:
     run_dir = tmp_path / "run"
     run_dir.mkdir()
     for name in ("evaluations.npz", "args.yml"):
@@ -222,7 +231,9 @@ def test_latent_map_shows_encodings_in_position_colours(runs: list[results.Run])
     np.testing.assert_allclose(latent_dots.get_offsets(), run.representation.encode(run.goal_frames), rtol=1e-6)
     np.testing.assert_allclose(latent_dots.get_facecolors(), true_dots.get_facecolors())
     assert len(ax_true.collections) == 2  # the dots and the walls
-    assert f"{metrics.trustworthiness(run.goal_states, run.representation.encode(run.goal_frames)):.3f}" in ax_latent.get_title()
+    assert (
+        f"{metrics.trustworthiness(run.goal_states, run.representation.encode(run.goal_frames)):.3f}" in ax_latent.get_title()
+    )
 
 
 def test_success_heatmap_colours_each_cell_by_its_success_rate(runs: list[results.Run]) -> None:
@@ -290,7 +301,9 @@ def test_imagined_goals_are_the_same_latents_decoded_after_phases_1_and_2(runs: 
     assert imagined.frames.shape == (2, 8, SIZE, SIZE, 3) and not np.array_equal(imagined.frames[0], imagined.frames[1])
     np.testing.assert_array_equal(imagined.frames[1], run.representation.decode(imagined_latents(2)))  # the final phase
     fig = plots.plot_imagined_goals(run)
-    np.testing.assert_array_equal(fig.axes[0].images[0].get_array(), plots.image_grid(imagined.frames.reshape(16, SIZE, SIZE, 3), 8))
+    np.testing.assert_array_equal(
+        fig.axes[0].images[0].get_array(), plots.image_grid(imagined.frames.reshape(16, SIZE, SIZE, 3), 8)
+    )
     assert [t.get_text() for t in fig.axes[0].get_yticklabels()] == ["phase 1, step 112", "phase 2, step 256"]
 
 
@@ -392,8 +405,16 @@ def test_success_map_of_an_env_without_walls_scatters_the_goals() -> None:
 def test_command_line_writes_every_figure_as_png_and_pdf(log_folder: Path, tmp_path: Path) -> None:
     out = tmp_path / "figures"
     assert plots.main([str(log_folder), "-o", str(out)]) == 0
-    stems = ["coverage", "coverage_vs_time", "representation_curves", "success_maps", "goal_frontier", "aggregates",
-             "weight_map_PixelMaze1-v0", "prior_samples_PixelMaze1-v0"]
+    stems = [
+        "coverage",
+        "coverage_vs_time",
+        "representation_curves",
+        "success_maps",
+        "goal_frontier",
+        "aggregates",
+        "weight_map_PixelMaze1-v0",
+        "prior_samples_PixelMaze1-v0",
+    ]
     stems += [f"{kind}_PixelMaze1-v0_{m}" for kind in ("latent_map", "imagined_goals") for m in ("rig", "skewfit", "drag")]
     assert sorted(p.name for p in out.iterdir()) == sorted(f"{s}.{ext}" for s in stems for ext in ("png", "pdf"))
     for stem in stems:
@@ -409,8 +430,27 @@ def test_rl_zoo_plot_scripts_read_the_run_folders(log_folder: Path, tmp_path: Pa
     from rl_zoo3.plots.plot_train import plot_train
 
     runs = results.find_runs([log_folder])
-    monkeypatch.setattr(sys, "argv", ["all_plots", "-a", "td3", "-e", "PixelMaze1", "-f", str(log_folder), "-l", "all",
-                                      "-k", "successes", "--no-million", "--no-display", "-o", str(tmp_path / "zoo")])
+    monkeypatch.setattr(
+        sys,
+        "argv",
+        [
+            "all_plots",
+            "-a",
+            "td3",
+            "-e",
+            "PixelMaze1",
+            "-f",
+            str(log_folder),
+            "-l",
+            "all",
+            "-k",
+            "successes",
+            "--no-million",
+            "--no-display",
+            "-o",
+            str(tmp_path / "zoo"),
+        ],
+    )
     all_plots()
     with open(tmp_path / "zoo.pkl", "rb") as file:
         curve = pickle.load(file)["PixelMaze1"]["TD3-all"]  # rl-zoo upper-cases the algorithm
@@ -419,7 +459,9 @@ def test_rl_zoo_plot_scripts_read_the_run_folders(log_folder: Path, tmp_path: Pa
 
     shown = []
     monkeypatch.setattr(plt, "show", lambda: shown.append([line.get_xydata() for line in plt.gca().get_lines()]))
-    monkeypatch.setattr(sys, "argv", ["plot_train", "-a", "td3", "-e", "PixelMaze1", "-f", str(log_folder), "-y", "success", "-w", "1"])
+    monkeypatch.setattr(
+        sys, "argv", ["plot_train", "-a", "td3", "-e", "PixelMaze1", "-f", str(log_folder), "-y", "success", "-w", "1"]
+    )
     plot_train()
     lines = shown[0]
     assert len(lines) == len(runs)
@@ -428,7 +470,9 @@ def test_rl_zoo_plot_scripts_read_the_run_folders(log_folder: Path, tmp_path: Pa
     plt.close("all")
 
 
-def test_no_evaluation_yet_is_one_line_with_the_resume_hint(log_folder: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_no_evaluation_yet_is_one_line_with_the_resume_hint(
+    log_folder: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     run = tmp_path / "logs" / "td3" / "sb3_drag-PixelMaze1-v0_1"
     shutil.copytree(by_method(results.find_runs([log_folder]), "rig")[0].path, run)
     (run / "evaluations.npz").unlink()  # a run stopped before its first evaluation

@@ -74,7 +74,9 @@ def test_settings_survive_save_and_load(tmp_path) -> None:
     assert loaded.policy.random_action_prob == 0.2 and loaded.critic.action_l2 == 0.5
 
 
-@pytest.mark.parametrize("kwargs, match", [({"action_l2": -1.0}, "action_l2"), ({"random_action_prob": 1.5}, "random_action_prob")])
+@pytest.mark.parametrize(
+    "kwargs, match", [({"action_l2": -1.0}, "action_l2"), ({"random_action_prob": 1.5}, "random_action_prob")]
+)
 def test_bad_settings_are_rejected(kwargs, match) -> None:
     with pytest.raises(ValueError, match=match):
         make_model(**kwargs)

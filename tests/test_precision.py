@@ -81,8 +81,9 @@ def test_bfloat16_phase_is_deterministic_and_close_to_float32() -> None:
     pool = rng.integers(0, 256, (200, 32, 32, 3), dtype=np.uint8)
 
     def phase(prec: str) -> tuple[dict, np.ndarray]:
-        rep = Representation(method="drag", training_precision=prec, image_size=32, train_size=100, batch_size=50,
-                             n_epochs=2, seed=0)
+        rep = Representation(
+            method="drag", training_precision=prec, image_size=32, train_size=100, batch_size=50, n_epochs=2, seed=0
+        )
         draw = np.random.default_rng(1)
         stats = rep.train_phase(lambda n: pool[draw.integers(0, len(pool), n)])
         return stats, rep.encode(pool[:20])

@@ -49,7 +49,9 @@ def test_a_resume_says_its_step_and_long_set_up_steps_their_duration(
     assert train(tmp_path, "--save-freq", "200", "--verbose", "0") == 0
     capsys.readouterr()
     monkeypatch.setattr(cli_main_module, "SETUP_LINE_SECONDS", 0.0)  # every set-up step is "long"
-    assert main(["--resume", str(tmp_path / "logs" / "td3" / f"{RUN}_1"), "-n", "600", "--device", "cpu", "--verbose", "1"]) == 0
+    assert (
+        main(["--resume", str(tmp_path / "logs" / "td3" / f"{RUN}_1"), "-n", "600", "--device", "cpu", "--verbose", "1"]) == 0
+    )
     out = capsys.readouterr().out
     assert "up to step 600, resuming from step 400 (step_0000000400)" in out
     assert "Next representation phase at step 500, next coverage evaluation at step 600." in out

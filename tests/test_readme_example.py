@@ -32,8 +32,9 @@ def test_readme_example_is_the_examples_file() -> None:
 
 @pytest.mark.slow
 def test_readme_example_runs_as_written(tmp_path: Path) -> None:
-    out = subprocess.run([sys.executable, str(ROOT / "examples" / "drag_maze.py")], cwd=tmp_path,
-                         capture_output=True, text=True, timeout=1200)
+    out = subprocess.run(
+        [sys.executable, str(ROOT / "examples" / "drag_maze.py")], cwd=tmp_path, capture_output=True, text=True, timeout=1200
+    )
     assert out.returncode == 0, out.stderr[-2000:]
     assert "success coverage:" in out.stdout
     data = np.load(tmp_path / "logs" / "example" / "evaluations.npz")

@@ -47,17 +47,34 @@ def skewed_sampler(seed: int, p_rare: float = 0.05) -> Callable[[int], np.ndarra
 # --------------------------------------------------------------------------- config
 def test_config_defaults_are_the_cpu_scale_and_paper_is_available() -> None:
     c = RepresentationConfig()
-    assert (c.image_size, c.channels, c.lam, c.alpha, c.tau, c.n_importance_samples) == (48, (32, 64, 128), 100.0, -0.01, 0.05, 1)
+    assert (c.image_size, c.channels, c.lam, c.alpha, c.tau, c.n_importance_samples) == (
+        48,
+        (32, 64, 128),
+        100.0,
+        -0.01,
+        0.05,
+        1,
+    )
     p = RepresentationConfig.paper(method="rig")
-    assert (p.image_size, p.channels, p.dense, p.n_epochs, p.method, p.alpha) == (82, (32, 64, 128, 256), (512, 128), 50, "rig", -1.0)
+    assert (p.image_size, p.channels, p.dense, p.n_epochs, p.method, p.alpha) == (
+        82,
+        (32, 64, 128, 256),
+        (512, 128),
+        50,
+        "rig",
+        -1.0,
+    )
 
 
 def test_weighter_architecture_defaults_to_the_encoders() -> None:
     """The paper's weighter is "a similar CNN architecture as the encoder"; the cpu scale halves it."""
 
     def layer_sizes(module: torch.nn.Module) -> list[int]:
-        return [m.out_channels if isinstance(m, torch.nn.Conv2d) else m.out_features
-                for m in module.modules() if isinstance(m, (torch.nn.Conv2d, torch.nn.Linear))]
+        return [
+            m.out_channels if isinstance(m, torch.nn.Conv2d) else m.out_features
+            for m in module.modules()
+            if isinstance(m, (torch.nn.Conv2d, torch.nn.Linear))
+        ]
 
     def weighter(rep: Representation) -> torch.nn.Module:
         return rep.weighting.modules()["weighter"]
@@ -247,9 +264,7 @@ def test_train_phase_rejects_wrong_sample_count() -> None:
 
 
 @pytest.mark.parametrize("precision", ["float32", "bfloat16"])
-@pytest.mark.parametrize(
-    ("method", "extra"), [("rig", {}), ("skewfit", {"alpha": -0.01}), ("drag", {"weighter_lr": 1e-4})]
-)
+@pytest.mark.parametrize(("method", "extra"), [("rig", {}), ("skewfit", {"alpha": -0.01}), ("drag", {"weighter_lr": 1e-4})])
 def test_rare_images_get_larger_weights_and_elbo_improves(method: str, extra: dict, precision: str) -> None:
     """95% of the frames in one region, 5% in another: DRAG and Skew-Fit up-weight the rare ones,
     with the training phase in float32 and in mixed bfloat16 precision.
@@ -261,8 +276,9 @@ def test_rare_images_get_larger_weights_and_elbo_improves(method: str, extra: di
     """
     rare = np.arange(100) >= 95
     frames = draw_squares(np.random.default_rng(123), rare)
-    rep = Representation(method=method, seed=0, image_size=S, train_size=200, batch_size=50, n_epochs=10,
-                         training_precision=precision, **extra)
+    rep = Representation(
+        method=method, seed=0, image_size=S, train_size=200, batch_size=50, n_epochs=10, training_precision=precision, **extra
+    )
     sample = skewed_sampler(0)
     elbos = [rep.train_phase(sample)["elbo"] for _ in range(3)]
     assert elbos[-1] > elbos[0] + 100, f"ELBO did not improve: {elbos}"

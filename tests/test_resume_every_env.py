@@ -31,7 +31,14 @@ TINY = {
         "gradient_steps": 1,
         "policy_kwargs": {"net_arch": [32, 32]},
         "env_kwargs": {"image_size": 32},
-        "representation": {"image_size": 32, "channels": [8, 16], "dense": [32], "train_size": 100, "batch_size": 50, "n_epochs": 1},
+        "representation": {
+            "image_size": 32,
+            "channels": [8, 16],
+            "dense": [32],
+            "train_size": 100,
+            "batch_size": 50,
+            "n_epochs": 1,
+        },
         "representation_schedule": {"first": 100, "every": 200},
     }
 }
@@ -41,7 +48,9 @@ FIRST, RESUMED = 260, 340
 
 
 @pytest.mark.parametrize("env_id", [pytest.param(i, marks=[] if i in FAST_IDS else [pytest.mark.slow]) for i in ENV_IDS])
-def test_a_tiny_run_of_every_registered_env_resumes_and_continues(env_id: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_a_tiny_run_of_every_registered_env_resumes_and_continues(
+    env_id: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     conf = tmp_path / "tiny.yml"
     conf.write_text(yaml.safe_dump(TINY))
     monkeypatch.chdir(tmp_path)

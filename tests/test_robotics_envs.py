@@ -169,7 +169,9 @@ def test_reach_starts_inside_the_walls(reach: PixelReachHardWallsEnv) -> None:
         ((-1, 1, 0.3), 1, 0.645, +1),  # into the corner of walls 2 and 3, rising but not enough
     ],
 )
-def test_pushing_into_a_wall_never_gets_through(reach: PixelReachHardWallsEnv, action, axis: int, wall_face: float, sign: int) -> None:
+def test_pushing_into_a_wall_never_gets_through(
+    reach: PixelReachHardWallsEnv, action, axis: int, wall_face: float, sign: int
+) -> None:
     reach.reset(seed=0)
     # 120 steps of 1 cm drive the mocap target to Metaworld's bound, ~0.35 m beyond the wall
     path = push(reach, action, 120)
@@ -218,7 +220,9 @@ def test_reach_step_state_is_the_step_without_its_frame(reach: PixelReachHardWal
         reach.step_state(np.array([np.nan, 0.0, 0.0]))
 
 
-def test_reach_render_states_reads_the_same_frames_back_from_its_cache(reach: PixelReachHardWallsEnv, tmp_path, monkeypatch) -> None:
+def test_reach_render_states_reads_the_same_frames_back_from_its_cache(
+    reach: PixelReachHardWallsEnv, tmp_path, monkeypatch
+) -> None:
     from sb3_drag.envs.frame_cache import CACHE_ENV_VAR
 
     monkeypatch.setenv(CACHE_ENV_VAR, "off")
@@ -466,22 +470,45 @@ def test_short_drag_training_run(env_id: str, tmp_path) -> None:
     from stable_baselines3 import TD3
     from stable_baselines3.common.env_util import make_vec_env
 
-    from sb3_drag import CoverageEvalCallback, DRAGBuffer, LatentGoalWrapper, Representation, RepresentationCallback, RepresentationSchedule
+    from sb3_drag import (
+        CoverageEvalCallback,
+        DRAGBuffer,
+        LatentGoalWrapper,
+        Representation,
+        RepresentationCallback,
+        RepresentationSchedule,
+    )
 
     state_dim = 3 if env_id == REACH_ID else 2
     env_kwargs = {"image_size": SIZE, "max_episode_steps": 50}
     rep = Representation(
-        method="drag", image_size=SIZE, latent_dim=state_dim, channels=(8, 16, 32), dense=(64,), train_size=100, batch_size=50, n_epochs=2, seed=0
+        method="drag",
+        image_size=SIZE,
+        latent_dim=state_dim,
+        channels=(8, 16, 32),
+        dense=(64,),
+        train_size=100,
+        batch_size=50,
+        n_epochs=2,
+        seed=0,
     )
     env = LatentGoalWrapper(make_vec_env(env_id, n_envs=1, seed=0, env_kwargs=env_kwargs), rep, seed=0)
     model = TD3(
-        "MultiInputPolicy", env, replay_buffer_class=DRAGBuffer, learning_starts=100, batch_size=32, buffer_size=1000,
-        policy_kwargs=dict(net_arch=[32, 32]), seed=0,
+        "MultiInputPolicy",
+        env,
+        replay_buffer_class=DRAGBuffer,
+        learning_starts=100,
+        batch_size=32,
+        buffer_size=1000,
+        policy_kwargs=dict(net_arch=[32, 32]),
+        seed=0,
     )
     eval_env = make_vec_env(env_id, n_envs=2, seed=1, env_kwargs={"image_size": SIZE})
     eval_env.set_attr("horizon", 5)  # evaluation episodes of 5 steps instead of T, to keep the test short
     eval_cb = CoverageEvalCallback(eval_env, rep, n_goals=12, eval_freq=300, log_path=str(tmp_path), verbose=0)
-    model.learn(300, callback=[RepresentationCallback(rep, RepresentationSchedule(every=200, first=200), n_shift_states=8), eval_cb])
+    model.learn(
+        300, callback=[RepresentationCallback(rep, RepresentationSchedule(every=200, first=200), n_shift_states=8), eval_cb]
+    )
     assert rep.n_phases >= 1
     assert model.replay_buffer.size() == 300
     assert 0.0 <= eval_cb.last_coverage <= 1.0

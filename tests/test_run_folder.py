@@ -104,7 +104,13 @@ def _torch_full_disk(*args: object, **kwargs: object) -> None:
     ids=["final_replay_buffer", "final_model", "phase_representation"],
 )  # fmt: skip
 def test_a_full_disk_outside_the_checkpoints_is_one_line(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], target: object, fail: tuple, flags: list[str], names: str
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+    target: object,
+    fail: tuple,
+    flags: list[str],
+    names: str,
 ) -> None:
     monkeypatch.chdir(tmp_path)
     conf = write_tiny_conf(tmp_path)

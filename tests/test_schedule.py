@@ -14,7 +14,12 @@ TINY_REP = dict(image_size=SIZE, channels=(8, 16, 32), dense=(64,), train_size=1
 
 def test_paper_schedule_steps() -> None:
     schedule = RepresentationSchedule(every=5000, until=300_000, every_after=10_000, first=5000)
-    assert [schedule.next_after(s) for s in (0, 4999, 5000, 299_999, 300_000, 305_000)] == [5000] * 2 + [10_000, 300_000, 310_000, 310_000]
+    assert [schedule.next_after(s) for s in (0, 4999, 5000, 299_999, 300_000, 305_000)] == [5000] * 2 + [
+        10_000,
+        300_000,
+        310_000,
+        310_000,
+    ]
 
 
 @pytest.mark.parametrize("first, learning_starts, expected", [(None, 300, 300), (700, 300, 700)])

@@ -38,7 +38,14 @@ TINY_CONFIG = {
         "n_timesteps": 300,
         "n_envs": 1,
         "env_kwargs": {"image_size": 32},
-        "representation": {"image_size": 32, "channels": [8, 16], "dense": [32], "train_size": 100, "batch_size": 50, "n_epochs": 1},
+        "representation": {
+            "image_size": 32,
+            "channels": [8, 16],
+            "dense": [32],
+            "train_size": 100,
+            "batch_size": 50,
+            "n_epochs": 1,
+        },
         "representation_schedule": {"every": 150},
         "learning_starts": 100,
         "batch_size": 32,
@@ -70,11 +77,15 @@ def test_import_sb3_drag_and_sweep_does_not_import_ray() -> None:
     subprocess.run([sys.executable, "-c", code], check=True, cwd=REPO)
 
 
-def test_missing_ray_names_the_extra(monkeypatch: pytest.MonkeyPatch, tmp_path: Path, tiny_conf: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_missing_ray_names_the_extra(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path, tiny_conf: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     monkeypatch.setitem(sys.modules, "ray", None)  # import ray -> ImportError, as without the package
     with pytest.raises(ImportError, match=r'pip install "sb3_drag\[sweep\]"'):
         require_ray()
-    sweep = write_sweep(tmp_path / "s.yml", envs=[MAZE1], methods=["rig"], seeds=1, conf_file=str(tiny_conf), out=str(tmp_path / "out"))
+    sweep = write_sweep(
+        tmp_path / "s.yml", envs=[MAZE1], methods=["rig"], seeds=1, conf_file=str(tiny_conf), out=str(tmp_path / "out")
+    )
     assert sweep_main([str(sweep)]) == 2
     assert 'pip install "sb3_drag[sweep]"' in capsys.readouterr().err
     assert not (tmp_path / "out").exists()  # nothing written before the check
@@ -128,11 +139,17 @@ def test_grid_and_variants_expand_into_train_py_commands(tmp_path: Path) -> None
         ({"envs": [MAZE1], "methods": ["rig"], "seeds": [-1]}, "integer >= 0"),
         ({"envs": [MAZE1], "methods": ["rig"], "seeds": 0}, "must be >= 1"),
         ({"envs": [MAZE1], "methods": ["rig"], "seeds": [1, 1]}, "each seed once"),
-        ({"envs": [MAZE1], "methods": ["rig"], "variants": [{"method": "rig"}], "seeds": 1}, r"duplicate variant names \['rig'\]"),
+        (
+            {"envs": [MAZE1], "methods": ["rig"], "variants": [{"method": "rig"}], "seeds": 1},
+            r"duplicate variant names \['rig'\]",
+        ),
         ({"envs": [MAZE1], "methods": ["drag"], "grid": {"representation.lam": 10}, "seeds": 1}, "non-empty list of values"),
         ({"envs": [MAZE1], "variants": [{"hyperparams": {}}], "seeds": 1}, r"variants\[0\] must be a mapping with a 'method'"),
         ({"envs": [MAZE1], "variants": [{"name": "a/b", "method": "rig"}], "seeds": 1}, "names a folder"),
-        ({"envs": [MAZE1], "methods": ["rig"], "seeds": 1, "train_args": ["--seed", "3"]}, r"\['--seed'\] are set by the sweep"),
+        (
+            {"envs": [MAZE1], "methods": ["rig"], "seeds": 1, "train_args": ["--seed", "3"]},
+            r"\['--seed'\] are set by the sweep",
+        ),
         ({"envs": [MAZE1], "methods": ["rig"], "seeds": 1, "resources_per_trial": {"cpu": 0}}, "cpu must be > 0"),
         ({"envs": [MAZE1], "methods": ["rig"], "seeds": 1, "n_timesteps": 0}, "n_timesteps must be an integer >= 1"),
     ],
@@ -145,8 +162,14 @@ def test_invalid_sweep_files_are_rejected(entries: dict[str, Any], match: str) -
 @pytest.mark.parametrize(
     ("entries", "match"),
     [
-        ({"methods": ["drag"], "grid": {"representation.lam": [10, float("inf")]}}, r"variant 'drag_lam.inf'.*lam=inf.*method='rig'"),
-        ({"methods": ["drag"], "hyperparams": {"representation.lamda": 10}}, r"-params representation.lamda:10\).*did you mean 'lam'"),
+        (
+            {"methods": ["drag"], "grid": {"representation.lam": [10, float("inf")]}},
+            r"variant 'drag_lam.inf'.*lam=inf.*method='rig'",
+        ),
+        (
+            {"methods": ["drag"], "hyperparams": {"representation.lamda": 10}},
+            r"-params representation.lamda:10\).*did you mean 'lam'",
+        ),
         ({"methods": ["rig"], "envs": ["sb3_drag/PixelMaze9-v0"]}, "unknown env id 'sb3_drag/PixelMaze9-v0'"),
         ({"methods": ["rig"], "hyperparams": {"evaluation.n_goals": 0}}, "evaluation.n_goals must be >= 1, got 0"),
         ({"methods": ["rig"], "hyperparams": {"evaluation.first_eval": 0}}, "evaluation.first_eval must be >= 1 or null"),
@@ -161,7 +184,12 @@ def test_trials_are_checked_by_train_py_before_anything_runs(entries: dict[str, 
 def test_parse_resources() -> None:
     assert parse_resources("cpu=2,gpu=0.25") == {"cpu": 2.0, "gpu": 0.25}
     assert parse_resources("gpu=0.5") == {"cpu": 1.0, "gpu": 0.5}
-    for text, match in [("cpu", "malformed item 'cpu'"), ("cpu=x", "malformed"), ("gpu=-1", "malformed"), ("cpu=0", "cpu must be > 0")]:
+    for text, match in [
+        ("cpu", "malformed item 'cpu'"),
+        ("cpu=x", "malformed"),
+        ("gpu=-1", "malformed"),
+        ("cpu=0", "cpu must be > 0"),
+    ]:
         with pytest.raises(ValueError, match=match):
             parse_resources(text)
 
@@ -187,7 +215,9 @@ def test_paper_sweep_files_expand_to_the_paper_protocols() -> None:
     )
 
 
-def test_dry_run_prints_every_trial_and_writes_nothing(tmp_path: Path, tiny_conf: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_dry_run_prints_every_trial_and_writes_nothing(
+    tmp_path: Path, tiny_conf: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     sweep = write_sweep(tmp_path / "s.yml", envs=[MAZE1], methods=["rig", "drag"], seeds=2, conf_file=str(tiny_conf))
     assert sweep_main([str(sweep), "--dry-run", "--out", str(tmp_path / "out")]) == 0
     out = capsys.readouterr().out
@@ -205,8 +235,12 @@ def test_dry_run_prints_every_trial_and_writes_nothing(tmp_path: Path, tiny_conf
         (["--resources-per-trial", "gpu"], "malformed item 'gpu'"),
     ],
 )
-def test_cli_rejects_bad_flags(flags: list[str], match: str, tmp_path: Path, tiny_conf: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    sweep = write_sweep(tmp_path / "s.yml", envs=[MAZE1], methods=["rig"], seeds=1, conf_file=str(tiny_conf), out=str(tmp_path / "out"))
+def test_cli_rejects_bad_flags(
+    flags: list[str], match: str, tmp_path: Path, tiny_conf: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    sweep = write_sweep(
+        tmp_path / "s.yml", envs=[MAZE1], methods=["rig"], seeds=1, conf_file=str(tiny_conf), out=str(tmp_path / "out")
+    )
     assert sweep_main([str(sweep), *flags]) == 2
     assert match in capsys.readouterr().err and not (tmp_path / "out").exists()
 
@@ -225,11 +259,23 @@ def finished(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Trial]:
     folder = tmp_path_factory.mktemp("one")
     conf = folder / "tiny.yml"
     conf.write_text(yaml.safe_dump(TINY_CONFIG))
-    sweep = write_sweep(folder / "one.yml", envs=[MAZE1], methods=["drag"], seeds=[7], save_freq=100, conf_file=str(conf), out=str(folder / "out"))
+    sweep = write_sweep(
+        folder / "one.yml",
+        envs=[MAZE1],
+        methods=["drag"],
+        seeds=[7],
+        save_freq=100,
+        conf_file=str(conf),
+        out=str(folder / "out"),
+    )
     (trial,) = load_sweep(sweep).trials()
     assert trial_state(trial).status == "new"
     result = run_trial(trial)
-    assert result == {"status": "finished", "timesteps": 304, "run_dir": str(find_run_dir(trial))}  # 300 rounded up to train_freq 8
+    assert result == {
+        "status": "finished",
+        "timesteps": 304,
+        "run_dir": str(find_run_dir(trial)),
+    }  # 300 rounded up to train_freq 8
     return sweep, trial
 
 
@@ -273,7 +319,9 @@ def test_run_trial_skips_a_finished_run_and_resumes_a_longer_budget(finished: tu
     copy = tmp_path / "runs" / "td3" / run_dir.name
     shutil.copytree(run_dir, copy)
     (copy / DONE_MARKER).unlink()
-    assert trial_state(Trial.from_dict({**trial.to_dict(), "log_folder": str(tmp_path / "runs")})) == TrialState("restart", copy, None)
+    assert trial_state(Trial.from_dict({**trial.to_dict(), "log_folder": str(tmp_path / "runs")})) == TrialState(
+        "restart", copy, None
+    )
 
 
 def test_relaunching_a_finished_sweep_needs_no_ray_and_writes_the_report(
@@ -373,7 +421,11 @@ def test_ray_sweep_resumes_a_killed_trial_and_skips_finished_ones(tmp_path: Path
         assert len(read_record(trial)["attempts"]) == 1
         assert len((run_dir / "sb3_drag-PixelMaze1-v0" / "command.txt").read_text().splitlines()) == 1
     attempts = read_record(victim)["attempts"]
-    assert [(a["start_step"], a["returncode"]) for a in attempts] == [(0, -signal.SIGKILL), (killed_at, -signal.SIGKILL), (killed_again, 0)]
+    assert [(a["start_step"], a["returncode"]) for a in attempts] == [
+        (0, -signal.SIGKILL),
+        (killed_at, -signal.SIGKILL),
+        (killed_again, 0),
+    ]
     state = trial_state(victim)
     assert state.status == "finished" and state.step is not None and state.step >= 1000
     assert len(list((Path(victim.log_folder) / "td3").glob("sb3_drag-PixelMaze1-v0_*"))) == 2  # its run folder, and seed 1's

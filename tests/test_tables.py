@@ -23,7 +23,12 @@ def _run(method: str, env: str, seed: int, coverage: float, n_goals: int = 20) -
 @pytest.fixture
 def runs() -> list[Run]:
     """DRAG ends above RIG on PixelMaze1 and below it on PixelMaze3; Skew-Fit only on PixelMaze1."""
-    final = {("drag", MAZES[0]): (0.6, 0.7, 0.8), ("rig", MAZES[0]): (0.3, 0.4, 0.5), ("drag", MAZES[1]): (0.2, 0.25, 0.3), ("rig", MAZES[1]): (0.4, 0.45, 0.5)}
+    final = {
+        ("drag", MAZES[0]): (0.6, 0.7, 0.8),
+        ("rig", MAZES[0]): (0.3, 0.4, 0.5),
+        ("drag", MAZES[1]): (0.2, 0.25, 0.3),
+        ("rig", MAZES[1]): (0.4, 0.45, 0.5),
+    }
     return [_run(m, env, seed, c) for (m, env), values in final.items() for seed, c in enumerate(values)]
 
 
@@ -33,7 +38,9 @@ def test_improvement_table_gives_overall_and_per_env_probabilities(runs: list[Ru
     assert "| X > Y | all envs | PixelMaze1-v0 | PixelMaze3-v0 |" in lines
     (row,) = [line for line in lines if line.startswith("| DRAG > RIG |")]
     cells = [cell.strip() for cell in row.strip("|").split("|")][1:]
-    overall = metrics.probability_of_improvement(np.array([[0.6, 0.2], [0.7, 0.25], [0.8, 0.3]]), np.array([[0.3, 0.4], [0.4, 0.45], [0.5, 0.5]]))
+    overall = metrics.probability_of_improvement(
+        np.array([[0.6, 0.2], [0.7, 0.25], [0.8, 0.3]]), np.array([[0.3, 0.4], [0.4, 0.45], [0.5, 0.5]])
+    )
     assert cells[0] == f"{overall.point:.2f} [{overall.low:.2f}, {overall.high:.2f}]"
     assert overall.point == pytest.approx(0.5)  # always better on one maze, always worse on the other
     assert cells[1].startswith("1.00") and cells[2].startswith("0.00")
@@ -58,7 +65,13 @@ def test_aggregate_table_rows_are_the_rliable_intervals(runs: list[Run]) -> None
 def _curve(method: str, env: str, seed: int, coverages: list[float], n_goals: int = 20) -> Run:
     successes = np.array([(np.arange(n_goals) < round(c * n_goals)) for c in coverages], dtype=np.float64)
     steps = 10_000 * np.arange(1, len(coverages) + 1)
-    return Run(Path(f"{method}_{env[-5:]}_{seed}"), {"method": method, "env": env, "seed": seed}, steps, successes, np.zeros((n_goals, 2)))
+    return Run(
+        Path(f"{method}_{env[-5:]}_{seed}"),
+        {"method": method, "env": env, "seed": seed},
+        steps,
+        successes,
+        np.zeros((n_goals, 2)),
+    )
 
 
 def test_endpoints_of_a_curve() -> None:
@@ -76,15 +89,22 @@ def test_endpoints_of_a_curve() -> None:
 
 def test_endpoint_table_keeps_every_seed_of_every_env() -> None:
     # 4 seeds on one maze, 2 on the other: nothing is cut to a rectangle
-    last = {("drag", MAZES[0]): (0.6, 0.7, 0.8, 0.9), ("rig", MAZES[0]): (0.3, 0.4, 0.5, 0.55), ("drag", MAZES[1]): (0.5, 0.6), ("rig", MAZES[1]): (0.4, 0.45)}
+    last = {
+        ("drag", MAZES[0]): (0.6, 0.7, 0.8, 0.9),
+        ("rig", MAZES[0]): (0.3, 0.4, 0.5, 0.55),
+        ("drag", MAZES[1]): (0.5, 0.6),
+        ("rig", MAZES[1]): (0.4, 0.45),
+    }
     runs = [_curve(m, env, seed, [0.0] * 5 + [c] * 5) for (m, env), values in last.items() for seed, c in enumerate(values)]
     lines = tables.endpoint_lines(runs, "last5", "Primary endpoint", pairs=[("drag", "rig"), ("drag", "skewfit")])
     assert lines[0] == "## Primary endpoint: mean of the last 5 evaluations (`last5`)"
     assert any(line.startswith("| PixelMaze1-v0 | ") and line.count("(4)") == 2 for line in lines)
     (row,) = [line for line in lines if line.startswith("| DRAG > RIG |")]
     overall, maze1, maze3 = [cell.strip() for cell in row.strip("|").split("|")][1:]
-    expected = metrics.task_probability_of_improvement([np.array(last["drag", MAZES[0]]), np.array(last["drag", MAZES[1]])],
-                                                       [np.array(last["rig", MAZES[0]]), np.array(last["rig", MAZES[1]])])
+    expected = metrics.task_probability_of_improvement(
+        [np.array(last["drag", MAZES[0]]), np.array(last["drag", MAZES[1]])],
+        [np.array(last["rig", MAZES[0]]), np.array(last["rig", MAZES[1]])],
+    )
     assert overall.startswith(f"{expected.point:.2f} [{expected.low:.2f}, {expected.high:.2f}] / p = ")
     # every DRAG run above every RIG run on both mazes: the exact p is 1 / (C(8, 4) · C(4, 2))
     assert overall.endswith(f"p = {1 / (70 * 6):.3f}")
@@ -98,7 +118,9 @@ def _logged_run(tmp_path: Path, method: str, seed: int, rare_share: list[float])
     run.path = tmp_path / f"{method}_{seed}"
     run.path.mkdir()
     steps = 5_000 * np.arange(1, len(rare_share) + 1)
-    pd.DataFrame({"time/total_timesteps": steps, "goals/rare_share": rare_share}).to_csv(run.path / "progress.csv", index=False)
+    pd.DataFrame({"time/total_timesteps": steps, "goals/rare_share": rare_share}).to_csv(
+        run.path / "progress.csv", index=False
+    )
     return run
 
 

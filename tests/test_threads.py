@@ -52,7 +52,9 @@ def test_small_batches_encode_on_one_thread_large_ones_on_all(two_threads) -> No
     assert torch.get_num_threads() == 2
 
 
-@pytest.mark.parametrize("load, threads, warns", [(0.1, 2, False), (1.0, 1, False), (1.0, 2, True), (3.0, 1, False), (2.0, 2, True)])
+@pytest.mark.parametrize(
+    "load, threads, warns", [(0.1, 2, False), (1.0, 1, False), (1.0, 2, True), (3.0, 1, False), (2.0, 2, True)]
+)
 def test_oversubscription_warning(load: float, threads: int, warns: bool) -> None:
     message = oversubscription_warning(threads, cores=2, load=load)
     assert (message is not None) == warns
@@ -69,7 +71,9 @@ def test_phase_runs_with_phase_threads(two_threads) -> None:
     )  # fmt: skip
     seen = record_threads(rep.vae)
     torch.set_num_threads(1)
-    model.learn(201, callback=RepresentationCallback(rep, RepresentationSchedule(every=500), n_shift_states=0, phase_threads=2))
+    model.learn(
+        201, callback=RepresentationCallback(rep, RepresentationSchedule(every=500), n_shift_states=0, phase_threads=2)
+    )
     assert seen and set(seen) == {2}, "every VAE step of the phase runs on phase_threads"
     assert torch.get_num_threads() == 1, "the agent's count is restored after the phase"
 

@@ -59,7 +59,14 @@ TINY = {
         "noise_type": "normal",
         "policy_kwargs": {"net_arch": [32, 32]},
         "env_kwargs": {"image_size": 32},
-        "representation": {"image_size": 32, "channels": [8, 16], "dense": [32], "train_size": 100, "batch_size": 50, "n_epochs": 1},
+        "representation": {
+            "image_size": 32,
+            "channels": [8, 16],
+            "dense": [32],
+            "train_size": 100,
+            "batch_size": 50,
+            "n_epochs": 1,
+        },
         "representation_schedule": {"every": 200},
         "evaluation": {"n_goals": 16, "eval_freq": 300, "n_eval_envs": 16},
     }
@@ -122,7 +129,9 @@ def test_shipped_configs_load_for_every_method(algo: str, method: str) -> None:
         assert config.latent_reward["distance_threshold"] == 0.15 and config.goal_strategy == "prior"
         assert config.latent_reward["new_goal_on_success"] == (algo == "td3")  # the cpu default's fix of the plateau
         first = 5000 if algo == "tqc" else None  # the paper's first phase; the cpu scale's comes at learning_starts
-        assert config.representation_schedule == RepresentationSchedule(every=5000, until=300_000, every_after=10_000, first=first)
+        assert config.representation_schedule == RepresentationSchedule(
+            every=5000, until=300_000, every_after=10_000, first=first
+        )
         assert rep.align_latents == rep.standardize_latents == (algo != "tqc")  # cpu-scale fixes, off at the paper scale
         beta = 2.0 if algo == "tqc" else 0.7  # the paper's β at 82 px; scaled to the pixel count at 48 px
         assert (rep.beta, rep.tau, rep.n_importance_samples, rep.train_size, rep.batch_size) == (beta, 0.05, 1, 1000, 100)
@@ -156,7 +165,12 @@ def test_latent_reward_and_evaluation_take_the_defaults_of_the_classes_they_conf
         assert {key: value for key, value in block.items() if key in parameters} == {
             key: parameters[key].default for key in block if key in parameters
         }
-    assert config.latent_reward == {"distance_threshold": 0.15, "reward_type": "sparse", "terminate_on_success": False, "new_goal_on_success": False}
+    assert config.latent_reward == {
+        "distance_threshold": 0.15,
+        "reward_type": "sparse",
+        "terminate_on_success": False,
+        "new_goal_on_success": False,
+    }
     assert (config.evaluation["n_goals"], config.evaluation["goal_seed"], config.evaluation["first_eval"]) == (1000, 0, None)
     assert config.evaluation["n_eval_envs"] == N_EVAL_ENVS and "image_size" not in config.env_kwargs
 
@@ -170,7 +184,19 @@ def test_method_block_then_params_then_flags_override_the_section() -> None:
     resolved = resolve_section(section, "drag")
     assert resolved["representation"] == {"image_size": 48, "lam": 50.0, "method": "drag"} and "methods" not in resolved
     assert "batch_size" not in resolved
-    args = parse_args(["-params", "representation.lam:3.0", "n_timesteps:5", "-n", "99", "--env-kwargs", "image_size:48", "--eval-episodes", "7"])
+    args = parse_args(
+        [
+            "-params",
+            "representation.lam:3.0",
+            "n_timesteps:5",
+            "-n",
+            "99",
+            "--env-kwargs",
+            "image_size:48",
+            "--eval-episodes",
+            "7",
+        ]
+    )
     resolved = resolve_section(section, "drag", args.overrides())
     assert resolved["representation"]["lam"] == 3.0 and resolved["n_timesteps"] == 99  # the flag after -params
     assert resolved["env_kwargs"] == {"image_size": 48} and resolved["evaluation"] == {"n_goals": 7}
@@ -182,7 +208,10 @@ def test_progress_csv_resume_keeps_the_rows_before_the_checkpoint(tmp_path: Path
     first = ProgressCSVOutputFormat(path)
     for step in range(3):
         first.write({"time/total_timesteps": step}, {"time/total_timesteps": None})
-    first.write({"time/total_timesteps": 3, "eval/success_coverage": 0.5}, {"time/total_timesteps": None, "eval/success_coverage": None})
+    first.write(
+        {"time/total_timesteps": 3, "eval/success_coverage": 0.5},
+        {"time/total_timesteps": None, "eval/success_coverage": None},
+    )
     first.close()
     resumed = ProgressCSVOutputFormat(path, keep_rows=2)  # checkpoint after 2 rows: rows 3-4 are replayed
     assert resumed.rows == 2
@@ -256,7 +285,9 @@ def test_trained_agent_continues_in_a_new_run(finished_run: Path, tmp_path: Path
         np.testing.assert_array_equal(data["timesteps"], [600])
 
 
-def test_resume_of_a_config_written_before_a_default_was_added(finished_run: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_resume_of_a_config_written_before_a_default_was_added(
+    finished_run: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     """A config.yml that lacks keyword defaults added since (as older versions wrote it) is no edit, twice over."""
     run = tmp_path / "logs" / "td3" / finished_run.name
     shutil.copytree(finished_run, run)
@@ -308,7 +339,11 @@ BAD_INPUTS = [
     ("lam_not_positive", ["-params", "representation.lam:0"], "lam (λ) must be > 0"),
     ("wrong_type", ["-params", "batch_size:many"], "batch_size must be an integer, got 'many'"),
     ("out_of_range", ["-params", "gamma:1.5"], "gamma must be in [0, 1]"),
-    ("infinite_learning_rate", ["-params", "learning_rate:.inf"], "'learning_rate' is inf: every number in the config must be finite"),
+    (
+        "infinite_learning_rate",
+        ["-params", "learning_rate:.inf"],
+        "'learning_rate' is inf: every number in the config must be finite",
+    ),
     ("nan_representation_value", ["-params", "representation.alpha:.nan"], "'representation.alpha' is nan"),
     ("bad_thread_count", ["--phase-threads", "0"], "--phase-threads must be -1"),
     ("negative_seed", ["--seed", "-5"], "--seed must be >= 0, or -1"),
@@ -342,7 +377,11 @@ BAD_INPUTS = [
     ("resume_truncated_args", ["--resume", "RUN:truncated_args", "-n", "3000"], "args.yml' is damaged (no method, env, seed)"),
     ("policy_kwargs_not_a_mapping", ["-params", "policy_kwargs:hello"], "policy_kwargs must be a mapping, got 'hello'"),
     ("policy_kwargs_a_number", ["-params", "policy_kwargs:5"], "policy_kwargs must be a mapping, got 5"),
-    ("learning_rate_beyond_float32", ["-params", "learning_rate:1e39"], "learning_rate must be > 0 and representable in float32"),
+    (
+        "learning_rate_beyond_float32",
+        ["-params", "learning_rate:1e39"],
+        "learning_rate must be > 0 and representable in float32",
+    ),
     ("duplicate_yml_key", ["-conf", "twice.yml"], "found the key 'batch_size' twice"),
     ("empty_log_folder", ["-f", ""], "-f/--log-folder: the folder is empty"),
     ("trained_agent_missing", ["-i", "agent.zip"], "no such model file"),
@@ -353,7 +392,12 @@ BAD_INPUTS = [
 
 @pytest.mark.parametrize(("argv", "message"), [case[1:] for case in BAD_INPUTS], ids=[case[0] for case in BAD_INPUTS])
 def test_bad_input_is_one_line_exit_2_and_writes_nothing(
-    argv: list[str], message: str, finished_run: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+    argv: list[str],
+    message: str,
+    finished_run: Path,
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
 ) -> None:
     (tmp_path / "a_file").write_text("not a folder")
     (tmp_path / "a_zip.yml").write_bytes(bytes(range(256)))
@@ -396,7 +440,9 @@ CHECKPOINT_FILES = ["model.zip", "replay_buffer.pkl", "state.pt", "meta.yml", "m
 
 @pytest.mark.parametrize("how", ["truncated", "garbled", "emptied"])
 @pytest.mark.parametrize("name", CHECKPOINT_FILES)
-def test_a_damaged_newest_checkpoint_falls_back_to_the_one_before(finished_run: Path, tmp_path: Path, name: str, how: str) -> None:
+def test_a_damaged_newest_checkpoint_falls_back_to_the_one_before(
+    finished_run: Path, tmp_path: Path, name: str, how: str
+) -> None:
     run = _resume_copy(finished_run, tmp_path, "copy")
     _damage(run / "checkpoints" / "step_0000001500" / name, how)
     checkpoint = read_checkpoint(run / "checkpoints")
@@ -498,7 +544,21 @@ def _final_buffer(run: Path) -> object:
 @pytest.mark.slow
 def test_sigkill_after_a_checkpoint_resumes_and_finishes(tmp_path: Path) -> None:
     conf = write_tiny_conf(tmp_path)
-    args = ["-conf", str(conf), "--seed", "1", "-n", "1200", "--save-freq", "200", "--save-replay-buffer", "--verbose", "0", "-tb", "tb"]
+    args = [
+        "-conf",
+        str(conf),
+        "--seed",
+        "1",
+        "-n",
+        "1200",
+        "--save-freq",
+        "200",
+        "--save-replay-buffer",
+        "--verbose",
+        "0",
+        "-tb",
+        "tb",
+    ]
     run = tmp_path / "logs" / "td3" / f"{ENV_NAME}_1"
     cmd = [sys.executable, str(TRAIN), "--num-threads", "1", "--device", "cpu", *args]
     process = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -583,7 +643,9 @@ def test_sigkill_at_twenty_moments_still_gives_the_uninterrupted_run(tmp_path: P
     run = tmp_path / "killed" / "td3" / f"{ENV_NAME}_1"
     base = [sys.executable, str(TRAIN), "--num-threads", "1", "--device", "cpu"]
     started = time.monotonic()
-    first = subprocess.Popen([*base, *common, "-f", "killed", "-n", "1600"], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    first = subprocess.Popen(
+        [*base, *common, "-f", "killed", "-n", "1600"], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
     _wait_for_checkpoint(first, run / "checkpoints", 100)
     to_checkpoint = time.monotonic() - started
     first.kill()
@@ -591,9 +653,17 @@ def test_sigkill_at_twenty_moments_still_gives_the_uninterrupted_run(tmp_path: P
     rng = np.random.default_rng(0)
     kills, finished = 1, False
     while kills < 20 and not finished:
-        process = subprocess.Popen([*base, "--resume", str(run), "-n", "1600"], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        process = subprocess.Popen(
+            [*base, "--resume", str(run), "-n", "1600"],
+            cwd=tmp_path,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         try:
-            _, err = process.communicate(timeout=float(rng.uniform(0.5 * to_checkpoint, to_checkpoint + 0.1 * max(whole - to_checkpoint, 0.0))))
+            _, err = process.communicate(
+                timeout=float(rng.uniform(0.5 * to_checkpoint, to_checkpoint + 0.1 * max(whole - to_checkpoint, 0.0)))
+            )
             assert process.returncode == 0 or "nothing left to train" in err, err
             finished = True
         except subprocess.TimeoutExpired:
@@ -608,7 +678,9 @@ def test_sigkill_at_twenty_moments_still_gives_the_uninterrupted_run(tmp_path: P
 
 
 @pytest.mark.slow
-def test_sigint_during_a_phase_stops_within_a_step_and_resumes_exactly(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_sigint_during_a_phase_stops_within_a_step_and_resumes_exactly(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     conf = write_tiny_conf(tmp_path)
     common = ["-conf", str(conf), "--seed", "5", "--save-replay-buffer", "--verbose", "0"]
     straight = run_train(*common, "-f", "straight", "-n", "800", cwd=tmp_path)

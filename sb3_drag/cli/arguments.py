@@ -47,16 +47,26 @@ class RunArgs:
     algo: str = _flag("--algo", "RL algorithm: " + ", ".join(ALGOS), "td3")
     method: str = _flag("--method", "representation method: " + ", ".join(methods()), "drag")
     env: str = _flag("--env", "Gymnasium id of a pixel env", DEFAULT_ENV)
-    n_timesteps: int | None = _flag("-n --n-timesteps", "total env steps (default: the yml's n_timesteps); with --resume, the run's new total")
+    n_timesteps: int | None = _flag(
+        "-n --n-timesteps", "total env steps (default: the yml's n_timesteps); with --resume, the run's new total"
+    )
     seed: int = _flag("--seed", "random seed, -1 draws one (written to args.yml)", -1)
     log_folder: str = _flag("-f --log-folder", "log root: <folder>/<algo>/<EnvName>_<id>", "logs")
-    eval_freq: int | None = _flag("--eval-freq", "env steps between coverage evaluations (all envs counted), <0 disables (default: yml)")
+    eval_freq: int | None = _flag(
+        "--eval-freq", "env steps between coverage evaluations (all envs counted), <0 disables (default: yml)"
+    )
     eval_episodes: int | None = _flag("--eval-episodes", "number of coverage goals per evaluation (default: yml)")
     n_eval_envs: int | None = _flag("--n-eval-envs", "evaluation envs run side by side, no effect on results (default: yml)")
     save_freq: int = _flag("--save-freq", "env steps between checkpoints (all envs counted); <= 0: only on SIGINT/SIGTERM", -1)
-    save_replay_buffer: bool = _flag("--save-replay-buffer", "also write replay_buffer.pkl at the end", False, action="store_true")
+    save_replay_buffer: bool = _flag(
+        "--save-replay-buffer", "also write replay_buffer.pkl at the end", False, action="store_true"
+    )
     hyperparams: dict[str, Any] = _flag(
-        "-params --hyperparams", "override yml keys, e.g. learning_rate:1e-3 representation.lam:10", {}, nargs="+", metavar="KEY:VALUE"
+        "-params --hyperparams",
+        "override yml keys, e.g. learning_rate:1e-3 representation.lam:10",
+        {},
+        nargs="+",
+        metavar="KEY:VALUE",
     )
     conf_file: str | None = _flag("-conf --conf-file", "yml hyperparameter file (default: zoo_configs/<algo>.yml)")
     env_kwargs: dict[str, Any] = _flag("--env-kwargs", "override the yml's env_kwargs", {}, nargs="+", metavar="KEY:VALUE")
@@ -65,20 +75,27 @@ class RunArgs:
     tensorboard_log: str = _flag("-tb --tensorboard-log", "tensorboard log root, '' for none", "")
     progress: bool = _flag("-P --progress", "show a progress bar (tqdm + rich)", False, action="store_true")
     trained_agent: str | None = _flag(
-        "-i --trained-agent", "model .zip to continue training in a new run (loads representation.pt and replay_buffer.pkl beside it)"
+        "-i --trained-agent",
+        "model .zip to continue training in a new run (loads representation.pt and replay_buffer.pkl beside it)",
     )
     resume: str | None = _flag(
-        "--resume", "continue the run in RUN_DIR from its last checkpoint, in the same folder (logs are appended)", metavar="RUN_DIR"
+        "--resume",
+        "continue the run in RUN_DIR from its last checkpoint, in the same folder (logs are appended)",
+        metavar="RUN_DIR",
     )
     verbose: int = _flag("--verbose", "0 quiet, 1 info, 2 debug", 1)
     log_interval: int = _flag("--log-interval", "episodes between log dumps, -1 the algorithm's default", -1)
-    num_threads: int = _flag("--num-threads", "torch threads of the agent (env steps, encoding, gradient updates), -1: one", -1)
+    num_threads: int = _flag(
+        "--num-threads", "torch threads of the agent (env steps, encoding, gradient updates), -1: one", -1
+    )
     #: one phase thread by default: 2 were 1.2x faster alone but 1.9x slower beside one busy process
     #: on 2 cores (``benchmarks/results/throughput.md``)
     phase_threads: int = _flag(
         "--phase-threads", "torch threads of the representation phases, -1: as --num-threads; more only on an idle machine", -1
     )
-    gym_packages: list[str] = _flag("--gym-packages", "modules to import to register more env ids", [], nargs="+", metavar="MODULE")
+    gym_packages: list[str] = _flag(
+        "--gym-packages", "modules to import to register more env ids", [], nargs="+", metavar="MODULE"
+    )
     given: frozenset[str] = frozenset()
 
     def thread_counts(self) -> tuple[int, int]:
@@ -154,7 +171,9 @@ def build_parser() -> argparse.ArgumentParser:
         if "action" not in options and "nargs" not in options:
             options["type"] = next(t for t in (int, str) if t in (hints[f.name], *typing.get_args(hints[f.name])))
         shown = f.default not in (None, False, dataclasses.MISSING)
-        p.add_argument(*f.metadata["names"], help=f.metadata["help"] + (f" (default: {f.default!r})" if shown else ""), **options)
+        p.add_argument(
+            *f.metadata["names"], help=f.metadata["help"] + (f" (default: {f.default!r})" if shown else ""), **options
+        )
     return p
 
 

@@ -146,7 +146,9 @@ def _algo_arguments(config: ExperimentConfig, algo_class: type, n_actions: int) 
     policy = _policy(config)
     policy_class = algo_class.policy_aliases.get(policy, policy) if isinstance(policy, str) else policy  # type: ignore[attr-defined]
     if isinstance(policy_class, str):
-        raise UsageError(f"policy: unknown policy {policy!r} for {algo_class.__name__}; use MultiInputPolicy or a dotted class")
+        raise UsageError(
+            f"policy: unknown policy {policy!r} for {algo_class.__name__}; use MultiInputPolicy or a dotted class"
+        )
     check_keys("policy_kwargs", config.policy_kwargs, keyword_parameters(policy_class, _POLICY_SET_BY_SB3))
     return {
         **config.algo_kwargs,
@@ -225,7 +227,9 @@ def build_training(
     latent_env, monitor, eval_env = build_envs(config, env_id, seed, representation)
     algo_class = resolve_dotted(ALGO_CLASSES[algo], "--algo")
     arguments = _algo_arguments(config, algo_class, int(np.prod(monitor.action_space.shape or ())))
-    _check_buffer_holds_an_episode(arguments.get("buffer_size", inspect.signature(algo_class).parameters["buffer_size"].default), latent_env.venv)
+    _check_buffer_holds_an_episode(
+        arguments.get("buffer_size", inspect.signature(algo_class).parameters["buffer_size"].default), latent_env.venv
+    )
     if trained_agent is None:
         with user_errors("algorithm settings"):
             model = algo_class(_policy(config), monitor, seed=seed, device=device, verbose=verbose, **arguments)
@@ -234,7 +238,9 @@ def build_training(
             model = algo_class.load(trained_agent, env=monitor, device=device, seed=seed, verbose=verbose, **arguments)
         broken = nonfinite_tensors(model.policy) + [f"representation {name}" for name in representation.nonfinite_parameters()]
         if broken:
-            raise UsageError(f"-i/--trained-agent: {trained_agent!r} holds NaN/inf ({describe(broken)}); continue from an earlier checkpoint's model")
+            raise UsageError(
+                f"-i/--trained-agent: {trained_agent!r} holds NaN/inf ({describe(broken)}); continue from an earlier checkpoint's model"
+            )
         buffer = Path(trained_agent).with_name(REPLAY_BUFFER_FILE)
         if buffer.exists():
             model.load_replay_buffer(buffer)
@@ -252,14 +258,18 @@ def load_agent_representation(agent: Path, config: ExperimentConfig, device: str
         raise UsageError(f"-i/--trained-agent: no such model file {str(agent)!r}; give a .zip written by train.py")
     path = agent.with_name(REPRESENTATION_FILE)
     if not path.is_file():
-        raise UsageError(f"-i/--trained-agent: no representation.pt beside {str(agent)!r}; the agent is useless without its encoder")
+        raise UsageError(
+            f"-i/--trained-agent: no representation.pt beside {str(agent)!r}; the agent is useless without its encoder"
+        )
     with user_errors("-i/--trained-agent"):
         representation = Representation.load(path, device=device)
     saved, wanted = representation.config.to_dict(), config.representation.to_dict()
     diff = {k: (saved[k], wanted[k]) for k in saved if saved[k] != wanted[k]}
     if diff:
         shown = ", ".join(f"{k}: {a!r} (saved) vs {b!r} (yml)" for k, (a, b) in diff.items())
-        raise UsageError(f"-i/--trained-agent: its representation was trained with other settings ({shown}); make the yml match")
+        raise UsageError(
+            f"-i/--trained-agent: its representation was trained with other settings ({shown}); make the yml match"
+        )
     return representation
 
 

@@ -92,7 +92,9 @@ def check_finite(training: Training, what: str, checkpoints_dir: Path) -> None:
     :param checkpoints_dir: ``<run>/checkpoints``, to name the checkpoint that is kept
     :raises NonFiniteError: naming the first non-finite tensors
     """
-    broken = [f"policy.{name}" for name in nonfinite_tensors(training.model.policy)] + training.representation.nonfinite_parameters()
+    broken = [
+        f"policy.{name}" for name in nonfinite_tensors(training.model.policy)
+    ] + training.representation.nonfinite_parameters()
     if broken:
         raise NonFiniteError(f"not writing {what}: parameters hold NaN/inf ({describe(broken)}); {_kept(checkpoints_dir)}")
 
@@ -307,7 +309,9 @@ def write_final_files(training: Training, paths: RunPaths, with_replay_buffer: b
     kept = _kept(paths.checkpoints_dir)
     with write_errors(f"{paths.representation_file.name} in {str(paths.run_dir)!r}", kept):
         training.representation.save(paths.representation_file)  # atomic itself
-    writers = [(paths.final_model, model.save)] + ([(paths.replay_buffer_file, model.save_replay_buffer)] if with_replay_buffer else [])
+    writers = [(paths.final_model, model.save)] + (
+        [(paths.replay_buffer_file, model.save_replay_buffer)] if with_replay_buffer else []
+    )
     for path, write in writers:
         with write_errors(f"{path.name} in {str(paths.run_dir)!r}", kept), atomic_path(path) as tmp:
             write(tmp)
@@ -371,7 +375,11 @@ class ResumeCheckpointCallback(BaseCallback):
     def check_losses(self) -> None:
         """Raise :class:`NonFiniteError` when the last gradient updates logged a non-finite loss
         (O(1); the parameters are checked before anything is written)."""
-        broken = [k for k, v in self.logger.name_to_value.items() if k.startswith("train/") and isinstance(v, numbers.Real) and not math.isfinite(v)]
+        broken = [
+            k
+            for k, v in self.logger.name_to_value.items()
+            if k.startswith("train/") and isinstance(v, numbers.Real) and not math.isfinite(v)
+        ]
         if broken:
             raise NonFiniteError(
                 f"the agent's gradient updates before step {self.num_timesteps} gave non-finite {', '.join(sorted(broken))}; "
@@ -419,7 +427,9 @@ def restore_training(
     load_monitor_state(monitor, state["monitor"])
     algo_class = resolve_dotted(ALGO_CLASSES[algo], "--algo")
     with user_errors("--resume: the checkpoint's model does not fit config.yml"):
-        model = algo_class.load(checkpoint.path / "model.zip", env=monitor, device=device, force_reset=not continued, verbose=verbose)
+        model = algo_class.load(
+            checkpoint.path / "model.zip", env=monitor, device=device, force_reset=not continued, verbose=verbose
+        )
     with warnings.catch_warnings():  # SB3 warns that the last trajectory is truncated: here that is the point
         warnings.filterwarnings("ignore", message="The last trajectory in the replay buffer will be truncated")
         model.load_replay_buffer(checkpoint.path / "replay_buffer.pkl", truncate_last_traj=not continued)

@@ -40,7 +40,9 @@ class _OneLineParser(argparse.ArgumentParser):
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``enjoy.py`` argument parser (rl-zoo's flag names)."""
-    p = _OneLineParser(prog="enjoy.py", description="Watch a trained agent reach the goals it imagines (rl-zoo's enjoy.py flags).")
+    p = _OneLineParser(
+        prog="enjoy.py", description="Watch a trained agent reach the goals it imagines (rl-zoo's enjoy.py flags)."
+    )
     p.add_argument("run_dir", nargs="?", help="a run folder logs/<algo>/<EnvName>_<id> (instead of -f/--algo/--env/--exp-id)")
     p.add_argument("--algo", default="td3", help="RL algorithm: " + ", ".join(ALGOS) + " (default: 'td3')")
     p.add_argument("--env", default=DEFAULT_ENV, help=f"Gymnasium id (default: {DEFAULT_ENV!r})")
@@ -48,11 +50,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--exp-id", type=int, default=0, help="run id <EnvName>_<id>; 0: the latest run (default: 0)")
     p.add_argument("--method", default=None, help="check that the run used this method: " + ", ".join(methods()))
     p.add_argument("--load-best", action="store_true", help="load best_model.zip (with the final representation.pt)")
-    p.add_argument("--load-checkpoint", type=int, default=None, metavar="STEP", help="load the checkpoint of step STEP (model and representation)")
+    p.add_argument(
+        "--load-checkpoint",
+        type=int,
+        default=None,
+        metavar="STEP",
+        help="load the checkpoint of step STEP (model and representation)",
+    )
     p.add_argument("-n", "--n-timesteps", type=int, default=1000, help="env steps to run (default: 1000)")
     p.add_argument("--deterministic", action="store_true", help="deterministic actions")
     p.add_argument("--seed", type=int, default=0, help="seed of the env and of the goal draws (default: 0)")
-    p.add_argument("--gif", default=None, metavar="PATH", help="write an animation: the agent's frames beside their decoded goal")
+    p.add_argument(
+        "--gif", default=None, metavar="PATH", help="write an animation: the agent's frames beside their decoded goal"
+    )
     p.add_argument("--fps", type=int, default=10, help="frames per second of the --gif (default: 10)")
     p.add_argument("--device", default="cpu", help="torch device (default: 'cpu')")
     return p
@@ -70,9 +80,13 @@ def find_run_dir(folder: str | Path, algo: str, env_id: str, exp_id: int) -> Pat
         if not run_dir.is_dir():
             raise UsageError(f"no run {str(run_dir)!r}; check -f/--folder, --algo, --env and --exp-id (0: the latest run)")
         return run_dir
-    ids = [int(p.name.rsplit("_", 1)[1]) for p in algo_dir.glob(f"{name}_*") if p.is_dir() and p.name.rsplit("_", 1)[1].isdigit()]
+    ids = [
+        int(p.name.rsplit("_", 1)[1]) for p in algo_dir.glob(f"{name}_*") if p.is_dir() and p.name.rsplit("_", 1)[1].isdigit()
+    ]
     if not ids:
-        raise UsageError(f"no run of {env_id} in {str(algo_dir)!r}; train one with: python train.py --algo {algo} --env {env_id} -f {folder}")
+        raise UsageError(
+            f"no run of {env_id} in {str(algo_dir)!r}; train one with: python train.py --algo {algo} --env {env_id} -f {folder}"
+        )
     return algo_dir / f"{name}_{max(ids)}"
 
 
@@ -84,7 +98,9 @@ def run_paths(run_dir: str | Path) -> RunPaths:
     run_dir = Path(run_dir)
     names = sorted(p.parent.name for p in run_dir.glob("*/args.yml"))
     if len(names) != 1:
-        raise UsageError(f"{str(run_dir)!r} is not a train.py run folder (expected one <EnvName>/args.yml inside, found {len(names)})")
+        raise UsageError(
+            f"{str(run_dir)!r} is not a train.py run folder (expected one <EnvName>/args.yml inside, found {len(names)})"
+        )
     return RunPaths(run_dir, names[0])
 
 
@@ -124,7 +140,9 @@ def load_agent(paths: RunPaths, load_best: bool = False, checkpoint_step: int | 
         folder = paths.checkpoints_dir / f"step_{checkpoint_step:010d}"
         if not (folder / "model.zip").is_file():
             steps = [int(p.name.split("_")[1]) for p in checkpoint_folders(paths.checkpoints_dir)]
-            raise UsageError(f"--load-checkpoint {checkpoint_step}: no such checkpoint in {str(paths.checkpoints_dir)!r} (steps: {sorted(steps) or 'none'})")
+            raise UsageError(
+                f"--load-checkpoint {checkpoint_step}: no such checkpoint in {str(paths.checkpoints_dir)!r} (steps: {sorted(steps) or 'none'})"
+            )
         state = torch.load(folder / "state.pt", map_location="cpu", weights_only=False)
         representation = Representation(config.representation, device=device)
         representation.load_state_dict(state["representation"])
@@ -236,11 +254,15 @@ def main(argv: list[str] | None = None) -> int:
         check_algo(args.algo)
         if args.n_timesteps < 1 or args.fps < 1:
             raise UsageError(f"-n/--n-timesteps and --fps must be >= 1, got {args.n_timesteps} and {args.fps}")
-        run_dir = Path(args.run_dir) if args.run_dir is not None else find_run_dir(args.folder, args.algo, args.env, args.exp_id)
+        run_dir = (
+            Path(args.run_dir) if args.run_dir is not None else find_run_dir(args.folder, args.algo, args.env, args.exp_id)
+        )
         paths = run_paths(run_dir)
         method = str(read_yaml(paths.args_file).get("method"))
         if args.method is not None and args.method != method:
-            raise UsageError(f"--method {args.method}: {str(run_dir)!r} was trained with {method!r}; drop --method or pick a {args.method} run (-f)")
+            raise UsageError(
+                f"--method {args.method}: {str(run_dir)!r} was trained with {method!r}; drop --method or pick a {args.method} run (-f)"
+            )
         torch.set_num_threads(1)
         agent = load_agent(paths, args.load_best, args.load_checkpoint, args.device)
     except UsageError as e:
@@ -252,5 +274,7 @@ def main(argv: list[str] | None = None) -> int:
     reached = sum(success for _, success in steps.episodes)
     print(f"{len(steps.episodes)} episodes, latent success in {reached}", flush=True)
     if args.gif is not None:
-        print(f"wrote {write_gif(animation_frames(agent.representation, steps), args.gif, args.fps)} ({len(steps.frames)} frames)")
+        print(
+            f"wrote {write_gif(animation_frames(agent.representation, steps), args.gif, args.fps)} ({len(steps.frames)} frames)"
+        )
     return 0

@@ -93,7 +93,11 @@ def build_logger(
         formats.insert(0, HumanOutputFormat(sys.stdout))
     if tensorboard_dir:
         os.makedirs(tensorboard_dir, exist_ok=True)
-        tb = TensorBoardOutputFormat(tensorboard_dir) if purge_step is None else ResumedTensorBoardOutputFormat(tensorboard_dir, purge_step)
+        tb = (
+            TensorBoardOutputFormat(tensorboard_dir)
+            if purge_step is None
+            else ResumedTensorBoardOutputFormat(tensorboard_dir, purge_step)
+        )
         formats.append(tb)
     return Logger(folder=str(run_dir), output_formats=formats), csv
 
@@ -112,7 +116,9 @@ def attach_monitor_file(
     """
     monitor.t_start = time.time() - elapsed
     if resume_offset is None or not path.exists():
-        monitor.results_writer = ResultsWriter(str(path), header={"t_start": monitor.t_start, "env_id": env_id}, extra_keys=MONITOR_INFO_KEYWORDS)
+        monitor.results_writer = ResultsWriter(
+            str(path), header={"t_start": monitor.t_start, "env_id": env_id}, extra_keys=MONITOR_INFO_KEYWORDS
+        )
         return
     with path.open("r+b") as f:
         f.truncate(resume_offset)

@@ -34,7 +34,13 @@ from sb3_drag.cli.checkpoint import (
 from sb3_drag.cli.logs import attach_monitor_file, build_logger, read_progress_lines
 from sb3_drag.cli.rng import restore_rng
 from sb3_drag.cli.signals import TrainingStarted, stop_on_signals
-from sb3_drag.config import ExperimentConfig, build_experiment_config, default_conf_file, load_experiment_config, select_section
+from sb3_drag.config import (
+    ExperimentConfig,
+    build_experiment_config,
+    default_conf_file,
+    load_experiment_config,
+    select_section,
+)
 from sb3_drag.diagnostics import AgentDiagnosticsCallback
 from sb3_drag.finite import NonFiniteError
 from sb3_drag.frontier import GoalFrontierCallback
@@ -162,7 +168,11 @@ RUN_IDENTITY = ("algo", "method", "env", "seed")
 
 def _foreign(checkpoint: Checkpoint, run: RunArgs) -> str | None:
     """Why a checkpoint was written by another run (one phrase), or ``None`` when it is this run's."""
-    differ = [f"{k} {checkpoint.meta.get(k)!r}, this run's {getattr(run, k)!r}" for k in RUN_IDENTITY if checkpoint.meta.get(k) != getattr(run, k)]
+    differ = [
+        f"{k} {checkpoint.meta.get(k)!r}, this run's {getattr(run, k)!r}"
+        for k in RUN_IDENTITY
+        if checkpoint.meta.get(k) != getattr(run, k)
+    ]
     return f"another run's checkpoint ({', '.join(differ)})" if differ else None
 
 
@@ -191,7 +201,9 @@ def _plan_resume(args: RunArgs, paths: RunPaths) -> Plan:
     saved = read_yaml(paths.args_file)
     missing = [name for name in ("algo", "method", "env", "seed") if not isinstance(saved, dict) or name not in saved]
     if missing:
-        raise UsageError(f"--resume: {str(paths.args_file)!r} is damaged (no {', '.join(missing)}); restore it or start a new run")
+        raise UsageError(
+            f"--resume: {str(paths.args_file)!r} is damaged (no {', '.join(missing)}); restore it or start a new run"
+        )
     _check_resume_flags(args, saved)
     saved_args = RunArgs(**{f.name: saved[f.name] for f in dataclasses.fields(RunArgs) if f.name in saved})
     _import_gym_packages(saved_args.gym_packages)
@@ -219,9 +231,13 @@ def _plan_resume(args: RunArgs, paths: RunPaths) -> Plan:
     section = dict(select_section(read_yaml(paths.config_file), saved_args.env, paths.config_file))
     n_timesteps = args.n_timesteps if args.n_timesteps is not None else int(section["n_timesteps"])
     step = int(checkpoint.state["num_timesteps"])
-    unfinished = n_timesteps == step and not final_files_complete(paths, bool(args.save_replay_buffer or saved.get("save_replay_buffer")))
+    unfinished = n_timesteps == step and not final_files_complete(
+        paths, bool(args.save_replay_buffer or saved.get("save_replay_buffer"))
+    )
     if n_timesteps <= step and not unfinished:  # (an unfinished run only writes its final files)
-        raise UsageError(f"--resume: the checkpoint is at step {step}, nothing left to train up to {n_timesteps}; pass -n/--n-timesteps > {step}")
+        raise UsageError(
+            f"--resume: the checkpoint is at step {step}, nothing left to train up to {n_timesteps}; pass -n/--n-timesteps > {step}"
+        )
     section["n_timesteps"] = n_timesteps
     try:
         config = build_experiment_config(section, saved_args.algo)
@@ -229,16 +245,25 @@ def _plan_resume(args: RunArgs, paths: RunPaths) -> Plan:
         raise UsageError(f"--resume: incompatible config {str(paths.config_file)!r}: {e}") from e
     # both sides resolved, so that a default added since the run started (filled in on one side) is no edit
     resolved_section = config.to_section()
-    saved_section = build_experiment_config({**checkpoint.state["config"], "n_timesteps": n_timesteps}, saved_args.algo).to_section()
+    saved_section = build_experiment_config(
+        {**checkpoint.state["config"], "n_timesteps": n_timesteps}, saved_args.algo
+    ).to_section()
     changed = sorted(k for k in {*resolved_section, *saved_section} if resolved_section.get(k) != saved_section.get(k))
     if changed:
         raise UsageError(
             f"--resume: incompatible config: {paths.config_file} differs from the checkpoint's in {', '.join(changed)}; "
             "undo the edit to continue the run, or start a new run"
         )
-    run_flags = [f.name for f in dataclasses.fields(RunArgs) if f.name not in (*RESUME_FIXED, "n_timesteps", "resume", "trained_agent", "given")]
+    run_flags = [
+        f.name
+        for f in dataclasses.fields(RunArgs)
+        if f.name not in (*RESUME_FIXED, "n_timesteps", "resume", "trained_agent", "given")
+    ]
     resolved = dataclasses.replace(
-        saved_args, n_timesteps=n_timesteps, resume=str(paths.run_dir), **{k: getattr(args, k) for k in run_flags if k in args.given}
+        saved_args,
+        n_timesteps=n_timesteps,
+        resume=str(paths.run_dir),
+        **{k: getattr(args, k) for k in run_flags if k in args.given},
     )
     if resolved.tensorboard_log:
         check_writable(resolved.tensorboard_log, "-tb/--tensorboard-log")
@@ -246,7 +271,9 @@ def _plan_resume(args: RunArgs, paths: RunPaths) -> Plan:
     with _timed(f"Set-up: model, replay buffer and envs restored from {checkpoint.path.name}", resolved.verbose):
         training = restore_training(checkpoint, config, resolved.algo, resolved.env, resolved.seed, device, resolved.verbose)
     with _timed("Set-up: evaluation goals rendered", resolved.verbose):
-        rep_callback, eval_callback = build_callbacks(training, config, paths.run_dir, resolved.thread_counts()[1], resolved.verbose)
+        rep_callback, eval_callback = build_callbacks(
+            training, config, paths.run_dir, resolved.thread_counts()[1], resolved.verbose
+        )
     rep_callback.load_state_dict(checkpoint.state["rep_callback"])  # the schedule position, the coverage history
     if eval_callback is not None and checkpoint.state["eval_callback"] is not None:
         eval_callback.load_state_dict(checkpoint.state["eval_callback"])
@@ -254,7 +281,11 @@ def _plan_resume(args: RunArgs, paths: RunPaths) -> Plan:
 
 
 def _tensorboard_dir(args: RunArgs, paths: RunPaths) -> str | None:
-    return str(Path(args.tensorboard_log) / paths.env_name / f"{args.algo.upper()}_{paths.run_id}") if args.tensorboard_log else None
+    return (
+        str(Path(args.tensorboard_log) / paths.env_name / f"{args.algo.upper()}_{paths.run_id}")
+        if args.tensorboard_log
+        else None
+    )
 
 
 def _open_run_folder(plan: Plan, command: str) -> RunPaths:
@@ -314,7 +345,11 @@ def _start_line(plan: Plan, paths: RunPaths) -> str:
         phase = plan.rep_callback.schedule.resolved(model.learning_starts).next_after(0)
     else:
         phase = plan.rep_callback.next_phase
-    phases = f"{first.capitalize()} representation phase at step {phase}" if phase <= end else f"No representation phase before step {end}"
+    phases = (
+        f"{first.capitalize()} representation phase at step {phase}"
+        if phase <= end
+        else f"No representation phase before step {end}"
+    )
     evaluation = plan.eval_callback
     if evaluation is None:
         evaluations = "no coverage evaluation"
@@ -378,7 +413,9 @@ def run(plan: Plan, command: str) -> int:
         plan.eval_callback.should_stop = plan.rep_callback.should_stop
     started = TrainingStarted()  # first: a signal during the others' set-up exits at once
     frontier = [GoalFrontierCallback()] if training.latent_env.venv.has_attr("cell_index_of") else []  # mazes: goals/*
-    callbacks = [started, checkpointer, plan.rep_callback, *frontier, AgentDiagnosticsCallback()] + ([plan.eval_callback] if plan.eval_callback is not None else [])
+    callbacks = [started, checkpointer, plan.rep_callback, *frontier, AgentDiagnosticsCallback()] + (
+        [plan.eval_callback] if plan.eval_callback is not None else []
+    )
     assert args.n_timesteps is not None, "n_timesteps is resolved by planning"
     start_steps = model.num_timesteps if resumed is not None else 0  # -i restarts the counters (as rl-zoo)
     remaining = args.n_timesteps - start_steps
@@ -392,7 +429,9 @@ def run(plan: Plan, command: str) -> int:
         print(f"train.py: warning: {warning}", file=sys.stderr, flush=True)
     start = time.perf_counter()
     with stop_on_signals(stop, graceful=lambda: started.started):
-        model.learn(remaining, callback=callbacks, progress_bar=args.progress, reset_num_timesteps=resumed is None, **learn_kwargs)
+        model.learn(
+            remaining, callback=callbacks, progress_bar=args.progress, reset_num_timesteps=resumed is None, **learn_kwargs
+        )
         seconds = time.perf_counter() - start
         steps = model.num_timesteps - start_steps
         if checkpointer.stopped:

@@ -138,11 +138,15 @@ class PixelMazeEnv(PixelEnv):
     #: smallest distance of a :meth:`sample_valid_states` state to any wall
     valid_margin = 0.1
 
-    def __init__(self, maze: str = "square_pbcs_0", image_size: int = DEFAULT_IMAGE_SIZE, render_mode: str | None = None) -> None:
+    def __init__(
+        self, maze: str = "square_pbcs_0", image_size: int = DEFAULT_IMAGE_SIZE, render_mode: str | None = None
+    ) -> None:
         if isinstance(image_size, bool) or not isinstance(image_size, int | np.integer):
             raise TypeError(f"image_size must be an int (e.g. image_size=48), got {type(image_size).__name__} {image_size!r}")
         if image_size < MIN_IMAGE_SIZE:
-            raise ValueError(f"image_size must be an int >= {MIN_IMAGE_SIZE} (e.g. 48, 64, 82, 128), got {image_size}; pass a larger image_size")
+            raise ValueError(
+                f"image_size must be an int >= {MIN_IMAGE_SIZE} (e.g. 48, 64, 82, 128), got {image_size}; pass a larger image_size"
+            )
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
         self.geometry = MazeGeometry(maze)

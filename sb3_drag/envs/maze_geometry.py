@@ -65,7 +65,9 @@ class MazeGeometry:
     def __init__(self, name: str) -> None:
         layouts = load_layouts()
         if name not in layouts:
-            raise ValueError(f"maze must be one of {maze_names()} (the layouts of sb3_drag/envs/data/mazes.json), got {name!r}")
+            raise ValueError(
+                f"maze must be one of {maze_names()} (the layouts of sb3_drag/envs/data/mazes.json), got {name!r}"
+            )
         layout = layouts[name]
         self.name = name
         #: cell centres (n_cells, 2), in the order of ``mazes.json``
@@ -166,7 +168,9 @@ class MazeGeometry:
                 path.append((x + dx, y + dy))
                 return path
             if t_x == t_y:  # into a corner: both walls at once, nothing left to slide along
-                path.append((x_wall - math.copysign(self._repulsion(rng), dx), y_wall - math.copysign(self._repulsion(rng), dy)))
+                path.append(
+                    (x_wall - math.copysign(self._repulsion(rng), dx), y_wall - math.copysign(self._repulsion(rng), dy))
+                )
                 return path
             if t_x < t_y:  # stopped by a vertical wall: keep sliding along y
                 x, y = x_wall - math.copysign(self._repulsion(rng), dx), y + t_x * dy

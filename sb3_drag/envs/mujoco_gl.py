@@ -198,7 +198,9 @@ class OffscreenRenderer:
     :raises RuntimeError: when no OpenGL context can be created, saying what to install
     """
 
-    def __init__(self, model: mujoco.MjModel, image_size: int, camera: FreeCamera, max_geom: int = 2000, plain: bool = False) -> None:
+    def __init__(
+        self, model: mujoco.MjModel, image_size: int, camera: FreeCamera, max_geom: int = 2000, plain: bool = False
+    ) -> None:
         import mujoco
 
         backend = os.environ.get("MUJOCO_GL", "") or "glfw"
@@ -243,7 +245,9 @@ class OffscreenRenderer:
         if self._gl is None:
             raise RuntimeError("render() called after close(); create a new env")
         self._gl.make_current()
-        mujoco.mjv_updateScene(self._model, data, self._option, self._perturb, self.camera, mujoco.mjtCatBit.mjCAT_ALL, self._scene)
+        mujoco.mjv_updateScene(
+            self._model, data, self._option, self._perturb, self.camera, mujoco.mjtCatBit.mjCAT_ALL, self._scene
+        )
         mujoco.mjr_render(self._viewport, self._scene, self._context)
         mujoco.mjr_readPixels(self._pixels, None, self._viewport, self._context)
         return np.flipud(self._pixels).copy()  # OpenGL's first row is the bottom one

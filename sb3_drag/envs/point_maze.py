@@ -187,7 +187,9 @@ class PixelPointMazeEnv(PixelEnv):
         if not np.all(np.abs(states) < half):
             raise ValueError(f"states must lie strictly inside the map {tuple(-half)}..{tuple(half)} (and not be NaN)")
         if np.any(self.wall_distance(states) <= 0.0):
-            raise ValueError(f"states must not be inside a wall block; got {states[self.wall_distance(states) <= 0.0][:3].tolist()}")
+            raise ValueError(
+                f"states must not be inside a wall block; got {states[self.wall_distance(states) <= 0.0][:3].tolist()}"
+            )
         return states
 
     @staticmethod
@@ -202,5 +204,7 @@ class PixelPointMazeEnv(PixelEnv):
             raise TypeError(f"start_cell must be a (row, column) pair of ints or None, got {start_cell!r}") from e
         if not (0 <= row < layout.shape[0] and 0 <= col < layout.shape[1]) or layout[row, col] == 1:
             free_cells = [(int(r), int(c)) for r, c in free]
-            raise ValueError(f"start_cell must be a free cell (row, column) of the map, one of {free_cells}, got {start_cell!r}")
+            raise ValueError(
+                f"start_cell must be a free cell (row, column) of the map, one of {free_cells}, got {start_cell!r}"
+            )
         return row, col

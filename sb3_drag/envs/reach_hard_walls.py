@@ -171,7 +171,9 @@ class PixelReachHardWallsEnv(PixelEnv):
     horizon = 300
     state_dim = 3
 
-    def __init__(self, image_size: int = DEFAULT_IMAGE_SIZE, render_mode: str | None = None, fast_rendering: bool = False) -> None:
+    def __init__(
+        self, image_size: int = DEFAULT_IMAGE_SIZE, render_mode: str | None = None, fast_rendering: bool = False
+    ) -> None:
         if isinstance(image_size, bool) or not isinstance(image_size, int | np.integer):
             raise TypeError(f"image_size must be an int (e.g. 48 or 82), got {type(image_size).__name__} {image_size!r}")
         if image_size < MIN_IMAGE_SIZE:
@@ -313,5 +315,7 @@ class PixelReachHardWallsEnv(PixelEnv):
         if not np.all((states >= low) & (states <= high)):
             raise ValueError(f"states must lie within Metaworld's hand bounds {tuple(low)}..{tuple(high)} (and not be NaN)")
         if np.any(inside_walls(states)):
-            raise ValueError(f"states must not be inside a wall; got {states[inside_walls(states)][:3].tolist()} (walls: {WALLS})")
+            raise ValueError(
+                f"states must not be inside a wall; got {states[inside_walls(states)][:3].tolist()} (walls: {WALLS})"
+            )
         return states

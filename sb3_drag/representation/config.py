@@ -129,7 +129,11 @@ class RepresentationConfig:
     def _validate(self) -> None:
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
-            if isinstance(value, float) and not math.isfinite(value) and not (f.name in INFINITE_ALLOWED and value == math.inf):
+            if (
+                isinstance(value, float)
+                and not math.isfinite(value)
+                and not (f.name in INFINITE_ALLOWED and value == math.inf)
+            ):
                 raise ValueError(f"{f.name} must be a finite number, got {value}; e.g. {f.name}={f.default!r}")
         weighting_class(self.method).check_config(self)  # ValueError for an unknown method or what it cannot use
         if self.training_precision not in PRECISIONS:
@@ -140,7 +144,9 @@ class RepresentationConfig:
         if self.alpha > 0:
             raise ValueError(f"alpha (α) must be <= 0, got {self.alpha}; the paper uses alpha=-1")
         if self.min_latent_spread is not None and not self.min_latent_spread >= 0:
-            raise ValueError(f"min_latent_spread must be >= 0 or None, got {self.min_latent_spread}; None always rescales to unit spread")
+            raise ValueError(
+                f"min_latent_spread must be >= 0 or None, got {self.min_latent_spread}; None always rescales to unit spread"
+            )
         if self.n_importance_samples < 1:
             raise ValueError(f"n_importance_samples (M) must be >= 1, got {self.n_importance_samples}")
         if not 0 < self.tau <= 1:
@@ -168,9 +174,18 @@ class RepresentationConfig:
         """The paper's scale: 82 px, channels 32-64-128-256, dense 512-128 (VAE and weighter), β = 2,
         50 epochs, weighter lr 2e-6, Skew-Fit α = −1 (Table 1)."""
         values: dict[str, Any] = {
-            "image_size": PAPER_IMAGE_SIZE, "channels": (32, 64, 128, 256), "dense": (512, 128), "beta": 2.0, "n_epochs": 50, "alpha": -1.0,
-            "weighter_channels": None, "weighter_dense": None, "weighter_lr": 2e-6, "ema_per_step": False,
-            "align_latents": False, "standardize_latents": False,
+            "image_size": PAPER_IMAGE_SIZE,
+            "channels": (32, 64, 128, 256),
+            "dense": (512, 128),
+            "beta": 2.0,
+            "n_epochs": 50,
+            "alpha": -1.0,
+            "weighter_channels": None,
+            "weighter_dense": None,
+            "weighter_lr": 2e-6,
+            "ema_per_step": False,
+            "align_latents": False,
+            "standardize_latents": False,
         }
         return cls.from_dict({**values, **overrides})
 
@@ -184,7 +199,9 @@ class RepresentationConfig:
         names = [f.name for f in dataclasses.fields(cls)]
         for key in d:
             if key not in names:
-                raise ValueError(f"unknown representation setting {key!r}{did_you_mean(str(key), names)} (valid settings: {', '.join(names)})")
+                raise ValueError(
+                    f"unknown representation setting {key!r}{did_you_mean(str(key), names)} (valid settings: {', '.join(names)})"
+                )
         return cls(**d)
 
     def replace(self, **overrides: Any) -> RepresentationConfig:

@@ -264,6 +264,7 @@ class Representation:
 
     def _log_px(self, x: torch.Tensor, generator: torch.Generator) -> LogPx:
         """L̃(x) under the current VAE on demand, without gradient (paper-notes §9.1 (ii))."""
+
         @torch.no_grad()
         def log_px() -> torch.Tensor:
             return estimate_log_px(x, self.vae.encode, self.vae.log_likelihood, self.config.n_importance_samples, generator)
@@ -288,8 +289,14 @@ class Representation:
             ema_update(self.ema_encoder, self.vae.encoder, self.config.tau)
         ll, kl = log_likelihood.detach(), kl.detach()
         return {
-            "recon": -ll.mean(), "kl": kl.mean(), "elbo": (ll - kl).mean(), "loss": loss.detach(),
-            "weight_min": r.min(), "weight_max": r.max(), "weight_mean": r.mean(), "ess": effective_sample_size(r),
+            "recon": -ll.mean(),
+            "kl": kl.mean(),
+            "elbo": (ll - kl).mean(),
+            "loss": loss.detach(),
+            "weight_min": r.min(),
+            "weight_max": r.max(),
+            "weight_mean": r.mean(),
+            "ess": effective_sample_size(r),
         }
 
     def train_phase(

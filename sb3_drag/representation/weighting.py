@@ -135,9 +135,7 @@ def weighter_loss(f_psi: torch.Tensor, losses: torch.Tensor, lam: float) -> torc
     return -(r_psi * losses.detach()).mean() + lam * (r_psi * log_r_psi).mean()  # Eq. (4)
 
 
-def weighted_negative_elbo(
-    log_likelihood: torch.Tensor, kl: torch.Tensor, weights: torch.Tensor, beta: float
-) -> torch.Tensor:
+def weighted_negative_elbo(log_likelihood: torch.Tensor, kl: torch.Tensor, weights: torch.Tensor, beta: float) -> torch.Tensor:
     """Negative of the weighted β-ELBO, −(1/n) Σ_i r_i [log p(x_i|z_i) − β·KL(q(z|x_i) || p(z))].
 
     Paper: Castanet et al. 2025, Eq. (5); RIG uses r = 1, Skew-Fit the closed-form weights, DRAG

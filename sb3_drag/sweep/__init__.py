@@ -16,4 +16,14 @@ Ray is an optional dependency: ``pip install "sb3_drag[sweep]"``.
 from sb3_drag.sweep.spec import SweepSpec, Trial, Variant, load_sweep, parse_sweep
 from sb3_drag.sweep.trial import TrialError, TrialState, run_trial, trial_state
 
-__all__ = ["SweepSpec", "Trial", "Variant", "load_sweep", "parse_sweep", "run_trial", "trial_state", "TrialError", "TrialState"]
+__all__ = [
+    "SweepSpec",
+    "Trial",
+    "Variant",
+    "load_sweep",
+    "parse_sweep",
+    "run_trial",
+    "trial_state",
+    "TrialError",
+    "TrialState",
+]

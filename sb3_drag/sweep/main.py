@@ -58,7 +58,9 @@ def run_sweep(args: argparse.Namespace, command: str) -> int:
     from sb3_drag.sweep import ray_tune
 
     if args.address is not None and (args.num_cpus is not None or args.temp_dir is not None):
-        raise ValueError("--num-cpus and --temp-dir size a local Ray instance; drop them with --address (the cluster has its own)")
+        raise ValueError(
+            "--num-cpus and --temp-dir size a local Ray instance; drop them with --address (the cluster has its own)"
+        )
     if args.num_cpus is not None and args.num_cpus < 1:
         raise ValueError(f"--num-cpus must be >= 1, got {args.num_cpus}")
     spec = load_sweep(args.sweep_file, out=args.out)
@@ -69,7 +71,9 @@ def run_sweep(args: argparse.Namespace, command: str) -> int:
     if blocked:
         raise ValueError("; ".join(blocked))
     todo = [t for t in trials if states[t.name].status != "finished"]
-    print(f"sweep {spec.name}: {len(trials)} trials, {len(trials) - len(todo)} finished, {len(todo)} to run; output {spec.out}")
+    print(
+        f"sweep {spec.name}: {len(trials)} trials, {len(trials) - len(todo)} finished, {len(todo)} to run; output {spec.out}"
+    )
     for trial in trials:
         print(_plan_line(trial, states[trial.name]))
     if args.dry_run:
@@ -104,7 +108,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     command = shlex.join(["python", "-m", "sb3_drag.sweep", *argv])
     if argv[:1] == ["report"]:
-        report = argparse.ArgumentParser(prog="python -m sb3_drag.sweep report", description="Rebuild a sweep's report and plots.")
+        report = argparse.ArgumentParser(
+            prog="python -m sb3_drag.sweep report", description="Rebuild a sweep's report and plots."
+        )
         report.add_argument("out", help="the sweep's output folder")
         try:
             print(write_report(report.parse_args(argv[1:]).out))

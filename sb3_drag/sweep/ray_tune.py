@@ -32,7 +32,9 @@ def require_ray() -> ModuleType:
         import ray
         import ray.tune
     except ImportError as e:
-        raise ImportError(f"sweeps run on Ray Tune, which is not installed: {INSTALL_HINT} (or pip install \"ray[tune]\")") from e
+        raise ImportError(
+            f'sweeps run on Ray Tune, which is not installed: {INSTALL_HINT} (or pip install "ray[tune]")'
+        ) from e
     return ray
 
 

@@ -38,7 +38,9 @@ def read_sweep(out: Path) -> dict[str, Any]:
     """
     path = Path(out) / SWEEP_FILE
     if not path.is_file():
-        raise FileNotFoundError(f"{path} not found: {out} is not a sweep output folder (python -m sb3_drag.sweep SWEEP.yml writes it)")
+        raise FileNotFoundError(
+            f"{path} not found: {out} is not a sweep output folder (python -m sb3_drag.sweep SWEEP.yml writes it)"
+        )
     return json.loads(path.read_text())
 
 
@@ -52,7 +54,10 @@ def collect(out: Path) -> tuple[list[dict[str, Any]], list[Run]]:
     :param out: the sweep output folder
     """
     root = out.absolute()  # the folder may have moved since the sweep ran: rebase the trials' paths on it
-    trials = [Trial.from_dict({**t, "out": str(root), "log_folder": str(root / "runs" / t["variant"])}) for t in read_sweep(out)["trials"]]
+    trials = [
+        Trial.from_dict({**t, "out": str(root), "log_folder": str(root / "runs" / t["variant"])})
+        for t in read_sweep(out)["trials"]
+    ]
     algos = {t.algo for t in trials}
     rows, runs = [], []
     for trial in trials:
@@ -167,7 +172,10 @@ def write_report(out: str | Path) -> Path:
         "",
         "| variant | method | -params |",
         "|---|---|---|",
-        *(f"| {v['name']} | {v['method']} | {' '.join(f'{k}:{x}' for k, x in v['hyperparams'].items()) or '–'} |" for v in sweep["variants"]),
+        *(
+            f"| {v['name']} | {v['method']} | {' '.join(f'{k}:{x}' for k, x in v['hyperparams'].items()) or '–'} |"
+            for v in sweep["variants"]
+        ),
         "",
         "## Trials",
         "",

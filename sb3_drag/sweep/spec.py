@@ -204,7 +204,11 @@ class SweepSpec:
         flags = ["--algo", algo, "--method", variant.method, "--env", env, "--seed", str(seed), "-f", str(log_folder)]
         if self.conf_file is not None:
             flags += ["-conf", str(self.conf_file.absolute())]
-        for flag, value in (("-n", self.n_timesteps), ("--eval-freq", self.eval_freq), ("--eval-episodes", self.eval_episodes)):
+        for flag, value in (
+            ("-n", self.n_timesteps),
+            ("--eval-freq", self.eval_freq),
+            ("--eval-episodes", self.eval_episodes),
+        ):
             if value is not None:
                 flags += [flag, str(value)]
         hyperparams = {**self.hyperparams, **variant.hyperparams}
@@ -287,7 +291,9 @@ def _listed_variants(value: Any) -> list[Variant]:
     variants = []
     for i, item in enumerate(value):
         if not isinstance(item, dict) or "method" not in item:
-            raise ValueError(f"variants[{i}] must be a mapping with a 'method' (and optional 'name', 'hyperparams'), got {item!r}")
+            raise ValueError(
+                f"variants[{i}] must be a mapping with a 'method' (and optional 'name', 'hyperparams'), got {item!r}"
+            )
         check_keys(f"variants[{i}]", item, _VARIANT_KEYS)
         check_choice(f"variants[{i}].method", item["method"], registered_methods())
         hyperparams = _mapping(f"variants[{i}].hyperparams", item.get("hyperparams"))
@@ -312,7 +318,9 @@ def parse_resources(text: str) -> dict[str, float]:
         except ValueError:
             value = -1.0
         if not sep or not name.strip() or value < 0:
-            raise ValueError(f"--resources-per-trial: malformed item {item!r} in {text!r}; write name=amount, e.g. cpu=1,gpu=0.25")
+            raise ValueError(
+                f"--resources-per-trial: malformed item {item!r} in {text!r}; write name=amount, e.g. cpu=1,gpu=0.25"
+            )
         resources[name.strip()] = value
     return check_resources(resources, "--resources-per-trial")
 
@@ -364,7 +372,9 @@ def parse_sweep(data: Any, name: str, out: str | Path | None = None) -> SweepSpe
         raise ValueError(f"train_args must be a list of strings, e.g. [--n-envs, '4'], got {train_args!r}")
     owned = [a for a in train_args if a.split("=")[0] in SWEEP_FLAGS]
     if owned:
-        raise ValueError(f"train_args: {owned} are set by the sweep; use the sweep keys instead (envs, seeds, hyperparams, ...)")
+        raise ValueError(
+            f"train_args: {owned} are set by the sweep; use the sweep keys instead (envs, seeds, hyperparams, ...)"
+        )
     with user_errors(""):
         keep = coerce("keep_checkpoints", data.get("keep_checkpoints", True), bool)
         conf_file = coerce("conf_file", data.get("conf_file"), str | None)
@@ -380,10 +390,14 @@ def parse_sweep(data: Any, name: str, out: str | Path | None = None) -> SweepSpe
         conf_file=None if conf_file is None else Path(conf_file),
         hyperparams=_mapping("hyperparams", data.get("hyperparams")),
         env_kwargs=_mapping("env_kwargs", data.get("env_kwargs")),
-        gym_packages=_strings("gym_packages", data["gym_packages"], "gym_packages: [my_envs]") if data.get("gym_packages") else (),
+        gym_packages=_strings("gym_packages", data["gym_packages"], "gym_packages: [my_envs]")
+        if data.get("gym_packages")
+        else (),
         train_args=tuple(train_args),
         keep_checkpoints=keep,
-        resources_per_trial=check_resources(_mapping("resources_per_trial", data.get("resources_per_trial")), "resources_per_trial"),
+        resources_per_trial=check_resources(
+            _mapping("resources_per_trial", data.get("resources_per_trial")), "resources_per_trial"
+        ),
     )
 
 
