@@ -51,13 +51,23 @@ def assert_latents_fresh(buffer: DRAGBuffer, rep: Representation) -> None:
         np.testing.assert_allclose(buffer.next_observations["achieved_goal"][p, e], fresh[p + 1, e], atol=1e-3)
 
 
+#: the representation section of the tiny yml runs of the CLI tests: 32 px, tiny networks, one epoch a phase
+TINY_YML_REPRESENTATION = {
+    "image_size": 32,
+    "channels": [8, 16],
+    "dense": [32],
+    "train_size": 100,
+    "batch_size": 50,
+    "n_epochs": 1,
+}
+
 #: a tiny train.py run (``-conf``): 32 px, tiny networks, phases at 100 (learning_starts), 300, ...,
 #: evaluations every 300 steps; the CLI tests of enjoy.py and of the progress lines share it
 TINY_RUN = {
     "default": {
         "n_timesteps": 400, "learning_starts": 100, "batch_size": 32, "buffer_size": 2000, "train_freq": 4,
         "gradient_steps": 1, "noise_type": "normal", "policy_kwargs": {"net_arch": [32, 32]},
-        "representation": {"image_size": 32, "channels": [8, 16], "dense": [32], "train_size": 100, "batch_size": 50, "n_epochs": 1},
+        "representation": dict(TINY_YML_REPRESENTATION),
         "representation_schedule": {"every": 200},
         "evaluation": {"n_goals": 16, "eval_freq": 300, "n_eval_envs": 16},
     }

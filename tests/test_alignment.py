@@ -152,18 +152,11 @@ def test_min_latent_spread_only_raises_a_small_spread(floor: float) -> None:
 
 def test_an_uncentred_refit_scales_about_the_vaes_origin() -> None:
     x = squares(200, 1)
-    rep = Representation(method="rig", seed=0, align_latents=False, standardize_latents=True, centre_latents=False, **SMALL)
+    uncentred = dict(method="rig", seed=0, align_latents=False, standardize_latents=True, centre_latents=False, **SMALL)
+    rep = Representation(**uncentred)
     raw = rep.encode(x)
     rep.fit_coordinates(x)
     np.testing.assert_allclose(rep.encode(x), raw / weighted_spread(raw, np.ones(len(x)))[1], rtol=1e-4, atol=1e-6)
-    kept = Representation(
-        method="rig",
-        seed=0,
-        align_latents=False,
-        standardize_latents=True,
-        centre_latents=False,
-        min_latent_spread=0.0,
-        **SMALL,
-    )
+    kept = Representation(**uncentred, min_latent_spread=0.0)
     kept.fit_coordinates(x)
     np.testing.assert_array_equal(kept.encode(x), raw)  # never rescaled, never moved: the VAE's own coordinates

@@ -18,6 +18,7 @@ import sb3_drag  # noqa: F401  (registers the ids)
 from sb3_drag.cli import main
 from sb3_drag.cli.checkpoint import read_checkpoint
 from sb3_drag.results import env_name
+from latent_agent import TINY_YML_REPRESENTATION
 
 ENV_IDS = [i for i in gym.registry if i.startswith("sb3_drag/")]
 #: pure numpy envs, fast enough for the default suite
@@ -31,14 +32,7 @@ TINY = {
         "gradient_steps": 1,
         "policy_kwargs": {"net_arch": [32, 32]},
         "env_kwargs": {"image_size": 32},
-        "representation": {
-            "image_size": 32,
-            "channels": [8, 16],
-            "dense": [32],
-            "train_size": 100,
-            "batch_size": 50,
-            "n_epochs": 1,
-        },
+        "representation": dict(TINY_YML_REPRESENTATION),
         "representation_schedule": {"first": 100, "every": 200},
     }
 }

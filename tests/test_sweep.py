@@ -29,6 +29,7 @@ from sb3_drag.sweep.ray_tune import require_ray
 from sb3_drag.sweep.spec import Trial, format_value, parse_resources
 from sb3_drag.sweep.trial import DONE_MARKER, find_run_dir, read_record, trial_file
 from sb3_drag.yml import parse_value
+from latent_agent import TINY_YML_REPRESENTATION
 
 REPO = Path(__file__).resolve().parents[1]
 MAZE1, MAZE2 = "sb3_drag/PixelMaze1-v0", "sb3_drag/PixelMaze2-v0"
@@ -38,14 +39,7 @@ TINY_CONFIG = {
         "n_timesteps": 300,
         "n_envs": 1,
         "env_kwargs": {"image_size": 32},
-        "representation": {
-            "image_size": 32,
-            "channels": [8, 16],
-            "dense": [32],
-            "train_size": 100,
-            "batch_size": 50,
-            "n_epochs": 1,
-        },
+        "representation": dict(TINY_YML_REPRESENTATION),
         "representation_schedule": {"every": 150},
         "learning_starts": 100,
         "batch_size": 32,

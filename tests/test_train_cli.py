@@ -36,6 +36,7 @@ from sb3_drag.cli.logs import ProgressCSVOutputFormat
 from sb3_drag.config import N_EVAL_ENVS, build_experiment_config, load_experiment_config, resolve_section
 from sb3_drag.results import REPRESENTATION_FILE
 from sb3_drag.yml import parse_key_values, parse_value
+from latent_agent import TINY_YML_REPRESENTATION
 
 REPO = Path(__file__).resolve().parents[1]
 TRAIN = REPO / "train.py"
@@ -59,14 +60,7 @@ TINY = {
         "noise_type": "normal",
         "policy_kwargs": {"net_arch": [32, 32]},
         "env_kwargs": {"image_size": 32},
-        "representation": {
-            "image_size": 32,
-            "channels": [8, 16],
-            "dense": [32],
-            "train_size": 100,
-            "batch_size": 50,
-            "n_epochs": 1,
-        },
+        "representation": dict(TINY_YML_REPRESENTATION),
         "representation_schedule": {"every": 200},
         "evaluation": {"n_goals": 16, "eval_freq": 300, "n_eval_envs": 16},
     }
