@@ -247,8 +247,13 @@ def last_logged(run: results.Run, key: str) -> float:
     return float(values[-1]) if len(values) else float("nan")
 
 
+def finished_runs(out: Path, steps: int) -> list[results.Run]:
+    """The runs under ``out/runs`` whose last evaluation is at ``steps`` or later: an unfinished run is not counted."""
+    return [run for run in results.find_runs([out / "runs"]) if len(run.timesteps) and run.timesteps[-1] >= steps]
+
+
 def collect(out: Path, timings: dict[str, dict[str, Any]], steps: int) -> list[dict[str, Any]]:
-    """One row of numbers per finished run folder under ``out/runs``.
+    """One row of numbers per run folder under ``out/runs``, finished or not (``final_step``).
 
     Everything is read from the small files (``evaluations.npz``, ``progress.csv``, ``timings.json``),
     so a report regenerates from a committed result folder without the runs' weights.
@@ -376,8 +381,12 @@ def report_markdown(
     plot_files: list[Path],
     out: Path,
 ) -> str:
-    """The markdown report: summary per env and method, wall-clock table, rliable statistics, runs, figures, commands."""
-    runs = results.find_runs([out / "runs"])
+    """The markdown report: summary per env and method, wall-clock table, rliable statistics, runs, figures, commands.
+
+    The statistics count the runs that reached ``preset.steps``; the table of runs lists every run.
+    """
+    runs = finished_runs(out, preset.steps)
+    counted = [r for r in rows if r["final_step"] >= preset.steps]
     lines = [
         "# RIG vs Skew-Fit vs DRAG: success coverage comparison",
         "",
@@ -403,9 +412,9 @@ def report_markdown(
         "",
         *(line for name in SECONDARY_ENDPOINTS for line in [*tables.endpoint_lines(runs, name, "Secondary endpoint"), ""]),
         *tables.frontier_lines(runs),
-        *summary_lines(rows),
+        *summary_lines(counted),
         "",
-        *wall_time_lines(rows),
+        *wall_time_lines(counted),
         "",
         *tables.aggregate_lines(runs),
         "",
@@ -424,6 +433,9 @@ def report_markdown(
             f"| {100 * r['last5_coverage']:.1f} | {100 * r['auc_coverage']:.1f} | {100 * r['best_coverage']:.1f} | {r['trustworthiness_states']:.3f} "
             f"| {r['trustworthiness_pixels']:.3f} | {r['wall_s'] / 60:.1f} | {r['steps_per_s']:.0f} | {r['returncode']} |"
         )
+    unfinished = sorted(Task(r["method"], r["env"], r["seed"]).name for r in rows if r["final_step"] < preset.steps)
+    if unfinished:
+        lines += ["", f"Not counted above, as they stopped before {preset.steps:,} steps: {', '.join(unfinished)}"]
     failed = [name for name, t in timings.items() if t.get("returncode") != 0]
     if failed:
         lines += ["", f"**Failed runs** (see `logs/`): {', '.join(sorted(failed))}"]
@@ -542,7 +554,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     timings = json.loads((out / "timings.json").read_text()) if (out / "timings.json").exists() else {}
     rows = collect(out, timings, preset.steps)
     results.write_text_atomic(out / "results.json", json.dumps(rows, indent=1))
-    plot_files = plots.make_all_plots([out / "runs"], out / "plots")
+    plot_files = plots.plot_runs(finished_runs(out, preset.steps), out / "plots")
     results.write_text_atomic(out / "report.md", report_markdown(rows, command, preset, timings, plot_files, out))
     print(f"wrote {out / 'report.md'}")
 

@@ -524,7 +524,12 @@ def missing_evaluations_hint(log_dirs: Sequence[str | os.PathLike[str]]) -> str:
 
 # ------------------------------------------------------------------------------------- everything
 def make_all_plots(log_dirs: Sequence[str | os.PathLike[str]], out_dir: str | os.PathLike[str]) -> list[Path]:
-    """Write every figure for the runs under ``log_dirs`` into ``out_dir`` (PNG and PDF).
+    """Write every figure for the runs under ``log_dirs`` into ``out_dir`` (:func:`plot_runs`)."""
+    return plot_runs(find_runs(log_dirs), out_dir)
+
+
+def plot_runs(runs: Sequence[Run], out_dir: str | os.PathLike[str]) -> list[Path]:
+    """Write every figure for ``runs`` into ``out_dir`` (PNG and PDF).
 
     - ``coverage``, ``coverage_vs_time``: curves per env over env steps and over wall time;
       ``representation_curves``: trustworthiness and embedding shift over env steps;
@@ -535,11 +540,10 @@ def make_all_plots(log_dirs: Sequence[str | os.PathLike[str]], out_dir: str | os
       the lowest-seed run of each method that saved a representation, and ``imagined_goals_<env>_<method>``
       (:func:`plot_imagined_goals`) where that run saved ``imagined_goals.npz``.
 
-    :param log_dirs: folders searched for run folders
+    :param runs: the runs
     :param out_dir: destination
     :return: the files written
     """
-    runs = find_runs(log_dirs)
     written = save_figure(plot_coverage_curves(runs), out_dir, "coverage")
     written += save_figure(plot_coverage_vs_time(runs), out_dir, "coverage_vs_time")
     written += save_figure(plot_representation_curves(runs), out_dir, "representation_curves")

@@ -172,12 +172,20 @@ def test_the_report_regenerates_from_the_small_result_files(tmp_path: Path) -> N
     (out / "preset.json").write_text(json.dumps(compare.asdict(preset)))
     (out / "command.txt").write_text("python benchmarks/compare.py --methods rig drag --steps 300\n")
     (out / "timings.json").write_text(json.dumps(timings))
+    (stopped,) = [r for r in compare.results.find_runs([out / "runs"]) if (r.method, r.seed) == ("drag", 1)]
+    with np.load(stopped.path / "evaluations.npz") as saved:  # as if it were still running: its last evaluation to come
+        n = len(saved["timesteps"])  # the per-evaluation arrays lose their last row; the goals stay
+        np.savez(
+            stopped.path / "evaluations.npz", **{k: saved[k][: n - 1] if len(saved[k]) == n else saved[k] for k in saved.files}
+        )
     compare.main(["--report-only", "--out", str(out)])
 
     report = (out / "report.md").read_text()
     rows = json.loads((out / "results.json").read_text())
-    runs = compare.results.find_runs([out / "runs"])
-    for row in rows:  # trustworthiness is the last evaluation's, from progress.csv
+    assert len(rows) == 4 and f"stopped before 300 steps: {compare.Task('drag', ENV_ID, 1).name}" in report
+    runs = compare.finished_runs(out, 300)
+    assert sorted((r.method, r.seed) for r in runs) == [("drag", 0), ("rig", 0), ("rig", 1)]
+    for row in (r for r in rows if r["final_step"] >= 300):  # trustworthiness is the last evaluation's, from progress.csv
         (run,) = [r for r in runs if (r.method, r.seed) == (row["method"], row["seed"])]
         assert row["trustworthiness_states"] == run.logged("eval/trustworthiness_states")[1][-1]
         assert row["coverage_30min"] == run.final_coverage  # the tiny runs end within seconds
