@@ -217,8 +217,9 @@ def plot_goal_frontier(runs: Sequence[Run]) -> Figure:
     states). One column per env, one row per :data:`GOAL_CURVES` key; the dashed line in the
     first row is the share of rare cells, what goals spread evenly over the cells would give.
 
-    :param runs: the runs (those that logged ``goals/*``)
+    :param runs: the runs; those that did not log ``goals/*`` (older runs) are left out
     """
+    runs = [run for run in runs if len(run.logged("goals/rare_share")[0])]
     fig = _plot_logged(runs, GOAL_CURVES)
     for ax, (env, by_method) in zip(fig.axes, group_runs(runs).items()):
         logged = [run.logged("goals/rare_cells") for method_runs in by_method.values() for run in method_runs]
@@ -231,7 +232,7 @@ def plot_goal_frontier(runs: Sequence[Run]) -> Figure:
 
 def _plot_logged(runs: Sequence[Run], curves: dict[str, str], log_scale: Sequence[str] = ()) -> Figure:
     """One column per env, one row per ``progress.csv`` key of ``curves`` (key -> axis label): per
-    method the mean ± std across seeds at the steps where all its seeds logged the key."""
+    method the mean ± std across the seeds that logged the key, at the steps where all of them did."""
     groups = group_runs(runs)
     fig = Figure(figsize=(4.0 * len(groups), 3.0 * len(curves)), layout="constrained")
     grid = fig.subplots(len(curves), len(groups), squeeze=False)
@@ -239,7 +240,9 @@ def _plot_logged(runs: Sequence[Run], curves: dict[str, str], log_scale: Sequenc
         for row, (key, label) in enumerate(curves.items()):
             ax = grid[row, col]
             for i, (method, method_runs) in enumerate(by_method.items()):
-                logged = [run.logged(key) for run in method_runs]
+                logged = [steps_values for steps_values in (run.logged(key) for run in method_runs) if len(steps_values[0])]
+                if not logged:
+                    continue
                 common = np.array(sorted(set.intersection(*(set(steps.tolist()) for steps, _ in logged))), dtype=np.int64)
                 if len(common) == 0:
                     continue

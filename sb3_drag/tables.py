@@ -182,7 +182,8 @@ def frontier_lines(runs: Sequence[Run], from_step: int = FRONTIER_FROM_STEP) -> 
     """The mechanism inside RL per env and method: where the training goals given to the agent lay.
 
     Each run's ``goals/*`` values are averaged over its phases from ``from_step`` on; the table gives
-    the mean ± std of those run means over seeds, then a blank line. ``[]`` when no run logged ``goals/*``.
+    the mean ± std of those run means over the runs that logged them (older runs did not), then a
+    blank line. ``[]`` when no run logged ``goals/*``.
     """
     keys = [key for key in plots.GOAL_CURVES if any(np.isfinite(frontier_means(run, key, from_step)) for run in runs)]
     if not keys:
@@ -200,9 +201,6 @@ def frontier_lines(runs: Sequence[Run], from_step: int = FRONTIER_FROM_STEP) -> 
         for method in plots.ordered_methods(by_method):
             means = {k: np.array([frontier_means(run, k, from_step) for run in by_method[method]]) for k in keys}
             cells = [f"{np.nanmean(v):.3f} ± {np.nanstd(v):.3f}" if np.isfinite(v).any() else "-" for v in means.values()]
-            lines.append(
-                f"| {env.split('/')[-1]} | {plots.method_label(method)} | {len(by_method[method])} | "
-                + " | ".join(cells)
-                + " |"
-            )
+            logged = int(np.isfinite(np.stack(list(means.values()))).any(axis=0).sum())
+            lines.append(f"| {env.split('/')[-1]} | {plots.method_label(method)} | {logged} | " + " | ".join(cells) + " |")
     return [*lines, ""]

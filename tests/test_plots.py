@@ -179,6 +179,22 @@ def test_representation_curves_show_trustworthiness_and_embedding_shift(runs: li
     assert shift_ax.get_yscale() == "log"
 
 
+def test_goal_frontier_draws_each_method_from_the_runs_that_logged_goals(runs: list[results.Run], tmp_path: Path) -> None:
+    import dataclasses
+
+    logged_run, original = by_method(runs, "drag")
+    kept = [c for c in original.progress if not c.startswith("goals/")]  # as a run from before goals/* was logged
+    original.progress[kept].to_csv(tmp_path / "progress.csv", index=False)
+    older = dataclasses.replace(original, path=tmp_path, _cache={})
+    fig = plots.plot_goal_frontier([*(r for r in runs if r is not original), older])
+    rare_ax = fig.axes[0]
+    (drag,) = [line for line in rare_ax.lines if line.get_label() == "DRAG"]
+    steps, values = logged_run.logged("goals/rare_share")
+    np.testing.assert_array_equal(drag.get_xdata(), steps)
+    np.testing.assert_allclose(drag.get_ydata(), values)  # the logged run alone, not dropped with the older one
+    assert {line.get_label() for line in rare_ax.lines} >= {"RIG", "Skew-Fit", "DRAG", "share of rare cells"}
+
+
 # --- coverage curves and aggregates ----------------------------------------------------------
 
 

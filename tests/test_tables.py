@@ -129,6 +129,7 @@ def test_frontier_table_averages_each_run_from_its_first_counted_phase(tmp_path:
         _logged_run(tmp_path, "drag", 0, [0.9, 0.2, 0.4]),  # the 5k phase is left out: (0.2 + 0.4) / 2
         _logged_run(tmp_path, "drag", 1, [0.9, 0.4, 0.6]),
         _logged_run(tmp_path, "rig", 0, [0.0, 0.1, float("nan")]),
+        _run("rig", MAZES[0], 1, 0.5),  # a run from before goals/* was logged: not counted
     ]
     lines = tables.frontier_lines(runs)
     assert lines[0].startswith("## The mechanism inside RL") and lines[-1] == ""
