@@ -416,3 +416,12 @@ def test_arms_report_gives_each_arm_and_its_paired_difference_from_the_first(tmp
     assert lines.index("## coverage (%)") > lines.index("## rare share")
     with pytest.raises(SystemExit, match="no runs in .*candidate/runs"):
         arms.collect(tmp_path, ["candidate"], 10_000, 2)
+
+
+def test_vae_step_variants_compute_the_plain_steps_gradients(capsys: pytest.CaptureFixture[str]) -> None:
+    variants = load_benchmark("vae_step_variants")
+    variants.main(["--repeats", "1", "--steps", "1", "--no-compile"])
+    rows = {line.split("|")[0].strip(): line.split("|") for line in capsys.readouterr().out.splitlines() if "|" in line}
+    assert set(rows) == {"variant", "plain", "channels_last"}
+    assert float(rows["plain"][2]) == 1.0 and float(rows["plain"][3]) == 0.0
+    assert float(rows["channels_last"][3]) < 1e-3  # the same gradients to float tolerance
