@@ -202,5 +202,7 @@ def frontier_lines(runs: Sequence[Run], from_step: int = FRONTIER_FROM_STEP) -> 
             means = {k: np.array([frontier_means(run, k, from_step) for run in by_method[method]]) for k in keys}
             cells = [f"{np.nanmean(v):.3f} ± {np.nanstd(v):.3f}" if np.isfinite(v).any() else "-" for v in means.values()]
             logged = int(np.isfinite(np.stack(list(means.values()))).any(axis=0).sum())
+            if not logged:
+                continue
             lines.append(f"| {env.split('/')[-1]} | {plots.method_label(method)} | {logged} | " + " | ".join(cells) + " |")
     return [*lines, ""]

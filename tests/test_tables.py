@@ -130,10 +130,12 @@ def test_frontier_table_averages_each_run_from_its_first_counted_phase(tmp_path:
         _logged_run(tmp_path, "drag", 1, [0.9, 0.4, 0.6]),
         _logged_run(tmp_path, "rig", 0, [0.0, 0.1, float("nan")]),
         _run("rig", MAZES[0], 1, 0.5),  # a run from before goals/* was logged: not counted
+        _run("skewfit", MAZES[0], 0, 0.5),  # a method with no such run: no row
     ]
     lines = tables.frontier_lines(runs)
     assert lines[0].startswith("## The mechanism inside RL") and lines[-1] == ""
     assert "| PixelMaze1-v0 | DRAG | 2 | 0.400 ± 0.100 |" in lines  # run means 0.3 and 0.5
     assert "| PixelMaze1-v0 | RIG | 1 | 0.100 ± 0.000 |" in lines  # the nan phase is not counted
+    assert not any("Skew-Fit" in line for line in lines)
     assert tables.frontier_lines(runs, from_step=20_000) == []
     assert tables.frontier_lines([_run("rig", MAZES[0], 0, 0.5)]) == []  # no progress.csv
