@@ -17,6 +17,7 @@ import sys
 import time
 from pathlib import Path
 
+import pandas as pd
 import pytest
 import torch
 import yaml
@@ -165,6 +166,10 @@ def test_two_resumes_of_one_folder_one_runs_and_one_is_refused(tiny_run: Path, t
     assert len((double / ENV_NAME / "command.txt").read_text().splitlines()) == 2  # the refused one added nothing
 
 
+#: the columns of progress.csv that differ between two runs of the same steps
+WALL_CLOCK = ("time/time_elapsed", "time/fps", "representation/phase_time")
+
+
 def _without_times(path: Path) -> list[list[str]]:
     """A csv or yml file's lines, without the wall-clock columns that differ between two runs."""
     lines = path.read_text().splitlines()
@@ -172,7 +177,7 @@ def _without_times(path: Path) -> list[list[str]]:
         return [[line] for line in lines if not line.startswith("resume:")]
     header = next(i for i, line in enumerate(lines) if not line.startswith("#"))
     names = lines[header].split(",")
-    keep = [i for i, n in enumerate(names) if n not in ("t", "time/time_elapsed", "time/fps", "representation/phase_time")]
+    keep = [i for i, n in enumerate(names) if n not in ("t", *WALL_CLOCK)]
     return [[row.split(",")[i] if i < len(row.split(",")) else "" for i in keep] for row in lines[header:]]
 
 
@@ -285,6 +290,37 @@ def test_a_damaged_run_file_is_refused_in_one_line_before_anything_is_rewritten(
     assert main([*BASE, "--resume", str(run), "-n", "600"]) == 2
     one_error_line(capsys.readouterr().err, message)
     assert snapshot(run) == before
+
+
+def progress_table(run: Path) -> pd.DataFrame:
+    """``progress.csv`` without its wall-clock columns, in sorted column order (SB3 adds new keys in set order)."""
+    table = pd.read_csv(run / "progress.csv")
+    return table.drop(columns=[c for c in WALL_CLOCK if c in table]).sort_index(axis=1)
+
+
+def test_a_resumed_runs_progress_csv_equals_an_uninterrupted_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The row that spans the checkpoint keeps what was recorded before it: diagnostics means, losses, phase stats."""
+    monkeypatch.chdir(tmp_path)
+    common = [*BASE, "-conf", str(write_tiny_conf(tmp_path)), "--seed", "1", "--save-freq", "250"]
+    assert main([*common, "-f", "straight", "-n", "600"]) == 0
+    assert main([*common, "-f", "halves", "-n", "252"]) == 0  # the checkpoint at 252 falls between rows (every 200 steps)
+    straight, halves = (tmp_path / f / "td3" / f"{ENV_NAME}_1" for f in ("straight", "halves"))
+    assert main([*BASE, "--resume", str(halves), "-n", "600"]) == 0
+    pd.testing.assert_frame_equal(progress_table(straight), progress_table(halves), check_exact=True)
+
+
+def test_a_checkpoint_written_before_the_pending_values_were_kept_still_resumes(
+    tiny_run: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    run = copy_run(tiny_run, tmp_path)
+    for folder in (run / "checkpoints").glob("step_*"):
+        state = torch.load(folder / "state.pt", weights_only=False)
+        del state["logger"]
+        torch.save(state, folder / "state.pt")
+        reseal(folder)
+    monkeypatch.chdir(tmp_path)
+    assert main([*BASE, "--resume", str(run), "-n", "600"]) == 0
+    assert read_checkpoint(run / "checkpoints").state["logger"]["name_to_value"]
 
 
 def test_a_kill_while_a_resume_reopens_progress_csv_keeps_its_rows(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

@@ -1,12 +1,12 @@
 """Crash-safe checkpoints of a whole run, and the callback that writes them.
 
 A checkpoint is one folder ``<run>/checkpoints/step_<N>/`` holding ``model.zip``,
-``replay_buffer.pkl``, ``state.pt`` (representation, env, callbacks, monitor, RNG states) and
-``meta.yml``, and last ``manifest.yml`` (size and sha256 of each file). It is written under a
-temporary name, fsynced, renamed into place; then the pointer ``checkpoints/latest.yml`` is
-replaced atomically and all but the two newest checkpoints are removed. A crash at any moment
-leaves an intact checkpoint, and ``--resume`` takes the newest one whose files match their
-manifest, falling back to the one before when the newest is damaged.
+``replay_buffer.pkl``, ``state.pt`` (representation, env, callbacks, monitor, RNG states, the
+logger's values not yet dumped) and ``meta.yml``, and last ``manifest.yml`` (size and sha256 of
+each file). It is written under a temporary name, fsynced, renamed into place; then the pointer
+``checkpoints/latest.yml`` is replaced atomically and all but the two newest checkpoints are
+removed. A crash at any moment leaves an intact checkpoint, and ``--resume`` takes the newest
+one whose files match their manifest, falling back to the one before when the newest is damaged.
 
 Checkpoints are taken at the start of a rollout, after the previous rollout's gradient
 updates: the one point where nothing is half done, so a resumed run makes exactly the same
@@ -37,7 +37,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from sb3_drag.callbacks import CoverageEvalCallback, RepresentationCallback
 from sb3_drag.checks import UsageError, resolve_dotted, user_errors
 from sb3_drag.cli.assembly import Training, build_envs
-from sb3_drag.cli.logs import ProgressCSVOutputFormat, load_monitor_state, monitor_state
+from sb3_drag.cli.logs import ProgressCSVOutputFormat, load_monitor_state, logger_state, monitor_state
 from sb3_drag.cli.rng import capture_rng
 from sb3_drag.config import ALGO_CLASSES, ExperimentConfig
 from sb3_drag.files import atomic_path, fsync
@@ -175,6 +175,7 @@ def _write_files(
         "env": training.latent_env.state_dict(),
         "monitor": monitor_state(training.monitor),
         "progress_rows": progress_csv.rows,
+        "logger": logger_state(model.logger),
         "rep_callback": rep_callback.state_dict(),
         "eval_callback": None if eval_callback is None else eval_callback.state_dict(),
         "rng": capture_rng(model.action_space),

@@ -102,6 +102,30 @@ def build_logger(
     return Logger(folder=str(run_dir), output_formats=formats), csv
 
 
+def logger_state(logger: Logger) -> dict[str, dict[str, Any]]:
+    """The values recorded since the logger's last dump (the row a checkpoint spans), to be
+    written by the resumed run's first dump: a phase's stats, the diagnostics means and their
+    counts, the last ``train/`` losses.
+
+    :param logger: the run's SB3 logger
+    """
+    return {
+        "name_to_value": dict(logger.name_to_value),
+        "name_to_count": dict(logger.name_to_count),
+        "name_to_excluded": dict(logger.name_to_excluded),
+    }
+
+
+def load_logger_state(logger: Logger, state: dict[str, dict[str, Any]] | None) -> None:
+    """Put the pending values of :func:`logger_state` back into a fresh logger.
+
+    :param logger: the resumed run's SB3 logger
+    :param state: what :func:`logger_state` returned; ``None`` for a checkpoint written before it was kept
+    """
+    for name, values in (state or {}).items():
+        getattr(logger, name).update(values)
+
+
 def attach_monitor_file(
     monitor: VecMonitor, path: Path, env_id: str, resume_offset: int | None = None, elapsed: float = 0.0
 ) -> None:

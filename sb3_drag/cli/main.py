@@ -31,7 +31,7 @@ from sb3_drag.cli.checkpoint import (
     write_checkpoint,
     write_final_files,
 )
-from sb3_drag.cli.logs import attach_monitor_file, build_logger, read_progress_lines
+from sb3_drag.cli.logs import attach_monitor_file, build_logger, load_logger_state, read_progress_lines
 from sb3_drag.cli.rng import restore_rng
 from sb3_drag.cli.signals import TrainingStarted, stop_on_signals
 from sb3_drag.config import (
@@ -400,6 +400,8 @@ def run(plan: Plan, command: str) -> int:
         purge_step=None if resumed is None else resumed.state["num_timesteps"],
     )  # fmt: skip
     model.set_logger(logger)
+    if resumed is not None:  # the row the checkpoint spans gets the values recorded before it
+        load_logger_state(logger, resumed.state.get("logger"))
     meta = {"algo": args.algo, "method": args.method, "env": args.env, "seed": args.seed, "config": plan.config.to_section()}
 
     def write() -> Path:
