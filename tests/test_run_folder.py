@@ -23,6 +23,7 @@ import torch
 import yaml
 from stable_baselines3 import TD3
 from stable_baselines3.common.logger import CSVOutputFormat
+from stable_baselines3.common.monitor import load_results
 from test_train_cli import ENV_NAME, TRAIN, _assert_same_runs, write_tiny_conf
 
 from sb3_drag.cli import main
@@ -269,6 +270,12 @@ def _garble(name: str):
     return garble
 
 
+def _another_runs_args(run: Path) -> None:
+    """The args.yml of a run of the same config with seed 12."""
+    path = run / ENV_NAME / "args.yml"
+    path.write_text(yaml.safe_dump({**yaml.safe_load(path.read_text()), "seed": 12}))
+
+
 @pytest.mark.parametrize(
     ("damage", "message"),
     [
@@ -277,8 +284,10 @@ def _garble(name: str):
         (_garble("progress.csv"), "progress.csv' is not UTF-8 text"),
         (_garble(f"{ENV_NAME}/config.yml"), "config.yml'"),
         (_garble(f"{ENV_NAME}/args.yml"), "args.yml'"),
+        (_another_runs_args, "seed 1, this run's 12); step_0000000200: another run's checkpoint (seed 1, this run's 12)): "
+                             "the run's args.yml is another run's; restore the run's own args.yml"),
     ],
-    ids=["progress_cut", "progress_deleted", "progress_not_utf8", "config_not_utf8", "args_not_utf8"],
+    ids=["progress_cut", "progress_deleted", "progress_not_utf8", "config_not_utf8", "args_not_utf8", "args_of_another_run"],
 )  # fmt: skip
 def test_a_damaged_run_file_is_refused_in_one_line_before_anything_is_rewritten(
     tiny_run: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], damage, message: str
@@ -290,6 +299,100 @@ def test_a_damaged_run_file_is_refused_in_one_line_before_anything_is_rewritten(
     assert main([*BASE, "--resume", str(run), "-n", "600"]) == 2
     one_error_line(capsys.readouterr().err, message)
     assert snapshot(run) == before
+
+
+MONITOR = "0.monitor.csv"
+
+
+def _cut_monitor(run: Path) -> None:
+    path = run / MONITOR
+    path.write_text("".join(path.read_text().splitlines(keepends=True)[:4]))
+
+
+def _delete_monitor(run: Path) -> None:
+    (run / MONITOR).unlink()
+
+
+def _same_size_edit(old: bytes, new: bytes):
+    def edit(run: Path) -> None:
+        path = run / MONITOR
+        data = path.read_bytes()
+        assert len(old) == len(new) and old in data
+        path.write_bytes(data.replace(old, new, 1))
+
+    return edit
+
+
+def _drop_a_row(run: Path) -> None:
+    path = run / MONITOR
+    lines = path.read_text().splitlines(keepends=True)
+    path.write_text("".join(lines[:3] + lines[4:]))
+
+
+@pytest.mark.parametrize(
+    ("damage", "why"),
+    [
+        (_cut_monitor, "holds "),  # (the phrase ends "at the checkpoint (rows lost)")
+        (_delete_monitor, "is missing"),
+        (_garble(MONITOR), "differs from the checkpoint's copy"),  # same size, no longer UTF-8
+        (_same_size_edit(b"r,l,t,is_success", b"r,l,x,is_success"), "differs from the checkpoint's copy"),  # columns
+        (_same_size_edit(b"\n0.0,50,", b"\n1.0,50,"), "differs from the checkpoint's copy"),  # a value, same size
+        (_drop_a_row, "holds "),
+    ],
+    ids=["cut", "deleted", "not_utf8_same_size", "wrong_columns_same_size", "edited_value_same_size", "row_dropped"],
+)  # fmt: skip
+def test_a_damaged_monitor_is_rewritten_from_the_checkpoint_with_one_warning(
+    tiny_run: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], damage, why: str
+) -> None:
+    run = copy_run(tiny_run, tmp_path)
+    damage(run)
+    monkeypatch.chdir(tmp_path)
+    assert main([*BASE, "--resume", str(run), "-n", "600"]) == 0
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith(f"train.py: warning: {str(run / MONITOR)!r} {why}"), err
+    assert err.endswith(f"; rewritten from {STEP_400}'s copy\n"), err
+    assert (run / MONITOR).read_bytes().startswith((tiny_run / MONITOR).read_bytes())  # the 400 steps at the checkpoint
+    assert len(load_results(str(run))) == 600 // 50
+
+
+def _without_the_monitor_copy(run: Path) -> None:
+    """The run's checkpoints as written before they kept a copy of the monitor."""
+    for folder in (run / "checkpoints").glob("step_*"):
+        state = torch.load(folder / "state.pt", weights_only=False)
+        del state["monitor"]["content"]
+        torch.save(state, folder / "state.pt")
+        reseal(folder)
+
+
+@pytest.mark.parametrize(
+    ("damage", "message"),
+    [(_cut_monitor, "at the checkpoint: episodes were lost"), (_garble(MONITOR), "0.monitor.csv' is not UTF-8 text")],
+    ids=["cut", "not_utf8"],
+)
+def test_a_damaged_monitor_and_a_checkpoint_without_its_copy_is_refused_in_one_line(
+    tiny_run: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], damage, message: str
+) -> None:
+    run = copy_run(tiny_run, tmp_path)
+    _without_the_monitor_copy(run)
+    damage(run)
+    monkeypatch.chdir(tmp_path)
+    before = snapshot(run)
+    assert main([*BASE, "--resume", str(run), "-n", "600"]) == 2
+    one_error_line(capsys.readouterr().err, message, "restore it or start a new run")
+    assert snapshot(run) == before
+
+
+def test_a_checkpoint_without_the_monitor_copy_resumes_with_the_file_cut_back_to_it(
+    tiny_run: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    run = copy_run(tiny_run, tmp_path)
+    _without_the_monitor_copy(run)
+    with (run / MONITOR).open("a") as f:
+        f.write("0.0,50,99.0,False\n")  # an episode after the checkpoint, which the resume replays
+    monkeypatch.chdir(tmp_path)
+    assert main([*BASE, "--resume", str(run), "-n", "600"]) == 0
+    assert (run / MONITOR).read_bytes().startswith((tiny_run / MONITOR).read_bytes())
+    assert len(load_results(str(run))) == 600 // 50
 
 
 def progress_table(run: Path) -> pd.DataFrame:

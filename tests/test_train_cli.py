@@ -303,9 +303,6 @@ def _resume_copy(finished_run: Path, tmp: Path, edit: str) -> Path:
         shutil.copytree(finished_run, run)
     if edit == "no_checkpoint":
         shutil.rmtree(run / "checkpoints")
-    elif edit == "truncated_monitor":
-        monitor = run / "0.monitor.csv"
-        monitor.write_bytes(monitor.read_bytes()[:200])
     elif edit == "truncated_args":
         (run / ENV_NAME / "args.yml").write_text("algo: td3\n")
     elif edit == "edited_config":
@@ -367,7 +364,6 @@ BAD_INPUTS = [
     ("resume_edited_config", ["--resume", "RUN:edited_config", "-n", "3000"], "incompatible config"),
     ("resume_other_method", ["--resume", "RUN:copy", "--method", "rig", "-n", "3000"], "incompatible --method"),
     ("resume_finished_run", ["--resume", "RUN:copy"], "nothing left to train"),
-    ("resume_truncated_monitor", ["--resume", "RUN:truncated_monitor", "-n", "3000"], "episodes were lost"),
     ("resume_truncated_args", ["--resume", "RUN:truncated_args", "-n", "3000"], "args.yml' is damaged (no method, env, seed)"),
     ("policy_kwargs_not_a_mapping", ["-params", "policy_kwargs:hello"], "policy_kwargs must be a mapping, got 'hello'"),
     ("policy_kwargs_a_number", ["-params", "policy_kwargs:5"], "policy_kwargs must be a mapping, got 5"),

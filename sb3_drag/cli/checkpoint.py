@@ -261,7 +261,8 @@ def read_checkpoint(checkpoints_dir: Path, belongs: Callable[[Checkpoint], str |
 
     :param checkpoints_dir: ``<run>/checkpoints``
     :param belongs: why a checkpoint is not the run's (one phrase), or ``None`` when it is
-    :raises UsageError: when the run has no checkpoint, or none is usable
+    :raises UsageError: when the run has no checkpoint, or none is usable; when none ``belongs``,
+        the message blames the run's ``args.yml``
     """
     folders = checkpoint_folders(checkpoints_dir)
     if not folders:
@@ -270,6 +271,7 @@ def read_checkpoint(checkpoints_dir: Path, belongs: Callable[[Checkpoint], str |
             "written every --save-freq steps and on SIGINT/SIGTERM: start a new run, with --save-freq N"
         )
     skipped: list[str] = []
+    foreign = 0  # checkpoints that are sound but not the run's
     for path in folders:
         problem = verify_checkpoint(path)
         if problem is None:
@@ -286,12 +288,20 @@ def read_checkpoint(checkpoints_dir: Path, belongs: Callable[[Checkpoint], str |
                     )
                 candidate = Checkpoint(path, meta, state, skipped)
                 try:
-                    problem = unusable(candidate) or (belongs(candidate) if belongs is not None else None)
+                    problem = unusable(candidate)
+                    if problem is None and belongs is not None:
+                        problem = belongs(candidate)
+                        foreign += problem is not None
                 except Exception as e:  # verified, yet not what train.py writes
                     problem = f"its contents are unreadable ({type(e).__name__})"
                 if problem is None:
                     return candidate
         skipped.append(f"{path.name}: {problem}")
+    if foreign == len(folders):
+        raise UsageError(
+            f"--resume: no checkpoint in {str(checkpoints_dir)!r} is this run's ({'; '.join(skipped)}): the run's "
+            "args.yml is another run's; restore the run's own args.yml, or start a new run"
+        )
     raise UsageError(f"--resume: no usable checkpoint in {str(checkpoints_dir)!r} ({'; '.join(skipped)}); start a new run")
 
 

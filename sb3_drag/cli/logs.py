@@ -127,43 +127,90 @@ def load_logger_state(logger: Logger, state: dict[str, dict[str, Any]] | None) -
 
 
 def attach_monitor_file(
-    monitor: VecMonitor, path: Path, env_id: str, resume_offset: int | None = None, elapsed: float = 0.0
+    monitor: VecMonitor, path: Path, env_id: str, resume_content: bytes | None = None, elapsed: float = 0.0
 ) -> None:
     """Give a ``VecMonitor`` built without a file its ``0.monitor.csv`` (rl-zoo's name).
 
     :param monitor: the VecMonitor of the training env
     :param path: the csv file
     :param env_id: the env id written in the csv header
-    :param resume_offset: resuming: the file's size at the checkpoint; rows after it (episodes the
-        resumed run will replay) are cut and new rows appended
+    :param resume_content: resuming: the file as it was at the checkpoint (:func:`monitor_at_checkpoint`);
+        it replaces the file atomically (rows after the checkpoint, episodes the resumed run
+        replays, are dropped), and new rows are appended
     :param elapsed: resuming: the training time at the checkpoint, so that ``t`` continues
     """
     monitor.t_start = time.time() - elapsed
-    if resume_offset is None or not path.exists():
+    if resume_content is None:
         monitor.results_writer = ResultsWriter(
             str(path), header={"t_start": monitor.t_start, "env_id": env_id}, extra_keys=MONITOR_INFO_KEYWORDS
         )
         return
-    with path.open("r+b") as f:
-        f.truncate(resume_offset)
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(resume_content)
     monitor.results_writer = ResultsWriter(str(path), extra_keys=MONITOR_INFO_KEYWORDS, override_existing=False)
 
 
+def monitor_at_checkpoint(path: Path, state: dict[str, Any]) -> tuple[bytes | None, str | None]:
+    """What ``0.monitor.csv`` held at a checkpoint, and why the file on disk differs from it.
+
+    A checkpoint keeps a copy of the file (:func:`monitor_state`): a file cut, deleted, garbled
+    or edited before the checkpoint's last row is rewritten from it. A checkpoint written before
+    copies were kept only has the file's size: then the file on disk must still hold that many
+    bytes of UTF-8 text.
+
+    :param path: the run's ``0.monitor.csv``
+    :param state: the checkpoint's monitor state
+    :return: the content to resume with (``None``: the run had no monitor file), and the damage
+        found in the file on disk (one phrase), ``None`` when it matches
+    :raises UsageError: for a damaged file and a checkpoint without a copy
+    """
+    offset, copy = state["offset"], state.get("content")
+    if offset is None:
+        return None, None
+    try:
+        with path.open("rb") as f:
+            current = f.read(offset)
+    except FileNotFoundError:
+        current = None
+    if copy is not None:
+        if current == copy:
+            return copy, None
+        if current is None:
+            return copy, "is missing"
+        if len(current) < offset:
+            return copy, f"holds {len(current)} bytes, {offset} at the checkpoint (rows lost)"
+        return copy, f"differs from the checkpoint's copy in its first {offset} bytes (garbled or edited)"
+    size = 0 if current is None else len(current)
+    if current is None or size < offset:
+        raise UsageError(
+            f"--resume: {str(path)!r} holds {size} bytes, {offset} at the checkpoint: episodes were lost "
+            "(truncated or deleted file); restore it or start a new run"
+        )
+    try:
+        current.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise UsageError(f"--resume: {str(path)!r} is not UTF-8 text (garbled bytes); restore it or start a new run") from e
+    return current, None
+
+
 def monitor_state(monitor: VecMonitor) -> dict[str, Any]:
-    """What a checkpoint keeps of the monitor: running episode sums, file size and training time.
+    """What a checkpoint keeps of the monitor: running episode sums, the file's size and content, training time.
 
     :param monitor: the training env's VecMonitor
     """
     writer = monitor.results_writer
-    offset = None
+    offset, content = None, None
     if writer is not None:
         writer.file_handler.flush()
         offset = writer.file_handler.tell()
+        with open(writer.file_handler.name, "rb") as f:
+            content = f.read(offset)
     return {
         "episode_returns": monitor.episode_returns.copy(),
         "episode_lengths": monitor.episode_lengths.copy(),
         "episode_count": monitor.episode_count,
         "offset": offset,
+        "content": content,
         "elapsed": time.time() - monitor.t_start,
     }
 

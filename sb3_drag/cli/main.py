@@ -31,7 +31,13 @@ from sb3_drag.cli.checkpoint import (
     write_checkpoint,
     write_final_files,
 )
-from sb3_drag.cli.logs import attach_monitor_file, build_logger, load_logger_state, read_progress_lines
+from sb3_drag.cli.logs import (
+    attach_monitor_file,
+    build_logger,
+    load_logger_state,
+    monitor_at_checkpoint,
+    read_progress_lines,
+)
 from sb3_drag.cli.rng import restore_rng
 from sb3_drag.cli.signals import TrainingStarted, stop_on_signals
 from sb3_drag.config import (
@@ -78,6 +84,7 @@ class Plan:
     :param eval_callback: coverage evaluation, ``None`` when disabled
     :param paths: the run folder (planned for a new run)
     :param checkpoint: the checkpoint being resumed, ``None`` for a new run
+    :param monitor_content: resuming: ``0.monitor.csv`` as it was at the checkpoint
     :param lock: the run folder's writer lock, held from planning a resume (or creating a new
         run's folder) to the end of the process's run
     """
@@ -89,6 +96,7 @@ class Plan:
     eval_callback: CoverageEvalCallback | None
     paths: RunPaths
     checkpoint: Checkpoint | None = None
+    monitor_content: bytes | None = None
     lock: RunFolderLock | None = None
 
 
@@ -211,13 +219,7 @@ def _plan_resume(args: RunArgs, paths: RunPaths) -> Plan:
     verbose = args.verbose if "verbose" in args.given else int(saved.get("verbose", args.verbose))
     with _timed("Set-up: checkpoint verified and read", verbose):
         checkpoint = read_checkpoint(paths.checkpoints_dir, lambda candidate: _foreign(candidate, saved_args))
-    offset = checkpoint.state["monitor"]["offset"]
-    size = paths.monitor_file.stat().st_size if paths.monitor_file.is_file() else 0
-    if offset is not None and size < offset:
-        raise UsageError(
-            f"--resume: {str(paths.monitor_file)!r} holds {size} bytes, {offset} at the checkpoint: episodes were lost "
-            "(truncated or deleted file); restore it or start a new run"
-        )
+    monitor_content, monitor_damage = monitor_at_checkpoint(paths.monitor_file, checkpoint.state["monitor"])
     progress = paths.run_dir / PROGRESS_FILE
     rows, kept = max(len(read_progress_lines(progress)) - 1, 0), int(checkpoint.state["progress_rows"])
     if rows < kept:
@@ -277,7 +279,10 @@ def _plan_resume(args: RunArgs, paths: RunPaths) -> Plan:
     rep_callback.load_state_dict(checkpoint.state["rep_callback"])  # the schedule position, the coverage history
     if eval_callback is not None and checkpoint.state["eval_callback"] is not None:
         eval_callback.load_state_dict(checkpoint.state["eval_callback"])
-    return Plan(resolved, config, training, rep_callback, eval_callback, paths, checkpoint)
+    if monitor_damage is not None:  # (once every check has passed: the file is rewritten when the run starts)
+        print(f"train.py: warning: {str(paths.monitor_file)!r} {monitor_damage}; rewritten from {checkpoint.path.name}'s copy",
+              file=sys.stderr, flush=True)  # fmt: skip
+    return Plan(resolved, config, training, rep_callback, eval_callback, paths, checkpoint, monitor_content)
 
 
 def _tensorboard_dir(args: RunArgs, paths: RunPaths) -> str | None:
@@ -391,7 +396,7 @@ def run(plan: Plan, command: str) -> int:
     monitor = resumed.state["monitor"] if resumed is not None else None
     attach_monitor_file(
         training.monitor, paths.monitor_file, args.env,
-        resume_offset=None if monitor is None else monitor["offset"],
+        resume_content=plan.monitor_content,
         elapsed=0.0 if monitor is None else monitor["elapsed"],
     )  # fmt: skip
     logger, progress_csv = build_logger(
