@@ -48,6 +48,20 @@ class DRAGBuffer(HerReplayBuffer):
     """
 
     frames: np.ndarray
+    #: float32 numbers per transition besides the latents: the action (a few dimensions), reward, done, timeout
+    SCALARS_PER_TRANSITION = 8
+
+    @staticmethod
+    def transition_bytes(frame_shape: tuple[int, ...], latent_dim: int) -> int:
+        """Bytes one stored transition takes in pixel mode, in order of magnitude (to check a
+        ``buffer_size`` before it is allocated): its uint8 frame, the three latent observations
+        and their next ones (float32), the action, reward and flags, and HER's episode start and
+        length (int64).
+
+        :param frame_shape: the frame's shape (H, W, 3)
+        :param latent_dim: the latent dimension d
+        """
+        return int(np.prod(frame_shape)) + 4 * (6 * latent_dim + DRAGBuffer.SCALARS_PER_TRANSITION) + 8 * 2
 
     def __init__(
         self,

@@ -276,6 +276,17 @@ class CoverageEvalCallback(BaseCallback):
         self.ep_lengths: list[np.ndarray] = []
         self.last_coverage = float("nan")
 
+    @staticmethod
+    def evaluation_bytes(n_goals: int, frame_shape: tuple[int, ...]) -> int:
+        """Bytes an evaluation of ``n_goals`` goals takes, in order of magnitude (to check
+        ``n_goals`` before the goals are drawn): the goal frames (uint8) and their float32 copy,
+        and scikit-learn's n x n distances and neighbour ranks of the trustworthiness (8 bytes each).
+
+        :param n_goals: the number of goals K
+        :param frame_shape: the frame's shape (H, W, 3)
+        """
+        return n_goals * 5 * int(np.prod(frame_shape)) + 2 * 8 * n_goals**2
+
     @property
     def goal_frames(self) -> np.ndarray:
         """The frames of the goal states, uint8 (K, H, W, 3) (:meth:`render_goals`)."""

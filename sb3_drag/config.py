@@ -34,6 +34,7 @@ from sb3_drag.checks import (
     to_plain,
     user_errors,
 )
+from sb3_drag.finite import FLOAT32_MAX
 from sb3_drag.representation import RepresentationConfig, methods as registered_methods
 from sb3_drag.representation.config import INFINITE_ALLOWED
 from sb3_drag.schedule import RepresentationSchedule
@@ -77,6 +78,9 @@ SIGNATURE_BLOCKS: dict[str, tuple[type, tuple[str, ...], dict[str, Any]]] = {
 }
 
 
+#: the most training or evaluation envs: a DummyVecEnv steps them one after another in this process,
+#: so more only costs time and memory (and is a typo)
+MAX_ENVS = 1024
 #: the most env steps a run may ask for: 10^12 steps is decades at the paper's speed, so more is a typo
 MAX_TIMESTEPS = 10**12
 
@@ -127,8 +131,11 @@ class ExperimentConfig:
         for key, (cls, set_by_train, extra) in SIGNATURE_BLOCKS.items():
             setattr(self, key, signature_kwargs(cls, getattr(self, key), key, keyword_parameters(cls, set_by_train), extra))
         evaluation = self.evaluation
-        if evaluation["n_eval_envs"] < 1:
-            raise ValueError(f"evaluation.n_eval_envs must be >= 1, got {evaluation['n_eval_envs']}")
+        if not 1 <= evaluation["n_eval_envs"] <= MAX_ENVS:
+            raise ValueError(
+                f"evaluation.n_eval_envs must be in 1..{MAX_ENVS}, got {evaluation['n_eval_envs']}; "
+                f"they are stepped one after another in this process (default {N_EVAL_ENVS})"
+            )
         if evaluation["n_goals"] < 1:  # checked here too, so that sweeps reject it before any trial starts
             raise ValueError(f"evaluation.n_goals must be >= 1, got {evaluation['n_goals']}")
         if evaluation["first_eval"] is not None and evaluation["first_eval"] < 1:
@@ -143,8 +150,10 @@ class ExperimentConfig:
             raise ValueError(
                 f"n_timesteps must be in 1..{MAX_TIMESTEPS:.0e}, got {self.n_timesteps:.3g}; e.g. 2e5 for the cpu scale"
             )
-        if self.n_envs < 1:
-            raise ValueError(f"n_envs must be >= 1, got {self.n_envs}")
+        if not 1 <= self.n_envs <= MAX_ENVS:
+            raise ValueError(
+                f"n_envs must be in 1..{MAX_ENVS}, got {self.n_envs}; they are stepped one after another in this process"
+            )
         if self.noise_type is not None and self.noise_type not in NOISE_TYPES:
             raise ValueError(f"noise_type must be one of {NOISE_TYPES} or null, got {self.noise_type!r}")
         if self.noise_std < 0:
@@ -281,9 +290,6 @@ def _check_finite(value: Any, key: str) -> None:
     elif isinstance(value, float) and not math.isfinite(value) and not (key in _INFINITE_ALLOWED and value == math.inf):
         raise UsageError(f"key {key!r} is {value}: every number in the config must be finite; set a finite value")
 
-
-#: the largest float32: a learning rate beyond it is inf in the optimisers
-FLOAT32_MAX = 3.4028234663852886e38
 
 #: ranges of algorithm settings that SB3 would only trip over during training
 _ALGO_RANGES: dict[str, tuple[Any, str]] = {

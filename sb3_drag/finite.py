@@ -13,6 +13,10 @@ import torch
 from torch import nn
 
 
+#: the largest float32: a learning rate beyond it is inf in the optimisers
+FLOAT32_MAX = 3.4028234663852886e38
+
+
 class NonFiniteError(ValueError):
     """A loss, weight, parameter or latent is NaN or infinite."""
 

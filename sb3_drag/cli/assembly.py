@@ -7,6 +7,7 @@ surfaces before the run folder exists.
 from __future__ import annotations
 
 import inspect
+import os
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,6 +28,7 @@ from sb3_drag.checks import UsageError, check_keys, did_you_mean, keyword_parame
 from sb3_drag.cli.logs import MONITOR_INFO_KEYWORDS
 from sb3_drag.config import ALGO_CLASSES, ExperimentConfig
 from sb3_drag.envs import get_pixel_env
+from sb3_drag.envs.base import ENV_BYTES
 from sb3_drag.finite import describe, nonfinite_tensors
 from sb3_drag.goals import make_goal_strategy
 from sb3_drag.representation import Representation
@@ -198,6 +200,55 @@ def _check_buffer_holds_an_episode(buffer_size: int, venv: VecEnv) -> None:
         )
 
 
+def physical_memory() -> int:
+    """This machine's memory in bytes."""
+    return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+
+
+def _size(n_bytes: float) -> str:
+    """``6.9 TB``: a byte count in decimal units."""
+    for unit in ("B", "kB", "MB", "GB", "TB", "PB"):
+        if n_bytes < 1000 or unit == "PB":
+            return f"{n_bytes:.3g} {unit}"
+        n_bytes /= 1000
+    raise AssertionError("unreachable")
+
+
+def check_memory(config: ExperimentConfig, buffer_size: int) -> None:
+    """Refuse a run whose arrays cannot fit in this machine's memory, before any is allocated.
+
+    The estimate is an order of magnitude: the replay buffer, the envs, the evaluation and the
+    representation, each from the bytes per item of the class that holds it.
+
+    :param config: the experiment config
+    :param buffer_size: the replay buffer's size (the yml's or the algorithm's default)
+    :raises UsageError: naming the largest part and the estimate
+    """
+    rep = config.representation
+    frame = (rep.image_size, rep.image_size, 3)
+    transition = DRAGBuffer.transition_bytes(frame, rep.latent_dim)
+    with user_errors("representation"):
+        representation = Representation.tensor_bytes(rep)
+    evaluation = config.evaluation
+    evaluated = evaluation["eval_freq"] > 0
+    n_eval_envs, n_goals = (evaluation["n_eval_envs"], evaluation["n_goals"]) if evaluated else (0, 0)
+    parts = [
+        (buffer_size * transition, f"buffer_size {buffer_size} x {_size(transition)} per transition "
+                                   f"(a {rep.image_size}x{rep.image_size}x3 frame, 6 latents of representation.latent_dim {rep.latent_dim})"),
+        (config.n_envs * ENV_BYTES, f"n_envs {config.n_envs} (--n-envs) x {_size(ENV_BYTES)}"),
+        (n_eval_envs * ENV_BYTES, f"evaluation.n_eval_envs {n_eval_envs} (--n-eval-envs) x {_size(ENV_BYTES)}"),
+        (CoverageEvalCallback.evaluation_bytes(n_goals, frame), f"evaluation.n_goals {n_goals} (--eval-episodes)"),
+        (representation, f"the VAE of representation.latent_dim {rep.latent_dim}"),
+    ]  # fmt: skip
+    total, memory = sum(n for n, _ in parts), physical_memory()
+    if total > memory:
+        largest, what = max(parts)
+        raise UsageError(
+            f"the run needs ~{_size(total)} of memory, more than this machine's {_size(memory)}: "
+            f"~{_size(largest)} for {what}; lower it"
+        )
+
+
 def build_training(
     config: ExperimentConfig,
     algo: str,
@@ -219,17 +270,17 @@ def build_training(
         ``replay_buffer.pkl`` beside it is loaded when present (rl-zoo's ``-i``)
     :raises UsageError: for any invalid setting (nothing is written)
     """
+    algo_class = resolve_dotted(ALGO_CLASSES[algo], "--algo")
+    buffer_size = config.algo_kwargs.get("buffer_size", inspect.signature(algo_class).parameters["buffer_size"].default)
+    check_memory(config, buffer_size)
     if trained_agent is None:
         with user_errors("representation"):
             representation = Representation(config.representation, device=device, seed=seed)
     else:
         representation = load_agent_representation(Path(trained_agent), config, device)
     latent_env, monitor, eval_env = build_envs(config, env_id, seed, representation)
-    algo_class = resolve_dotted(ALGO_CLASSES[algo], "--algo")
     arguments = _algo_arguments(config, algo_class, int(np.prod(monitor.action_space.shape or ())))
-    _check_buffer_holds_an_episode(
-        arguments.get("buffer_size", inspect.signature(algo_class).parameters["buffer_size"].default), latent_env.venv
-    )
+    _check_buffer_holds_an_episode(buffer_size, latent_env.venv)
     if trained_agent is None:
         with user_errors("algorithm settings"):
             model = algo_class(_policy(config), monitor, seed=seed, device=device, verbose=verbose, **arguments)

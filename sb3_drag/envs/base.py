@@ -18,6 +18,11 @@ DEFAULT_IMAGE_SIZE = 48
 PAPER_IMAGE_SIZE = 82
 
 
+#: memory of one pixel env in a VecEnv, in order of magnitude (66 kB measured for a 48 px maze), to
+#: check ``n_envs`` before the envs are built
+ENV_BYTES = 64 * 1024
+
+
 class PixelEnv(gym.Env[np.ndarray, np.ndarray], ABC):
     """A Gymnasium env whose observation is a uint8 RGB frame (H, W, 3).
 

@@ -17,6 +17,7 @@ from typing import Any
 
 from sb3_drag.checks import check_fields, did_you_mean
 from sb3_drag.envs.base import DEFAULT_IMAGE_SIZE, PAPER_IMAGE_SIZE
+from sb3_drag.finite import FLOAT32_MAX
 from sb3_drag.representation.methods import weighting_class
 from sb3_drag.representation.precision import PRECISIONS
 from sb3_drag.representation.vae import LIKELIHOODS, conv_spatial_sizes
@@ -159,9 +160,15 @@ class RepresentationConfig:
                 f"batch_size (n={self.batch_size}) must be <= train_size (N={self.train_size}); "
                 "lower batch_size or raise train_size"
             )
-        for name in ("vae_lr", "weighter_lr", "beta", "gaussian_std"):
+        for name in ("beta", "gaussian_std"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        for name in ("vae_lr", "weighter_lr"):
+            if not 0 < getattr(self, name) <= FLOAT32_MAX:
+                raise ValueError(
+                    f"{name} must be > 0 and representable in float32 (<= {FLOAT32_MAX:.3g}), as the optimisers are, "
+                    f"got {getattr(self, name)}"
+                )
         for prefix, (channels, dense) in [("", (self.channels, self.dense)), ("weighter_", self.weighter_architecture)]:
             if not channels or not dense or min(channels + dense) < 1:
                 raise ValueError(

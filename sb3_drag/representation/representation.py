@@ -76,6 +76,11 @@ def ema_update(target: nn.Module, source: nn.Module, tau: float) -> None:
         p_hat.lerp_(p, tau)  # Eq. (6): p̂ + τ(p − p̂), exact for τ = 1
 
 
+def _vae(c: RepresentationConfig) -> ConvBetaVAE:
+    """The β-VAE of a config (on torch's current default device)."""
+    return ConvBetaVAE(c.image_size, c.latent_dim, c.channels, c.dense, c.beta, c.likelihood, c.gaussian_std)
+
+
 class Representation:
     """β-VAE, its delayed encoder and the VAE sample weighting of RIG, Skew-Fit, DRAG or a registered method.
 
@@ -129,7 +134,7 @@ class Representation:
         self.training_dtype = training_dtype(c.training_precision, self.device)
         with torch.random.fork_rng(devices=[]):  # seeded initialisation, global RNG untouched
             torch.manual_seed(self.seed)
-            self.vae = ConvBetaVAE(c.image_size, c.latent_dim, c.channels, c.dense, c.beta, c.likelihood, c.gaussian_std)
+            self.vae = _vae(c)
             #: the sample weighting r_i of Eq. (5), built right after the VAE from the same seed
             self.weighting: Weighting = weighting_class(c.method)(c, self.device, self._precision)
         self.vae.to(self.device)
@@ -148,6 +153,19 @@ class Representation:
     def method(self) -> str:
         """``"rig"``, ``"skewfit"``, ``"drag"`` or a registered method's name."""
         return self.config.method
+
+    @staticmethod
+    def tensor_bytes(config: RepresentationConfig) -> int:
+        """Bytes the representation's tensors take, in order of magnitude (to check a config before
+        anything is allocated): the VAE's parameters with their gradients and two Adam moments, and
+        the delayed encoder (float32; the weighter is small). The VAE is built on torch's ``meta``
+        device, which allocates nothing.
+
+        :param config: the representation's settings
+        """
+        with torch.device("meta"):
+            vae = _vae(config)
+        return 4 * (4 * sum(p.numel() for p in vae.parameters()) + sum(p.numel() for p in vae.encoder.parameters()))
 
     @property
     def latent_dim(self) -> int:
