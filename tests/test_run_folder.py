@@ -23,7 +23,7 @@ import torch
 import yaml
 from stable_baselines3 import TD3
 from stable_baselines3.common.logger import CSVOutputFormat
-from stable_baselines3.common.monitor import load_results
+from stable_baselines3.common.monitor import ResultsWriter, load_results
 from test_train_cli import ENV_NAME, TRAIN, _assert_same_runs, write_tiny_conf
 
 from sb3_drag.cli import main
@@ -32,6 +32,7 @@ from sb3_drag.cli.logs import ProgressCSVOutputFormat
 from sb3_drag.results import RunFolderLock, RunPaths, _flock_holder
 
 BASE = ["--num-threads", "1", "--device", "cpu", "--verbose", "0"]
+MONITOR = "0.monitor.csv"
 
 
 def run_dir(tmp_path: Path) -> Path:
@@ -120,6 +121,57 @@ def test_a_full_disk_outside_the_checkpoints_is_one_line(
     assert main([*BASE, "-conf", str(conf), "--seed", "1", "-n", "200", "--eval-freq", "-1", *flags]) == 1
     one_error_line(capsys.readouterr().err, "cannot write", names, "free disk space, then resume")
     assert not list(run_dir(tmp_path).glob(".tmp_*"))
+
+
+def _full_disk_from_step_400(write):
+    def write_or_fail(self: CSVOutputFormat, key_values: dict, key_excluded: dict, step: int = 0) -> None:
+        if key_values.get("time/total_timesteps", 0) >= 400:
+            _full_disk()
+        write(self, key_values, key_excluded, step)
+
+    return write_or_fail
+
+
+def _full_disk_from_episode_5(write_row):
+    calls = [0]
+
+    def write_row_or_fail(self: ResultsWriter, epinfo: dict) -> None:
+        calls[0] += 1
+        if calls[0] >= 5:  # the episode ending at step 250
+            _full_disk()
+        write_row(self, epinfo)
+
+    return write_row_or_fail
+
+
+@pytest.mark.parametrize(
+    ("target", "name", "fail", "file"),
+    [
+        (CSVOutputFormat, "write", _full_disk_from_step_400, "progress.csv"),  # the row at 400 comes before its checkpoint
+        (ResultsWriter, "write_row", _full_disk_from_episode_5, MONITOR),
+    ],
+    ids=["progress_csv", "monitor"],
+)
+def test_a_full_disk_in_the_logs_is_one_line_and_the_last_checkpoint_resumes(
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+    target,
+    name: str,
+    fail,
+    file: str,
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    conf = write_tiny_conf(tmp_path)
+    monkeypatch.setattr(target, name, fail(getattr(target, name)))
+    assert main([*BASE, "-conf", str(conf), "--seed", "1", "-n", "600", "--save-freq", "200"]) == 1
+    one_error_line(capsys.readouterr().err, "cannot write a row of '", f"{file}' (No space left on device)",
+                   "the last checkpoint is kept: free disk space, then resume")  # fmt: skip
+    monkeypatch.undo()
+    run = run_dir(tmp_path)
+    assert read_checkpoint(run / "checkpoints").meta["step"] == 200
+    assert main([*BASE, "--resume", str(run), "-n", "600"]) == 0
+    assert len(load_results(str(run))) == 600 // 50 and len(progress_table(run)) == 5
 
 
 # --- 6. one writer per run folder ----------------------------------------------------------------
@@ -299,9 +351,6 @@ def test_a_damaged_run_file_is_refused_in_one_line_before_anything_is_rewritten(
     assert main([*BASE, "--resume", str(run), "-n", "600"]) == 2
     one_error_line(capsys.readouterr().err, message)
     assert snapshot(run) == before
-
-
-MONITOR = "0.monitor.csv"
 
 
 def _cut_monitor(run: Path) -> None:

@@ -13,8 +13,10 @@ from stable_baselines3.common.monitor import ResultsWriter
 from stable_baselines3.common.vec_env import VecMonitor
 
 from sb3_drag.checks import UsageError
-from sb3_drag.results import atomic_path
+from sb3_drag.results import atomic_path, write_errors
 
+#: what survives a failed write of a log row (a resume cuts the logs back to the checkpoint)
+LOGS_KEPT = "the last checkpoint is kept"
 #: info keys the monitor file records besides r, l, t (rl-zoo's plot_train reads ``is_success``)
 MONITOR_INFO_KEYWORDS = ("is_success",)
 
@@ -40,15 +42,21 @@ class ProgressCSVOutputFormat(CSVOutputFormat):
     :param keep_rows: when resuming, the number of data rows to keep (those written before the
         checkpoint); ``None`` starts a new file. The kept rows go to a new file that replaces the
         old one atomically, so a kill at any moment leaves either the old rows or the kept ones.
+
+    A failed write (a full disk) is one :class:`~sb3_drag.results.RunWriteError` line.
     """
 
     def __init__(self, filename: str, keep_rows: int | None = None) -> None:
         self.rows = 0
+        self.path = filename
         if keep_rows is None or not os.path.exists(filename):
             super().__init__(filename)
             return
         lines = read_progress_lines(Path(filename))[: 1 + keep_rows]
-        with atomic_path(filename) as tmp:  # the open file follows the rename
+        with (
+            write_errors(repr(filename), "the file is as it was"),
+            atomic_path(filename) as tmp,
+        ):  # the open file follows the rename
             super().__init__(str(tmp))
             self.file.writelines(lines)
             self.file.flush()
@@ -57,8 +65,17 @@ class ProgressCSVOutputFormat(CSVOutputFormat):
             self.rows = len(lines) - 1
 
     def write(self, key_values: dict[str, Any], key_excluded: dict[str, tuple[str, ...]], step: int = 0) -> None:
-        super().write(key_values, key_excluded, step)
+        with write_errors(f"a row of {self.path!r}", LOGS_KEPT):
+            super().write(key_values, key_excluded, step)
         self.rows += 1
+
+
+class MonitorWriter(ResultsWriter):
+    """SB3's monitor file writer, with a full disk as one :class:`~sb3_drag.results.RunWriteError` line."""
+
+    def write_row(self, epinfo: dict[str, float]) -> None:
+        with write_errors(f"a row of {self.file_handler.name!r}", LOGS_KEPT):
+            super().write_row(epinfo)
 
 
 class ResumedTensorBoardOutputFormat(TensorBoardOutputFormat):
@@ -141,13 +158,13 @@ def attach_monitor_file(
     """
     monitor.t_start = time.time() - elapsed
     if resume_content is None:
-        monitor.results_writer = ResultsWriter(
+        monitor.results_writer = MonitorWriter(
             str(path), header={"t_start": monitor.t_start, "env_id": env_id}, extra_keys=MONITOR_INFO_KEYWORDS
         )
         return
     with atomic_path(path) as tmp:
         tmp.write_bytes(resume_content)
-    monitor.results_writer = ResultsWriter(str(path), extra_keys=MONITOR_INFO_KEYWORDS, override_existing=False)
+    monitor.results_writer = MonitorWriter(str(path), extra_keys=MONITOR_INFO_KEYWORDS, override_existing=False)
 
 
 def monitor_at_checkpoint(path: Path, state: dict[str, Any]) -> tuple[bytes | None, str | None]:
