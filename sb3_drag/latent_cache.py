@@ -78,6 +78,25 @@ class LatentCache:
         self._latents.clear()
         self._bytes = 0
 
+    def state_dict(self) -> dict[str, np.ndarray]:
+        """The cached frames (uint8, flattened) and their latents, for a checkpoint: a resumed run
+        then looks up the latents an uninterrupted one would, bit for bit (a frame encoded anew,
+        in another batch, could differ by ~1e-8)."""
+        self._check_encoder()  # only latents of the current encoder
+        keys = list(self._latents)
+        frames = np.frombuffer(b"".join(keys), np.uint8).reshape(len(keys), -1)
+        latents = np.stack([self._latents[k] for k in keys]) if keys else np.zeros((0, 0), np.float32)
+        return {"frames": frames.copy(), "latents": latents}
+
+    def load_state_dict(self, state: dict[str, np.ndarray]) -> None:
+        """Restore :meth:`state_dict`, as latents of the representation's current encoder (load the
+        representation's state first)."""
+        self.clear()
+        self._check_encoder()
+        for frame, latent in zip(state["frames"], state["latents"]):
+            self._latents[frame.tobytes()] = latent.copy()
+            self._bytes += frame.nbytes
+
     def _check_encoder(self) -> None:
         """Empty the cache when the representation's encoder may have changed."""
         rep = self.representation

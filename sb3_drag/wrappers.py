@@ -261,7 +261,7 @@ class LatentGoalWrapper(VecEnvWrapper):
 
     # -- checkpointing ---------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:
-        """Episode state, goal strategy and random generators; the inner envs when picklable."""
+        """Episode state, goal strategy, random generators and the latent cache; the inner envs when picklable."""
         state: dict[str, Any] = {
             "frames": self._frames.copy(),
             "latents": self._latents.copy(),
@@ -273,6 +273,7 @@ class LatentGoalWrapper(VecEnvWrapper):
             "rng": self.rng.bit_generator.state,
             "goal_strategy": self.goal_strategy.state_dict(),
             "finished_goals": self._finished_log(),
+            "latent_cache": self.latent_cache.state_dict(),
             "envs": None,
         }
         envs = getattr(self.venv, "envs", None)
@@ -297,6 +298,8 @@ class LatentGoalWrapper(VecEnvWrapper):
         goals, reached = state.get("finished_goals", ([], []))  # absent from checkpoints before the log
         self._finished_goals = deque((np.array(g, dtype=np.float32) for g in goals), maxlen=MAX_FINISHED_GOALS)
         self._finished_reached = deque((bool(r) for r in reached), maxlen=MAX_FINISHED_GOALS)
+        if "latent_cache" in state:  # absent from checkpoints before the cache was kept
+            self.latent_cache.load_state_dict(state["latent_cache"])
         if state["envs"] is not None and hasattr(self.venv, "envs"):
             envs = pickle.loads(state["envs"])
             if len(envs) == self.num_envs:

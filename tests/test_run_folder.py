@@ -9,6 +9,7 @@ from __future__ import annotations
 import errno
 import io
 import os
+import pickle
 import zipfile
 import shutil
 import signal
@@ -17,6 +18,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 import torch
@@ -24,12 +26,13 @@ import yaml
 from stable_baselines3 import TD3
 from stable_baselines3.common.logger import CSVOutputFormat
 from stable_baselines3.common.monitor import ResultsWriter, load_results
+from stable_baselines3.common.save_util import load_from_zip_file
 from test_train_cli import ENV_NAME, TRAIN, _assert_same_runs, write_tiny_conf
 
 from sb3_drag.cli import main
 from sb3_drag.cli.checkpoint import FILES, MANIFEST, _sha256, read_checkpoint
 from sb3_drag.cli.logs import ProgressCSVOutputFormat
-from sb3_drag.results import RunFolderLock, RunPaths, _flock_holder
+from sb3_drag.results import EVALUATIONS_FILE, REPLAY_BUFFER_FILE, REPRESENTATION_FILE, RunFolderLock, RunPaths, _flock_holder
 
 BASE = ["--num-threads", "1", "--device", "cpu", "--verbose", "0"]
 MONITOR = "0.monitor.csv"
@@ -450,15 +453,58 @@ def progress_table(run: Path) -> pd.DataFrame:
     return table.drop(columns=[c for c in WALL_CLOCK if c in table]).sort_index(axis=1)
 
 
-def test_a_resumed_runs_progress_csv_equals_an_uninterrupted_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    """The row that spans the checkpoint keeps what was recorded before it: diagnostics means, losses, phase stats."""
+def _same(a: object, b: object, name: str) -> None:
+    """Nested dicts, lists, tensors and arrays equal bit for bit (NaN equal to NaN)."""
+    if isinstance(a, dict):
+        assert isinstance(b, dict) and a.keys() == b.keys(), name
+        for key in a:
+            _same(a[key], b[key], f"{name}.{key}")
+    elif isinstance(a, (list, tuple)):
+        assert isinstance(b, (list, tuple)) and len(a) == len(b), name
+        for i, (x, y) in enumerate(zip(a, b)):
+            _same(x, y, f"{name}[{i}]")
+    elif isinstance(a, torch.Tensor):
+        assert isinstance(b, torch.Tensor) and torch.equal(a, b), name
+    elif isinstance(a, np.ndarray):
+        assert isinstance(b, np.ndarray) and np.array_equal(a, b, equal_nan=a.dtype.kind == "f"), name
+
+
+def assert_bit_identical(run_a: Path, run_b: Path) -> None:
+    """Two finished runs made the same computation: model, replay buffer, representation and
+    evaluations bit for bit, the monitor and ``progress.csv`` but for their wall-clock columns."""
+    model = f"{ENV_NAME}.zip"
+    _same(load_from_zip_file(run_a / model, device="cpu")[1], load_from_zip_file(run_b / model, device="cpu")[1], model)
+    if (run_a / REPLAY_BUFFER_FILE).is_file() or (run_b / REPLAY_BUFFER_FILE).is_file():
+        with (run_a / REPLAY_BUFFER_FILE).open("rb") as fa, (run_b / REPLAY_BUFFER_FILE).open("rb") as fb:
+            buffer_a, buffer_b = pickle.load(fa), pickle.load(fb)
+        arrays = [k for k, v in vars(buffer_a).items() if isinstance(v, (np.ndarray, dict))]
+        _same({k: getattr(buffer_a, k) for k in arrays}, {k: getattr(buffer_b, k) for k in arrays}, REPLAY_BUFFER_FILE)
+    rep = REPRESENTATION_FILE
+    _same(torch.load(run_a / rep, weights_only=False), torch.load(run_b / rep, weights_only=False), rep)
+    with np.load(run_a / EVALUATIONS_FILE) as ea, np.load(run_b / EVALUATIONS_FILE) as eb:
+        _same(dict(ea), dict(eb), EVALUATIONS_FILE)
+    monitor_a, monitor_b = (load_results(str(run)).drop(columns=["t"]) for run in (run_a, run_b))
+    pd.testing.assert_frame_equal(monitor_a, monitor_b, check_exact=True)
+    pd.testing.assert_frame_equal(progress_table(run_a), progress_table(run_b), check_exact=True)
+
+
+@pytest.mark.parametrize(
+    "checkpoint",
+    [252, 452],  # between two rows (every 200 steps); 452: frames seen before it were encoded by the refresh at 300
+)
+def test_a_resumed_run_equals_an_uninterrupted_run_progress_csv_included(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, checkpoint: int
+) -> None:
+    """The row that spans the checkpoint keeps what was recorded before it (diagnostics means,
+    losses, phase stats), and the latent cache is kept, so that no frame is encoded in another batch."""
     monkeypatch.chdir(tmp_path)
-    common = [*BASE, "-conf", str(write_tiny_conf(tmp_path)), "--seed", "1", "--save-freq", "250"]
-    assert main([*common, "-f", "straight", "-n", "600"]) == 0
-    assert main([*common, "-f", "halves", "-n", "252"]) == 0  # the checkpoint at 252 falls between rows (every 200 steps)
+    common = [*BASE, "-conf", str(write_tiny_conf(tmp_path)), "--seed", "1", "--save-freq", str(checkpoint - 2)]
+    assert main([*common, "--save-replay-buffer", "-f", "straight", "-n", "600"]) == 0
+    assert main([*common, "-f", "halves", "-n", str(checkpoint)]) == 0
     straight, halves = (tmp_path / f / "td3" / f"{ENV_NAME}_1" for f in ("straight", "halves"))
-    assert main([*BASE, "--resume", str(halves), "-n", "600"]) == 0
+    assert main([*BASE, "--save-replay-buffer", "--resume", str(halves), "-n", "600"]) == 0
     pd.testing.assert_frame_equal(progress_table(straight), progress_table(halves), check_exact=True)
+    assert_bit_identical(straight, halves)
 
 
 def test_a_checkpoint_written_before_the_pending_values_were_kept_still_resumes(
