@@ -114,3 +114,17 @@ def test_the_coverage_evaluation_gives_the_same_outcomes_as_encoding_every_frame
     np.testing.assert_array_equal(cached[0], direct[0])
     np.testing.assert_array_equal(cached[1], direct[1])
     np.testing.assert_allclose(cached[2], direct[2], rtol=0, atol=1e-5)
+
+
+def test_a_restored_cache_looks_up_the_latents_it_held_bit_for_bit() -> None:
+    frames = maze_frames(20)
+    rep = Representation(**TINY_REP, seed=0)
+    cache = LatentCache(rep)
+    latents = cache.encode(frames, chunk_size=7)  # batches of 7 frames, unlike one frame at a time below
+    restored_rep = CountingRepresentation(**TINY_REP, seed=1)
+    restored_rep.load_state_dict(rep.state_dict())
+    restored = LatentCache(restored_rep)
+    restored.load_state_dict(cache.state_dict())
+    assert len(restored) == len(cache) == 20
+    singly = np.concatenate([restored.encode(frame[None]) for frame in frames])
+    assert restored_rep.encoded == 0 and np.array_equal(singly, latents)
