@@ -237,6 +237,59 @@ def _without_times(path: Path) -> list[list[str]]:
     return [[row.split(",")[i] if i < len(row.split(",")) else "" for i in keep] for row in lines[header:]]
 
 
+# --- kills at chosen moments --------------------------------------------------------------------
+
+KILL_AT = Path(__file__).with_name("kill_at.py")
+#: (step of the checkpoint the process starts from, event of tests/kill_at.py, k): the kills in
+#: order, each at the k-th event of its process. TINY with --save-freq 100 and -n 1200: phases at
+#: 100, 300, ..., evaluations at 300, 600, ..., a row of progress.csv every 200 steps and per evaluation.
+KILLS = [
+    (0, "step", 150),  # a new run, past its first checkpoint
+    (100, "setup", 1),  # setting up the resume
+    (100, "reopen", 1),  # the monitor rewritten, progress.csv not yet
+    (100, "phase", 2),  # within the phase at 300
+    (200, "refresh", 1),  # the buffer's refresh after it
+    (200, "evaluation", 1),  # the evaluation at 300
+    (200, "evaluation_save", 1),  # evaluated, evaluations.npz not yet written
+    (200, "checkpoint", 1),  # the checkpoint at 300 written, not renamed
+    (200, "checkpoint_yaml", 3),  # the checkpoint at 300 renamed, latest.yml not updated
+    (300, "row", 2),  # after the second row of progress.csv (600)
+    (500, "episode", 3),  # after the monitor's row of the episode ending at 650
+    (600, "representation_save", 1),  # representation.pt after the phase at 700
+    (600, "phase", 1),  # within the phase at 700
+    (600, "step", 260),  # between checkpoints, two checkpoints on
+    (800, "checkpoint_yaml", 2),  # the checkpoint at 900: its temporary folder without its manifest
+    (800, "evaluation", 1),  # the evaluation at 900
+    (800, "refresh", 2),  # the refresh after the phase at 1100
+    (1000, "checkpoint", 2),  # the checkpoint at the end (1200), not renamed
+    (1100, "final", 1),  # the checkpoint at 1200 written, the final files not
+    (1200, "final_file", 2),  # a resume that only writes the final files: the model written, the replay buffer not
+]
+
+
+@pytest.mark.slow
+def test_sigkill_at_twenty_chosen_moments_gives_the_uninterrupted_run_bit_for_bit(tmp_path: Path) -> None:
+    """Kill a tiny run at 20 moments chosen by events (so the same on any machine), resume after
+    each: the finished run equals one never killed, bit for bit, logs included."""
+    common = [*BASE, "-conf", str(write_tiny_conf(tmp_path)), "--seed", "7", "--save-replay-buffer", "--save-freq", "100"]
+    straight = subprocess.run([sys.executable, str(TRAIN), *common, "-f", "straight", "-n", "1200"],
+                              cwd=tmp_path, capture_output=True, text=True, timeout=600)  # fmt: skip
+    assert straight.returncode == 0, straight.stderr
+    run = tmp_path / "killed" / "td3" / f"{ENV_NAME}_1"
+    starts = []
+    for i, (_, event, k) in enumerate(KILLS):
+        argv = [*common, "-f", "killed", "-n", "1200"] if i == 0 else [*BASE, "--resume", str(run), "-n", "1200"]
+        starts.append(read_checkpoint(run / "checkpoints").meta["step"] if i else 0)
+        killed = subprocess.run([sys.executable, str(KILL_AT), event, str(k), *argv],
+                                cwd=tmp_path, capture_output=True, text=True, timeout=600)  # fmt: skip
+        assert killed.returncode == -signal.SIGKILL, f"kill {i} ({event} {k}) from step {starts[-1]}: {killed.stderr}"
+    resumed = subprocess.run([sys.executable, str(TRAIN), *BASE, "--resume", str(run), "-n", "1200"],
+                             cwd=tmp_path, capture_output=True, text=True, timeout=600)  # fmt: skip
+    assert resumed.returncode == 0 and "Traceback" not in resumed.stderr, resumed.stderr
+    assert starts == [start for start, _, _ in KILLS]  # the same moments on any machine
+    assert_bit_identical(tmp_path / "straight" / "td3" / f"{ENV_NAME}_1", run)
+
+
 # --- 2, 3. checkpoints belong to their run, and a checkpoint that cannot be used falls back ------
 
 STEP_200, STEP_400 = "step_0000000200", "step_0000000400"

@@ -636,57 +636,6 @@ def _assert_same_runs(run_a: Path, run_b: Path, steps: int, n_phases: int = 4, s
 
 
 @pytest.mark.slow
-def test_sigkill_at_twenty_moments_still_gives_the_uninterrupted_run(tmp_path: Path) -> None:
-    """Kill a tiny run 20 times at random moments (start-up, steps, phases, checkpoint writes,
-    evaluations, final saves), resume after each kill: the finished run equals one never killed.
-
-    The moments scale with this machine's speed: from half the time to the first checkpoint
-    (start-up) to a tenth of the rest of the uninterrupted run past it, so that 20 kills fit in.
-    """
-    conf = write_tiny_conf(tmp_path)
-    common = ["-conf", str(conf), "--seed", "7", "--save-replay-buffer", "--save-freq", "100", "--verbose", "0"]
-    started = time.monotonic()
-    straight = run_train(*common, "-f", "straight", "-n", "1600", cwd=tmp_path)
-    assert straight.returncode == 0, straight.stderr
-    whole = time.monotonic() - started
-    run = tmp_path / "killed" / "td3" / f"{ENV_NAME}_1"
-    base = [sys.executable, str(TRAIN), "--num-threads", "1", "--device", "cpu"]
-    started = time.monotonic()
-    first = subprocess.Popen(
-        [*base, *common, "-f", "killed", "-n", "1600"], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
-    )
-    _wait_for_checkpoint(first, run / "checkpoints", 100)
-    to_checkpoint = time.monotonic() - started
-    first.kill()
-    first.communicate()
-    rng = np.random.default_rng(0)
-    kills, finished = 1, False
-    while kills < 20 and not finished:
-        process = subprocess.Popen(
-            [*base, "--resume", str(run), "-n", "1600"],
-            cwd=tmp_path,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            text=True,
-        )
-        try:
-            _, err = process.communicate(
-                timeout=float(rng.uniform(0.5 * to_checkpoint, to_checkpoint + 0.1 * max(whole - to_checkpoint, 0.0)))
-            )
-            assert process.returncode == 0 or "nothing left to train" in err, err
-            finished = True
-        except subprocess.TimeoutExpired:
-            process.kill()
-            process.communicate()
-            kills += 1
-    if not finished:
-        result = run_train("--resume", str(run), "-n", "1600", cwd=tmp_path)
-        assert result.returncode == 0 or "nothing left to train" in result.stderr, result.stderr
-    assert kills == 20, f"the run finished after {kills} kills: give it more steps"
-    _assert_same_runs(tmp_path / "straight" / "td3" / f"{ENV_NAME}_1", run, 1600, n_phases=8)
-
-
-@pytest.mark.slow
 def test_sigint_during_a_phase_stops_within_a_step_and_resumes_exactly(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
