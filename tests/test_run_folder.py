@@ -16,6 +16,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -58,6 +59,14 @@ def tiny_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def copy_run(run: Path, tmp_path: Path, name: str = "copy") -> Path:
     copy = tmp_path / name / "td3" / run.name
     shutil.copytree(run, copy)
+    return copy
+
+
+def damaged_copy(run: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, damage: Callable[[Path], None]) -> Path:
+    """A copy of ``run`` with ``damage`` done to it, to be resumed from ``tmp_path``."""
+    copy = copy_run(run, tmp_path)
+    damage(copy)
+    monkeypatch.chdir(tmp_path)
     return copy
 
 
@@ -384,31 +393,6 @@ def _another_runs_args(run: Path) -> None:
     path.write_text(yaml.safe_dump({**yaml.safe_load(path.read_text()), "seed": 12}))
 
 
-@pytest.mark.parametrize(
-    ("damage", "message"),
-    [
-        (_cut_progress, "progress.csv' holds 2 rows"),
-        (_delete_progress, "progress.csv' holds 0 rows"),
-        (_garble("progress.csv"), "progress.csv' is not UTF-8 text"),
-        (_garble(f"{ENV_NAME}/config.yml"), "config.yml'"),
-        (_garble(f"{ENV_NAME}/args.yml"), "args.yml'"),
-        (_another_runs_args, "seed 1, this run's 12); step_0000000200: another run's checkpoint (seed 1, this run's 12)): "
-                             "the run's args.yml is another run's; restore the run's own args.yml"),
-    ],
-    ids=["progress_cut", "progress_deleted", "progress_not_utf8", "config_not_utf8", "args_not_utf8", "args_of_another_run"],
-)  # fmt: skip
-def test_a_damaged_run_file_is_refused_in_one_line_before_anything_is_rewritten(
-    tiny_run: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], damage, message: str
-) -> None:
-    run = copy_run(tiny_run, tmp_path)
-    damage(run)
-    monkeypatch.chdir(tmp_path)
-    before = snapshot(run)
-    assert main([*BASE, "--resume", str(run), "-n", "600"]) == 2
-    one_error_line(capsys.readouterr().err, message)
-    assert snapshot(run) == before
-
-
 def _cut_monitor(run: Path) -> None:
     path = run / MONITOR
     path.write_text("".join(path.read_text().splitlines(keepends=True)[:4]))
@@ -434,6 +418,49 @@ def _drop_a_row(run: Path) -> None:
     path.write_text("".join(lines[:3] + lines[4:]))
 
 
+def _without_the_monitor_copy(run: Path) -> None:
+    """The run's checkpoints as written before they kept a copy of the monitor."""
+    for folder in (run / "checkpoints").glob("step_*"):
+        state = torch.load(folder / "state.pt", weights_only=False)
+        del state["monitor"]["content"]
+        torch.save(state, folder / "state.pt")
+        reseal(folder)
+
+
+def _without_the_copy(damage):
+    def damage_an_older_run(run: Path) -> None:
+        _without_the_monitor_copy(run)
+        damage(run)
+
+    return damage_an_older_run
+
+
+@pytest.mark.parametrize(
+    ("damage", "message"),
+    [
+        (_cut_progress, "progress.csv' holds 2 rows"),
+        (_delete_progress, "progress.csv' holds 0 rows"),
+        (_garble("progress.csv"), "progress.csv' is not UTF-8 text"),
+        (_garble(f"{ENV_NAME}/config.yml"), "config.yml'"),
+        (_garble(f"{ENV_NAME}/args.yml"), "args.yml'"),
+        (_another_runs_args, "seed 1, this run's 12); step_0000000200: another run's checkpoint (seed 1, this run's 12)): "
+                             "the run's args.yml is another run's; restore the run's own args.yml"),
+        (_without_the_copy(_cut_monitor), "at the checkpoint: episodes were lost"),  # checkpoints without the copy
+        (_without_the_copy(_garble(MONITOR)), "0.monitor.csv' is not UTF-8 text"),
+    ],
+    ids=["progress_cut", "progress_deleted", "progress_not_utf8", "config_not_utf8", "args_not_utf8", "args_of_another_run",
+         "monitor_cut_old_checkpoint", "monitor_not_utf8_old_checkpoint"],
+)  # fmt: skip
+def test_a_damaged_run_file_is_refused_in_one_line_before_anything_is_rewritten(
+    tiny_run: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], damage, message: str
+) -> None:
+    run = damaged_copy(tiny_run, tmp_path, monkeypatch, damage)
+    before = snapshot(run)
+    assert main([*BASE, "--resume", str(run), "-n", "600"]) == 2
+    one_error_line(capsys.readouterr().err, message)
+    assert snapshot(run) == before
+
+
 @pytest.mark.parametrize(
     ("damage", "why"),
     [
@@ -449,42 +476,13 @@ def _drop_a_row(run: Path) -> None:
 def test_a_damaged_monitor_is_rewritten_from_the_checkpoint_with_one_warning(
     tiny_run: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], damage, why: str
 ) -> None:
-    run = copy_run(tiny_run, tmp_path)
-    damage(run)
-    monkeypatch.chdir(tmp_path)
+    run = damaged_copy(tiny_run, tmp_path, monkeypatch, damage)
     assert main([*BASE, "--resume", str(run), "-n", "600"]) == 0
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith(f"train.py: warning: {str(run / MONITOR)!r} {why}"), err
     assert err.endswith(f"; rewritten from {STEP_400}'s copy\n"), err
     assert (run / MONITOR).read_bytes().startswith((tiny_run / MONITOR).read_bytes())  # the 400 steps at the checkpoint
     assert len(load_results(str(run))) == 600 // 50
-
-
-def _without_the_monitor_copy(run: Path) -> None:
-    """The run's checkpoints as written before they kept a copy of the monitor."""
-    for folder in (run / "checkpoints").glob("step_*"):
-        state = torch.load(folder / "state.pt", weights_only=False)
-        del state["monitor"]["content"]
-        torch.save(state, folder / "state.pt")
-        reseal(folder)
-
-
-@pytest.mark.parametrize(
-    ("damage", "message"),
-    [(_cut_monitor, "at the checkpoint: episodes were lost"), (_garble(MONITOR), "0.monitor.csv' is not UTF-8 text")],
-    ids=["cut", "not_utf8"],
-)
-def test_a_damaged_monitor_and_a_checkpoint_without_its_copy_is_refused_in_one_line(
-    tiny_run: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], damage, message: str
-) -> None:
-    run = copy_run(tiny_run, tmp_path)
-    _without_the_monitor_copy(run)
-    damage(run)
-    monkeypatch.chdir(tmp_path)
-    before = snapshot(run)
-    assert main([*BASE, "--resume", str(run), "-n", "600"]) == 2
-    one_error_line(capsys.readouterr().err, message, "restore it or start a new run")
-    assert snapshot(run) == before
 
 
 def test_a_checkpoint_without_the_monitor_copy_resumes_with_the_file_cut_back_to_it(
