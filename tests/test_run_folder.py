@@ -236,14 +236,15 @@ WALL_CLOCK = ("time/time_elapsed", "time/fps", "representation/phase_time")
 
 
 def _without_times(path: Path) -> list[list[str]]:
-    """A csv or yml file's lines, without the wall-clock columns that differ between two runs."""
+    """A csv or yml file's lines, without the wall-clock columns that differ between two runs; a
+    csv's columns in sorted order (SB3 adds new keys in set order, which differs between processes)."""
     lines = path.read_text().splitlines()
     if path.suffix != ".csv":
         return [[line] for line in lines if not line.startswith("resume:")]
     header = next(i for i, line in enumerate(lines) if not line.startswith("#"))
     names = lines[header].split(",")
-    keep = [i for i, n in enumerate(names) if n not in ("t", *WALL_CLOCK)]
-    return [[row.split(",")[i] if i < len(row.split(",")) else "" for i in keep] for row in lines[header:]]
+    keep = sorted((n, i) for i, n in enumerate(names) if n not in ("t", *WALL_CLOCK))
+    return [[row.split(",")[i] if i < len(row.split(",")) else "" for _, i in keep] for row in lines[header:]]
 
 
 # --- kills at chosen moments --------------------------------------------------------------------
