@@ -84,8 +84,8 @@ class LatentCache:
         in another batch, could differ by ~1e-8)."""
         self._check_encoder()  # only latents of the current encoder
         keys = list(self._latents)
-        frames = np.frombuffer(b"".join(keys), np.uint8).reshape(len(keys), -1)
-        latents = np.stack([self._latents[k] for k in keys]) if keys else np.zeros((0, 0), np.float32)
+        frames = np.frombuffer(b"".join(keys), np.uint8).reshape(len(keys), len(keys[0]) if keys else 0)
+        latents = np.array([self._latents[k] for k in keys], np.float32).reshape(len(keys), self.representation.latent_dim)
         return {"frames": frames.copy(), "latents": latents}
 
     def load_state_dict(self, state: dict[str, np.ndarray]) -> None:

@@ -128,3 +128,6 @@ def test_a_restored_cache_looks_up_the_latents_it_held_bit_for_bit() -> None:
     assert len(restored) == len(cache) == 20
     singly = np.concatenate([restored.encode(frame[None]) for frame in frames])
     assert restored_rep.encoded == 0 and np.array_equal(singly, latents)
+    cache.clear()  # as after a phase, before the refresh: a checkpoint of an empty cache
+    restored.load_state_dict(cache.state_dict())
+    assert len(restored) == 0
