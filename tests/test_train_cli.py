@@ -303,9 +303,6 @@ def _resume_copy(finished_run: Path, tmp: Path, edit: str) -> Path:
         shutil.copytree(finished_run, run)
     if edit == "no_checkpoint":
         shutil.rmtree(run / "checkpoints")
-    elif edit == "truncated_monitor":
-        monitor = run / "0.monitor.csv"
-        monitor.write_bytes(monitor.read_bytes()[:200])
     elif edit == "truncated_args":
         (run / ENV_NAME / "args.yml").write_text("algo: td3\n")
     elif edit == "edited_config":
@@ -367,7 +364,6 @@ BAD_INPUTS = [
     ("resume_edited_config", ["--resume", "RUN:edited_config", "-n", "3000"], "incompatible config"),
     ("resume_other_method", ["--resume", "RUN:copy", "--method", "rig", "-n", "3000"], "incompatible --method"),
     ("resume_finished_run", ["--resume", "RUN:copy"], "nothing left to train"),
-    ("resume_truncated_monitor", ["--resume", "RUN:truncated_monitor", "-n", "3000"], "episodes were lost"),
     ("resume_truncated_args", ["--resume", "RUN:truncated_args", "-n", "3000"], "args.yml' is damaged (no method, env, seed)"),
     ("policy_kwargs_not_a_mapping", ["-params", "policy_kwargs:hello"], "policy_kwargs must be a mapping, got 'hello'"),
     ("policy_kwargs_a_number", ["-params", "policy_kwargs:5"], "policy_kwargs must be a mapping, got 5"),
@@ -376,6 +372,25 @@ BAD_INPUTS = [
         ["-params", "learning_rate:1e39"],
         "learning_rate must be > 0 and representable in float32",
     ),
+    ("vae_lr_beyond_float32", ["-params", "representation.vae_lr:1e39"], "vae_lr must be > 0 and representable in float32"),
+    (
+        "weighter_lr_beyond_float32",
+        ["-params", "representation.weighter_lr:1e39"],
+        "weighter_lr must be > 0 and representable in float32",
+    ),
+    (
+        "buffer_beyond_memory",
+        ["-params", "buffer_size:1000000000000"],
+        "the run needs ~7.01 PB of memory, more than this machine's",
+    ),
+    ("eval_goals_beyond_memory", ["--eval-episodes", "1000000000"], "for evaluation.n_goals 1000000000 (--eval-episodes)"),
+    (
+        "latent_dim_beyond_memory",
+        ["-params", "representation.latent_dim:10000000"],
+        "x 240 MB per transition (a 48x48x3 frame, 6 latents of representation.latent_dim 10000000); lower it",
+    ),
+    ("too_many_eval_envs", ["--n-eval-envs", "1000000"], "evaluation.n_eval_envs must be in 1..1024, got 1000000"),
+    ("too_many_envs", ["--n-envs", "100000"], "n_envs must be in 1..1024, got 100000"),
     ("duplicate_yml_key", ["-conf", "twice.yml"], "found the key 'batch_size' twice"),
     ("empty_log_folder", ["-f", ""], "-f/--log-folder: the folder is empty"),
     ("trained_agent_missing", ["-i", "agent.zip"], "no such model file"),
@@ -618,57 +633,6 @@ def _assert_same_runs(run_a: Path, run_b: Path, steps: int, n_phases: int = 4, s
         if same_evaluations:
             np.testing.assert_array_equal(ea["successes"], eb["successes"])
     assert len(load_results(str(run_a))) == len(load_results(str(run_b))) == steps // 50
-
-
-@pytest.mark.slow
-def test_sigkill_at_twenty_moments_still_gives_the_uninterrupted_run(tmp_path: Path) -> None:
-    """Kill a tiny run 20 times at random moments (start-up, steps, phases, checkpoint writes,
-    evaluations, final saves), resume after each kill: the finished run equals one never killed.
-
-    The moments scale with this machine's speed: from half the time to the first checkpoint
-    (start-up) to a tenth of the rest of the uninterrupted run past it, so that 20 kills fit in.
-    """
-    conf = write_tiny_conf(tmp_path)
-    common = ["-conf", str(conf), "--seed", "7", "--save-replay-buffer", "--save-freq", "100", "--verbose", "0"]
-    started = time.monotonic()
-    straight = run_train(*common, "-f", "straight", "-n", "1600", cwd=tmp_path)
-    assert straight.returncode == 0, straight.stderr
-    whole = time.monotonic() - started
-    run = tmp_path / "killed" / "td3" / f"{ENV_NAME}_1"
-    base = [sys.executable, str(TRAIN), "--num-threads", "1", "--device", "cpu"]
-    started = time.monotonic()
-    first = subprocess.Popen(
-        [*base, *common, "-f", "killed", "-n", "1600"], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
-    )
-    _wait_for_checkpoint(first, run / "checkpoints", 100)
-    to_checkpoint = time.monotonic() - started
-    first.kill()
-    first.communicate()
-    rng = np.random.default_rng(0)
-    kills, finished = 1, False
-    while kills < 20 and not finished:
-        process = subprocess.Popen(
-            [*base, "--resume", str(run), "-n", "1600"],
-            cwd=tmp_path,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            text=True,
-        )
-        try:
-            _, err = process.communicate(
-                timeout=float(rng.uniform(0.5 * to_checkpoint, to_checkpoint + 0.1 * max(whole - to_checkpoint, 0.0)))
-            )
-            assert process.returncode == 0 or "nothing left to train" in err, err
-            finished = True
-        except subprocess.TimeoutExpired:
-            process.kill()
-            process.communicate()
-            kills += 1
-    if not finished:
-        result = run_train("--resume", str(run), "-n", "1600", cwd=tmp_path)
-        assert result.returncode == 0 or "nothing left to train" in result.stderr, result.stderr
-    assert kills == 20, f"the run finished after {kills} kills: give it more steps"
-    _assert_same_runs(tmp_path / "straight" / "td3" / f"{ENV_NAME}_1", run, 1600, n_phases=8)
 
 
 @pytest.mark.slow

@@ -13,8 +13,10 @@ from stable_baselines3.common.monitor import ResultsWriter
 from stable_baselines3.common.vec_env import VecMonitor
 
 from sb3_drag.checks import UsageError
-from sb3_drag.results import atomic_path
+from sb3_drag.results import atomic_path, write_errors
 
+#: what survives a failed write of a log row (a resume cuts the logs back to the checkpoint)
+LOGS_KEPT = "the last checkpoint is kept"
 #: info keys the monitor file records besides r, l, t (rl-zoo's plot_train reads ``is_success``)
 MONITOR_INFO_KEYWORDS = ("is_success",)
 
@@ -40,15 +42,21 @@ class ProgressCSVOutputFormat(CSVOutputFormat):
     :param keep_rows: when resuming, the number of data rows to keep (those written before the
         checkpoint); ``None`` starts a new file. The kept rows go to a new file that replaces the
         old one atomically, so a kill at any moment leaves either the old rows or the kept ones.
+
+    A failed write (a full disk) is one :class:`~sb3_drag.results.RunWriteError` line.
     """
 
     def __init__(self, filename: str, keep_rows: int | None = None) -> None:
         self.rows = 0
+        self.path = filename
         if keep_rows is None or not os.path.exists(filename):
             super().__init__(filename)
             return
         lines = read_progress_lines(Path(filename))[: 1 + keep_rows]
-        with atomic_path(filename) as tmp:  # the open file follows the rename
+        with (
+            write_errors(repr(filename), "the file is as it was"),
+            atomic_path(filename) as tmp,
+        ):  # the open file follows the rename
             super().__init__(str(tmp))
             self.file.writelines(lines)
             self.file.flush()
@@ -57,8 +65,17 @@ class ProgressCSVOutputFormat(CSVOutputFormat):
             self.rows = len(lines) - 1
 
     def write(self, key_values: dict[str, Any], key_excluded: dict[str, tuple[str, ...]], step: int = 0) -> None:
-        super().write(key_values, key_excluded, step)
+        with write_errors(f"a row of {self.path!r}", LOGS_KEPT):
+            super().write(key_values, key_excluded, step)
         self.rows += 1
+
+
+class MonitorWriter(ResultsWriter):
+    """SB3's monitor file writer, with a full disk as one :class:`~sb3_drag.results.RunWriteError` line."""
+
+    def write_row(self, epinfo: dict[str, float]) -> None:
+        with write_errors(f"a row of {self.file_handler.name!r}", LOGS_KEPT):
+            super().write_row(epinfo)
 
 
 class ResumedTensorBoardOutputFormat(TensorBoardOutputFormat):
@@ -102,44 +119,115 @@ def build_logger(
     return Logger(folder=str(run_dir), output_formats=formats), csv
 
 
+def logger_state(logger: Logger) -> dict[str, dict[str, Any]]:
+    """The values recorded since the logger's last dump (the row a checkpoint spans), to be
+    written by the resumed run's first dump: a phase's stats, the diagnostics means and their
+    counts, the last ``train/`` losses.
+
+    :param logger: the run's SB3 logger
+    """
+    return {
+        "name_to_value": dict(logger.name_to_value),
+        "name_to_count": dict(logger.name_to_count),
+        "name_to_excluded": dict(logger.name_to_excluded),
+    }
+
+
+def load_logger_state(logger: Logger, state: dict[str, dict[str, Any]] | None) -> None:
+    """Put the pending values of :func:`logger_state` back into a fresh logger.
+
+    :param logger: the resumed run's SB3 logger
+    :param state: what :func:`logger_state` returned; ``None`` for a checkpoint written before it was kept
+    """
+    for name, values in (state or {}).items():
+        getattr(logger, name).update(values)
+
+
 def attach_monitor_file(
-    monitor: VecMonitor, path: Path, env_id: str, resume_offset: int | None = None, elapsed: float = 0.0
+    monitor: VecMonitor, path: Path, env_id: str, resume_content: bytes | None = None, elapsed: float = 0.0
 ) -> None:
     """Give a ``VecMonitor`` built without a file its ``0.monitor.csv`` (rl-zoo's name).
 
     :param monitor: the VecMonitor of the training env
     :param path: the csv file
     :param env_id: the env id written in the csv header
-    :param resume_offset: resuming: the file's size at the checkpoint; rows after it (episodes the
-        resumed run will replay) are cut and new rows appended
+    :param resume_content: resuming: the file as it was at the checkpoint (:func:`monitor_at_checkpoint`);
+        it replaces the file atomically (rows after the checkpoint, episodes the resumed run
+        replays, are dropped), and new rows are appended
     :param elapsed: resuming: the training time at the checkpoint, so that ``t`` continues
     """
     monitor.t_start = time.time() - elapsed
-    if resume_offset is None or not path.exists():
-        monitor.results_writer = ResultsWriter(
+    if resume_content is None:
+        monitor.results_writer = MonitorWriter(
             str(path), header={"t_start": monitor.t_start, "env_id": env_id}, extra_keys=MONITOR_INFO_KEYWORDS
         )
         return
-    with path.open("r+b") as f:
-        f.truncate(resume_offset)
-    monitor.results_writer = ResultsWriter(str(path), extra_keys=MONITOR_INFO_KEYWORDS, override_existing=False)
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(resume_content)
+    monitor.results_writer = MonitorWriter(str(path), extra_keys=MONITOR_INFO_KEYWORDS, override_existing=False)
+
+
+def monitor_at_checkpoint(path: Path, state: dict[str, Any]) -> tuple[bytes | None, str | None]:
+    """What ``0.monitor.csv`` held at a checkpoint, and why the file on disk differs from it.
+
+    A checkpoint keeps a copy of the file (:func:`monitor_state`): a file cut, deleted, garbled
+    or edited before the checkpoint's last row is rewritten from it. A checkpoint written before
+    copies were kept only has the file's size: then the file on disk must still hold that many
+    bytes of UTF-8 text.
+
+    :param path: the run's ``0.monitor.csv``
+    :param state: the checkpoint's monitor state
+    :return: the content to resume with (``None``: the run had no monitor file), and the damage
+        found in the file on disk (one phrase), ``None`` when it matches
+    :raises UsageError: for a damaged file and a checkpoint without a copy
+    """
+    offset, copy = state["offset"], state.get("content")
+    if offset is None:
+        return None, None
+    try:
+        with path.open("rb") as f:
+            current = f.read(offset)
+    except FileNotFoundError:
+        current = None
+    if copy is not None:
+        if current == copy:
+            return copy, None
+        if current is None:
+            return copy, "is missing"
+        if len(current) < offset:
+            return copy, f"holds {len(current)} bytes, {offset} at the checkpoint (rows lost)"
+        return copy, f"differs from the checkpoint's copy in its first {offset} bytes (garbled or edited)"
+    size = 0 if current is None else len(current)
+    if current is None or size < offset:
+        raise UsageError(
+            f"--resume: {str(path)!r} holds {size} bytes, {offset} at the checkpoint: episodes were lost "
+            "(truncated or deleted file); restore it or start a new run"
+        )
+    try:
+        current.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise UsageError(f"--resume: {str(path)!r} is not UTF-8 text (garbled bytes); restore it or start a new run") from e
+    return current, None
 
 
 def monitor_state(monitor: VecMonitor) -> dict[str, Any]:
-    """What a checkpoint keeps of the monitor: running episode sums, file size and training time.
+    """What a checkpoint keeps of the monitor: running episode sums, the file's size and content, training time.
 
     :param monitor: the training env's VecMonitor
     """
     writer = monitor.results_writer
-    offset = None
+    offset, content = None, None
     if writer is not None:
         writer.file_handler.flush()
         offset = writer.file_handler.tell()
+        with open(writer.file_handler.name, "rb") as f:
+            content = f.read(offset)
     return {
         "episode_returns": monitor.episode_returns.copy(),
         "episode_lengths": monitor.episode_lengths.copy(),
         "episode_count": monitor.episode_count,
         "offset": offset,
+        "content": content,
         "elapsed": time.time() - monitor.t_start,
     }
 
