@@ -403,9 +403,9 @@ def _delete_monitor(run: Path) -> None:
     (run / MONITOR).unlink()
 
 
-def _same_size_edit(old: bytes, new: bytes):
+def _same_size_edit(old: bytes, new: bytes, name: str = MONITOR):
     def edit(run: Path) -> None:
-        path = run / MONITOR
+        path = run / name
         data = path.read_bytes()
         assert len(old) == len(new) and old in data
         path.write_bytes(data.replace(old, new, 1))
@@ -431,17 +431,50 @@ def _without_the_monitor_copy(run: Path) -> None:
 def _without_the_copy(damage):
     def damage_an_older_run(run: Path) -> None:
         _without_the_monitor_copy(run)
+        _without_the_progress_copy(run)
         damage(run)
 
     return damage_an_older_run
 
 
+def _without_the_progress_copy(run: Path) -> None:
+    """The run's checkpoints as written before they kept a copy of progress.csv."""
+    for folder in (run / "checkpoints").glob("step_*"):
+        state = torch.load(folder / "state.pt", weights_only=False)
+        del state["progress"]
+        torch.save(state, folder / "state.pt")
+        reseal(folder)
+
+
+def _progress_header_edit(run: Path) -> None:
+    """The first column renamed, same size."""
+    path = run / "progress.csv"
+    data = path.read_bytes()
+    path.write_bytes(b"X" + data[1:])
+
+
+def _progress_value_edit(run: Path) -> None:
+    """One digit of the first data row changed, same size."""
+    path = run / "progress.csv"
+    header, first, rest = path.read_bytes().split(b"\n", 2)
+    i = next(i for i, c in enumerate(first) if chr(c).isdigit())
+    first = first[:i] + (b"7" if first[i : i + 1] != b"7" else b"8") + first[i + 1 :]
+    path.write_bytes(b"\n".join([header, first, rest]))
+
+
+def _progress_new_column(run: Path) -> None:
+    """What SB3 writes after the checkpoint when a new key appears: every row gets one more column."""
+    path = run / "progress.csv"
+    lines = path.read_text().splitlines()
+    path.write_text("\n".join([lines[0] + ",later/key", *(line + "," for line in lines[1:])]) + "\n")
+
+
 @pytest.mark.parametrize(
     ("damage", "message"),
     [
-        (_cut_progress, "progress.csv' holds 2 rows"),
-        (_delete_progress, "progress.csv' holds 0 rows"),
-        (_garble("progress.csv"), "progress.csv' is not UTF-8 text"),
+        (_without_the_copy(_cut_progress), "progress.csv' holds 2 rows"),  # checkpoints without the copy
+        (_without_the_copy(_delete_progress), "progress.csv' holds 0 rows"),
+        (_without_the_copy(_garble("progress.csv")), "progress.csv' is not UTF-8 text"),
         (_garble(f"{ENV_NAME}/config.yml"), "config.yml'"),
         (_garble(f"{ENV_NAME}/args.yml"), "args.yml'"),
         (_another_runs_args, "seed 1, this run's 12); step_0000000200: another run's checkpoint (seed 1, this run's 12)): "
@@ -484,6 +517,38 @@ def test_a_damaged_monitor_is_rewritten_from_the_checkpoint_with_one_warning(
     assert err.endswith(f"; rewritten from {STEP_400}'s copy\n"), err
     assert (run / MONITOR).read_bytes().startswith((tiny_run / MONITOR).read_bytes())  # the 400 steps at the checkpoint
     assert len(load_results(str(run))) == 600 // 50
+
+
+@pytest.mark.parametrize(
+    ("damage", "why"),
+    [
+        (_cut_progress, "holds 2 rows"),
+        (_delete_progress, "is missing"),
+        (_garble("progress.csv"), "is not UTF-8 text"),
+        (_progress_header_edit, "differs from the checkpoint's copy"),  # wrong columns, same size
+        (_progress_value_edit, "differs from the checkpoint's copy"),  # a value, same size
+    ],
+    ids=["cut", "deleted", "not_utf8_same_size", "wrong_columns_same_size", "edited_value_same_size"],
+)  # fmt: skip
+def test_a_damaged_progress_csv_is_rewritten_from_the_checkpoint_with_one_warning(
+    tiny_run: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], damage, why: str
+) -> None:
+    run = damaged_copy(tiny_run, tmp_path, monkeypatch, damage)
+    kept = torch.load(run / "checkpoints" / STEP_400 / "state.pt", weights_only=False)["progress"]
+    assert main([*BASE, "--resume", str(run), "-n", "600"]) == 0
+    err = capsys.readouterr().err
+    progress = run / "progress.csv"
+    assert err.count("\n") == 1 and err.startswith(f"train.py: warning: {str(progress)!r} {why}"), err
+    assert err.endswith(f"; rewritten from {STEP_400}'s copy\n"), err
+    assert progress.read_text().startswith(kept) and len(progress.read_text()) > len(kept)  # the kept rows, then new ones
+
+
+def test_a_progress_csv_that_gained_a_column_after_the_checkpoint_is_no_damage(
+    tiny_run: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    run = damaged_copy(tiny_run, tmp_path, monkeypatch, _progress_new_column)
+    assert main([*BASE, "--resume", str(run), "-n", "600"]) == 0
+    assert capsys.readouterr().err == ""
 
 
 def test_a_checkpoint_without_the_monitor_copy_resumes_with_the_file_cut_back_to_it(

@@ -175,6 +175,7 @@ def _write_files(
         "env": training.latent_env.state_dict(),
         "monitor": monitor_state(training.monitor),
         "progress_rows": progress_csv.rows,
+        "progress": progress_csv.content(),
         "logger": logger_state(model.logger),
         "rep_callback": rep_callback.state_dict(),
         "eval_callback": None if eval_callback is None else eval_callback.state_dict(),

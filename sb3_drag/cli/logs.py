@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import os
 import sys
 import time
@@ -46,13 +47,13 @@ class ProgressCSVOutputFormat(CSVOutputFormat):
     A failed write (a full disk) is one :class:`~sb3_drag.results.RunWriteError` line.
     """
 
-    def __init__(self, filename: str, keep_rows: int | None = None) -> None:
+    def __init__(self, filename: str, keep_rows: int | None = None, kept_lines: list[str] | None = None) -> None:
         self.rows = 0
         self.path = filename
-        if keep_rows is None or not os.path.exists(filename):
+        if kept_lines is None and (keep_rows is None or not os.path.exists(filename)):
             super().__init__(filename)
             return
-        lines = read_progress_lines(Path(filename))[: 1 + keep_rows]
+        lines = kept_lines if kept_lines is not None else read_progress_lines(Path(filename))[: 1 + (keep_rows or 0)]
         with (
             write_errors(repr(filename), "the file is as it was"),
             atomic_path(filename) as tmp,
@@ -68,6 +69,58 @@ class ProgressCSVOutputFormat(CSVOutputFormat):
         with write_errors(f"a row of {self.path!r}", LOGS_KEPT):
             super().write(key_values, key_excluded, step)
         self.rows += 1
+
+    def content(self) -> str:
+        """The file as written so far (header and :attr:`rows` rows): the copy a checkpoint keeps."""
+        self.file.flush()
+        return Path(self.path).read_text(encoding="utf-8")  # (after a resume the open file has its temporary name)
+
+
+def progress_at_checkpoint(path: Path, rows: int, copy: str | None) -> tuple[list[str] | None, str | None]:
+    """The lines of ``progress.csv`` to resume with, and why the file on disk differs from the checkpoint's.
+
+    A checkpoint keeps a copy of the file (:meth:`ProgressCSVOutputFormat.content`): a file cut,
+    deleted, garbled or edited in its first ``rows`` rows is rewritten from it. The file may have
+    gained columns after the checkpoint (SB3 rewrites it when a new key appears), so its rows are
+    compared in the copy's columns. A checkpoint written before copies were kept only has the row
+    count: then the file must still hold that many rows of UTF-8 text, and it is kept as it is.
+
+    :param path: the run's ``progress.csv``
+    :param rows: the data rows written before the checkpoint
+    :param copy: the checkpoint's copy, ``None`` for an older checkpoint
+    :return: the kept lines (``None``: cut the file on disk back to ``rows``) and the damage found
+        (one phrase), ``None`` when the file matches
+    :raises UsageError: for a damaged file and a checkpoint without a copy
+    """
+    damage: str | None = None
+    try:
+        lines = read_progress_lines(path) if path.exists() else None
+    except UsageError:
+        if copy is None:
+            raise
+        lines, damage = None, "is not UTF-8 text (garbled bytes)"
+    else:
+        damage = None if lines is not None else "is missing"
+    if copy is None:
+        n_rows = max(len(lines or []) - 1, 0)
+        if n_rows < rows:
+            raise UsageError(
+                f"--resume: {str(path)!r} holds {n_rows} rows, {rows} at the checkpoint: rows were lost "
+                "(truncated or deleted file); restore it or start a new run"
+            )
+        return None, None
+    kept = copy.splitlines(keepends=True)
+    if damage is None and lines is not None:
+        expected, found = csv.DictReader(kept), csv.DictReader(lines)
+        want, have = list(expected), list(found)
+        columns = expected.fieldnames or []
+        if len(have) < len(want):
+            damage = f"holds {len(have)} rows, {len(want)} at the checkpoint (rows lost)"
+        elif not set(columns) <= set(found.fieldnames or []) or any(
+            {c: row.get(c) for c in columns} != old for row, old in zip(have, want)
+        ):
+            damage = f"differs from the checkpoint's copy in its first {len(want)} rows (garbled or edited)"
+    return kept, damage
 
 
 class MonitorWriter(ResultsWriter):
@@ -93,7 +146,12 @@ class ResumedTensorBoardOutputFormat(TensorBoardOutputFormat):
 
 
 def build_logger(
-    run_dir: Path, tensorboard_dir: str | None, verbose: int, keep_rows: int | None = None, purge_step: int | None = None
+    run_dir: Path,
+    tensorboard_dir: str | None,
+    verbose: int,
+    keep_rows: int | None = None,
+    purge_step: int | None = None,
+    kept_lines: list[str] | None = None,
 ) -> tuple[Logger, ProgressCSVOutputFormat]:
     """The run's SB3 logger: stdout (``verbose >= 1``), ``progress.csv``, and TensorBoard if asked.
 
@@ -102,10 +160,12 @@ def build_logger(
     :param verbose: SB3 verbosity
     :param keep_rows: resuming: rows of ``progress.csv`` written before the checkpoint
     :param purge_step: resuming: the checkpoint's step
+    :param kept_lines: resuming: the lines to continue from (:func:`progress_at_checkpoint`), instead
+        of the file's first ``keep_rows`` rows
     :return: the logger and its csv output (whose ``rows`` a checkpoint records)
     """
-    csv = ProgressCSVOutputFormat(str(run_dir / "progress.csv"), keep_rows)
-    formats: list[KVWriter] = [csv]
+    progress = ProgressCSVOutputFormat(str(run_dir / "progress.csv"), keep_rows, kept_lines)
+    formats: list[KVWriter] = [progress]
     if verbose >= 1:
         formats.insert(0, HumanOutputFormat(sys.stdout))
     if tensorboard_dir:
@@ -116,7 +176,7 @@ def build_logger(
             else ResumedTensorBoardOutputFormat(tensorboard_dir, purge_step)
         )
         formats.append(tb)
-    return Logger(folder=str(run_dir), output_formats=formats), csv
+    return Logger(folder=str(run_dir), output_formats=formats), progress
 
 
 def logger_state(logger: Logger) -> dict[str, dict[str, Any]]:

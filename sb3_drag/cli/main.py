@@ -36,7 +36,7 @@ from sb3_drag.cli.logs import (
     build_logger,
     load_logger_state,
     monitor_at_checkpoint,
-    read_progress_lines,
+    progress_at_checkpoint,
 )
 from sb3_drag.cli.rng import restore_rng
 from sb3_drag.cli.signals import TrainingStarted, stop_on_signals
@@ -85,6 +85,8 @@ class Plan:
     :param paths: the run folder (planned for a new run)
     :param checkpoint: the checkpoint being resumed, ``None`` for a new run
     :param monitor_content: resuming: ``0.monitor.csv`` as it was at the checkpoint
+    :param progress_lines: resuming: ``progress.csv``'s lines at the checkpoint, from its copy
+        (``None``: an older checkpoint, the file is cut back to its rows)
     :param lock: the run folder's writer lock, held from planning a resume (or creating a new
         run's folder) to the end of the process's run
     """
@@ -97,6 +99,7 @@ class Plan:
     paths: RunPaths
     checkpoint: Checkpoint | None = None
     monitor_content: bytes | None = None
+    progress_lines: list[str] | None = None
     lock: RunFolderLock | None = None
 
 
@@ -221,12 +224,9 @@ def _plan_resume(args: RunArgs, paths: RunPaths) -> Plan:
         checkpoint = read_checkpoint(paths.checkpoints_dir, lambda candidate: _foreign(candidate, saved_args))
     monitor_content, monitor_damage = monitor_at_checkpoint(paths.monitor_file, checkpoint.state["monitor"])
     progress = paths.run_dir / PROGRESS_FILE
-    rows, kept = max(len(read_progress_lines(progress)) - 1, 0), int(checkpoint.state["progress_rows"])
-    if rows < kept:
-        raise UsageError(
-            f"--resume: {str(progress)!r} holds {rows} rows, {kept} at the checkpoint: rows were lost "
-            "(truncated or deleted file); restore it or start a new run"
-        )
+    progress_lines, progress_damage = progress_at_checkpoint(
+        progress, int(checkpoint.state["progress_rows"]), checkpoint.state.get("progress")
+    )
     if checkpoint.skipped:
         print(f"train.py: warning: newer checkpoint(s) skipped, damaged or not this run's ({'; '.join(checkpoint.skipped)}); "
               f"resuming from {checkpoint.path.name}", file=sys.stderr, flush=True)  # fmt: skip
@@ -279,10 +279,11 @@ def _plan_resume(args: RunArgs, paths: RunPaths) -> Plan:
     rep_callback.load_state_dict(checkpoint.state["rep_callback"])  # the schedule position, the coverage history
     if eval_callback is not None and checkpoint.state["eval_callback"] is not None:
         eval_callback.load_state_dict(checkpoint.state["eval_callback"])
-    if monitor_damage is not None:  # (once every check has passed: the file is rewritten when the run starts)
-        print(f"train.py: warning: {str(paths.monitor_file)!r} {monitor_damage}; rewritten from {checkpoint.path.name}'s copy",
-              file=sys.stderr, flush=True)  # fmt: skip
-    return Plan(resolved, config, training, rep_callback, eval_callback, paths, checkpoint, monitor_content)
+    for path, damage in ((paths.monitor_file, monitor_damage), (progress, progress_damage)):
+        if damage is not None:  # (once every check has passed: the file is rewritten when the run starts)
+            print(f"train.py: warning: {str(path)!r} {damage}; rewritten from {checkpoint.path.name}'s copy",
+                  file=sys.stderr, flush=True)  # fmt: skip
+    return Plan(resolved, config, training, rep_callback, eval_callback, paths, checkpoint, monitor_content, progress_lines)
 
 
 def _tensorboard_dir(args: RunArgs, paths: RunPaths) -> str | None:
@@ -403,6 +404,7 @@ def run(plan: Plan, command: str) -> int:
         paths.run_dir, _tensorboard_dir(args, paths), args.verbose,
         keep_rows=None if resumed is None else resumed.state["progress_rows"],
         purge_step=None if resumed is None else resumed.state["num_timesteps"],
+        kept_lines=plan.progress_lines,
     )  # fmt: skip
     model.set_logger(logger)
     if resumed is not None:  # the row the checkpoint spans gets the values recorded before it
