@@ -736,6 +736,43 @@ def test_sigint_during_a_refresh_or_an_evaluation_stops_within_seconds_and_resum
     _assert_same_runs(run_a, run_b, 800, same_evaluations=not pending_eval)
 
 
+def test_sigint_during_the_final_evaluation_writes_the_last_steps_checkpoint_and_the_resume_ends_the_run(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    conf = write_tiny_conf(tmp_path)
+    common = ["-conf", str(conf), "--seed", "5", "-n", "250", "--verbose", "0"]  # TINY: no evaluation before 300
+    straight = run_train(*common, "-f", "straight", cwd=tmp_path)
+    assert straight.returncode == 0, straight.stderr
+    rollout, sent = CoverageEvalCallback.rollout_goals, []
+
+    def rollout_with_sigint(self: CoverageEvalCallback) -> object:  # the 20th step of the final evaluation
+        step, steps = self.eval_env.step, [0]
+
+        def step_then_sigint(actions: np.ndarray) -> object:
+            steps[0] += 1
+            if steps[0] == 20:
+                _sigint(sent)
+            return step(actions)
+
+        monkeypatch.setattr(self.eval_env, "step", step_then_sigint)
+        return rollout(self)
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(CoverageEvalCallback, "rollout_goals", rollout_with_sigint)
+    assert main([*common, "-f", "halves", "--num-threads", "1", "--device", "cpu"]) == 0
+    assert time.perf_counter() - sent[0] < 10 and "Traceback" not in capsys.readouterr().err
+    monkeypatch.undo()
+    run_a, run_b = (tmp_path / f / "td3" / f"{ENV_NAME}_1" for f in ("straight", "halves"))
+    final_step = int(np.load(run_a / "evaluations.npz")["timesteps"][-1])  # 252: the last rollout of 4 steps
+    assert read_checkpoint(run_b / "checkpoints").meta["step"] == final_step
+    assert not (run_b / "evaluations.npz").exists() and not (run_b / f"{ENV_NAME}.zip").exists()
+    resumed = run_train("--resume", str(run_b), "-n", "250", cwd=tmp_path)
+    assert resumed.returncode == 0, resumed.stderr
+    for key in ("timesteps", "successes"):
+        np.testing.assert_array_equal(np.load(run_a / "evaluations.npz")[key], np.load(run_b / "evaluations.npz")[key])
+    assert (run_b / f"{ENV_NAME}.zip").is_file()
+
+
 def test_nan_in_the_vae_stops_the_run_with_one_line_and_keeps_the_last_checkpoint(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:

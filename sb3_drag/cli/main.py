@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from sb3_drag.callbacks import CoverageEvalCallback, RepresentationCallback
+from sb3_drag.callbacks import CoverageEvalCallback, EvaluationInterrupted, RepresentationCallback
 from sb3_drag.checks import USAGE_EXIT_CODE, UsageError
 from sb3_drag.cli.arguments import RunArgs, parse_args
 from sb3_drag.cli.assembly import Training, build_callbacks, build_training, check_env_id, resolve_device
@@ -233,13 +233,16 @@ def _plan_resume(args: RunArgs, paths: RunPaths) -> Plan:
     section = dict(select_section(read_yaml(paths.config_file), saved_args.env, paths.config_file))
     n_timesteps = args.n_timesteps if args.n_timesteps is not None else int(section["n_timesteps"])
     step = int(checkpoint.state["num_timesteps"])
-    unfinished = n_timesteps == step and not final_files_complete(
+    # the last rollout may end past n_timesteps (train_freq); a run stopped there, before its final
+    # files (a kill, or a signal in the final evaluation), only evaluates and writes them
+    unfinished = n_timesteps <= step and not final_files_complete(
         paths, bool(args.save_replay_buffer or saved.get("save_replay_buffer"))
     )
-    if n_timesteps <= step and not unfinished:  # (an unfinished run only writes its final files)
+    if n_timesteps <= step and not unfinished:
         raise UsageError(
             f"--resume: the checkpoint is at step {step}, nothing left to train up to {n_timesteps}; pass -n/--n-timesteps > {step}"
         )
+    n_timesteps = max(n_timesteps, step)
     section["n_timesteps"] = n_timesteps
     try:
         config = build_experiment_config(section, saved_args.algo)
@@ -450,8 +453,14 @@ def run(plan: Plan, command: str) -> int:
             check_finite(training, f"the final files at step {model.num_timesteps}", paths.checkpoints_dir)
             if args.save_freq > 0:
                 checkpointer.write_now()
-            _final_evaluation(plan.eval_callback, model.num_timesteps)
-        write_final_files(training, paths, args.save_replay_buffer)
+            try:
+                _final_evaluation(plan.eval_callback, model.num_timesteps)
+            except (
+                EvaluationInterrupted
+            ):  # a signal: the last step's checkpoint, no final files; the resume evaluates and ends
+                checkpointer.stop_now()
+        if not checkpointer.stopped or checkpointer.last_step != model.num_timesteps:
+            write_final_files(training, paths, args.save_replay_buffer)
     logger.close()
     training.monitor.close()
     if training.eval_env is not None:
