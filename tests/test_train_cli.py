@@ -686,31 +686,35 @@ def _sigint_in_third_refresh(sent: list[float], monkeypatch: pytest.MonkeyPatch)
     monkeypatch.setattr(DRAGBuffer, "refresh_latents", sigint_then_refresh)
 
 
-def _sigint_in_second_evaluation(sent: list[float], monkeypatch: pytest.MonkeyPatch) -> None:
-    """SIGINT at the 20th of the 50 steps of the evaluation at 600 (TINY)."""
-    rollout, calls = CoverageEvalCallback.rollout_goals, [0]
+def _sigint_in_evaluation(call: int) -> Callable[[list[float], pytest.MonkeyPatch], None]:
+    """SIGINT at the 20th step of the ``call``-th evaluation of the run (TINY: 50 steps each)."""
 
-    def rollout_with_sigint(self: CoverageEvalCallback) -> object:
-        calls[0] += 1
-        if calls[0] == 2:
-            step, steps = self.eval_env.step, [0]
+    def send(sent: list[float], monkeypatch: pytest.MonkeyPatch) -> None:
+        rollout, calls = CoverageEvalCallback.rollout_goals, [0]
 
-            def step_then_sigint(actions: np.ndarray) -> object:
-                steps[0] += 1
-                if steps[0] == 20:
-                    _sigint(sent)
-                return step(actions)
+        def rollout_with_sigint(self: CoverageEvalCallback) -> object:
+            calls[0] += 1
+            if calls[0] == call:
+                step, steps = self.eval_env.step, [0]
 
-            monkeypatch.setattr(self.eval_env, "step", step_then_sigint)
-        return rollout(self)
+                def step_then_sigint(actions: np.ndarray) -> object:
+                    steps[0] += 1
+                    if steps[0] == 20:
+                        _sigint(sent)
+                    return step(actions)
 
-    monkeypatch.setattr(CoverageEvalCallback, "rollout_goals", rollout_with_sigint)
+                monkeypatch.setattr(self.eval_env, "step", step_then_sigint)
+            return rollout(self)
+
+        monkeypatch.setattr(CoverageEvalCallback, "rollout_goals", rollout_with_sigint)
+
+    return send
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize(
     ("send", "step", "pending_eval"),
-    [(_sigint_in_third_refresh, 500, False), (_sigint_in_second_evaluation, 600, True)],
+    [(_sigint_in_third_refresh, 500, False), (_sigint_in_evaluation(2), 600, True)],
 )
 def test_sigint_during_a_refresh_or_an_evaluation_stops_within_seconds_and_resumes(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, send: Callable[..., None], step: int, pending_eval: bool
@@ -743,22 +747,9 @@ def test_sigint_during_the_final_evaluation_writes_the_last_steps_checkpoint_and
     common = ["-conf", str(conf), "--seed", "5", "-n", "250", "--verbose", "0"]  # TINY: no evaluation before 300
     straight = run_train(*common, "-f", "straight", cwd=tmp_path)
     assert straight.returncode == 0, straight.stderr
-    rollout, sent = CoverageEvalCallback.rollout_goals, []
-
-    def rollout_with_sigint(self: CoverageEvalCallback) -> object:  # the 20th step of the final evaluation
-        step, steps = self.eval_env.step, [0]
-
-        def step_then_sigint(actions: np.ndarray) -> object:
-            steps[0] += 1
-            if steps[0] == 20:
-                _sigint(sent)
-            return step(actions)
-
-        monkeypatch.setattr(self.eval_env, "step", step_then_sigint)
-        return rollout(self)
-
+    sent: list[float] = []
     monkeypatch.chdir(tmp_path)
-    monkeypatch.setattr(CoverageEvalCallback, "rollout_goals", rollout_with_sigint)
+    _sigint_in_evaluation(1)(sent, monkeypatch)  # the final evaluation, the run's only one
     assert main([*common, "-f", "halves", "--num-threads", "1", "--device", "cpu"]) == 0
     assert time.perf_counter() - sent[0] < 10 and "Traceback" not in capsys.readouterr().err
     monkeypatch.undo()
