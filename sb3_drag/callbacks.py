@@ -394,7 +394,9 @@ class CoverageEvalCallback(BaseCallback):
 
     def evaluate(self) -> float:
         """Evaluate now, log, save ``evaluations.npz`` and the best model; returns the coverage."""
+        start = time.perf_counter()
         successes, lengths, goal_latents = self.rollout_goals()
+        self.logger.record("eval/time", time.perf_counter() - start)  # wall seconds of the rollouts
         coverage = metrics.success_coverage(successes)
         self.timesteps.append(self.num_timesteps)
         self.successes.append(successes)

@@ -3,15 +3,18 @@
 from __future__ import annotations
 
 import copy
+import time
 import zipfile
 
 import numpy as np
+import pandas as pd
 import pytest
 import torch
 from latent_agent import ENV_ID, SIZE, assert_latents_fresh, make_agent
 from sb3_contrib import TQC
 from stable_baselines3 import SAC, TD3
 from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.logger import configure
 from stable_baselines3.common.vec_env import VecEnvWrapper
 
 from sb3_drag import (
@@ -60,12 +63,17 @@ def test_sac_and_tqc_run(algo) -> None:
     assert_latents_fresh(model.replay_buffer, rep)
 
 
-def test_coverage_with_few_goals_skips_trustworthiness(tmp_path) -> None:
+def test_coverage_with_few_goals_skips_trustworthiness_and_logs_its_time(tmp_path) -> None:
     rep, env, model = make_agent("rig", n_envs=1)
+    model.set_logger(configure(str(tmp_path), ["csv"]))
     eval_venv = make_vec_env(ENV_ID, n_envs=4, seed=100, env_kwargs={"image_size": SIZE})
     eval_cb = CoverageEvalCallback(eval_venv, rep, n_goals=6, eval_freq=250, log_path=str(tmp_path), verbose=0)
+    started = time.perf_counter()
     model.learn(250, callback=eval_cb)
     assert np.load(tmp_path / "evaluations.npz")["successes"].shape == (1, 6)
+    row = pd.read_csv(tmp_path / "progress.csv").dropna(subset=["eval/success_coverage"]).iloc[0]
+    assert 0.0 < row["eval/time"] < time.perf_counter() - started
+    assert "eval/trustworthiness_states" not in row.index
     with zipfile.ZipFile(tmp_path / "evaluations.npz") as archive:  # compressed: the committed results stay small
         assert {info.compress_type for info in archive.infolist()} == {zipfile.ZIP_DEFLATED}
 

@@ -232,7 +232,7 @@ def test_two_resumes_of_one_folder_one_runs_and_one_is_refused(tiny_run: Path, t
 
 
 #: the columns of progress.csv that differ between two runs of the same steps
-WALL_CLOCK = ("time/time_elapsed", "time/fps", "representation/phase_time")
+WALL_CLOCK = ("time/time_elapsed", "time/fps", "representation/phase_time", "eval/time")
 
 
 def _without_times(path: Path) -> list[list[str]]:

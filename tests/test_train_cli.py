@@ -18,6 +18,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 import pytest
 import torch
@@ -33,6 +34,7 @@ from sb3_drag.cli import main
 from sb3_drag.cli.arguments import parse_args
 from sb3_drag.cli.checkpoint import read_checkpoint, verify_checkpoint
 from sb3_drag.cli.logs import ProgressCSVOutputFormat
+from sb3_drag.envs.registration import POINT_MAZE_IDS
 from sb3_drag.config import N_EVAL_ENVS, build_experiment_config, load_experiment_config, resolve_section
 from sb3_drag.results import REPRESENTATION_FILE
 from sb3_drag.yml import parse_key_values, parse_value
@@ -109,6 +111,18 @@ def test_parse_key_values_keeps_dotted_keys_and_rejects_malformed_items() -> Non
     for item, match in [("lam", "malformed item"), (":3", "malformed item"), ("net_arch:[1, 2", "malformed value")]:
         with pytest.raises(UsageError, match=match):
             parse_key_values([item], "-params")
+
+
+@pytest.mark.parametrize("algo", ["td3", "sac"])
+def test_the_cpu_evaluations_of_the_mujoco_envs_are_sized_to_their_renderers(algo: str) -> None:
+    """One evaluation is at most 9,600 software-rendered env steps (goals x horizon), as the yml says."""
+    for env_id in ["sb3_drag/PixelReachHardWalls-v0", *POINT_MAZE_IDS]:
+        config = load_experiment_config(REPO / "zoo_configs" / f"{algo}.yml", env_id, algo, "drag")
+        evaluation, horizon = config.evaluation, gym.spec(env_id).max_episode_steps
+        assert evaluation["n_goals"] * horizon <= 9600 and evaluation["eval_freq"] <= config.n_timesteps // 2, env_id
+    assert config.pixel_env_kwargs == {"image_size": 48}  # the PointMazes keep their rendering
+    arm = load_experiment_config(REPO / "zoo_configs" / f"{algo}.yml", "sb3_drag/PixelReachHardWalls-v0", algo, "drag")
+    assert arm.pixel_env_kwargs == {"fast_rendering": True, "image_size": 48} and arm.n_timesteps == 50_000
 
 
 @pytest.mark.parametrize("algo", ["td3", "sac", "tqc"])
