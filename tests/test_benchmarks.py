@@ -425,3 +425,20 @@ def test_vae_step_variants_compute_the_plain_steps_gradients(capsys: pytest.Capt
     assert set(rows) == {"variant", "plain", "channels_last"}
     assert float(rows["plain"][2]) == 1.0 and float(rows["plain"][3]) == 0.0
     assert float(rows["channels_last"][3]) < 1e-3  # the same gradients to float tolerance
+
+
+def test_per_env_table_reads_each_runs_coverage_and_minutes_at_the_step(tmp_path: Path) -> None:
+    per_env = load_benchmark("per_env")
+    from sb3_drag.results import find_runs
+
+    compare = load_compare()
+    for seed, reached, seconds in [(0, 1, 600.0), (1, 3, 1200.0)]:
+        folder = fake_run_folder(tmp_path, compare.Task("drag", "sb3_drag/PixelMaze2-v0", seed), seed + 1, 200)
+        successes = np.zeros((2, 4))
+        successes[1, :reached] = 1  # the step-200 evaluation reached `reached` of the 4 goals
+        np.savez(folder / "evaluations.npz", timesteps=np.array([100, 200]), successes=successes, goal_states=np.zeros((4, 2)))
+        (folder / "progress.csv").write_text(f"time/total_timesteps,time/time_elapsed\n100,{seconds / 2}\n200,{seconds}\n")
+    lines = per_env.table(find_runs([tmp_path]), 200).splitlines()
+    assert lines[0] == "| env | method | seeds | coverage at 200 steps (%) | training minutes to it |"
+    assert lines[2] == "| `sb3_drag/PixelMaze2-v0` | drag | 0, 1 | 50.0 (25.0-75.0) | 10-20 |"
+    assert len(per_env.table(find_runs([tmp_path]), 150).splitlines()) == 2  # no run evaluated at 150
