@@ -33,7 +33,10 @@ def table(runs: Sequence[Run], step: int) -> str:
             groups[(run.env_id, run.method)].append((run.seed, 100 * float(run.coverage[at[0]]), minutes))
     lines = [f"| env | method | seeds | coverage at {step:,} steps (%) | training minutes to it |", "|---|---|---|---|---|"]
     for (env_id, method), rows in sorted(groups.items()):
-        seeds, coverage, minutes = (np.array(column) for column in zip(*sorted(rows)))
+        ordered = sorted(rows)
+        seeds = [seed for seed, _, _ in ordered]
+        coverage = np.array([value for _, value, _ in ordered])
+        minutes = np.array([value for _, _, value in ordered])
         spread = f" ({coverage.min():.1f}-{coverage.max():.1f})" if len(rows) > 1 else ""
         low, high = f"{np.nanmin(minutes):.0f}", f"{np.nanmax(minutes):.0f}"
         lines.append(
