@@ -29,8 +29,8 @@ def table(runs: Sequence[Run], step: int) -> str:
     for run in runs:
         at = np.flatnonzero(run.timesteps == step)
         if len(at):
-            minutes = float(run.eval_wall_times[at[0]]) / 60
-            groups[(run.env_id, run.method)].append((run.seed, 100 * float(run.coverage[at[0]]), minutes))
+            wall = float(run.eval_wall_times[at[0]]) / 60
+            groups[(run.env_id, run.method)].append((run.seed, 100 * float(run.coverage[at[0]]), wall))
     lines = [f"| env | method | seeds | coverage at {step:,} steps (%) | training minutes to it |", "|---|---|---|---|---|"]
     for (env_id, method), rows in sorted(groups.items()):
         ordered = sorted(rows)
