@@ -19,30 +19,46 @@ import numpy as np
 from sb3_drag.results import Run, find_runs
 
 
+def _numbers(run: Run, index: int) -> tuple[float, float, float]:
+    """Coverage (%), training minutes and the evaluations' share of the time at evaluation ``index`` (nan: not logged).
+
+    The share is the evaluations' wall seconds (``eval/time``) up to that step over the training wall
+    time to it plus the last evaluation, which SB3's clock has not counted yet.
+    """
+    wall = float(run.eval_wall_times[index])
+    steps, seconds = run.logged("eval/time")
+    spent = seconds[steps <= run.timesteps[index]]
+    share = float(spent.sum() / (wall + spent[-1])) if len(spent) == index + 1 else float("nan")
+    return 100 * float(run.coverage[index]), wall / 60, share
+
+
+def _spread(values: np.ndarray, digits: int) -> str:
+    low, high = f"{np.nanmin(values):.{digits}f}", f"{np.nanmax(values):.{digits}f}"
+    return low if low == high else f"{low}-{high}"
+
+
 def table(runs: Sequence[Run], step: int) -> str:
-    """The markdown table of the runs that evaluated at ``step`` (env, method, seeds, coverage %, minutes).
+    """The markdown table of the runs that evaluated at ``step``: env, method, seeds, coverage, minutes, evaluation share.
 
     :param runs: the runs
     :param step: the env step of the evaluation read
     """
-    groups: dict[tuple[str, str], list[tuple[int, float, float]]] = defaultdict(list)
+    groups: dict[tuple[str, str], list[tuple[int, tuple[float, float, float]]]] = defaultdict(list)
     for run in runs:
         at = np.flatnonzero(run.timesteps == step)
         if len(at):
-            wall = float(run.eval_wall_times[at[0]]) / 60
-            groups[(run.env_id, run.method)].append((run.seed, 100 * float(run.coverage[at[0]]), wall))
-    lines = [f"| env | method | seeds | coverage at {step:,} steps (%) | training minutes to it |", "|---|---|---|---|---|"]
+            groups[(run.env_id, run.method)].append((run.seed, _numbers(run, int(at[0]))))
+    lines = [
+        f"| env | method | seeds | coverage at {step:,} steps (%) | training minutes to it | evaluations' share of it |",
+        "|---|---|---|---|---|---|",
+    ]
     for (env_id, method), rows in sorted(groups.items()):
         ordered = sorted(rows)
-        seeds = [seed for seed, _, _ in ordered]
-        coverage = np.array([value for _, value, _ in ordered])
-        minutes = np.array([value for _, _, value in ordered])
-        spread = f" ({coverage.min():.1f}-{coverage.max():.1f})" if len(rows) > 1 else ""
-        low, high = f"{np.nanmin(minutes):.0f}", f"{np.nanmax(minutes):.0f}"
-        lines.append(
-            f"| `{env_id}` | {method} | {', '.join(map(str, seeds))} | {coverage.mean():.1f}{spread} "
-            f"| {low if low == high else f'{low}-{high}'} |"
-        )
+        seeds = ", ".join(str(seed) for seed, _ in ordered)
+        coverage, minutes, share = (np.array(column) for column in zip(*(numbers for _, numbers in ordered)))
+        mean = f"{coverage.mean():.1f}" + (f" ({_spread(coverage, 1)})" if len(ordered) > 1 else "")
+        shares = "-" if np.isnan(share).all() else f"{_spread(100 * share, 0)} %"
+        lines.append(f"| `{env_id}` | {method} | {seeds} | {mean} | {_spread(minutes, 0)} | {shares} |")
     return "\n".join(lines)
 
 

@@ -437,8 +437,10 @@ def test_per_env_table_reads_each_runs_coverage_and_minutes_at_the_step(tmp_path
         successes = np.zeros((2, 4))
         successes[1, :reached] = 1  # the step-200 evaluation reached `reached` of the 4 goals
         np.savez(folder / "evaluations.npz", timesteps=np.array([100, 200]), successes=successes, goal_states=np.zeros((4, 2)))
-        (folder / "progress.csv").write_text(f"time/total_timesteps,time/time_elapsed\n100,{seconds / 2}\n200,{seconds}\n")
+        progress = f"time/total_timesteps,time/time_elapsed,eval/time\n100,{seconds / 2},\n100,,30\n200,{seconds},\n"
+        (folder / "progress.csv").write_text(progress if seed == 0 else progress + f"200,,{seconds / 4}\n")
     lines = per_env.table(find_runs([tmp_path]), 200).splitlines()
-    assert lines[0] == "| env | method | seeds | coverage at 200 steps (%) | training minutes to it |"
-    assert lines[2] == "| `sb3_drag/PixelMaze2-v0` | drag | 0, 1 | 50.0 (25.0-75.0) | 10-20 |"
+    assert lines[0].startswith("| env | method | seeds | coverage at 200 steps (%) | training minutes to it |")
+    # seed 0 did not log its second evaluation's time (an older run): the share is seed 1's, (30 + 300) / (1200 + 300)
+    assert lines[2] == "| `sb3_drag/PixelMaze2-v0` | drag | 0, 1 | 50.0 (25.0-75.0) | 10-20 | 22 % |"
     assert len(per_env.table(find_runs([tmp_path]), 150).splitlines()) == 2  # no run evaluated at 150
