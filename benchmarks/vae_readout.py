@@ -3,7 +3,8 @@
 For each β, a fresh :class:`~sb3_drag.Representation` with the env's cpu-scale settings
 (``zoo_configs/<algo>.yml``) trains ``--phases`` phases on a fixed pool of frames of states drawn
 uniformly over the valid states, and refits its acting coordinates on the pool as the agent's
-callback does. After each phase it reports:
+callback does. First it prints what a latent code can gain at all: the likelihood's cost of the
+pool drawn exactly against drawn as its mean frame. After each phase it reports:
 
 - ``s``: the spread of the VAE's own encodings (the refit's scale, ``standardize_latents``); a
   spread near 0 means every frame gets the same latent, which the refit then blows up to unit spread;
@@ -39,6 +40,22 @@ def state_r2(latents: np.ndarray, states: np.ndarray) -> tuple[float, float]:
     linear = cross_val_score(LinearRegression(), latents, states, cv=5, scoring="r2").mean()
     neighbours = cross_val_score(KNeighborsRegressor(10), latents, states, cv=5, scoring="r2").mean()
     return float(linear), float(neighbours)
+
+
+def bernoulli_costs(frames: np.ndarray) -> tuple[float, float]:
+    """The VAE likelihood's reconstruction cost of frames (nats a frame, pixels / 255 as targets): drawn exactly, and drawn as their mean frame.
+
+    Their difference is the most any latent code can gain on these frames; the KL term prices the code.
+
+    :param frames: uint8 (N, H, W, 3)
+    """
+    x = frames.astype(np.float64) / 255.0
+
+    def cost(p: np.ndarray) -> float:
+        p = np.clip(p, 1e-12, 1 - 1e-12)
+        return float(-(x * np.log(p) + (1 - x) * np.log(1 - p)).sum(axis=(1, 2, 3)).mean())
+
+    return cost(x), cost(np.broadcast_to(x.mean(axis=0), x.shape))
 
 
 def readout(
@@ -91,6 +108,10 @@ def main(argv: Sequence[str] | None = None) -> None:
     states = env.sample_valid_states(args.held_out, args.seed + 1)
     frames = env.render_states(states)
     print(f"{args.env}, {args.method}, {args.pool} pool frames, {args.held_out} held out, seed {args.seed}")
+    exact, mean_frame = bernoulli_costs(pool)
+    print(
+        f"reconstruction of the pool: {exact:.0f} nats a frame drawn exactly, {mean_frame:.0f} as the mean frame (gain {mean_frame - exact:.0f})"
+    )
     print("| β | phase | recon | KL | s (encodings' spread) | R² linear | R² 10-NN |\n|---|---|---|---|---|---|---|")
     for beta in args.betas or [experiment.representation.beta]:
         config = dataclasses.replace(experiment.representation, beta=beta)

@@ -458,6 +458,12 @@ def test_vae_readout_scores_a_map_of_the_states_and_reads_each_phase() -> None:
     states = rng.uniform(-1, 1, size=(200, 2))
     assert readout.state_r2(states @ np.array([[2.0, 1.0], [-1.0, 3.0]]), states)[0] > 0.99  # a linear map of the states
     assert readout.state_r2(rng.normal(size=(200, 2)), states)[0] < 0.05  # latents that ignore the states
+    binary = np.zeros((4, 2, 2, 3), np.uint8)
+    binary[:2] = 255  # two white frames, two black: drawn exactly they cost 0, as their grey mean 4 pixels x 3 x ln 2 each
+    assert readout.bernoulli_costs(binary) == pytest.approx((0.0, 12 * np.log(2)), abs=1e-9)
+    assert readout.bernoulli_costs(np.full((3, 2, 2, 3), 128, np.uint8))[1] == pytest.approx(
+        readout.bernoulli_costs(np.full((3, 2, 2, 3), 128, np.uint8))[0]
+    )
     env = get_pixel_env(gym.make("sb3_drag/PixelMaze1-v0", image_size=32))
     held_out = env.sample_valid_states(60, 1)
     config = RepresentationConfig(**TINY_YML_REPRESENTATION, standardize_latents=True)
