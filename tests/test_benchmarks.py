@@ -461,9 +461,8 @@ def test_vae_readout_scores_a_map_of_the_states_and_reads_each_phase() -> None:
     binary = np.zeros((4, 2, 2, 3), np.uint8)
     binary[:2] = 255  # two white frames, two black: drawn exactly they cost 0, as their grey mean 4 pixels x 3 x ln 2 each
     assert readout.bernoulli_costs(binary) == pytest.approx((0.0, 12 * np.log(2)), abs=1e-9)
-    assert readout.bernoulli_costs(np.full((3, 2, 2, 3), 128, np.uint8))[1] == pytest.approx(
-        readout.bernoulli_costs(np.full((3, 2, 2, 3), 128, np.uint8))[0]
-    )
+    exact, mean_frame = readout.bernoulli_costs(np.full((3, 2, 2, 3), 128, np.uint8))
+    assert exact > 0 and mean_frame == pytest.approx(exact)  # identical grey frames: a code gains nothing
     env = get_pixel_env(gym.make("sb3_drag/PixelMaze1-v0", image_size=32))
     held_out = env.sample_valid_states(60, 1)
     config = RepresentationConfig(**TINY_YML_REPRESENTATION, standardize_latents=True)

@@ -43,21 +43,22 @@ default: &default
 
 sb3_drag/PixelReachHardWalls-v0:
   <<: *default
+  # not seen to learn at the cpu scale: the VAE collapses to its prior on these frames (benchmarks/results/arm-pixels)
   n_timesteps: 50000           # the state oracle's plateau: 42 % at 50k, 44 % at 200k (benchmarks/results/arm-oracle)
   env_kwargs:
     fast_rendering: true       # no shadows, reflection or anti-aliasing: ~58 instead of ~8 frames/s at 48 px (tqc.yml keeps them)
   representation:
     latent_dim: 3                # paper Table 1: 3 for the arm
   evaluation:                    # sized to software rendering (benchmarks/results/arm-oracle/README.md):
-    n_goals: 16                  # 2 evaluations x 16 goals x <= 300 steps ~ 10 % of a 50k run
+    n_goals: 16                  # 2 evaluations x 16 goals x <= 300 steps: 7-9 % of a 50k TD3 run (benchmarks/results/arm-pixels)
     eval_freq: 25000
     n_eval_envs: 1               # each goal's episode ends at its first success; one env builds in ~5 s
 
 # Gymnasium-Robotics PointMazes from pixels: the evaluation sized to MuJoCo software rendering
 # (~250 frames/s at 48 px on one core, `python benchmarks/env_speed.py --envs PointMaze --clock cpu`):
-# an evaluation is <= ~9,600 env steps (goals x horizon), so the 5 of a 100k run are <= ~48k env steps,
-# which cost about as much as 16k training steps (a training step adds the TD3 updates and the phases).
-sb3_drag/PixelPointMaze-UMaze-v0: &point_maze
+# an evaluation is <= ~9,600 env steps (goals x horizon): 13 % of a 50k TD3 run on the UMaze. Not seen to
+# learn at the cpu scale: the VAE does not see the ball (benchmarks/results/pointmaze-check).
+sb3_drag/PixelPointMaze-UMaze-v0:
   <<: *default
   evaluation:
     n_goals: 32                  # x T = 300
@@ -65,8 +66,8 @@ sb3_drag/PixelPointMaze-UMaze-v0: &point_maze
     first_eval: 5000             # the untrained agent's number
     n_eval_envs: 8
 sb3_drag/PixelPointMaze-Medium-v0:
-  <<: *point_maze
+  <<: *default
   evaluation: {n_goals: 16, eval_freq: 25000, first_eval: 5000, n_eval_envs: 8}  # T = 600
 sb3_drag/PixelPointMaze-Large-v0:
-  <<: *point_maze
+  <<: *default
   evaluation: {n_goals: 12, eval_freq: 25000, first_eval: 5000, n_eval_envs: 6}  # T = 800
