@@ -201,9 +201,8 @@ def run_tasks(preset: Preset, tasks: Sequence[Task], out: Path, jobs: int) -> di
     child_env = {**os.environ, "OMP_NUM_THREADS": str(num_threads), "MKL_NUM_THREADS": str(num_threads)}
 
     def run(task: Task) -> None:
-        resume_dir = resumable(out, task)
+        resume_dir = resume_dirs[task.name]
         if resume_dir is None:
-            set_aside(out, task)
             command, before_s = train_command(preset, task, out, num_threads), 0.0
         else:
             command = [
@@ -236,8 +235,15 @@ def run_tasks(preset: Preset, tasks: Sequence[Task], out: Path, jobs: int) -> di
     finished = [task for task in tasks if is_finished(out, task, preset.steps, timings)]
     if finished:
         print(f"{len(finished)} runs finished before, not run again: {', '.join(t.name for t in finished)}", flush=True)
+    pending = [task for task in tasks if task not in finished]
+    # Every try is settled before the first starts: a thread reading the run folders' args.yml
+    # while another moves a folder aside (or train.py makes one) would find a file gone.
+    resume_dirs = {task.name: resumable(out, task) for task in pending}
+    for task in pending:
+        if resume_dirs[task.name] is None:
+            set_aside(out, task)
     with ThreadPoolExecutor(max_workers=jobs) as pool:
-        list(pool.map(run, [task for task in tasks if task not in finished]))
+        list(pool.map(run, pending))
     return timings
 
 

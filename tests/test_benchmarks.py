@@ -85,6 +85,31 @@ def test_a_comparison_runs_only_what_did_not_finish_and_resumes_what_was_stopped
     assert not failed_dir.exists() and len(list((tmp_path / "failed").rglob("evaluations.npz"))) == 1  # set aside, not read
 
 
+def test_a_comparison_sets_every_earlier_try_aside_before_the_first_run_starts(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """With ``--jobs 2`` a run folder moved aside while another thread read the folders' args.yml crashed that thread."""
+    import subprocess
+
+    compare = load_compare()
+    _, preset = compare.parse_args(["--preset", "table7", "--methods", "skewfit", "--seeds", "4"])
+    tasks = [compare.Task("skewfit", env, 4) for env in preset.envs]
+    earlier = [fake_run_folder(tmp_path, task, 5, 90_000) for task in tasks]  # killed without a checkpoint
+    left_when_started = []
+
+    def fake_train(command: list[str], **_) -> subprocess.CompletedProcess:
+        left_when_started.append(sorted(folder.name for folder in earlier if folder.exists()))
+        task = next(t for t in tasks if t.env == command[command.index("--env") + 1])
+        fake_run_folder(tmp_path, task, 6, preset.steps)  # what train.py makes while the other run goes on
+        return subprocess.CompletedProcess(command, 0)
+
+    monkeypatch.setattr(compare.subprocess, "run", fake_train)
+    timings = compare.run_tasks(preset, tasks, tmp_path, jobs=1)  # one at a time: the order is fixed
+    assert left_when_started == [[], []]
+    assert sorted(timings) == sorted(task.name for task in tasks)
+    assert len(list((tmp_path / "failed").rglob("evaluations.npz"))) == 2
+
+
 def test_a_subset_into_a_comparison_folder_keeps_the_whole_comparison(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     import json
     import subprocess
