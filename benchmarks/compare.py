@@ -24,7 +24,9 @@ question on 2 cores (PixelMaze1 and PixelMaze3, 3 seeds, 200k steps, about 4.5 h
 The same command completes a comparison split over several sittings (``--envs`` one maze at a
 time) or cut short: runs that finished (exit 0 in ``OUT/timings.json`` and a last evaluation at
 ``--steps``) are not run again, a run stopped by SIGINT/SIGTERM (which writes a checkpoint) is
-resumed, and any other unfinished try is moved to ``OUT/failed/`` and started again. A subset
+resumed, and any other unfinished try is moved to ``OUT/failed/`` and started again. Ctrl-C, or
+SIGTERM to the process group (``kill -- -PGID``), stops a comparison so that it resumes: the running
+``train.py`` write their checkpoints, their wall time is kept, and no other run starts. A subset
 (``--seeds 0``) run into a folder adds to it: the folder's settings become the union, and a
 setting that changes the numbers (``--steps``, ``--algo``, ...) must match the folder's.
 Examples::
@@ -43,11 +45,13 @@ import json
 import os
 import platform
 import shlex
+import signal
 import subprocess
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -242,9 +246,30 @@ def run_tasks(preset: Preset, tasks: Sequence[Task], out: Path, jobs: int) -> di
     for task in pending:
         if resume_dirs[task.name] is None:
             set_aside(out, task)
-    with ThreadPoolExecutor(max_workers=jobs) as pool:
-        list(pool.map(run, pending))
+    with ThreadPoolExecutor(max_workers=jobs) as pool, stop_on_sigterm():
+        try:
+            list(pool.map(run, pending))
+        except KeyboardInterrupt:  # the running train.py got the signal too and write their checkpoints
+            pool.shutdown(cancel_futures=True)  # start no other run; wait for those, so their wall time is kept
+            left = [task for task in pending if not is_finished(out, task, preset.steps, timings)]
+            raise SystemExit(
+                f"stopped by a signal: {len(left)} runs not finished; the same command runs or resumes them"
+            ) from None
     return timings
+
+
+@contextmanager
+def stop_on_sigterm() -> Iterator[None]:
+    """Read SIGTERM as Ctrl-C (``KeyboardInterrupt``) while the runs go on; ``kill -- -PGID`` reaches train.py too."""
+
+    def interrupt(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt
+
+    before = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, before)
 
 
 def last_logged(run: results.Run, key: str) -> float:

@@ -110,6 +110,38 @@ def test_a_comparison_sets_every_earlier_try_aside_before_the_first_run_starts(
     assert len(list((tmp_path / "failed").rglob("evaluations.npz"))) == 2
 
 
+def test_a_stopped_comparison_starts_no_other_run_and_keeps_the_stopped_runs_time(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """SIGTERM (or Ctrl-C) reaches the running train.py, which checkpoint and exit 0; the queue must not start."""
+    import json
+    import os
+    import signal
+    import subprocess
+    import time
+
+    compare = load_compare()
+    _, preset = compare.parse_args(["--preset", "table7", "--methods", "rig", "drag", "--seeds", "5"])
+    tasks = [compare.Task(m, e, 5) for e in preset.envs for m in preset.methods]
+    ran = []
+
+    def fake_train(command: list[str], **_) -> subprocess.CompletedProcess:
+        ran.append(command)
+        time.sleep(0.2)  # a run is under way (and compare.py waits on it) when the signal comes
+        os.kill(os.getpid(), signal.SIGTERM)  # kill -- -PGID: compare.py and its train.py get it
+        time.sleep(0.3)  # train.py writes its checkpoint
+        return subprocess.CompletedProcess(command, 0)
+
+    monkeypatch.setattr(compare.subprocess, "run", fake_train)
+    handler = signal.getsignal(signal.SIGTERM)
+    with pytest.raises(SystemExit, match=r"stopped by a signal: 4 runs not finished; the same command runs or resumes them"):
+        compare.run_tasks(preset, tasks, tmp_path, jobs=1)
+    assert len(ran) == 1
+    timings = json.loads((tmp_path / "timings.json").read_text())
+    assert list(timings) == [tasks[0].name] and timings[tasks[0].name]["wall_s"] >= 0.5
+    assert signal.getsignal(signal.SIGTERM) == handler  # put back once the runs are over
+
+
 def test_a_subset_into_a_comparison_folder_keeps_the_whole_comparison(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     import json
     import subprocess
