@@ -1,0 +1,26 @@
+algo: td3
+conf_file: /work/wt-camp/zoo_configs/td3.yml
+device: auto
+env: sb3_drag/PixelMaze4-v0
+env_kwargs:
+  image_size: 48
+eval_episodes: 1000
+eval_freq: 10000
+gym_packages: []
+hyperparams: {}
+log_folder: benchmarks/results/campaign-200k/runs/skewfit
+log_interval: -1
+method: skewfit
+n_envs: 1
+n_eval_envs: 50
+n_timesteps: 200000
+num_threads: 1
+phase_threads: -1
+progress: false
+resume: benchmarks/results/campaign-200k/runs/skewfit/td3/sb3_drag-PixelMaze4-v0_3
+save_freq: -1
+save_replay_buffer: false
+seed: 2
+tensorboard_log: ''
+trained_agent: null
+verbose: 1
