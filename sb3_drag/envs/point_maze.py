@@ -9,6 +9,7 @@ the maze and the green ball.
 
 from __future__ import annotations
 
+import copy
 from typing import Any
 
 from sb3_drag.envs.mujoco_gl import FreeCamera, OffscreenRenderer, configure_mujoco_gl, silence_robotics_notice
@@ -30,6 +31,8 @@ from sb3_drag.envs.registration import POINT_MAZE_IDS  # noqa: E402
 MAZE_MAPS: dict[str, list[list[int | str]]] = {"UMaze": U_MAZE, "Medium": MEDIUM_MAZE, "Large": LARGE_MAZE}
 #: map name -> episode length T of the registered id (Gymnasium-Robotics' PointMaze_*-v3 values)
 HORIZONS: dict[str, int] = {name: horizon for name, horizon in POINT_MAZE_IDS.values()}
+#: largest ``ball_scale``: the ball drawn with a radius of 0.5 is as wide as a cell
+MAX_BALL_SCALE = 2.5
 
 
 class PixelPointMazeEnv(PixelEnv):
@@ -54,6 +57,10 @@ class PixelPointMazeEnv(PixelEnv):
     :param start_cell: (row, column) of the start cell in the map (row 0 at the top);
         ``None`` for the free cell nearest the bottom-left corner
     :param render_mode: ``None`` or ``"rgb_array"`` (``render()`` returns the observation)
+    :param ball_scale: the drawn ball's radius as a multiple of the model's (the site ``particle_site``,
+        0.2), in [1, 2.5]: a rendering option only, the physics keeps the ball's size. At 48 px the
+        UMaze's ball is a dot of ~8 pixels, too small for the VAE to see (``python -m sb3_drag.check``)
+    :param ball_rgba: the drawn ball's colour (r, g, b, a in [0, 1]); ``None`` keeps the model's green
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 100}
@@ -66,6 +73,8 @@ class PixelPointMazeEnv(PixelEnv):
         image_size: int = DEFAULT_IMAGE_SIZE,
         start_cell: tuple[int, int] | None = None,
         render_mode: str | None = None,
+        ball_scale: float = 1.0,
+        ball_rgba: tuple[float, float, float, float] | None = None,
     ) -> None:
         if maze_map not in MAZE_MAPS:
             raise ValueError(f"maze_map must be one of {sorted(MAZE_MAPS)}, got {maze_map!r}")
@@ -98,8 +107,9 @@ class PixelPointMazeEnv(PixelEnv):
         half_fovy = np.deg2rad(self._model.vis.global_.fovy) / 2
         distance = float(self.extent.max()) / (2 * np.tan(half_fovy))
         camera = FreeCamera(lookat=(0.0, 0.0, 0.0), distance=distance, azimuth=90.0, elevation=-90.0, orthographic=True)
-        self._renderer = OffscreenRenderer(self._model, self.image_size, camera)
-        self._frame_cache = FrameCache(self._model, self.image_size, str(camera), (type(self), OffscreenRenderer))
+        drawn = self._drawn_model(ball_scale, ball_rgba)
+        self._renderer = OffscreenRenderer(drawn, self.image_size, camera)
+        self._frame_cache = FrameCache(drawn, self.image_size, str(camera), (type(self), OffscreenRenderer))
         self._scratch = mujoco.MjData(self._model)
         self.observation_space = spaces.Box(0, 255, (self.image_size, self.image_size, 3), np.uint8)
         self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
@@ -173,6 +183,21 @@ class PixelPointMazeEnv(PixelEnv):
         return self._renderer.render(self._data)
 
     # ------------------------------------------------------------------ helpers
+    def _drawn_model(self, ball_scale: float, ball_rgba: tuple[float, float, float, float] | None) -> mujoco.MjModel:
+        """The model the renderer draws: the physics model, or a copy with the ball drawn larger or recoloured."""
+        if not (isinstance(ball_scale, int | float) and 1.0 <= ball_scale <= MAX_BALL_SCALE):
+            raise ValueError(f"ball_scale must be a number in [1, {MAX_BALL_SCALE}], got {ball_scale!r}; e.g. 2.0")
+        rgba = None if ball_rgba is None else np.asarray(ball_rgba, dtype=np.float64)
+        if rgba is not None and (rgba.shape != (4,) or not np.all((rgba >= 0) & (rgba <= 1))):
+            raise ValueError(f"ball_rgba must be 4 numbers in [0, 1] (r, g, b, a) or None, got {ball_rgba!r}")
+        if ball_scale == 1.0 and rgba is None:
+            return self._model
+        drawn = copy.deepcopy(self._model)  # same structure, so it draws the physics model's data
+        ball = drawn.site("particle_site")  # what is drawn of the ball (its geom is transparent)
+        ball.size[0] *= ball_scale
+        ball.rgba[:] = ball.rgba if rgba is None else rgba
+        return drawn
+
     def _place_ball(self, data: mujoco.MjData, state: np.ndarray) -> None:
         data.qpos[:2] = state
         data.qvel[:] = 0.0

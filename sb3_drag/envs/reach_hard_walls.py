@@ -41,6 +41,11 @@ WALLS: dict[str, tuple[tuple[float, float, float], tuple[float, float, float]]] 
 }
 #: the paper's rendering camera (a free camera in front of the table, looking at the walls)
 PAPER_CAMERA = FreeCamera(lookat=(0.0, 0.5, 0.0), distance=2.0, azimuth=270.0, elevation=-30.0)
+#: a cpu-scale camera that frames the valid box (:data:`VALID_LOW` .. :data:`VALID_HIGH`) from above
+#: and in front: the hand and the walls fill the frame instead of ~3 % of its pixels
+WORKSPACE_CAMERA = FreeCamera(lookat=(0.0, 0.6, 0.15), distance=1.0, azimuth=270.0, elevation=-60.0)
+#: ``camera`` name -> pose
+CAMERAS = {"paper": PAPER_CAMERA, "workspace": WORKSPACE_CAMERA}
 #: Metaworld's reach-v3 shadow map is 4096 px, far finer than an 82 px frame; 1024 px renders
 #: faster in software (1.6-2.3x at 82 px, measured side by side) and changes an 82 px frame by
 #: ~0.2 grey levels on average
@@ -164,6 +169,8 @@ class PixelReachHardWallsEnv(PixelEnv):
     :param render_mode: ``None`` or ``"rgb_array"`` (``render()`` returns the observation)
     :param fast_rendering: draw without shadows, reflections and anti-aliasing (flatter frames
         than the paper's, for CPU-bound experiments)
+    :param camera: ``"paper"`` (:data:`PAPER_CAMERA`) or ``"workspace"`` (:data:`WORKSPACE_CAMERA`, closer
+        and steeper, framing the valid states)
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 80}
@@ -172,7 +179,11 @@ class PixelReachHardWallsEnv(PixelEnv):
     state_dim = 3
 
     def __init__(
-        self, image_size: int = DEFAULT_IMAGE_SIZE, render_mode: str | None = None, fast_rendering: bool = False
+        self,
+        image_size: int = DEFAULT_IMAGE_SIZE,
+        render_mode: str | None = None,
+        fast_rendering: bool = False,
+        camera: str = "paper",
     ) -> None:
         if isinstance(image_size, bool) or not isinstance(image_size, int | np.integer):
             raise TypeError(f"image_size must be an int (e.g. 48 or 82), got {type(image_size).__name__} {image_size!r}")
@@ -180,6 +191,8 @@ class PixelReachHardWallsEnv(PixelEnv):
             raise ValueError(f"image_size must be an int >= {MIN_IMAGE_SIZE} (e.g. 48, 64, 82, 128), got {image_size}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+        if camera not in CAMERAS:
+            raise ValueError(f"camera must be one of {sorted(CAMERAS)}, got {camera!r}")
         self.image_size = int(image_size)
         self.render_mode = render_mode
         self.sawyer = SawyerReachHardWalls()
@@ -191,8 +204,8 @@ class PixelReachHardWallsEnv(PixelEnv):
         self._rest_state = self._get_physics_state(self.sawyer.data)
         #: physics of the rendering-only placements of render_states (the env's own is untouched)
         self._scratch = mujoco.MjData(self._model)
-        self._renderer = OffscreenRenderer(self._model, self.image_size, PAPER_CAMERA, plain=bool(fast_rendering))
-        settings = f"{PAPER_CAMERA}|plain={bool(fast_rendering)}"
+        self._renderer = OffscreenRenderer(self._model, self.image_size, CAMERAS[camera], plain=bool(fast_rendering))
+        settings = f"{CAMERAS[camera]}|plain={bool(fast_rendering)}"
         self._frame_cache = FrameCache(self._model, self.image_size, settings, (type(self), OffscreenRenderer))
         self.observation_space = spaces.Box(0, 255, (self.image_size, self.image_size, 3), np.uint8)
         self.action_space = spaces.Box(-1.0, 1.0, (3,), np.float32)

@@ -26,7 +26,7 @@ from sb3_drag.representation.precision import full_precision
 
 KERNEL_SIZE = 4
 STRIDE = 2
-LIKELIHOODS = ("bernoulli", "gaussian")
+LIKELIHOODS = ("bernoulli", "gaussian", "gaussian_learned")
 
 
 def check_frame_batch(frames: np.ndarray) -> None:
@@ -147,8 +147,11 @@ class ConvBetaVAE(nn.Module):
     :param dense: dense layers after the convs (mirrored by the decoder); paper 512-128
     :param beta: weight β of the KL term in the training loss
     :param likelihood: ``"bernoulli"`` (paper; decoder outputs logits, log-likelihood is minus the
-        summed binary cross-entropy) or ``"gaussian"`` (sigmoid means, fixed std ``gaussian_std``)
-    :param gaussian_std: pixel standard deviation of the Gaussian likelihood
+        summed binary cross-entropy), ``"gaussian"`` (sigmoid means, fixed std ``gaussian_std``) or
+        ``"gaussian_learned"`` (sigmoid means, one std for all pixels learned with the VAE, starting at
+        ``gaussian_std``: the σ-VAE of Rybkin et al. 2021, whose calibrated decoder keeps the KL from
+        winning over a likelihood that is too flat)
+    :param gaussian_std: pixel standard deviation of the Gaussian likelihoods (the learned one's start)
     """
 
     def __init__(
@@ -171,6 +174,11 @@ class ConvBetaVAE(nn.Module):
         self.beta = beta
         self.likelihood = likelihood
         self.gaussian_std = gaussian_std
+        #: log σ of the Gaussian likelihoods: a parameter for ``"gaussian_learned"`` only, so that the other
+        #: likelihoods keep their parameters (and their saved files) as they were
+        self.log_std: nn.Parameter | None = None
+        if likelihood == "gaussian_learned":
+            self.log_std = nn.Parameter(torch.tensor(math.log(gaussian_std)))
         sizes = conv_spatial_sizes(image_size, len(channels))
         self.encoder = GaussianEncoder(image_size, latent_dim, channels, dense)
 
@@ -220,9 +228,13 @@ class ConvBetaVAE(nn.Module):
         if self.likelihood == "bernoulli":
             # log p(x|z) = -BCE(logits, x), summed (paper-notes §9.3); stable for any logit
             ll = -F.binary_cross_entropy_with_logits(out, x, reduction="none")
-        else:
+        elif self.likelihood == "gaussian":
             var = self.gaussian_std**2
             ll = -0.5 * ((x - torch.sigmoid(out)) ** 2 / var + math.log(2 * math.pi * var))
+        else:  # the learned σ, in float32 like the rest of the likelihood
+            assert self.log_std is not None  # built with the "gaussian_learned" likelihood
+            log_var = 2 * self.log_std.float()
+            ll = -0.5 * ((x - torch.sigmoid(out)) ** 2 / log_var.exp() + log_var + math.log(2 * math.pi))
         return ll.flatten(1).sum(1)
 
     def forward(self, x: torch.Tensor, generator: torch.Generator | None = None) -> tuple[torch.Tensor, torch.Tensor]:
