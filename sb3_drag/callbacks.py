@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import time
+import warnings
 from collections.abc import Callable
 from dataclasses import asdict
 from typing import Any
@@ -17,11 +18,18 @@ from sb3_drag import metrics
 from sb3_drag.buffer import DRAGBuffer
 from sb3_drag.imagined_goals import record_imagined_goals
 from sb3_drag.latent_cache import LatentCache
+from sb3_drag.readout import BLIND_KL, BLIND_PHASES, blind_phases
 from sb3_drag.representation import PhaseInterrupted, Representation
 from sb3_drag.results import EVALUATIONS_FILE, REPRESENTATION_FILE, atomic_path, write_errors
 from sb3_drag.schedule import RepresentationSchedule
 from sb3_drag.threads import torch_threads
 from sb3_drag.wrappers import LatentGoalWrapper
+
+
+
+class BlindRepresentationWarning(UserWarning):
+    """The representation's latents carry almost nothing about the frames (its KL stayed near 0)."""
+
 
 #: k of the trustworthiness logged at evaluation (paper D.2)
 TRUSTWORTHINESS_NEIGHBORS = 5
@@ -39,7 +47,10 @@ class RepresentationCallback(BaseCallback):
     the buffer (``refresh_latents``) and the current observations, logs ``representation/*``
     and the embedding shift of the current encoder on fixed valid states (paper D.1), and
     saves the representation to ``save_path/representation.pt`` (and at phases 1, 2, 4, ... its
-    decoded prior draws to ``imagined_goals.npz``, :mod:`sb3_drag.imagined_goals`).
+    decoded prior draws to ``imagined_goals.npz``, :mod:`sb3_drag.imagined_goals`). When the mean KL
+    of :data:`~sb3_drag.readout.BLIND_PHASES` phases in a row stays below
+    :data:`~sb3_drag.readout.BLIND_KL` nat (a blind representation, :mod:`sb3_drag.readout`), it
+    warns once, in one line (:class:`BlindRepresentationWarning`).
 
     :param representation: the representation shared with the LatentGoalWrapper
     :param schedule: phase schedule (default: the paper's)
@@ -85,6 +96,9 @@ class RepresentationCallback(BaseCallback):
         self.next_phase = self.schedule.next_after(0)
         self._restored = False
         self.last_stats: dict[str, float] = {}
+        #: the mean KL of the last phases, and whether the blind warning was given
+        self.recent_kls: list[float] = []
+        self.warned_blind = False
         self._shift_frames: np.ndarray | None = None
 
     def _init_callback(self) -> None:
@@ -172,7 +186,25 @@ class RepresentationCallback(BaseCallback):
         if self.verbose:
             print(self._phase_line(stats, time.perf_counter() - start), flush=True)
         self.last_stats = stats
+        self._warn_if_blind(stats["kl"])
         return stats
+
+    def _warn_if_blind(self, kl: float) -> None:
+        """Warn once, in one line, when the last :data:`BLIND_PHASES` phases were blind."""
+        self.recent_kls = [*self.recent_kls, kl][-BLIND_PHASES:]
+        if self.warned_blind or not blind_phases(self.recent_kls):
+            return
+        self.warned_blind = True
+        spec = self.latent_env.venv.get_attr("spec", indices=[0])[0]
+        env_id = getattr(spec, "id", None) or "ENV_ID"
+        kls = ", ".join(f"{k:.2g}" for k in self.recent_kls)
+        message = (
+            f"the representation looks blind: its KL stayed below {BLIND_KL:g} nat for {BLIND_PHASES} phases ({kls} nats, "
+            f"up to phase {self.representation.n_phases}), so its latents tell apart fewer than ~3 kinds of frame and the "
+            f"agent cannot learn from them; run `python -m sb3_drag.check {env_id}` and see README, 'Does the VAE see your agent?'"
+        )
+        # one line: no source line is shown for this location
+        warnings.warn_explicit(message, BlindRepresentationWarning, "sb3_drag.RepresentationCallback", 0, "sb3_drag.callbacks")
 
     def _phase_line(self, stats: dict[str, float], seconds: float) -> str:
         """One line per phase: number, step, duration (with the buffer refresh), loss, ESS, relative shift."""
@@ -185,11 +217,19 @@ class RepresentationCallback(BaseCallback):
 
     def state_dict(self) -> dict[str, Any]:
         """Schedule position and an interrupted rollout end (the representation is checkpointed on its own)."""
-        return {"next_phase": self.next_phase, "schedule": asdict(self.schedule), "pending_updates": self.pending_updates}
+        return {
+            "next_phase": self.next_phase,
+            "schedule": asdict(self.schedule),
+            "pending_updates": self.pending_updates,
+            "recent_kls": self.recent_kls,
+            "warned_blind": self.warned_blind,
+        }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.next_phase = int(state["next_phase"])
         self.pending_updates = state.get("pending_updates")
+        self.recent_kls = [float(k) for k in state.get("recent_kls", [])]  # older checkpoints: none
+        self.warned_blind = bool(state.get("warned_blind", False))
         self._restored = True
 
 

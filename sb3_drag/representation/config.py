@@ -54,9 +54,10 @@ class RepresentationConfig:
     #: 2·(48/82)² ≈ 0.7. With β = 2 at 48 px the online VAE can collapse to the prior (RIG seed 0:
     #: KL < 0.01 nats for a whole run; slow test in ``tests/test_agent_learning.py``)
     beta: float = 0.7
-    #: pixel likelihood, "bernoulli" (summed BCE) or "gaussian" [bernoulli]
+    #: pixel likelihood, "bernoulli" (summed BCE), "gaussian" (fixed σ) or "gaussian_learned" (one σ
+    #: learned with the VAE, the σ-VAE of Rybkin et al. 2021) [bernoulli]
     likelihood: str = "bernoulli"
-    #: pixel std of the "gaussian" likelihood (unused for "bernoulli")
+    #: pixel std σ of the "gaussian" likelihood, and the start of the learned one (unused for "bernoulli")
     gaussian_std: float = 0.1
     #: sample weighting of the VAE loss: "rig" (uniform), "skewfit" (p(x)^α), "drag" (r_ψ), or another
     #: name registered with :func:`sb3_drag.representation.register_weighting`
