@@ -71,6 +71,8 @@ def run_cell(env_id: str, overrides: dict[str, Any], seed: int, phases: int, alg
         "r2_knn": [r.r2_knn for r in rows],
         "r2_linear": [r.r2_linear for r in rows],
         "kl": [r.kl for r in rows],
+        "ess": [r.ess for r in rows],
+        "weight_max": [r.weight_max for r in rows],
         "phase_time": float(np.mean([r.phase_time for r in rows])),
     }
 

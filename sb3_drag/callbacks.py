@@ -26,7 +26,6 @@ from sb3_drag.threads import torch_threads
 from sb3_drag.wrappers import LatentGoalWrapper
 
 
-
 class BlindRepresentationWarning(UserWarning):
     """The representation's latents carry almost nothing about the frames (its KL stayed near 0)."""
 

@@ -161,7 +161,7 @@ def _row(row: PhaseReadout) -> str:
     dims = " ".join(f"{k:.2f}" for k in row.kl_per_dim)
     return (
         f"| {row.phase} | {row.recon:.1f} | {row.kl:.2f} | {dims} | {row.r2_linear:.2f} | {row.r2_knn:.2f} "
-        f"| {row.phase_time:.0f} |"
+        f"| {row.ess:.0f} | {row.weight_max:.2f} | {row.phase_time:.0f} |"
     )
 
 
@@ -179,7 +179,11 @@ def check(args: argparse.Namespace) -> int:
         f"d = {rep_config.latent_dim}; {len(pool)} training frames, {len(frames)} held out, seed {args.seed}"
     )
     print(f"the likelihood's gain (the most a code can gain): {gain:.0f} nats a frame")
-    print("| phase | recon | KL | KL per dim | R² linear | R² 10-NN | s |\n|---|---|---|---|---|---|---|", flush=True)
+    print(
+        f"| phase | recon | KL | KL per dim | R² linear | R² 10-NN | ESS of {rep_config.batch_size} | weight max | s |\n"
+        "|---|---|---|---|---|---|---|---|---|",
+        flush=True,
+    )
     torch.set_num_threads(args.num_threads)
     representation, rows = read_phases(
         rep_config, pool, pool_states, frames, states, args.phases, args.seed, lambda row: print(_row(row), flush=True)

@@ -100,6 +100,9 @@ class PhaseReadout:
     r2_linear: float
     r2_knn: float
     phase_time: float
+    #: the phase's sample weights: mean Kish effective sample size of a minibatch, and the largest weight
+    ess: float
+    weight_max: float
 
 
 def read_phases(
@@ -127,7 +130,19 @@ def read_phases(
         stats = representation.train_phase(lambda n: pool[rng.integers(len(pool), size=n)])
         linear, knn = state_r2(representation.encode(pool), pool_states, representation.encode(frames), states)
         per_dim = tuple(float(k) for k in kl_per_dim(representation, pool[: config.train_size]))
-        rows.append(PhaseReadout(phase, stats["recon"], stats["kl"], per_dim, linear, knn, stats["phase_time"]))
+        rows.append(
+            PhaseReadout(
+                phase,
+                stats["recon"],
+                stats["kl"],
+                per_dim,
+                linear,
+                knn,
+                stats["phase_time"],
+                stats["ess"],
+                stats["weight_max"],
+            )
+        )
         if on_phase is not None:
             on_phase(rows[-1])
     return representation, rows

@@ -86,7 +86,7 @@ TINY_PARAMS = [f"representation.{k}:{v}".replace(" ", "") for k, v in TINY_YML_R
 
 
 def readouts(r2: list[float], kl: float = 5.0) -> list[PhaseReadout]:
-    return [PhaseReadout(i + 1, 100.0, kl, (kl,), r, r, 1.0) for i, r in enumerate(r2)]
+    return [PhaseReadout(i + 1, 100.0, kl, (kl,), r, r, 1.0, 100.0, 1.0) for i, r in enumerate(r2)]
 
 
 def test_state_r2_is_one_for_a_map_of_the_states_and_at_most_zero_for_noise() -> None:
