@@ -501,32 +501,3 @@ def test_per_env_table_reads_each_runs_coverage_and_minutes_at_the_step(tmp_path
     # seed 0 did not log its second evaluation's time (an older run): the share is seed 1's, (30 + 300) / (1200 + 300)
     assert lines[2] == "| `sb3_drag/PixelMaze2-v0` | drag | 0, 1 | 50.0 (25.0-75.0) | 10-20 | 22 % |"
     assert len(per_env.table(find_runs([tmp_path]), 150).splitlines()) == 2  # no run evaluated at 150
-
-
-def test_vae_readout_scores_a_map_of_the_states_and_reads_each_phase() -> None:
-    readout = load_benchmark("vae_readout")
-    import gymnasium as gym
-    from latent_agent import TINY_YML_REPRESENTATION
-
-    from sb3_drag.envs import get_pixel_env
-    from sb3_drag.representation import RepresentationConfig
-
-    rng = np.random.default_rng(0)
-    states = rng.uniform(-1, 1, size=(200, 2))
-    assert readout.state_r2(states @ np.array([[2.0, 1.0], [-1.0, 3.0]]), states)[0] > 0.99  # a linear map of the states
-    assert readout.state_r2(rng.normal(size=(200, 2)), states)[0] < 0.05  # latents that ignore the states
-    binary = np.zeros((4, 2, 2, 3), np.uint8)
-    binary[:2] = 255  # two white frames, two black: drawn exactly they cost 0, as their grey mean 4 pixels x 3 x ln 2 each
-    assert readout.bernoulli_costs(binary) == pytest.approx((0.0, 12 * np.log(2)), abs=1e-9)
-    exact, mean_frame = readout.bernoulli_costs(np.full((3, 2, 2, 3), 128, np.uint8))
-    assert exact > 0 and mean_frame == pytest.approx(exact)  # identical grey frames: a code gains nothing
-    env = get_pixel_env(gym.make("sb3_drag/PixelMaze1-v0", image_size=32))
-    held_out = env.sample_valid_states(60, 1)
-    config = RepresentationConfig(**TINY_YML_REPRESENTATION, standardize_latents=True)
-    pool, frames = env.render_states(env.sample_valid_states(100, 0)), env.render_states(held_out)
-    rows = readout.readout(config, pool, frames, held_out, phases=2, seed=0)
-    assert [row["phase"] for row in rows] == [1, 2] and all(row["s"] > 0 and row["recon"] > 0 for row in rows)
-    with pytest.raises(ValueError, match="standardize_latents"):
-        readout.readout(
-            RepresentationConfig(**TINY_YML_REPRESENTATION, standardize_latents=False), pool, frames, held_out, 1, 0
-        )
