@@ -6,6 +6,7 @@ when the cores allow), then writes one folder::
     OUT/runs/<method>/<algo>/<EnvName>_<id>/   the rl-zoo run folders
     OUT/logs/<method>_<EnvName>_<seed>.txt     each run's stdout and stderr
     OUT/command.txt, OUT/preset.json           the command that runs the whole folder, and its settings
+    OUT/tasks.json                             the planned runs: every run a command asked for
     OUT/timings.json                           wall time and exit status per run
     OUT/results.json                           every number of the report
     OUT/report.md                              the report, with the exact command
@@ -395,13 +396,32 @@ def wall_time_lines(rows: list[dict[str, Any]]) -> list[str]:
     return lines
 
 
-def missing_line(rows: list[dict[str, Any]], preset: Preset) -> str:
-    """How many of the preset's runs the report holds, and which are still to run."""
+def planned_tasks(out: Path, preset: Preset) -> list[Task]:
+    """The runs the folder's plan holds: ``OUT/tasks.json``, the union of the runs its commands asked for
+    (a plan need not be a product: 6 seeds on some mazes, 3 on others), else every run of the preset."""
+    plan_file = out / "tasks.json"
+    if plan_file.is_file():
+        return [Task(**task) for task in json.loads(plan_file.read_text())]
+    return [Task(m, e, s) for e in preset.envs for m in preset.methods for s in preset.seeds]
+
+
+def add_to_plan(out: Path, tasks: Sequence[Task]) -> None:
+    """Write ``OUT/tasks.json``: the folder's planned runs with ``tasks`` added, by env, method and seed."""
+    plan_file = out / "tasks.json"
+    earlier = [Task(**task) for task in json.loads(plan_file.read_text())] if plan_file.is_file() else []
+    order = {m: i for i, m in enumerate(methods())}
+    joined = sorted({*earlier, *tasks}, key=lambda t: (t.env, order.get(t.method, len(order)), t.method, t.seed))
+    results.write_text_atomic(plan_file, json.dumps([asdict(t) for t in joined], indent=1))
+
+
+def missing_line(rows: list[dict[str, Any]], preset: Preset, out: Path) -> str:
+    """How many of the planned runs (:func:`planned_tasks`) the report holds, and which are still to run."""
     present = {Task(r["method"], r["env"], r["seed"]).name for r in rows if r["final_step"] >= preset.steps}
-    planned = [Task(m, e, s).name for e in preset.envs for m in preset.methods for s in preset.seeds]
+    planned = [task.name for task in planned_tasks(out, preset)]
     missing = [name for name in planned if name not in present]
-    line = f"- runs that reached {preset.steps:,} steps: {len(planned) - len(missing)} of the {len(planned)} the preset plans"
-    return line + (f"; still to run (the same command runs them): {', '.join(missing)}" if missing else "")
+    source = "`tasks.json`" if (out / "tasks.json").is_file() else "the preset"
+    line = f"- the plan ({source}): {len(planned)} runs; {len(planned) - len(missing)} reached {preset.steps:,} steps"
+    return line + (f"; still to run (the same commands run them): {', '.join(missing)}" if missing else ", all of them")
 
 
 def report_markdown(
@@ -432,7 +452,8 @@ def report_markdown(
         f"python {platform.python_version()}, torch {torch.__version__} (the machine that wrote this report)",
         f"- `{preset.algo}`, {preset.steps:,} env steps per run, coverage on {preset.eval_episodes} fixed valid goal states "
         f"every {preset.eval_freq:,} steps; seeds {list(preset.seeds)}",
-        missing_line(rows, preset),
+        missing_line(rows, preset, out),
+        *tables.rules_out_lines(runs, PRIMARY_ENDPOINT, "drag", "rig"),
         "- success coverage = share of the goals reached (true distance < δ at any step, deterministic policy); "
         "'last 5' = mean of the last 5 evaluations, 'AUC' = time-averaged coverage over the curve (single evaluations are noisy)",
         "- trustworthiness (k = 5) of the encoder at the last evaluation on the evaluation goals, input space = true states or flattened pixels",
@@ -572,6 +593,7 @@ def main(argv: Sequence[str] | None = None) -> None:
         out.mkdir(parents=True, exist_ok=True)
         results.write_text_atomic(out / "command.txt", command + "\n")
         results.write_text_atomic(out / "preset.json", json.dumps(asdict(preset), indent=1))
+        add_to_plan(out, tasks)
         run_tasks(preset, tasks, out, args.jobs)
     else:  # the numbers belong to the command and preset that produced the runs
         if not (out / "preset.json").is_file():

@@ -41,6 +41,23 @@ def final(run: Run) -> float:
     return run.final_coverage
 
 
+def coverage_slope(run: Run, from_step: int = 50_000) -> float:
+    """Least-squares slope of the run's coverage over env steps, on its evaluations at ``from_step`` and later.
+
+    The slope is linear in the coverage, so the mean of the runs' slopes is the slope of their mean
+    curve (on a common evaluation grid), and a gap's slope is the gap of the slopes. nan with fewer
+    than two such evaluations.
+
+    :param run: a run folder
+    :param from_step: the first env step counted
+    """
+    steps = np.asarray(run.timesteps, dtype=np.float64)
+    kept = steps >= from_step
+    if kept.sum() < 2:
+        return float("nan")
+    return float(np.polyfit(steps[kept], run.coverage[kept], 1)[0])
+
+
 #: name -> (function of a run, the label reports give it)
 ENDPOINTS: dict[str, tuple[Callable[[Run], float], str]] = {
     "last5": (last_mean, "mean of the last 5 evaluations"),

@@ -270,6 +270,34 @@ def task_probability_of_improvement(
     return Interval(float(point), float(low), float(high))
 
 
+def task_mean_difference(
+    tasks_x: Sequence[np.ndarray],
+    tasks_y: Sequence[np.ndarray],
+    reps: int = 2000,
+    confidence: float = 0.95,
+    seed: int | None = 0,
+) -> Interval:
+    """The mean gap 1/J Σ_j (mean X_j − mean Y_j) over J tasks, each task weighted alike, with its CI.
+
+    :func:`permutation_test` tests J times this statistic; the interval is the stratified bootstrap
+    of :func:`task_probability_of_improvement` (each task's runs of X and of Y resampled on their own).
+
+    :param tasks_x: per task, X's scores (n_x_j,)
+    :param tasks_y: per task, Y's scores (n_y_j,), the same tasks in the same order
+    """
+    if len(tasks_x) != len(tasks_y) or not tasks_x:
+        raise ValueError(f"tasks_x and tasks_y must hold the same >= 1 tasks, got {len(tasks_x)} and {len(tasks_y)}")
+    columns = [_score_matrix("a task's scores", np.reshape(t, (-1, 1))) for t in [*tasks_x, *tasks_y]]
+    _check_bootstrap(reps, confidence)
+    n = len(tasks_x)
+
+    def mean_gap(*matrices: np.ndarray) -> np.ndarray:
+        return np.mean([matrices[j].mean() - matrices[n + j].mean() for j in range(n)])
+
+    point, low, high = _stratified_bootstrap(mean_gap, columns, reps, confidence, np.random.default_rng(seed))
+    return Interval(float(point), float(low), float(high))
+
+
 class PermutationTest(NamedTuple):
     """A one-sided permutation test: its p-value, whether it was exact, and the relabellings it counted."""
 

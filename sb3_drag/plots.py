@@ -18,7 +18,7 @@ import sys
 from collections import defaultdict
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import torch
@@ -30,7 +30,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 from matplotlib.ticker import EngFormatter
 
-from sb3_drag import metrics
+from sb3_drag import endpoints, metrics
 from sb3_drag.envs import PixelEnv
 from sb3_drag.imagined_goals import load_imagined_goals
 from sb3_drag.representation.methods import methods, weighting_class
@@ -73,25 +73,64 @@ def group_runs(runs: Sequence[Run]) -> dict[str, dict[str, list[Run]]]:
     }
 
 
-def final_scores(runs: Sequence[Run]) -> dict[str, np.ndarray]:
-    """Final success coverage per method as rliable matrices (n_runs, n_tasks), tasks = envs.
-
-    Only envs every method ran on are tasks; each method keeps as many runs per env as its
-    smallest seed count over those envs (rliable needs a full matrix).
+def scores_by_env(runs: Sequence[Run], measure: Callable[[Run], float] = endpoints.final) -> dict[str, dict[str, np.ndarray]]:
+    """``env -> method -> measure of each run (by seed)``, every run kept (envs and methods may differ in seeds).
 
     :param runs: the runs
-    :return: method -> (n_runs, n_tasks)
+    :param measure: a number per run (an endpoint of :mod:`sb3_drag.endpoints`; the final coverage by default)
     """
-    groups = group_runs(runs)
+    return {
+        env: {m: np.array([measure(r) for r in rs]) for m, rs in by_method.items()}
+        for env, by_method in group_runs(runs).items()
+    }
+
+
+def final_scores(runs: Sequence[Run]) -> dict[str, dict[str, np.ndarray]]:
+    """Final success coverage of every run on the envs every method ran: ``env -> method -> (n_runs,)`` by seed.
+
+    :param runs: the runs
+    """
     methods = ordered_methods(run.method for run in runs)
-    envs = [env for env, by_method in groups.items() if all(m in by_method for m in methods)]
-    if not envs:
+    scores = {env: by_method for env, by_method in scores_by_env(runs).items() if all(m in by_method for m in methods)}
+    if not scores:
         raise ValueError(f"no env was run by all methods {methods}; aggregates need common tasks")
-    scores = {}
-    for method in methods:
-        n_runs = min(len(groups[env][method]) for env in envs)
-        scores[method] = np.array([[groups[env][method][i].final_coverage for env in envs] for i in range(n_runs)])
     return scores
+
+
+class FullMatrices(NamedTuple):
+    """rliable score matrices cut to a common number of runs, and how many runs that kept."""
+
+    #: method -> (n_runs, n_envs): the first ``n_runs`` runs by seed of every env
+    scores: dict[str, np.ndarray]
+    #: runs per env and method kept
+    n_runs: int
+    #: runs kept, of ``total``
+    kept: int
+    #: runs in the scores before the cut
+    total: int
+
+    @property
+    def heading(self) -> str:
+        """What the matrices hold, for a heading: all runs, or the cut with its count."""
+        if self.kept == self.total:
+            return f"all {self.total} runs, {self.n_runs} per env and method"
+        return (
+            f"the first {self.n_runs} seeds of every env and method only, {self.kept} of the {self.total} runs: "
+            "rliable's aggregates need the same number of runs on every env"
+        )
+
+
+def full_matrices(scores: dict[str, dict[str, np.ndarray]]) -> FullMatrices:
+    """rliable matrices (n_runs, n_envs) of :func:`final_scores`: every method's first ``n_runs`` runs by seed
+    of every env, ``n_runs`` the smallest count of an env and method (rliable's median pairs a run's envs).
+
+    :param scores: ``env -> method -> (n_runs,)``, the same methods on every env
+    """
+    methods = list(next(iter(scores.values())))
+    n_runs = min(len(values) for by_method in scores.values() for values in by_method.values())
+    total = sum(len(values) for by_method in scores.values() for values in by_method.values())
+    matrices = {m: np.stack([by_method[m][:n_runs] for by_method in scores.values()], axis=1) for m in methods}
+    return FullMatrices(matrices, n_runs, n_runs * len(scores) * len(methods), total)
 
 
 # ------------------------------------------------------------------------------------- figures
@@ -262,15 +301,16 @@ def _plot_logged(runs: Sequence[Run], curves: dict[str, str], log_scale: Sequenc
 def plot_aggregates(runs: Sequence[Run], reps: int = 2000, seed: int = 0) -> Figure:
     """rliable aggregates of final success coverage with 95% stratified-bootstrap intervals.
 
-    Paper: Fig. 3 (bottom): median, IQM, mean, optimality gap across runs and envs.
+    Paper: Fig. 3 (bottom): median, IQM, mean, optimality gap across runs and envs. The title says
+    which runs the full matrices hold (:func:`full_matrices`).
 
     :param runs: the runs
     :param reps: bootstrap replications
     :param seed: bootstrap seed
     """
-    scores = final_scores(runs)
-    estimates = metrics.aggregate_scores(scores, reps=reps, seed=seed)
-    methods = list(scores)
+    full = full_matrices(final_scores(runs))
+    estimates = metrics.aggregate_scores(full.scores, reps=reps, seed=seed)
+    methods = list(full.scores)
     fig, axes = _new_figure(len(metrics.AGGREGATES), panel_size=(2.8, 0.5 + 0.45 * len(methods)))
     for ax, name in zip(axes, metrics.AGGREGATES):
         for row, method in enumerate(methods):
@@ -283,6 +323,7 @@ def plot_aggregates(runs: Sequence[Run], reps: int = 2000, seed: int = 0) -> Fig
         ax.set_title(AGGREGATE_LABELS[name])
         ax.set_xlabel("1 - success coverage" if name == "optimality_gap" else "success coverage")
         ax.grid(axis="x", alpha=0.3)
+    fig.suptitle(f"final success coverage: {full.heading}", fontsize="small")
     return fig
 
 

@@ -1,16 +1,17 @@
 """Markdown tables of the rliable statistics of success coverage, shared by the reports.
 
 ``benchmarks/compare.py`` and ``python -m sb3_drag.sweep report`` print the same two tables:
-the aggregates (IQM, mean, optimality gap) and the probability of improvement of one method
-over the others, both with 95 % stratified-bootstrap CIs (Agarwal et al. 2021).
-``compare.py`` leads with :func:`endpoint_lines` of its pre-registered endpoint
-(:mod:`sb3_drag.endpoints`): every run of every env, with permutation tests, and gives the
-mechanism inside RL with :func:`frontier_lines`.
+the aggregates (median, IQM, mean, optimality gap; their heading says which runs a full runs × envs
+matrix keeps) and the probability of improvement of one method over the others on every run, both
+with 95 % stratified-bootstrap CIs (Agarwal et al. 2021). ``compare.py`` leads with
+:func:`endpoint_lines` of its pre-registered endpoint (:mod:`sb3_drag.endpoints`): every run of
+every env, with permutation tests, and what the runs rule out (:func:`rules_out_lines`), and gives
+the mechanism inside RL with :func:`frontier_lines`.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -25,17 +26,21 @@ def percent(interval: metrics.Interval) -> str:
 
 
 def aggregate_lines(runs: Sequence[Run], column: str = "method") -> list[str]:
-    """The rliable aggregates of each method's final coverage, tasks = the envs all methods ran on.
+    """The rliable aggregates of each method's final coverage, tasks = the envs all methods ran.
+
+    rliable's aggregates need a full runs × envs matrix (:func:`sb3_drag.plots.full_matrices`): where
+    the envs hold different numbers of runs the heading says which runs the table keeps.
 
     :param runs: the runs (``run.method`` names the row)
     :param column: the header of the row names (a sweep's rows are its variants)
     """
     try:
-        estimates = metrics.aggregate_scores(plots.final_scores(runs))
+        full = plots.full_matrices(plots.final_scores(runs))
+        estimates = metrics.aggregate_scores(full.scores)
     except (ValueError, ImportError) as e:  # no env common to all methods; rliable (the plots extra) missing
         return [f"rliable aggregates skipped: {e}"]
     lines = [
-        "## rliable aggregates of final success coverage (%, 95% stratified-bootstrap CI, tasks = envs)",
+        f"## rliable aggregates of final success coverage on {full.heading} (%, 95% stratified-bootstrap CI, tasks = envs)",
         "",
         f"| {column} | " + " | ".join(plots.AGGREGATE_LABELS[a] for a in metrics.AGGREGATES) + " |",
         "|---|" + "---|" * len(metrics.AGGREGATES),
@@ -46,7 +51,7 @@ def aggregate_lines(runs: Sequence[Run], column: str = "method") -> list[str]:
 
 
 def improvement_lines(runs: Sequence[Run], reference: str) -> list[str]:
-    """P(reference > other) on final coverage for each other method, over all envs and per env.
+    """P(reference > other) on final coverage for each other method, over all envs and per env, every run counted.
 
     :param runs: the runs (``run.method`` names the methods)
     :param reference: the method compared with each other one (``drag`` in the paper's comparison)
@@ -56,13 +61,15 @@ def improvement_lines(runs: Sequence[Run], reference: str) -> list[str]:
         scores = plots.final_scores(runs)
     except ValueError:
         return []
-    others = [m for m in scores if m != reference]
-    if reference not in scores or not others:
+    envs = list(scores)
+    methods = list(scores[envs[0]])
+    others = [m for m in methods if m != reference]
+    if reference not in methods or not others:
         return []
-    envs = [env for env, by_method in plots.group_runs(runs).items() if all(m in by_method for m in scores)]
     name = plots.method_label(reference)
+    n_runs = sum(len(values) for by_method in scores.values() for values in by_method.values())
     lines = [
-        f"## Probability of improvement of {name} (95% stratified-bootstrap CI)",
+        f"## Probability of improvement of {name} on the final evaluation, all {n_runs} runs (95% stratified-bootstrap CI)",
         "",
         "P(X > Y): the chance that a run of X ends with more coverage than a run of Y on the same env, averaged "
         "over the envs (Agarwal et al. 2021). A CI above 0.5 means X improves on Y.",
@@ -70,32 +77,18 @@ def improvement_lines(runs: Sequence[Run], reference: str) -> list[str]:
         "| X > Y | all envs | " + " | ".join(env.split("/")[-1] for env in envs) + " |",
         "|---|---|" + "---|" * len(envs),
     ]
-    x = scores[reference]
     for other in others:
-        y = scores[other]
+        tasks_x, tasks_y = [scores[e][reference] for e in envs], [scores[e][other] for e in envs]
         try:
-            cells = [
-                metrics.probability_of_improvement(x, y),
-                *(metrics.probability_of_improvement(x[:, [j]], y[:, [j]]) for j in range(len(envs))),
-            ]
+            cells = [_poi(tasks_x, tasks_y), *(_poi([a], [b]) for a, b in zip(tasks_x, tasks_y))]
         except ImportError as e:  # rliable (the plots extra) missing
             return [f"probability of improvement skipped: {e}"]
-        row = " | ".join(f"{i.point:.2f} [{i.low:.2f}, {i.high:.2f}]" for i in cells)
-        lines.append(f"| {name} > {plots.method_label(other)} | {row} |")
+        lines.append(f"| {name} > {plots.method_label(other)} | " + " | ".join(cells) + " |")
     return lines
 
 
 #: the comparisons of the paper's claim, (X, Y) for P(X > Y): DRAG over each baseline, then Skew-Fit over RIG
 PAPER_PAIRS: tuple[tuple[str, str], ...] = (("drag", "rig"), ("drag", "skewfit"), ("skewfit", "rig"))
-
-
-def scores_by_env(runs: Sequence[Run], name: str) -> dict[str, dict[str, np.ndarray]]:
-    """``env -> method -> endpoint of each run (by seed)``, every run kept (envs may differ in seeds)."""
-    measure = endpoints.endpoint(name)
-    return {
-        env: {m: np.array([measure(r) for r in rs]) for m, rs in by_method.items()}
-        for env, by_method in plots.group_runs(runs).items()
-    }
 
 
 def endpoint_lines(runs: Sequence[Run], name: str, heading: str, pairs: Sequence[tuple[str, str]] = PAPER_PAIRS) -> list[str]:
@@ -108,7 +101,7 @@ def endpoint_lines(runs: Sequence[Run], name: str, heading: str, pairs: Sequence
     :param heading: the section's heading (e.g. "Primary endpoint (pre-registered)")
     :param pairs: the (X, Y) pairs; those with a method missing are left out
     """
-    scores = scores_by_env(runs, name)
+    scores = plots.scores_by_env(runs, endpoints.endpoint(name))
     methods = plots.ordered_methods(m for by_method in scores.values() for m in by_method)
     label = endpoints.ENDPOINTS[name][1]
     lines = [
@@ -140,8 +133,9 @@ def endpoint_lines(runs: Sequence[Run], name: str, heading: str, pairs: Sequence
     if rows:
         lines += [
             "",
-            "P(X > Y) [95 % stratified-bootstrap CI] / one-sided stratified permutation p (X > Y); "
-            "'all' = the envs both methods ran, each env weighted alike:",
+            "P(X > Y) [95 % stratified-bootstrap CI] / p of the one-sided stratified permutation test of X > Y "
+            "on the mean difference (statistic: Σ over envs of mean X − mean Y; runs relabelled within each env; "
+            "exact unless marked sampled); 'all' = the envs both methods ran, each env weighted alike:",
             "",
         ]
         envs = rows[0][1]
@@ -150,6 +144,50 @@ def endpoint_lines(runs: Sequence[Run], name: str, heading: str, pairs: Sequence
             shown = [f"{c} / p = {_p(t)}" for c, t in zip(cells, tests)]
             lines.append(f"| {pair} | " + " | ".join(shown if pair_envs == envs else shown[:1] + ["-"] * len(envs)) + " |")
     return lines
+
+
+#: the first env step of a gap's trend over training (:func:`rules_out_lines`): the last three quarters of a 200k-step run
+TREND_FROM_STEP = 50_000
+
+
+def rules_out_lines(runs: Sequence[Run], name: str, x: str, y: str, from_step: int = TREND_FROM_STEP) -> list[str]:
+    """What the runs rule out, as one bullet: the 95 % CIs of the mean gap X − Y of endpoint ``name`` in points,
+    over the envs both ran (each weighted alike) and per env, and of the gap's slope over training.
+
+    The slope is that of each run's coverage from ``from_step`` on (:func:`sb3_drag.endpoints.coverage_slope`),
+    whose mean gap is the slope of the gap of the mean curves; its CI resamples whole runs.
+
+    :param runs: the runs
+    :param name: a key of :data:`sb3_drag.endpoints.ENDPOINTS`
+    :param x: the method ahead when the gap is positive
+    :param y: the method it is compared with
+    :return: the bullet, or ``[]`` when no env has runs of both
+    """
+
+    def gaps(measure: Callable[[Run], float], scale: float) -> list[tuple[str, metrics.Interval]]:
+        scores = {e: s for e, s in plots.scores_by_env(runs, measure).items() if x in s and y in s}
+        if not scores:
+            return []
+        tasks_x, tasks_y = [s[x] * scale for s in scores.values()], [s[y] * scale for s in scores.values()]
+        cells = [(f"all {len(scores)} envs", metrics.task_mean_difference(tasks_x, tasks_y))]
+        return cells + [
+            (e.split("/")[-1], metrics.task_mean_difference([a], [b])) for e, a, b in zip(scores, tasks_x, tasks_y)
+        ]
+
+    level = gaps(endpoints.endpoint(name), 100.0)
+    if not level:
+        return []
+    slope = gaps(lambda run: endpoints.coverage_slope(run, from_step), 100.0 * 100_000)[0][1]
+    shown = "; ".join(f"{where} {_signed(i)}" for where, i in level)
+    return [
+        f"- what this rules out: the mean gap {plots.method_label(x)} − {plots.method_label(y)} of `{name}` "
+        f"in points [95 % stratified-bootstrap CI]: {shown}; its slope over training from {from_step:,} steps "
+        f"(all envs, runs resampled whole): {_signed(slope)} points per 100k steps"
+    ]
+
+
+def _signed(interval: metrics.Interval) -> str:
+    return f"{interval.point:+.2f} [{interval.low:+.2f}, {interval.high:+.2f}]"
 
 
 def _mean_interval(values: np.ndarray) -> str:

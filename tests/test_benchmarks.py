@@ -246,8 +246,8 @@ def test_the_report_regenerates_from_the_small_result_files(tmp_path: Path) -> N
         (run,) = [r for r in runs if (r.method, r.seed) == (row["method"], row["seed"])]
         assert row["trustworthiness_states"] == run.logged("eval/trustworthiness_states")[1][-1]
         assert row["coverage_30min"] == run.final_coverage  # the tiny runs end within seconds
-    scores = compare.plots.final_scores(runs)
-    poi = metrics.probability_of_improvement(scores["drag"], scores["rig"])
+    ((_, scores),) = compare.plots.final_scores(runs).items()
+    poi = metrics.task_probability_of_improvement([scores["drag"]], [scores["rig"]])
     assert f"| DRAG > RIG | {poi.point:.2f} [{poi.low:.2f}, {poi.high:.2f}] |" in report
     assert "| 1 V100-h, paper | 26 | 34 |" in report and "| 30 min, this machine |" in report
     assert "![coverage_vs_time](plots/coverage_vs_time.png)" in report
@@ -530,3 +530,72 @@ def test_vae_readout_scores_a_map_of_the_states_and_reads_each_phase() -> None:
         readout.readout(
             RepresentationConfig(**TINY_YML_REPRESENTATION, standardize_latents=False), pool, frames, held_out, 1, 0
         )
+
+
+def curve_run_folder(out: Path, task, coverages: list[float], n_goals: int = 20) -> None:
+    """A finished run's small files: evaluations at 10k, 20k, ... whose coverages are ``coverages``."""
+    folder = fake_run_folder(out, task, task.seed + 1, 10_000)
+    successes = np.array([np.arange(n_goals) < round(c * n_goals) for c in coverages], dtype=np.float64)
+    np.savez(
+        folder / "evaluations.npz",
+        timesteps=10_000 * np.arange(1, len(coverages) + 1),
+        successes=successes,
+        goal_states=np.zeros((n_goals, 2)),
+    )
+
+
+def table_row(report: str, section: str, row: str) -> list[str]:
+    """The cells after the first of the row starting ``| row |`` in the report's section whose heading starts ``section``."""
+    body = report.split(f"\n## {section}", 1)[1].split("\n## ", 1)[0]
+    (line,) = [line for line in body.splitlines() if line.startswith(f"| {row} |")]
+    return [cell.strip() for cell in line.strip("|").split("|")][1:]
+
+
+def test_the_report_counts_every_run_where_the_seed_counts_differ(tmp_path: Path) -> None:
+    import json
+
+    compare = load_compare()
+    mazes = ("sb3_drag/PixelMaze1-v0", "sb3_drag/PixelMaze3-v0")
+    # DRAG's first seeds end high, its later ones low: cutting to RIG's 2 seeds would change every DRAG > RIG
+    final = {
+        ("rig", mazes[0]): (0.4, 0.5),
+        ("drag", mazes[0]): (0.6, 0.7, 0.2, 0.25),
+        ("rig", mazes[1]): (0.3, 0.35, 0.4),
+        ("drag", mazes[1]): (0.45, 0.5, 0.1),
+    }
+    tasks = []
+    for (method, env), values in final.items():
+        for seed, c in enumerate(values):
+            tasks.append(compare.Task(method, env, seed))
+            curve_run_folder(tmp_path, tasks[-1], [0.1, 0.2, c, c, c, c, c])
+    _, preset = compare.parse_args(["--methods", "rig", "drag", "--seeds", "0", "1", "2", "3", "--envs", *mazes])
+    preset = compare.Preset(**{**compare.asdict(preset), "steps": 70_000})
+    compare.add_to_plan(tmp_path, tasks)
+    timings = {t.name: {"wall_s": 60.0, "returncode": 0, "command": "python train.py ..."} for t in tasks}
+    rows = compare.collect(tmp_path, timings, preset.steps)
+    report = compare.report_markdown(rows, "python benchmarks/compare.py ...", preset, timings, [], tmp_path)
+
+    # the probability-of-improvement section gives the final endpoint's table, on all 12 runs
+    assert "## Probability of improvement of DRAG on the final evaluation, all 12 runs" in report
+    ours = table_row(report, "Probability of improvement of DRAG", "DRAG > RIG")
+    endpoint = table_row(report, "Secondary endpoint: final evaluation", "DRAG > RIG")
+    assert ours == [cell.split(" / p = ")[0] for cell in endpoint]
+    # the aggregates need a full matrix: the heading says they keep the first 2 seeds, 8 of the 12 runs
+    assert (
+        "## rliable aggregates of final success coverage on the first 2 seeds of every env and method only, 8 of the 12 runs"
+        in report
+    )
+    # the plan is the 12 runs asked for (not the preset's 2 x 2 x 4 product), all done
+    assert "- the plan (`tasks.json`): 12 runs; 12 reached 70,000 steps, all of them" in report
+    # what the runs rule out: the mean over the mazes of mean DRAG - mean RIG, in points
+    gap = 100 * np.mean([np.mean(final["drag", e]) - np.mean(final["rig", e]) for e in mazes])
+    assert f"all 2 envs {gap:+.2f} [" in report
+    assert (
+        "per 100k steps" in report
+        and "p of the one-sided stratified permutation test of X > Y on the mean difference" in report
+    )
+    compare.add_to_plan(tmp_path, [compare.Task("rig", mazes[1], 3)])
+    assert {"method": "rig", "env": mazes[1], "seed": 3} in json.loads((tmp_path / "tasks.json").read_text())
+    assert compare.missing_line(rows, preset, tmp_path).endswith(
+        "13 runs; 12 reached 70,000 steps; still to run (the same commands run them): rig_PixelMaze3-v0_3"
+    )

@@ -317,3 +317,16 @@ def test_task_probability_of_improvement_is_the_mean_over_tasks_of_their_own_run
             [np.array([0.9, 0.8]), np.array([0.1, 0.2])], [np.array([0.5, 0.5]), np.array([0.3, 0.15])], reps=200
         ).point
     )
+
+
+def test_task_mean_difference_weighs_each_task_alike_whatever_its_runs() -> None:
+    from sb3_drag import metrics
+
+    x, y = [np.array([0.9, 0.8, 0.7, 0.6]), np.array([0.1, 0.2])], [np.array([0.5, 0.5]), np.array([0.3, 0.15, 0.4])]
+    result = metrics.task_mean_difference(x, y, reps=200)
+    assert result.point == pytest.approx(((0.75 - 0.5) + (0.15 - 0.85 / 3)) / 2)
+    assert result.low <= result.point <= result.high
+    # the permutation test's statistic is the number of tasks times this gap
+    assert metrics.task_mean_difference([np.array([0.4])], [np.array([0.1])], reps=50) == pytest.approx((0.3, 0.3, 0.3))
+    with pytest.raises(ValueError, match="same >= 1 tasks"):
+        metrics.task_mean_difference(x, y[:1])

@@ -214,17 +214,23 @@ def test_coverage_curves_show_mean_and_std_across_seeds(runs: list[results.Run])
     assert ax.get_xlabel() == "environment steps" and ax.get_ylabel() == "success coverage"
 
 
-def test_final_scores_make_full_rliable_matrices(runs: list[results.Run]) -> None:
-    scores = plots.final_scores(runs)
-    assert list(scores) == ["rig", "skewfit", "drag"]  # paper order
-    assert scores["drag"].shape == (2, 1) and scores["rig"].shape == (1, 1)
-    np.testing.assert_allclose(scores["drag"][:, 0], [r.final_coverage for r in by_method(runs, "drag")])
+def test_final_scores_keep_every_run_and_full_matrices_say_what_they_cut(runs: list[results.Run]) -> None:
+    ((env, scores),) = plots.final_scores(runs).items()
+    assert env == ENV_ID and list(scores) == ["rig", "skewfit", "drag"]  # paper order
+    np.testing.assert_allclose(scores["drag"], [r.final_coverage for r in by_method(runs, "drag")])
+    full = plots.full_matrices(plots.final_scores(runs))
+    assert full.scores["drag"].shape == (1, 1) and (full.n_runs, full.kept, full.total) == (1, 3, 4)
+    assert full.heading.startswith("the first 1 seeds of every env and method only, 3 of the 4 runs")
+    even = plots.full_matrices(plots.final_scores([r for r in runs if r.seed == 0]))
+    assert even.heading == "all 3 runs, 1 per env and method"
 
 
 def test_aggregates_plot_draws_rliable_intervals(runs: list[results.Run]) -> None:
     fig = plots.plot_aggregates(runs, reps=200, seed=3)
-    expected = metrics.aggregate_scores(plots.final_scores(runs), reps=200, seed=3)
+    full = plots.full_matrices(plots.final_scores(runs))
+    expected = metrics.aggregate_scores(full.scores, reps=200, seed=3)
     assert [ax.get_title() for ax in fig.axes] == ["Median", "IQM", "Mean", "Optimality Gap"]
+    assert fig.get_suptitle() == f"final success coverage: {full.heading}"
     for ax, name in zip(fig.axes, metrics.AGGREGATES):
         bars = [p for p in ax.patches if isinstance(p, Rectangle)]
         for bar, method in zip(bars, ["rig", "skewfit", "drag"]):

@@ -34,7 +34,9 @@ def runs() -> list[Run]:
 
 def test_improvement_table_gives_overall_and_per_env_probabilities(runs: list[Run]) -> None:
     lines = tables.improvement_lines(runs, "drag")
-    assert lines[0] == "## Probability of improvement of DRAG (95% stratified-bootstrap CI)"
+    assert (
+        lines[0] == "## Probability of improvement of DRAG on the final evaluation, all 12 runs (95% stratified-bootstrap CI)"
+    )
     assert "| X > Y | all envs | PixelMaze1-v0 | PixelMaze3-v0 |" in lines
     (row,) = [line for line in lines if line.startswith("| DRAG > RIG |")]
     cells = [cell.strip() for cell in row.strip("|").split("|")][1:]
@@ -58,6 +60,7 @@ def test_aggregate_table_rows_are_the_rliable_intervals(runs: list[Run]) -> None
     (row,) = [line for line in lines if line.startswith("| DRAG |")]
     mean = metrics.aggregate_scores({"drag": np.array([[0.6, 0.2], [0.7, 0.25], [0.8, 0.3]])})["drag"]["mean"]
     assert tables.percent(mean) in row and f"{100 * mean.point:.1f}" == "47.5"
+    assert lines[0].startswith("## rliable aggregates of final success coverage on all 12 runs, 3 per env and method")
     assert tables.aggregate_lines(runs[:3])[0].startswith("## rliable aggregates")
     assert tables.aggregate_lines([runs[0], _run("rig", MAZES[1], 0, 0.5)])[0].startswith("rliable aggregates skipped: no env")
 
@@ -139,3 +142,28 @@ def test_frontier_table_averages_each_run_from_its_first_counted_phase(tmp_path:
     assert not any("Skew-Fit" in line for line in lines)
     assert tables.frontier_lines(runs, from_step=20_000) == []
     assert tables.frontier_lines([_run("rig", MAZES[0], 0, 0.5)]) == []  # no progress.csv
+
+
+def test_what_the_runs_rule_out_is_the_mean_gap_and_its_slope_in_points() -> None:
+    from sb3_drag import endpoints
+
+    # DRAG's curves climb 10 points per 100k steps faster than RIG's on one maze, 20 on the other
+    runs = [
+        _curve(m, env, seed, [0.1 + rate * k / 10 + 0.01 * seed for k in range(10)], n_goals=100)
+        for env, rates in zip(MAZES, [(0.2, 0.1), (0.3, 0.1)])
+        for m, rate in zip(("drag", "rig"), rates)
+        for seed in range(3)
+    ]
+    assert endpoints.coverage_slope(runs[0]) == pytest.approx(0.2 / 100_000)
+    assert np.isnan(endpoints.coverage_slope(runs[0], from_step=100_000))  # one evaluation from there
+    (line,) = tables.rules_out_lines(runs, "last5", "drag", "rig")
+    gap = metrics.task_mean_difference(
+        [np.array([endpoints.last_mean(r) for r in runs if (r.method, r.env_id) == ("drag", e)]) for e in MAZES],
+        [np.array([endpoints.last_mean(r) for r in runs if (r.method, r.env_id) == ("rig", e)]) for e in MAZES],
+    )
+    assert gap.point == pytest.approx(np.mean([0.1, 0.2]) * np.mean(np.arange(5, 10)) / 10)
+    assert f"all 2 envs {100 * gap.point:+.2f} [{100 * gap.low:+.2f}, {100 * gap.high:+.2f}]" in line
+    assert line.endswith(
+        "its slope over training from 50,000 steps (all envs, runs resampled whole): +15.00 [+15.00, +15.00] points per 100k steps"
+    )
+    assert tables.rules_out_lines(runs, "last5", "drag", "skewfit") == []
