@@ -41,7 +41,7 @@ def final(run: Run) -> float:
     return run.final_coverage
 
 
-def coverage_slope(run: Run, from_step: int = 50_000) -> float:
+def coverage_slope(run: Run, from_step: int) -> float:
     """Least-squares slope of the run's coverage over env steps, on its evaluations at ``from_step`` and later.
 
     The slope is linear in the coverage, so the mean of the runs' slopes is the slope of their mean

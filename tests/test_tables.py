@@ -154,7 +154,7 @@ def test_what_the_runs_rule_out_is_the_mean_gap_and_its_slope_in_points() -> Non
         for m, rate in zip(("drag", "rig"), rates)
         for seed in range(3)
     ]
-    assert endpoints.coverage_slope(runs[0]) == pytest.approx(0.2 / 100_000)
+    assert endpoints.coverage_slope(runs[0], from_step=50_000) == pytest.approx(0.2 / 100_000)
     assert np.isnan(endpoints.coverage_slope(runs[0], from_step=100_000))  # one evaluation from there
     (line,) = tables.rules_out_lines(runs, "last5", "drag", "rig")
     gap = metrics.task_mean_difference(
