@@ -100,7 +100,9 @@ def report(cells: list[dict[str, Any]]) -> str:
 
 def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--stage", choices=["levers", "baselines", "cells"], default="levers")
+    parser.add_argument(
+        "--stage", choices=["levers", "baselines", "cells", "report"], default="levers", help="report: only OUT/report.md"
+    )
     parser.add_argument("--cell", nargs="+", default=[], help="with --stage cells: ENV LEVER key:value ...")
     parser.add_argument("--envs", nargs="+", help="only these envs of the stage")
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1])
@@ -110,7 +112,9 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--out", type=Path, required=True)
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
-    if args.stage == "cells":
+    if args.stage == "report":
+        cells = []
+    elif args.stage == "cells":
         from sb3_drag.yml import parse_key_values
 
         cells = [(args.cell[0], args.cell[1], parse_key_values(args.cell[2:], "--cell"))]

@@ -43,12 +43,15 @@ default: &default
 
 sb3_drag/PixelReachHardWalls-v0:
   <<: *default
-  # not seen to learn at the cpu scale: the VAE collapses to its prior on these frames (benchmarks/results/arm-pixels)
+  # at 48 px with the Bernoulli likelihood the VAE collapsed to its prior on these frames (benchmarks/results/arm-pixels);
+  # with a learned-σ Gaussian at 64 px the check sees the hand: held-out R² 0.73 / 0.92 (benchmarks/results/representation-screen)
   n_timesteps: 50000           # the state oracle's plateau: 42 % at 50k, 44 % at 200k (benchmarks/results/arm-oracle)
   env_kwargs:
     fast_rendering: true       # no shadows, reflection or anti-aliasing: ~58 instead of ~8 frames/s at 48 px (tqc.yml keeps them)
   representation:
     latent_dim: 3                # paper Table 1: 3 for the arm
+    likelihood: gaussian_learned # one pixel σ learned with the VAE (the σ-VAE): R² 0.80 against 0.65 with the Bernoulli
+    image_size: 64               # 64 px alone: R² 0.83; with the learned σ (the screen's combination) 0.83 too
   evaluation:                    # sized to software rendering (benchmarks/results/arm-oracle/README.md):
     n_goals: 16                  # 2 evaluations x 16 goals x <= 300 steps: 7-9 % of a 50k TD3 run (benchmarks/results/arm-pixels)
     eval_freq: 25000
@@ -56,10 +59,18 @@ sb3_drag/PixelReachHardWalls-v0:
 
 # Gymnasium-Robotics PointMazes from pixels: the evaluation sized to MuJoCo software rendering
 # (~250 frames/s at 48 px on one core, `python benchmarks/env_speed.py --envs PointMaze --clock cpu`):
-# an evaluation is <= ~9,600 env steps (goals x horizon): 13 % of a 50k TD3 run on the UMaze. Not seen to
-# learn at the cpu scale: the VAE does not see the ball (benchmarks/results/pointmaze-check).
+# an evaluation is <= ~9,600 env steps (goals x horizon): 13 % of a 50k TD3 run on the UMaze. The VAE did not
+# see the 8-pixel green ball (benchmarks/results/pointmaze-check); drawn larger and white, with a learned-σ Gaussian
+# and 4 latent dimensions, the check sees it: held-out R² 1.00 / 1.00 on the UMaze (benchmarks/results/representation-screen).
+# On the Medium and Large maps the same settings reach only 0.58 and 0.24 (the ball stays a few pixels wide): not adopted.
 sb3_drag/PixelPointMaze-UMaze-v0:
   <<: *default
+  env_kwargs:                    # rendering options only: the physics is Gymnasium-Robotics' as it is
+    ball_scale: 2.0              # the ball drawn at twice its radius
+    ball_rgba: [1.0, 1.0, 1.0, 1.0]  # and white on the dark floor (drawn 2x: R² 0.93 white, 0.42 green)
+  representation:
+    likelihood: gaussian_learned
+    latent_dim: 4                # R² 0.22 against 0.07 with 2, at the other defaults
   evaluation:
     n_goals: 32                  # x T = 300
     eval_freq: 25000
