@@ -199,8 +199,9 @@ class RepresentationCallback(BaseCallback):
         kls = ", ".join(f"{k:.2g}" for k in self.recent_kls)
         message = (
             f"the representation looks blind: its KL stayed below {BLIND_KL:g} nat for {BLIND_PHASES} phases ({kls} nats, "
-            f"up to phase {self.representation.n_phases}), so its latents tell apart fewer than ~3 kinds of frame and the "
-            f"agent cannot learn from them; run `python -m sb3_drag.check {env_id}` and see README, 'Does the VAE see your agent?'"
+            f"up to phase {self.representation.n_phases}), so its latents tell apart fewer than ~3 kinds of frame; unless it "
+            f"escapes in the next phases (some maze runs do) the agent cannot learn from them: run "
+            f"`python -m sb3_drag.check {env_id}` (docs/representation-check.md)"
         )
         # one line: no source line is shown for this location
         warnings.warn_explicit(message, BlindRepresentationWarning, "sb3_drag.RepresentationCallback", 0, "sb3_drag.callbacks")

@@ -36,7 +36,8 @@ FLOOR_R2 = 0.8
 RISING_R2 = 0.1
 #: a code of under 1 nat tells apart fewer than e ≈ 3 kinds of frame: below it a phase's mean KL is blind
 BLIND_KL = 1.0
-#: consecutive blind phases before training warns (the mazes' phases stay above 4 nats)
+#: consecutive blind phases before training warns: the arm's and the UMaze's runs reach it at phase 3 and never
+#: escape; 4 of the 54 maze runs of ``campaign-200k`` reach it too and escape after 5-9 phases
 BLIND_PHASES = 3
 #: below this gain (nats a frame) the agent is too small or faint in the frame for a code to pay
 SMALL_GAIN = 50.0
