@@ -45,6 +45,8 @@ sb3_drag/PixelReachHardWalls-v0:
   <<: *default
   # at 48 px with the Bernoulli likelihood the VAE collapsed to its prior on these frames (benchmarks/results/arm-pixels);
   # with a learned-σ Gaussian at 64 px the check sees the hand: held-out R² 0.73 / 0.92 (benchmarks/results/representation-screen)
+  # Open: at this likelihood DRAG's and Skew-Fit's weights go nearly one-hot (ESS 13 and 6 of 100 by phase 6, the same
+  # screen): lam and alpha need rescaling before the three methods are compared here.
   n_timesteps: 50000           # the state oracle's plateau: 42 % at 50k, 44 % at 200k (benchmarks/results/arm-oracle)
   env_kwargs:
     fast_rendering: true       # no shadows, reflection or anti-aliasing: ~58 instead of ~8 frames/s at 48 px (tqc.yml keeps them)
