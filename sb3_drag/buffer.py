@@ -96,6 +96,11 @@ class DRAGBuffer(HerReplayBuffer):
                 "prior_goal_fraction > 0 draws goals from the VAE prior N(0, I): it needs a LatentGoalWrapper env "
                 f"(got prior_goal_fraction={prior_goal_fraction} on a state-based env); use 0.0 there"
             )
+        if latent_env is not None and buffer_size // n_envs < latent_env.horizon:
+            raise ValueError(
+                f"buffer_size {buffer_size} cannot hold one whole episode ({latent_env.horizon} steps) per env ({n_envs} "
+                f"envs), which hindsight relabelling needs; set buffer_size >= {latent_env.horizon * n_envs}"
+            )
         if latent_env is not None and copy_info_dict:
             raise ValueError(
                 "copy_info_dict=True would keep every frame of LatentGoalWrapper's info alive; DRAGBuffer stores "

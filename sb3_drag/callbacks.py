@@ -15,6 +15,7 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_drag import metrics
 from sb3_drag.buffer import DRAGBuffer
+from sb3_drag.envs.base import check_reset_info, check_state_info, get_pixel_env
 from sb3_drag.imagined_goals import record_imagined_goals
 from sb3_drag.latent_cache import LatentCache
 from sb3_drag.representation import PhaseInterrupted, Representation
@@ -263,8 +264,10 @@ class CoverageEvalCallback(BaseCallback):
         self.best_model_save_path = best_model_save_path
         self.deterministic = deterministic
         self.should_stop = should_stop
-        self.threshold = float(eval_env.get_attr("success_threshold", indices=[0])[0])
-        self.horizon = int(eval_env.get_attr("horizon", indices=[0])[0])
+        pixel_env = get_pixel_env(eval_env)
+        self._env_name = type(pixel_env).__name__
+        self.threshold = float(pixel_env.success_threshold)
+        self.horizon = int(pixel_env.horizon)
         self.goal_states = np.asarray(eval_env.env_method("sample_valid_states", n_goals, goal_seed, indices=[0])[0])
         self._goal_frames: np.ndarray | None = None  # rendered when training starts, not at construction
         self.first_eval = first_eval
@@ -369,6 +372,7 @@ class CoverageEvalCallback(BaseCallback):
             # goal k always starts from seed START_SEED_OFFSET + goal_seed + k, whatever the batching
             self.eval_env.seed(START_SEED_OFFSET + self.goal_seed + start)
             frames = np.asarray(self.eval_env.reset())  # pixel frames (checked at construction)
+            check_reset_info(self.eval_env, self._env_name)
             count = min(n_envs, self.n_goals - start)  # goals of this batch (the rest wrap around)
             reached = np.zeros(n_envs, bool)
             alive = np.ones(n_envs, bool)  # only the first episode of each env counts
@@ -381,6 +385,7 @@ class CoverageEvalCallback(BaseCallback):
                 actions, _ = self.model.predict(obs, deterministic=self.deterministic)
                 observations, _, dones, infos = self.eval_env.step(actions)
                 frames = np.asarray(observations)
+                check_state_info(infos[0], self._env_name, "step")
                 states = np.stack([info["state"] for info in infos])
                 hit = alive & (np.linalg.norm(states - targets, axis=-1) < self.threshold)
                 first[hit & ~reached] = t + 1

@@ -11,6 +11,7 @@ from gymnasium import spaces
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs, VecEnvStepReturn
 
+from sb3_drag.envs.base import EnvContractError, check_reset_info, check_state_info, get_pixel_env
 from sb3_drag.goals import GoalStrategy, PriorGoalStrategy
 from sb3_drag.latent_cache import LatentCache
 from sb3_drag.representation import Representation
@@ -51,7 +52,9 @@ class LatentGoalWrapper(VecEnvWrapper):
         >>> env.reset()["desired_goal"].shape
         (2, 2)
 
-    :param venv: a VecEnv whose observations are uint8 frames (H, W, 3) of the representation's size
+    :param venv: a VecEnv of :class:`~sb3_drag.envs.PixelEnv` envs (``docs/own-env.md``), whose
+        observations are uint8 frames (H, W, 3) of the representation's size; the contract is checked
+        here and on the first reset and step (``info["state"]``, the episode's end at ``horizon``)
     :param representation: the :class:`~sb3_drag.Representation` whose EMA encoder gives the latents
     :param goal_strategy: picks each episode's goal; ``None`` samples the prior (paper default)
     :param distance_threshold: latent success threshold δ (paper precursor: 0.15)
@@ -79,6 +82,7 @@ class LatentGoalWrapper(VecEnvWrapper):
                 f"LatentGoalWrapper wraps a VecEnv, got {type(venv).__name__}; "
                 "use make_vec_env(env_id, n_envs=1) or DummyVecEnv([lambda: env])"
             )
+        pixel_env = get_pixel_env(venv)
         frame_space = venv.observation_space
         if not (isinstance(frame_space, spaces.Box) and frame_space.dtype == np.uint8 and len(frame_space.shape) == 3):
             raise ValueError(
@@ -102,6 +106,8 @@ class LatentGoalWrapper(VecEnvWrapper):
         observation_space = spaces.Dict({"observation": latent, "achieved_goal": latent, "desired_goal": latent})
         super().__init__(venv, observation_space=observation_space)
         self.representation = representation
+        self.horizon = pixel_env.horizon
+        self._env_name = type(pixel_env).__name__
         #: the latents of the frames seen since the encoder last changed (shared with DRAGBuffer's refresh)
         self.latent_cache = LatentCache(representation)
         self.distance_threshold = float(distance_threshold)
@@ -120,6 +126,7 @@ class LatentGoalWrapper(VecEnvWrapper):
         self._start_latents = np.zeros((n, d), np.float32)
         self._start_frames = np.zeros((n, *frame_space.shape), np.uint8)
         self._reached = np.zeros(n, bool)
+        self._episode_steps = np.zeros(n, np.int64)
         #: goals whose pursuit ended (episode end or a success with ``new_goal_on_success``) since
         #: :meth:`pop_finished_goals` was last called, and whether each was reached (diagnostics)
         self._finished_goals: deque[np.ndarray] = deque(maxlen=MAX_FINISHED_GOALS)
@@ -144,6 +151,8 @@ class LatentGoalWrapper(VecEnvWrapper):
     # -- VecEnv API --------------------------------------------------------------------
     def reset(self) -> VecEnvObs:
         self._frames = np.asarray(self.venv.reset(), dtype=np.uint8)
+        check_reset_info(self.venv, self._env_name)
+        self._episode_steps[:] = 0
         self._latents = self.latent_cache.encode(self._frames)
         self._start_episodes(np.arange(self.num_envs))
         return self._observation()
@@ -153,8 +162,10 @@ class LatentGoalWrapper(VecEnvWrapper):
 
     def step_wait(self) -> VecEnvStepReturn:
         frames, _, dones, infos = self.venv.step_wait()
+        check_state_info(infos[0], self._env_name, "step")
         frames = np.asarray(frames, dtype=np.uint8)
         dones = np.asarray(dones, dtype=bool).copy()
+        self._check_horizon(dones)
         next_frames = frames.copy()
         for i in np.flatnonzero(dones).tolist():
             next_frames[i] = infos[i]["terminal_observation"]
@@ -176,6 +187,7 @@ class LatentGoalWrapper(VecEnvWrapper):
                 first_latents[ended] = reset_latents
                 first_latents[newly_done] = self.latent_cache.encode(frames[newly_done])
                 dones[newly_done] = True
+                self._episode_steps[newly_done] = 0
                 ended = np.flatnonzero(dones)
                 reset_latents = first_latents[ended]
 
@@ -205,6 +217,16 @@ class LatentGoalWrapper(VecEnvWrapper):
         return self._observation(), rewards, dones, infos
 
     # -- helpers ------------------------------------------------------------------------
+    def _check_horizon(self, dones: np.ndarray) -> None:
+        """The env must end its episodes at ``horizon`` (evaluation and hindsight relabelling rely on it)."""
+        self._episode_steps += 1
+        if np.any(self._episode_steps > self.horizon):
+            raise EnvContractError(
+                f"{self._env_name}'s episode did not end at horizon={self.horizon} steps: register the id with "
+                f"gym.register(..., max_episode_steps={self.horizon}) or return truncated=True at step {self.horizon}"
+            )
+        self._episode_steps[dones] = 0
+
     def _finish_goal(self, i: int, reached: bool) -> None:
         """Env ``i``'s goal is over: tell the goal strategy and log it."""
         self.goal_strategy.observe_episode(self._start_latents[i], self._goals[i], reached)

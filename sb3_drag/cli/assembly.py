@@ -190,16 +190,6 @@ def build_envs(
     return latent_env, monitor, eval_env
 
 
-def _check_buffer_holds_an_episode(buffer_size: int, venv: VecEnv) -> None:
-    """HER samples finished episodes only: each env's share of the buffer must hold a whole one."""
-    horizon = int(venv.get_attr("horizon", indices=[0])[0])
-    if buffer_size // venv.num_envs < horizon:
-        raise UsageError(
-            f"buffer_size {buffer_size} cannot hold one whole episode ({horizon} steps) per env ({venv.num_envs} envs), "
-            f"which hindsight relabelling needs; set buffer_size >= {horizon * venv.num_envs}"
-        )
-
-
 def physical_memory() -> int:
     """This machine's memory in bytes."""
     return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
@@ -280,7 +270,6 @@ def build_training(
         representation = load_agent_representation(Path(trained_agent), config, device)
     latent_env, monitor, eval_env = build_envs(config, env_id, seed, representation)
     arguments = _algo_arguments(config, algo_class, int(np.prod(monitor.action_space.shape or ())))
-    _check_buffer_holds_an_episode(buffer_size, latent_env.venv)
     if trained_agent is None:
         with user_errors("algorithm settings"):
             model = algo_class(_policy(config), monitor, seed=seed, device=device, verbose=verbose, **arguments)

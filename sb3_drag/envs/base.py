@@ -2,11 +2,17 @@
 
 from __future__ import annotations
 
+import math
+import numbers
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
+
+from sb3_drag.checks import UsageError
 
 #: smallest supported image side in pixels
 MIN_IMAGE_SIZE = 32
@@ -22,6 +28,17 @@ PAPER_IMAGE_SIZE = 82
 #: check ``n_envs`` before the envs are built
 ENV_BYTES = 64 * 1024
 
+#: where a contract error sends the user
+CONTRACT_HELP = "docs/own-env.md, template examples/own_env.py"
+
+
+class EnvContractError(UsageError, TypeError):
+    """An env that breaks the :class:`PixelEnv` contract, in one line naming the missing piece and the fix.
+
+    A ``TypeError`` (the env is of the wrong kind) and a :class:`~sb3_drag.checks.UsageError`
+    (``train.py`` prints it as one line and exits with status 2).
+    """
+
 
 class PixelEnv(gym.Env[np.ndarray, np.ndarray], ABC):
     """A Gymnasium env whose observation is a uint8 RGB frame (H, W, 3).
@@ -32,15 +49,24 @@ class PixelEnv(gym.Env[np.ndarray, np.ndarray], ABC):
     - :meth:`sample_valid_states`, :meth:`render_states`, :meth:`set_state`.
 
     Subclasses set the class attributes below and declare ``observation_space`` as
-    ``Box(0, 255, (H, W, 3), uint8)``.
+    ``Box(0, 255, (H, W, 3), uint8)``. The whole contract, with a template: ``docs/own-env.md``.
     """
 
-    #: distance in state space under which a goal counts as reached (paper's δ)
+    #: distance in true-state units (those of ``info["state"]``) under which a goal counts as reached (paper's δ)
     success_threshold: float
-    #: episode length T (the registered ``max_episode_steps``)
+    #: episode length T; the episode must end there (register the id with ``max_episode_steps=horizon``)
     horizon: int
     #: dimension of the true state (2 for the mazes, 3 for the arm's hand position)
     state_dim: int
+
+    def __new__(cls, *args: Any, **kwargs: Any) -> PixelEnv:
+        """Name the methods a subclass lacks and where the contract is (Python's own error does neither)."""
+        missing = sorted(getattr(cls, "__abstractmethods__", ()))
+        if missing:
+            raise EnvContractError(
+                f"{cls.__name__} does not implement {', '.join(missing)} of sb3_drag.envs.PixelEnv; add them ({CONTRACT_HELP})"
+            )
+        return super().__new__(cls)
 
     @abstractmethod
     def sample_valid_states(self, n: int, seed: int | None = None) -> np.ndarray:
@@ -88,12 +114,66 @@ def check_state_count(n: Any) -> int:
     return int(n)
 
 
+def _is_int(value: Any, low: int) -> bool:
+    return isinstance(value, int | np.integer) and not isinstance(value, bool) and bool(value >= low)
+
+
+def _is_distance(value: Any) -> bool:
+    return isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(value) and float(value) > 0
+
+
+#: the contract's attributes: the test of a valid value and what to set
+_ATTRIBUTES: dict[str, tuple[Callable[[Any], bool], str]] = {
+    "success_threshold": (_is_distance, "a distance > 0 in the units of info['state'], e.g. success_threshold = 0.15"),
+    "horizon": (lambda v: _is_int(v, 1), "the episode length, an int >= 1, e.g. horizon = 50"),
+    "state_dim": (lambda v: _is_int(v, 1), "the length of info['state'], an int >= 1, e.g. state_dim = 2"),
+}
+
+
 def get_pixel_env(env: Any) -> PixelEnv:
-    """Return the :class:`PixelEnv` under any Gymnasium wrappers, or raise a clear error."""
+    """The :class:`PixelEnv` under any Gymnasium wrappers (of a VecEnv: its first env), its contract checked.
+
+    :param env: a Gymnasium env, or a VecEnv of them (a ``DummyVecEnv``, or one whose envs can be pickled)
+    :raises EnvContractError: for the first missing piece, naming the fix
+    """
+    if isinstance(env, VecEnv):  # a DummyVecEnv's first env, else a copy from its process
+        envs = getattr(env, "envs", None)  # (VecEnv wrappers forward the attribute to their VecEnv)
+        env = envs[0] if envs is not None else env.get_attr("unwrapped", indices=[0])[0]
     base = env.unwrapped
+    name = type(base).__name__
     if not isinstance(base, PixelEnv):
-        raise TypeError(
-            f"sb3_drag needs a PixelEnv (an env with sample_valid_states/render_states/set_state), "
-            f"got {type(base).__name__}; use one of the sb3_drag/... env ids or subclass sb3_drag.envs.PixelEnv"
+        raise EnvContractError(
+            f"sb3_drag needs a PixelEnv, got {name}, a plain gymnasium.Env without sample_valid_states/render_states/"
+            f"set_state; use an sb3_drag/... env id or subclass sb3_drag.envs.PixelEnv ({CONTRACT_HELP})"
         )
+    for attribute, (valid, fix) in _ATTRIBUTES.items():
+        if not hasattr(base, attribute):
+            raise EnvContractError(f"{name} has no {attribute}: set the class attribute to {fix} ({CONTRACT_HELP})")
+        if not valid(getattr(base, attribute)):
+            raise EnvContractError(f"{name}.{attribute} must be {fix}, got {getattr(base, attribute)!r}")
     return base
+
+
+def check_state_info(info: dict[str, Any], env_name: str, method: str) -> None:
+    """Raise :class:`EnvContractError` unless ``info`` (from ``reset`` or ``step``) holds the true state.
+
+    :param info: the info dict
+    :param env_name: the env's class name, for the message
+    :param method: ``"reset"`` or ``"step"``
+    """
+    if "state" not in info:
+        raise EnvContractError(
+            f"{env_name}.{method}() returned no info['state']: return the true state (an array of state_dim numbers) "
+            f"as info['state'] from both reset() and step() ({CONTRACT_HELP})"
+        )
+
+
+def check_reset_info(venv: VecEnv, env_name: str) -> None:
+    """:func:`check_state_info` on the reset info of a VecEnv's first env (kept by the innermost VecEnv).
+
+    :param venv: a VecEnv just reset, possibly wrapped
+    :param env_name: the env's class name, for the message
+    """
+    while isinstance(venv, VecEnvWrapper):
+        venv = venv.venv
+    check_state_info(venv.reset_infos[0], env_name, "reset")
