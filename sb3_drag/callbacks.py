@@ -210,7 +210,8 @@ class CoverageEvalCallback(BaseCallback):
     and its episode ends there. Goals are evaluated in batches of ``eval_env.num_envs``; a batch
     ends when all its episodes have (one env is the cheapest where frames are slow, the arm). Logs ``eval/success_coverage`` and the trustworthiness (k = 5) of the
     goal encodings w.r.t. the true states and the pixels (when K > 10); writes rl-zoo's ``evaluations.npz``
-    (``timesteps``, ``results``, ``ep_lengths``, ``successes`` per goal, plus ``goal_states``).
+    (``timesteps``, ``results``, ``ep_lengths``, ``successes`` per goal, plus ``goal_states`` and
+    the run's ``env``, ``method`` and ``seed``, so that ``python -m sb3_drag.plots`` reads a folder of the Python API).
 
     :param eval_env: a VecEnv of the *pixel* env (not latent-wrapped); more envs = larger batches
     :param representation: the representation used by the agent
@@ -266,6 +267,7 @@ class CoverageEvalCallback(BaseCallback):
         self.should_stop = should_stop
         pixel_env = get_pixel_env(eval_env)
         self._env_name = type(pixel_env).__name__
+        self._env_id = pixel_env.spec.id if pixel_env.spec is not None else ""
         self.threshold = float(pixel_env.success_threshold)
         self.horizon = int(pixel_env.horizon)
         self.goal_states = np.asarray(eval_env.env_method("sample_valid_states", n_goals, goal_seed, indices=[0])[0])
@@ -439,6 +441,10 @@ class CoverageEvalCallback(BaseCallback):
                 ep_lengths=np.array(self.ep_lengths),
                 successes=successes,
                 goal_states=self.goal_states,
+                # what python -m sb3_drag.plots needs of a run without train.py's args.yml
+                env=self._env_id,
+                method=self.representation.config.method,
+                seed=-1 if self.model.seed is None else self.model.seed,
             )
 
     def state_dict(self) -> dict[str, Any]:

@@ -13,6 +13,7 @@ Command line::
 from __future__ import annotations
 
 import argparse
+import importlib
 import os
 import sys
 from collections import defaultdict
@@ -121,8 +122,14 @@ def _draw_mean_band(ax: Axes, x: np.ndarray, curves: np.ndarray, colour: str, la
     """The mean of ``curves`` (n_runs, len(x)) as a line, mean ± std (population, over runs) as a band;
     a one-point series as a marker (a line through one point draws nothing)."""
     mean, std = curves.mean(axis=0), curves.std(axis=0)
-    ax.plot(x, mean, color=colour, label=label, marker="o" if len(x) == 1 else None)
-    ax.fill_between(x, mean - std, mean + std, color=colour, alpha=0.25, linewidth=0)
+    ax.plot(x, mean, color=colour, label=seeds_label(label, len(curves)), marker="o" if len(x) == 1 else None)
+    if len(curves) > 1:
+        ax.fill_between(x, mean - std, mean + std, color=colour, alpha=0.25, linewidth=0)
+
+
+def seeds_label(label: str, n_seeds: int) -> str:
+    """``"DRAG (3 seeds)"``; ``"DRAG (1 seed, no CI)"``: one seed has no spread to draw."""
+    return f"{label} ({n_seeds} seeds)" if n_seeds > 1 else f"{label} (1 seed, no CI)"
 
 
 def _plot_coverage(
@@ -135,14 +142,14 @@ def _plot_coverage(
         for i, (method, method_runs) in enumerate(by_method.items()):
             drawn = curves_of(method_runs)
             if drawn is not None:
-                label = f"{method_label(method)} ({len(method_runs)} seed{'s' if len(method_runs) > 1 else ''})"
-                _draw_mean_band(ax, *drawn, _colour(method, i), label)
+                _draw_mean_band(ax, *drawn, _colour(method, i), method_label(method))
         ax.set_title(_short_env(env))
         ax.set_xlabel(x_label)
         ax.set_ylabel("success coverage")
         ax.set_ylim(0.0, 1.0)
         ax.grid(alpha=0.3)
-        ax.legend(loc="upper left", fontsize="small")
+        if ax.lines:  # (a run without progress.csv has no wall times)
+            ax.legend(loc="upper left", fontsize="small")
     return fig
 
 
@@ -187,7 +194,7 @@ def plot_coverage_vs_time(runs: Sequence[Run], n_points: int = 200) -> Figure:
 #: progress.csv keys of :func:`plot_representation_curves`, with their axis labels
 REPRESENTATION_CURVES: dict[str, str] = {
     "eval/trustworthiness_states": "trustworthiness (k = 5, true states)",
-    "representation/embedding_shift": "embedding shift",
+    "representation/embedding_shift": "embedding shift (latent units)",
 }
 
 
@@ -255,7 +262,8 @@ def _plot_logged(runs: Sequence[Run], curves: dict[str, str], log_scale: Sequenc
             ax.xaxis.set_major_formatter(EngFormatter(sep=""))  # 10k, 20k: a narrow panel's ticks stay apart
             ax.set_ylabel(label)
             ax.grid(alpha=0.3)
-            ax.legend(fontsize="small")
+            if ax.lines:  # (a run without progress.csv logged nothing)
+                ax.legend(fontsize="small")
     return fig
 
 
@@ -271,6 +279,7 @@ def plot_aggregates(runs: Sequence[Run], reps: int = 2000, seed: int = 0) -> Fig
     scores = final_scores(runs)
     estimates = metrics.aggregate_scores(scores, reps=reps, seed=seed)
     methods = list(scores)
+    runs_of = {m: {run.seed for run in runs if run.method == m} for m in methods}
     fig, axes = _new_figure(len(metrics.AGGREGATES), panel_size=(2.8, 0.5 + 0.45 * len(methods)))
     for ax, name in zip(axes, metrics.AGGREGATES):
         for row, method in enumerate(methods):
@@ -278,7 +287,8 @@ def plot_aggregates(runs: Sequence[Run], reps: int = 2000, seed: int = 0) -> Fig
             colour = _colour(method, row)
             ax.barh(row, interval.high - interval.low, left=interval.low, height=0.6, color=colour, alpha=0.6)
             ax.vlines(interval.point, row - 0.3, row + 0.3, color="black", linewidth=1.5)
-        ax.set_yticks(range(len(methods)), [method_label(m) for m in methods] if ax is axes[0] else [])
+        labels = [seeds_label(method_label(m), len(runs_of[m])) for m in methods]
+        ax.set_yticks(range(len(methods)), labels if ax is axes[0] else [])
         ax.invert_yaxis()  # first method on top
         ax.set_title(AGGREGATE_LABELS[name])
         ax.set_xlabel("1 - success coverage" if name == "optimality_gap" else "success coverage")
@@ -507,7 +517,10 @@ def missing_evaluations_hint(log_dirs: Sequence[str | os.PathLike[str]]) -> str:
     """Why no run under ``log_dirs`` has an ``evaluations.npz``, and what to do, in one line."""
     folders = sorted({p.parent.parent for d in log_dirs if Path(d).is_dir() for p in Path(d).rglob("*/args.yml")})
     if not folders:
-        return f"no train.py run folder (<EnvName>/args.yml) under {', '.join(map(str, log_dirs))}; give the -f folder of train.py"
+        return (
+            f"no {EVALUATIONS_FILE} under {', '.join(map(str, log_dirs))}; give train.py's -f folder, or the log_path "
+            "of a CoverageEvalCallback that has evaluated"
+        )
     run = folders[-1]
     config = read_yaml(next(run.glob("*/config.yml"))) if any(run.glob("*/config.yml")) else {}
     evaluation = config.get("evaluation") or {}
@@ -550,7 +563,12 @@ def plot_runs(runs: Sequence[Run], out_dir: str | os.PathLike[str]) -> list[Path
     written = save_figure(plot_coverage_curves(runs), out_dir, "coverage")
     written += save_figure(plot_coverage_vs_time(runs), out_dir, "coverage_vs_time")
     written += save_figure(plot_representation_curves(runs), out_dir, "representation_curves")
-    written += save_figure(plot_success_maps(runs), out_dir, "success_maps")
+    for run in runs:
+        if not run.has_env:
+            print(f"skipping the maps of {run.path}: its env {run.env_id!r} is not registered; pass --gym-packages MODULE")
+    runs = [run for run in runs if run.has_env]  # the maps draw the env: its walls, its goal frames
+    if runs:
+        written += save_figure(plot_success_maps(runs), out_dir, "success_maps")
     if any(len(run.logged("goals/rare_share")[0]) for run in runs):
         written += save_figure(plot_goal_frontier(runs), out_dir, "goal_frontier")
     try:
@@ -579,7 +597,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m sb3_drag.plots", description=__doc__.split("\n")[0])
     parser.add_argument("log_dirs", nargs="+", help="rl-zoo log folders (searched for run folders with evaluations.npz)")
     parser.add_argument("-o", "--out", default=None, help="output folder (default: <first LOG_DIR>/plots)")
+    parser.add_argument("--gym-packages", nargs="+", default=[], help="modules that register the runs' env ids (own envs)")
     args = parser.parse_args(argv)
+    for module in args.gym_packages:
+        try:
+            importlib.import_module(module)
+        except ImportError as e:
+            print(f"python -m sb3_drag.plots: error: --gym-packages: cannot import {module!r}: {e}", file=sys.stderr)
+            return 2
     out = args.out if args.out is not None else os.path.join(args.log_dirs[0], "plots")
     missing = [d for d in args.log_dirs if not Path(d).is_dir()]
     if missing:
@@ -591,7 +616,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not any(any(Path(d).rglob(EVALUATIONS_FILE)) for d in args.log_dirs):
         print(f"python -m sb3_drag.plots: error: {missing_evaluations_hint(args.log_dirs)}", file=sys.stderr)
         return 2
-    for path in make_all_plots(args.log_dirs, out):
+    try:
+        runs = find_runs(args.log_dirs)
+    except (FileNotFoundError, ValueError) as e:  # a folder that is not a run's: one line saying what it lacks
+        print(f"python -m sb3_drag.plots: error: {e}", file=sys.stderr)
+        return 2
+    for path in plot_runs(runs, out):
         print(path)
     return 0
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import errno
 import fcntl
+import importlib
 import os
 import re
 import tempfile
@@ -328,6 +329,10 @@ def latest_checkpoint_step(checkpoints_dir: Path) -> int | None:
         return int(folders[0].name.split("_")[1]) if folders else None
 
 
+#: what a run is, from its ``args.yml`` (train.py) or its ``evaluations.npz`` (the Python API)
+RUN_KEYS = ("method", "env", "seed")
+
+
 @dataclass
 class Run:
     """One training run read from its rl-zoo folder.
@@ -348,23 +353,28 @@ class Run:
 
     @classmethod
     def from_folder(cls, path: str | os.PathLike[str]) -> Run:
-        """Load a run folder (``evaluations.npz`` plus ``args.yml`` in it or one level below).
+        """Load a run folder: ``evaluations.npz``, and train.py's ``args.yml`` in it or one level below when there is one.
+
+        Without ``args.yml`` (a run of the Python API) the env, method and seed are those
+        :class:`~sb3_drag.CoverageEvalCallback` wrote into ``evaluations.npz``.
 
         :param path: the run folder
         """
         path = Path(path)
         evaluations = path / EVALUATIONS_FILE
-        candidates = sorted([*path.glob("args.yml"), *path.glob("*/args.yml")])
-        if not evaluations.is_file() or not candidates:
+        if not evaluations.is_file():
             raise FileNotFoundError(
-                f"{path} is not a run folder: it needs {EVALUATIONS_FILE} and <EnvName>/args.yml "
-                f"(as written by train.py); found evaluations={evaluations.is_file()}, args.yml={bool(candidates)}"
+                f"{path} is not a run folder: it needs {EVALUATIONS_FILE} (written by sb3_drag.CoverageEvalCallback)"
             )
-        args = read_yaml(candidates[0])
-        for key in ("method", "env", "seed"):
-            if key not in args:
-                raise ValueError(f"{candidates[0]} has no {key!r} entry; it must come from sb3_drag's train.py")
+        candidates = sorted([*path.glob("args.yml"), *path.glob("*/args.yml")])
         with np.load(evaluations) as data:
+            args = read_yaml(candidates[0]) if candidates else {k: data[k].item() for k in RUN_KEYS if k in data.files}
+            where = str(candidates[0]) if candidates else f"{evaluations} (no args.yml beside it)"
+            for key in RUN_KEYS:
+                if key not in args:
+                    raise ValueError(
+                        f"{where} has no {key!r} entry; write it with sb3_drag's train.py or CoverageEvalCallback"
+                    )
             missing = {"timesteps", "successes", "goal_states"} - set(data.files)
             if missing:
                 raise ValueError(f"{evaluations} lacks {sorted(missing)}; write it with sb3_drag.CoverageEvalCallback")
@@ -466,8 +476,18 @@ class Run:
         return self._cache["representation"]
 
     @property
+    def has_env(self) -> bool:
+        """Whether the run's env id is registered (after importing its ``--gym-packages``), so that :attr:`pixel_env` works."""
+        try:
+            for module in self.args.get("gym_packages") or ():
+                importlib.import_module(module)
+        except ImportError:
+            return False
+        return self.env_id in gym.registry
+
+    @property
     def pixel_env(self) -> PixelEnv:
-        """The run's env, re-created from ``args.yml`` (``env``, ``env_kwargs``)."""
+        """The run's env, re-created from ``args.yml`` (``env``, ``env_kwargs``) or the id in ``evaluations.npz``."""
         if "pixel_env" not in self._cache:
             env = gym.make(self.env_id, **(self.args.get("env_kwargs") or {}))
             self._cache["pixel_env"] = get_pixel_env(env)

@@ -19,6 +19,7 @@ from stable_baselines3 import TD3
 from stable_baselines3.common.env_util import make_vec_env
 
 import examples.own_env
+from sb3_drag import plots
 from sb3_drag import CoverageEvalCallback, DRAGBuffer, LatentGoalWrapper, Representation
 from sb3_drag.envs import get_pixel_env
 from sb3_drag.envs.base import EnvContractError
@@ -112,8 +113,8 @@ def test_the_template_trains_with_train_py_gym_packages(tmp_path: Path) -> None:
     assert "Success coverage:" in result.stdout
 
 
-def test_docs_python_example_trains_on_the_template(tmp_path: Path) -> None:
-    """docs/own-env.md's Python use runs as written."""
+def test_docs_python_example_trains_on_the_template(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """docs/own-env.md's Python use runs as written, and its folder (no train.py args.yml) plots."""
     (block,) = re.findall(r"```python\n(.*?)```", (REPO / "docs" / "own-env.md").read_text(), flags=re.S)
     result = subprocess.run(
         [sys.executable, "-c", block], cwd=tmp_path, capture_output=True, text=True, timeout=300,
@@ -121,7 +122,12 @@ def test_docs_python_example_trains_on_the_template(tmp_path: Path) -> None:
     )  # fmt: skip
     assert result.returncode == 0, result.stderr[-2000:]
     assert "success coverage:" in result.stdout
-    assert (tmp_path / "logs" / "own_env" / "evaluations.npz").is_file()
+    (command,) = re.findall(r"`python -m sb3_drag.plots (logs/own_env [^`]*)`", (REPO / "docs" / "own-env.md").read_text())
+    monkeypatch.chdir(tmp_path)
+    assert plots.main(command.split()) == 0
+    assert {"coverage.png", "success_maps.png", "latent_map_Room-v0_drag.png"} <= {
+        p.name for p in (tmp_path / "logs" / "own_env" / "plots").iterdir()
+    }
 
 
 # --- each break of the contract: one line, at construction or on the first reset or step ----------------

@@ -157,7 +157,7 @@ def test_coverage_vs_time_averages_the_seeds_step_curves(runs: list[results.Run]
     fig = plots.plot_coverage_vs_time(runs, n_points=50)
     (ax,) = fig.axes
     lines = {line.get_label(): line for line in ax.lines}
-    assert set(lines) == {"RIG (1 seed)", "Skew-Fit (1 seed)", "DRAG (2 seeds)"}
+    assert set(lines) == {"RIG (1 seed, no CI)", "Skew-Fit (1 seed, no CI)", "DRAG (2 seeds)"}
     drag = by_method(runs, "drag")
     minutes = lines["DRAG (2 seeds)"].get_xdata()
     assert minutes[0] == pytest.approx(max(r.eval_wall_times[0] for r in drag) / 60)
@@ -170,11 +170,11 @@ def test_coverage_vs_time_averages_the_seeds_step_curves(runs: list[results.Run]
 def test_representation_curves_show_trustworthiness_and_embedding_shift(runs: list[results.Run]) -> None:
     fig = plots.plot_representation_curves(runs)
     trust_ax, shift_ax = fig.axes
-    assert trust_ax.get_ylabel().startswith("trustworthiness") and shift_ax.get_ylabel() == "embedding shift"
+    assert trust_ax.get_ylabel().startswith("trustworthiness") and shift_ax.get_ylabel() == "embedding shift (latent units)"
     drag = by_method(runs, "drag")
-    (trust,) = [line for line in trust_ax.lines if line.get_label() == "DRAG"]
+    (trust,) = [line for line in trust_ax.lines if line.get_label() == "DRAG (2 seeds)"]
     np.testing.assert_allclose(trust.get_ydata(), np.mean([r.logged("eval/trustworthiness_states")[1] for r in drag], axis=0))
-    (shift,) = [line for line in shift_ax.lines if line.get_label() == "DRAG"]
+    (shift,) = [line for line in shift_ax.lines if line.get_label() == "DRAG (2 seeds)"]
     np.testing.assert_array_equal(shift.get_xdata(), drag[0].logged("representation/embedding_shift")[0])
     assert shift_ax.get_yscale() == "log"
 
@@ -188,11 +188,15 @@ def test_goal_frontier_draws_each_method_from_the_runs_that_logged_goals(runs: l
     older = dataclasses.replace(original, path=tmp_path, _cache={})
     fig = plots.plot_goal_frontier([*(r for r in runs if r is not original), older])
     rare_ax = fig.axes[0]
-    (drag,) = [line for line in rare_ax.lines if line.get_label() == "DRAG"]
+    (drag,) = [line for line in rare_ax.lines if line.get_label() == "DRAG (1 seed, no CI)"]
     steps, values = logged_run.logged("goals/rare_share")
     np.testing.assert_array_equal(drag.get_xdata(), steps)
     np.testing.assert_allclose(drag.get_ydata(), values)  # the logged run alone, not dropped with the older one
-    assert {line.get_label() for line in rare_ax.lines} >= {"RIG", "Skew-Fit", "DRAG", "share of rare cells"}
+    assert {line.get_label() for line in rare_ax.lines} >= {
+        "RIG (1 seed, no CI)",
+        "DRAG (1 seed, no CI)",
+        "share of rare cells",
+    }
 
 
 # --- coverage curves and aggregates ----------------------------------------------------------
@@ -202,12 +206,12 @@ def test_coverage_curves_show_mean_and_std_across_seeds(runs: list[results.Run])
     fig = plots.plot_coverage_curves(runs)
     (ax,) = fig.axes
     lines = {line.get_label(): line for line in ax.lines}
-    assert set(lines) == {"RIG (1 seed)", "Skew-Fit (1 seed)", "DRAG (2 seeds)"}
+    assert set(lines) == {"RIG (1 seed, no CI)", "Skew-Fit (1 seed, no CI)", "DRAG (2 seeds)"}
     curves = np.stack([r.coverage for r in by_method(runs, "drag")])
     np.testing.assert_allclose(lines["DRAG (2 seeds)"].get_ydata(), curves.mean(axis=0))
     np.testing.assert_array_equal(lines["DRAG (2 seeds)"].get_xdata(), [150, 300])
-    # the band of DRAG is mean ± std (population std over seeds)
-    band = ax.collections[[line.get_label() for line in ax.lines].index("DRAG (2 seeds)")]
+    # the band of DRAG is mean ± std (population std over seeds); one seed has none
+    (band,) = ax.collections
     vertices = band.get_paths()[0].vertices[:, 1]
     expected = np.concatenate([curves.mean(0) - curves.std(0), curves.mean(0) + curves.std(0)])
     assert vertices.min() == pytest.approx(expected.min()) and vertices.max() == pytest.approx(expected.max())
@@ -230,7 +234,11 @@ def test_aggregates_plot_draws_rliable_intervals(runs: list[results.Run]) -> Non
         for bar, method in zip(bars, ["rig", "skewfit", "drag"]):
             assert bar.get_x() == pytest.approx(expected[method][name].low)
             assert bar.get_x() + bar.get_width() == pytest.approx(expected[method][name].high)
-    assert [t.get_text() for t in fig.axes[0].get_yticklabels()] == ["RIG", "Skew-Fit", "DRAG"]
+    assert [t.get_text() for t in fig.axes[0].get_yticklabels()] == [
+        "RIG (1 seed, no CI)",
+        "Skew-Fit (1 seed, no CI)",
+        "DRAG (2 seeds)",
+    ]
 
 
 # --- latent, weight and prior pictures -------------------------------------------------------
@@ -498,8 +506,35 @@ def test_no_evaluation_yet_is_one_line_with_the_resume_hint(
     assert f"python train.py --resume {run}" in err
     (tmp_path / "empty").mkdir()
     assert plots.main([str(tmp_path / "empty")]) == 2
-    assert "no train.py run folder" in capsys.readouterr().err
+    assert "no evaluations.npz under" in capsys.readouterr().err
     assert not (tmp_path / "logs" / "plots").exists()
+
+
+def test_a_python_api_folder_plots_from_its_evaluations_alone(
+    log_folder: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A folder as the README's Python example leaves it: evaluations.npz, progress.csv, representation.pt, no args.yml."""
+    run = by_method(results.find_runs([log_folder]), "drag")[0]
+    folder = tmp_path / "logs" / "example"
+    folder.mkdir(parents=True)
+    for name in ("evaluations.npz", "progress.csv"):
+        shutil.copy(run.path / name, folder / name)
+    with np.load(folder / "evaluations.npz") as data:
+        assert (data["env"].item(), data["method"].item(), data["seed"].item()) == (ENV_ID, "drag", 0)
+    assert plots.main([str(folder), "-o", str(tmp_path / "out")]) == 0
+    written = sorted(p.name for p in (tmp_path / "out").iterdir())
+    assert {"coverage.png", "coverage_vs_time.png", "representation_curves.png", "success_maps.png"} <= set(written)
+    # an env this process cannot make: the curves, and one line on what the maps need
+    np.savez(folder / "evaluations.npz", **{**np.load(folder / "evaluations.npz"), "env": np.array("my_envs/Unknown-v0")})
+    capsys.readouterr()
+    assert plots.main([str(folder), "-o", str(tmp_path / "out2")]) == 0
+    assert "its env 'my_envs/Unknown-v0' is not registered; pass --gym-packages MODULE" in capsys.readouterr().out
+    assert (tmp_path / "out2" / "coverage.png").is_file() and not (tmp_path / "out2" / "success_maps.png").exists()
+    # an evaluations.npz of another writer (rl-zoo's EvalCallback): one line naming what it lacks
+    np.savez(folder / "evaluations.npz", timesteps=np.array([150]), results=np.zeros((1, 3)), ep_lengths=np.zeros((1, 3)))
+    assert plots.main([str(folder)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "has no 'method' entry; write it with sb3_drag's train.py or CoverageEvalCallback" in err
 
 
 def test_module_entry_point_runs() -> None:
