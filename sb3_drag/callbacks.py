@@ -179,7 +179,7 @@ class RepresentationCallback(BaseCallback):
         """One line per phase: number, step, duration (with the buffer refresh), loss, ESS, relative shift."""
         shift = stats.get("embedding_shift_relative")
         return (
-            f"Representation phase {self.representation.n_phases} at step {self.num_timesteps}: {seconds:.1f} s "
+            f"== Representation phase {self.representation.n_phases} at step {self.num_timesteps}: {seconds:.1f} s "
             f"(networks {stats['phase_time']:.1f} s, then the buffer re-encoded), loss {stats['loss']:.4g}, ESS {stats['ess']:.0f} of {self.representation.config.batch_size}"
             + ("" if shift is None else f", embedding shift {shift:.3g} x the latent spread")
         )
@@ -422,7 +422,9 @@ class CoverageEvalCallback(BaseCallback):
                 with atomic_path(os.path.join(self.best_model_save_path, "best_model.zip")) as tmp:
                     self.model.save(tmp)
         if self.verbose:
-            print(f"Eval num_timesteps={self.num_timesteps}, success coverage={coverage:.3f}")
+            print(
+                f"== Evaluation at step {self.num_timesteps}: success coverage {coverage:.3f} (best {self.best_coverage:.3f})"
+            )
         self.logger.record("time/total_timesteps", self.num_timesteps)  # the csv row has no step column otherwise
         self.logger.dump(self.num_timesteps)
         return coverage

@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import importlib
 import re
+import signal
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -16,7 +19,7 @@ cli_main_module = importlib.import_module("sb3_drag.cli.main")  # the package's 
 
 RUN = "sb3_drag-PixelMaze1-v0"
 PHASE_LINE = re.compile(
-    r"^Representation phase (\d+) at step (\d+): [\d.]+ s \(networks [\d.]+ s, then the buffer re-encoded\), "
+    r"^== Representation phase (\d+) at step (\d+): [\d.]+ s \(networks [\d.]+ s, then the buffer re-encoded\), "
     r"loss -?[\d.e+-]+, ESS \d+ of 50, embedding shift [\d.e+-]+ x the latent spread$",
     re.M,
 )
@@ -34,6 +37,7 @@ def test_one_line_per_phase_and_the_progress_bar_keeps_working(tmp_path: Path, c
     assert "First representation phase at step 100, first coverage evaluation at step 300." in out
     assert [(int(n), int(step)) for n, step in PHASE_LINE.findall(out)] == [(1, 100), (2, 300)]
     assert "Training finished: 400 env steps." in out
+    assert "-- step" not in out  # the bar gives the time left
 
 
 def test_the_start_line_names_only_what_happens_before_the_end(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -58,3 +62,43 @@ def test_a_resume_says_its_step_and_long_set_up_steps_their_duration(
     assert re.search(r"^Set-up: checkpoint verified and read: [\d.]+ s$", out, re.M)
     assert re.search(r"^Set-up: model, replay buffer and envs restored from step_0000000400: [\d.]+ s$", out, re.M)
     assert [int(n) for n, _ in PHASE_LINE.findall(out)] == [3]
+
+
+#: a line of SB3's console table that every table has
+TABLE_ROW = re.compile(r"^\|\s+total_timesteps\s+\|", re.M)
+PROGRESS_LINE = re.compile(r"^-- step (\d+) of 400 \((\d+) %\), [\d.]+ steps/s, about \d+ (s|min|h) left$", re.M)
+
+
+def test_the_console_table_is_sparse_by_default_and_every_dump_with_log_interval(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """SB3 dumps every 4 episodes (200 steps of a maze): the console shows one table each CONSOLE_EVERY_STEPS."""
+    monkeypatch.setattr(cli_main_module, "CONSOLE_EVERY_STEPS", 250)  # 5000 in a real run
+    (tmp_path / "default").mkdir()
+    (tmp_path / "every").mkdir()
+    assert train(tmp_path / "default") == 0
+    out = capsys.readouterr().out
+    rows = (tmp_path / "default" / "logs" / "td3" / f"{RUN}_1" / "progress.csv").read_text().count("\n") - 1
+    # dumps at steps 200, 300 (the evaluation's) and 400, all in the csv; tables at the first and past step 250
+    assert (len(TABLE_ROW.findall(out)), rows) == (2, 3)
+    assert [(int(step), int(share)) for step, share, _ in PROGRESS_LINE.findall(out)] == [(250, 62)]
+    assert re.search(r"^== Evaluation at step 300: success coverage [\d.]+ \(best [\d.]+\)$", out, re.M)
+    assert train(tmp_path / "every", "--log-interval", "1") == 0
+    assert len(TABLE_ROW.findall(capsys.readouterr().out)) >= 8  # every episode's dump: 400 steps / 50
+
+
+def test_ctrl_c_while_the_modules_load_is_one_line_and_exit_130(tmp_path: Path) -> None:
+    """A SIGINT once numpy is loaded and torch is loading (``-X importtime`` tells which module is done)."""
+    command = [sys.executable, "-X", "importtime", str(Path(__file__).resolve().parents[1] / "train.py"), "--help"]
+    process = subprocess.Popen(command, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert process.stderr is not None
+    lines = []
+    for line in process.stderr:
+        lines.append(line)
+        if re.search(r"\|\s+numpy$", line.rstrip()):
+            process.send_signal(signal.SIGINT)
+            break
+    out, rest = process.communicate(timeout=120)
+    said = [line for line in [*lines, *rest.splitlines(keepends=True)] if not line.startswith("import time:")]
+    assert process.returncode == 130 and out == "", "".join(said)
+    assert said == ["train.py: interrupted while loading its modules; nothing was written\n"]

@@ -84,7 +84,12 @@ class RunArgs:
         metavar="RUN_DIR",
     )
     verbose: int = _flag("--verbose", "0 quiet, 1 info, 2 debug", 1)
-    log_interval: int = _flag("--log-interval", "episodes between log dumps, -1 the algorithm's default", -1)
+    log_interval: int = _flag(
+        "--log-interval",
+        "episodes between log dumps, each with SB3's console table; -1: the algorithm's default (4 episodes) "
+        "in progress.csv, a console table every ~5000 steps",
+        -1,
+    )
     num_threads: int = _flag(
         "--num-threads", "torch threads of the agent (env steps, encoding, gradient updates), -1: one", -1
     )

@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import CSVOutputFormat, HumanOutputFormat, KVWriter, Logger, TensorBoardOutputFormat
 from stable_baselines3.common.monitor import ResultsWriter
 from stable_baselines3.common.vec_env import VecMonitor
@@ -18,6 +19,8 @@ from sb3_drag.results import atomic_path, write_errors
 
 #: what survives a failed write of a log row (a resume cuts the logs back to the checkpoint)
 LOGS_KEPT = "the last checkpoint is kept"
+#: env steps between two of SB3's console tables, and between two progress lines, by default
+CONSOLE_EVERY_STEPS = 5000
 #: info keys the monitor file records besides r, l, t (rl-zoo's plot_train reads ``is_success``)
 MONITOR_INFO_KEYWORDS = ("is_success",)
 
@@ -145,6 +148,60 @@ class ResumedTensorBoardOutputFormat(TensorBoardOutputFormat):
         self._is_closed = False
 
 
+class SparseHumanOutputFormat(HumanOutputFormat):
+    """SB3's console table at most once every ``every`` env steps (``progress.csv`` and TensorBoard keep every dump).
+
+    SB3's off-policy algorithms dump their logs every 4 episodes: a table every 200 steps on a maze.
+
+    :param every: env steps between two tables; 0 prints every dump
+    """
+
+    def __init__(self, every: int) -> None:
+        super().__init__(sys.stdout)
+        self.every = every
+        self._next = 0
+
+    def write(self, key_values: dict[str, Any], key_excluded: dict[str, tuple[str, ...]], step: int = 0) -> None:
+        if step >= self._next:
+            super().write(key_values, key_excluded, step)
+            self._next = (step // self.every + 1) * self.every if self.every > 0 else 0
+
+
+class ProgressLineCallback(BaseCallback):
+    """One line every ``every`` env steps: the step, the speed so far and the time left (``train.py`` without ``-P``).
+
+    :param end: the run's last step
+    :param every: env steps between two lines
+    """
+
+    def __init__(self, end: int, every: int = CONSOLE_EVERY_STEPS) -> None:
+        super().__init__()
+        self.end, self.every = end, every
+
+    def _on_training_start(self) -> None:
+        self._start, self._start_step = time.perf_counter(), self.num_timesteps
+        self._next = (self.num_timesteps // self.every + 1) * self.every
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps >= self._next:
+            self._next = (self.num_timesteps // self.every + 1) * self.every
+            rate = (self.num_timesteps - self._start_step) / max(time.perf_counter() - self._start, 1e-9)
+            left = max(self.end - self.num_timesteps, 0) / max(rate, 1e-9)
+            print(
+                f"-- step {self.num_timesteps} of {self.end} ({100 * self.num_timesteps / self.end:.0f} %), "
+                f"{rate:.1f} steps/s, about {_duration(left)} left",
+                flush=True,
+            )
+        return True
+
+
+def _duration(seconds: float) -> str:
+    """``"42 min"``, ``"1.5 h"``, ``"30 s"``."""
+    if seconds < 90:
+        return f"{seconds:.0f} s"
+    return f"{seconds / 60:.0f} min" if seconds < 90 * 60 else f"{seconds / 3600:.1f} h"
+
+
 def build_logger(
     run_dir: Path,
     tensorboard_dir: str | None,
@@ -152,6 +209,7 @@ def build_logger(
     keep_rows: int | None = None,
     purge_step: int | None = None,
     kept_lines: list[str] | None = None,
+    console_every: int = CONSOLE_EVERY_STEPS,
 ) -> tuple[Logger, ProgressCSVOutputFormat]:
     """The run's SB3 logger: stdout (``verbose >= 1``), ``progress.csv``, and TensorBoard if asked.
 
@@ -162,12 +220,13 @@ def build_logger(
     :param purge_step: resuming: the checkpoint's step
     :param kept_lines: resuming: the lines to continue from (:func:`progress_at_checkpoint`), instead
         of the file's first ``keep_rows`` rows
+    :param console_every: env steps between two console tables (:class:`SparseHumanOutputFormat`); 0: every dump
     :return: the logger and its csv output (whose ``rows`` a checkpoint records)
     """
     progress = ProgressCSVOutputFormat(str(run_dir / "progress.csv"), keep_rows, kept_lines)
     formats: list[KVWriter] = [progress]
     if verbose >= 1:
-        formats.insert(0, HumanOutputFormat(sys.stdout))
+        formats.insert(0, SparseHumanOutputFormat(console_every))
     if tensorboard_dir:
         os.makedirs(tensorboard_dir, exist_ok=True)
         tb = (

@@ -32,6 +32,8 @@ from sb3_drag.cli.checkpoint import (
     write_final_files,
 )
 from sb3_drag.cli.logs import (
+    CONSOLE_EVERY_STEPS,
+    ProgressLineCallback,
     attach_monitor_file,
     build_logger,
     load_logger_state,
@@ -408,6 +410,7 @@ def run(plan: Plan, command: str) -> int:
         keep_rows=None if resumed is None else resumed.state["progress_rows"],
         purge_step=None if resumed is None else resumed.state["num_timesteps"],
         kept_lines=plan.progress_lines,
+        console_every=0 if args.log_interval > 0 else CONSOLE_EVERY_STEPS,  # --log-interval: SB3's table at each dump
     )  # fmt: skip
     model.set_logger(logger)
     if resumed is not None:  # the row the checkpoint spans gets the values recorded before it
@@ -425,10 +428,11 @@ def run(plan: Plan, command: str) -> int:
         plan.eval_callback.should_stop = plan.rep_callback.should_stop
     started = TrainingStarted()  # first: a signal during the others' set-up exits at once
     frontier = [GoalFrontierCallback()] if training.latent_env.venv.has_attr("cell_index_of") else []  # mazes: goals/*
-    callbacks = [started, checkpointer, plan.rep_callback, *frontier, AgentDiagnosticsCallback()] + (
+    assert args.n_timesteps is not None, "n_timesteps is resolved by planning"
+    progress_line = [ProgressLineCallback(args.n_timesteps, CONSOLE_EVERY_STEPS)] if args.verbose and not args.progress else []
+    callbacks = [started, checkpointer, plan.rep_callback, *frontier, AgentDiagnosticsCallback(), *progress_line] + (
         [plan.eval_callback] if plan.eval_callback is not None else []
     )
-    assert args.n_timesteps is not None, "n_timesteps is resolved by planning"
     start_steps = model.num_timesteps if resumed is not None else 0  # -i restarts the counters (as rl-zoo)
     remaining = args.n_timesteps - start_steps
     learn_kwargs: dict[str, Any] = {"log_interval": args.log_interval} if args.log_interval > 0 else {}
