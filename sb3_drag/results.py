@@ -119,9 +119,15 @@ class RunPaths:
             raise UsageError(f"--resume: no such run folder {str(run_dir)!r}; give a folder like logs/td3/<EnvName>_1")
         candidates = sorted(p.parent.name for p in run_dir.glob("*/args.yml"))
         if len(candidates) != 1:
+            below = sorted({p.parent.parent for depth in ("*/*", "*/*/*") for p in run_dir.glob(f"{depth}/args.yml")})
+            hint = (
+                f"; the run folders below it: {', '.join(map(str, below[-3:]))}{' (the latest 3)' if len(below) > 3 else ''}"
+                if below
+                else ""
+            )
             raise UsageError(
                 f"--resume: {str(run_dir)!r} is not a train.py run folder (expected one <EnvName>/args.yml inside, "
-                f"found {len(candidates)})"
+                f"found {len(candidates)}){hint}"
             )
         return cls(run_dir, candidates[0])
 

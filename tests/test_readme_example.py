@@ -81,3 +81,24 @@ def test_robotics_env_ids_render_the_representations_frame_size(env_id: str) -> 
     env = gym.make(env_id)
     assert env.observation_space.shape == (RepresentationConfig().image_size,) * 2 + (3,)
     env.close()
+
+
+def readme_smoke_test() -> tuple[str, list[str]]:
+    """The README's smoke-test command and the console lines it promises."""
+    text = (ROOT / "README.md").read_text()
+    command = re.search(r"```bash\n(python train\.py [^\n]*-f logs/smoke)\n```", text)
+    expected = re.search(r"-f logs/smoke\n```\n```\n(.*?)```", text, flags=re.S)
+    assert command and expected, "README.md lost its smoke test (command, then its output)"
+    return command.group(1), expected.group(1).splitlines()
+
+
+@pytest.mark.slow
+def test_readme_smoke_test_prints_what_the_readme_shows(tmp_path: Path) -> None:
+    command, expected = readme_smoke_test()
+    argv = [str(ROOT / "train.py"), *command.split()[2:], "--num-threads", "1"]
+    out = subprocess.run([sys.executable, *argv], cwd=tmp_path, capture_output=True, text=True, timeout=1200)
+    assert out.returncode == 0, out.stderr[-2000:]
+    printed = [line for line in out.stdout.splitlines() if not line.startswith(("|", "-"))]
+    for line in expected:  # "..." stands for what varies (times, the run folder)
+        pattern = ".*".join(re.escape(part) for part in line.split("..."))
+        assert any(re.fullmatch(pattern, p) for p in printed), f"README's smoke test shows {line!r}; printed:\n{out.stdout}"

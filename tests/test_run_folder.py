@@ -10,6 +10,7 @@ import errno
 import io
 import os
 import pickle
+import re
 import zipfile
 import shutil
 import signal
@@ -30,6 +31,7 @@ from stable_baselines3.common.monitor import ResultsWriter, load_results
 from stable_baselines3.common.save_util import load_from_zip_file
 from test_train_cli import ENV_NAME, TRAIN, _assert_same_runs, write_tiny_conf
 
+from sb3_drag.checks import UsageError
 from sb3_drag.cli import main
 from sb3_drag.cli.checkpoint import FILES, MANIFEST, _sha256, read_checkpoint
 from sb3_drag.cli.logs import ProgressCSVOutputFormat
@@ -651,3 +653,14 @@ def test_a_kill_while_a_resume_reopens_progress_csv_keeps_its_rows(tmp_path: Pat
     with pytest.raises(KeyboardInterrupt):
         ProgressCSVOutputFormat(str(path), keep_rows=2)
     assert path.read_text() == "time/total_timesteps\n0\n1\n2\n" and list(tmp_path.iterdir()) == [path]
+
+
+@pytest.mark.parametrize("given", ["logs", "logs/td3"])
+def test_resume_of_a_folder_above_the_runs_names_the_runs_below_it(tmp_path: Path, given: str) -> None:
+    """``--resume logs/td3`` (the algo folder) says which run folders to give instead."""
+    for run in ("sb3_drag-PixelMaze1-v0_1", "sb3_drag-PixelMaze1-v0_2"):
+        (tmp_path / "logs" / "td3" / run / "sb3_drag-PixelMaze1-v0").mkdir(parents=True)
+        (tmp_path / "logs" / "td3" / run / "sb3_drag-PixelMaze1-v0" / "args.yml").write_text("algo: td3\n")
+    runs = ", ".join(str(tmp_path / "logs" / "td3" / f"sb3_drag-PixelMaze1-v0_{i}") for i in (1, 2))
+    with pytest.raises(UsageError, match=f"not a train.py run folder .*; the run folders below it: {re.escape(runs)}$"):
+        RunPaths.of_existing(tmp_path / given)

@@ -1,7 +1,7 @@
 # TD3 + hindsight relabelling on pixels, cpu scale: the paper's algorithm (RIG / Skew-Fit / DRAG,
 # Castanet et al. 2025) with a smaller VAE and agent so that the default run,
 #   python train.py --algo td3 --method drag
-# trains in ~15 min on 2 CPU cores with bfloat16 (AMX), ~1 h without (sizing: docs/command-line.md, "Scales").
+# trains 100k steps in about 1 h on a plain 2-core CPU (sizing: docs/command-line.md, "Scales").
 # The paper scale (82 px, paper VAE, TQC batch 2000, 3x512) is zoo_configs/tqc.yml.
 #
 # Lookup as in rl-zoo: the section of the exact env id, else `default`. Keys that are not

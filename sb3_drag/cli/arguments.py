@@ -148,7 +148,7 @@ class _OneLineParser(argparse.ArgumentParser):
 
 
 _EPILOG = """examples:
-  python train.py --algo td3 --method drag                  # cpu scale (zoo_configs/td3.yml), < 1 h on 2 cores
+  python train.py --algo td3 --method drag                  # cpu scale (zoo_configs/td3.yml), about 1 h on 2 cores
   python train.py --algo tqc --method drag --device cuda    # paper scale (zoo_configs/tqc.yml)
   python train.py --method skewfit --seed 3 -params representation.alpha:-0.5 learning_rate:3e-4
   python train.py --method rig -f logs/rig --save-freq 10000   # checkpoints; kill it any time, then:
