@@ -635,7 +635,9 @@ def plot_runs(runs: Sequence[Run], out_dir: str | os.PathLike[str]) -> list[Path
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m sb3_drag.plots LOG_DIR... [-o OUT]``; returns the exit status (2 with one line on stderr: nothing to plot)."""
     parser = argparse.ArgumentParser(prog="python -m sb3_drag.plots", description=__doc__.split("\n")[0])
-    parser.add_argument("log_dirs", nargs="+", help="rl-zoo log folders (searched for run folders with evaluations.npz)")
+    parser.add_argument(
+        "log_dirs", nargs="+", help="train.py log folders or a Python run's log_path (searched for evaluations.npz)"
+    )
     parser.add_argument("-o", "--out", default=None, help="output folder (default: <first LOG_DIR>/plots)")
     parser.add_argument("--gym-packages", nargs="+", default=[], help="modules that register the runs' env ids (own envs)")
     args = parser.parse_args(argv)

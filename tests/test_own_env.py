@@ -21,8 +21,7 @@ from stable_baselines3.common.env_util import make_vec_env
 import examples.own_env
 from sb3_drag import plots
 from sb3_drag import CoverageEvalCallback, DRAGBuffer, LatentGoalWrapper, Representation
-from sb3_drag.envs import get_pixel_env
-from sb3_drag.envs.base import EnvContractError
+from sb3_drag.envs import EnvContractError, get_pixel_env
 
 REPO = Path(__file__).resolve().parents[1]
 TEMPLATE = REPO / "examples" / "own_env.py"

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from sb3_drag.envs.base import PixelEnv, get_pixel_env
+from sb3_drag.envs.base import EnvContractError, PixelEnv, get_pixel_env
 from sb3_drag.envs.registration import register_envs
 
-__all__ = ["PixelEnv", "get_pixel_env", "register_envs"]
+__all__ = ["EnvContractError", "PixelEnv", "get_pixel_env", "register_envs"]
