@@ -461,7 +461,8 @@ def plot_success_maps(runs: Sequence[Run]) -> Figure:
             states = np.concatenate([r.goal_states for r in done])
             success = np.concatenate([r.successes[-1] for r in done])
             _draw_success(ax, done[0].pixel_env, states, success)
-            ax.set_title(f"{method_label(method)} on {_short_env(env)}\n{success.mean():.1%} of the goals ({len(done)} seeds)")
+            seeds = f"{len(done)} seed{'s' if len(done) > 1 else ''}"
+            ax.set_title(f"{method_label(method)} on {_short_env(env)}\n{success.mean():.1%} of the goals ({seeds})")
     scale = ScalarMappable(norm=colors.Normalize(0.0, 1.0), cmap=colormaps["viridis"])  # _draw_success's
     fig.colorbar(scale, ax=list(axes.ravel()), label="success rate at the last evaluation")
     return fig

@@ -282,7 +282,7 @@ def test_success_maps_pool_the_seeds_per_cell(runs: list[results.Run]) -> None:
     panels = {ax.get_title().split(" on ")[0]: ax for ax in fig.axes if ax.get_title()}
     assert list(panels) == ["RIG", "Skew-Fit", "DRAG"]  # one row (one env), the paper's method order
     drag = by_method(runs, "drag")
-    assert len(drag) == 2 and "(2 seeds)" in panels["DRAG"].get_title()
+    assert len(drag) == 2 and "(2 seeds)" in panels["DRAG"].get_title() and "(1 seed)" in panels["RIG"].get_title()
     cmap = plots.colormaps["viridis"]
     states = np.concatenate([r.goal_states for r in drag])
     success = np.concatenate([r.successes[-1] for r in drag])
