@@ -231,10 +231,9 @@ def test_the_report_regenerates_from_the_small_result_files(tmp_path: Path) -> N
     (out / "timings.json").write_text(json.dumps(timings))
     (stopped,) = [r for r in compare.results.find_runs([out / "runs"]) if (r.method, r.seed) == ("drag", 1)]
     with np.load(stopped.path / "evaluations.npz") as saved:  # as if it were still running: its last evaluation to come
-        n = len(saved["timesteps"])  # the per-evaluation arrays lose their last row; the goals stay
-        np.savez(
-            stopped.path / "evaluations.npz", **{k: saved[k][: n - 1] if len(saved[k]) == n else saved[k] for k in saved.files}
-        )
+        n = len(saved["timesteps"])  # the per-evaluation arrays lose their last row; the goals and the run's names stay
+        cut = {k: saved[k][: n - 1] if saved[k].ndim and len(saved[k]) == n else saved[k] for k in saved.files}
+        np.savez(stopped.path / "evaluations.npz", **cut)
     compare.main(["--report-only", "--out", str(out)])
 
     report = (out / "report.md").read_text()
