@@ -16,6 +16,7 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_drag import metrics
 from sb3_drag.buffer import DRAGBuffer
+from sb3_drag.envs.base import check_reset_info, check_state_info, get_pixel_env
 from sb3_drag.imagined_goals import record_imagined_goals
 from sb3_drag.latent_cache import LatentCache
 from sb3_drag.readout import BLIND_KL, BLIND_PHASES, blind_phases
@@ -210,7 +211,7 @@ class RepresentationCallback(BaseCallback):
         """One line per phase: number, step, duration (with the buffer refresh), loss, ESS, relative shift."""
         shift = stats.get("embedding_shift_relative")
         return (
-            f"Representation phase {self.representation.n_phases} at step {self.num_timesteps}: {seconds:.1f} s "
+            f"== Representation phase {self.representation.n_phases} at step {self.num_timesteps}: {seconds:.1f} s "
             f"(networks {stats['phase_time']:.1f} s, then the buffer re-encoded), loss {stats['loss']:.4g}, ESS {stats['ess']:.0f} of {self.representation.config.batch_size}"
             + ("" if shift is None else f", embedding shift {shift:.3g} x the latent spread")
         )
@@ -249,7 +250,8 @@ class CoverageEvalCallback(BaseCallback):
     and its episode ends there. Goals are evaluated in batches of ``eval_env.num_envs``; a batch
     ends when all its episodes have (one env is the cheapest where frames are slow, the arm). Logs ``eval/success_coverage`` and the trustworthiness (k = 5) of the
     goal encodings w.r.t. the true states and the pixels (when K > 10); writes rl-zoo's ``evaluations.npz``
-    (``timesteps``, ``results``, ``ep_lengths``, ``successes`` per goal, plus ``goal_states``).
+    (``timesteps``, ``results``, ``ep_lengths``, ``successes`` per goal, plus ``goal_states`` and
+    the run's ``env``, ``method`` and ``seed``, so that ``python -m sb3_drag.plots`` reads a folder of the Python API).
 
     :param eval_env: a VecEnv of the *pixel* env (not latent-wrapped); more envs = larger batches
     :param representation: the representation used by the agent
@@ -303,8 +305,11 @@ class CoverageEvalCallback(BaseCallback):
         self.best_model_save_path = best_model_save_path
         self.deterministic = deterministic
         self.should_stop = should_stop
-        self.threshold = float(eval_env.get_attr("success_threshold", indices=[0])[0])
-        self.horizon = int(eval_env.get_attr("horizon", indices=[0])[0])
+        pixel_env = get_pixel_env(eval_env)
+        self._env_name = type(pixel_env).__name__
+        self._env_id = pixel_env.spec.id if pixel_env.spec is not None else ""
+        self.threshold = float(pixel_env.success_threshold)
+        self.horizon = int(pixel_env.horizon)
         self.goal_states = np.asarray(eval_env.env_method("sample_valid_states", n_goals, goal_seed, indices=[0])[0])
         self._goal_frames: np.ndarray | None = None  # rendered when training starts, not at construction
         self.first_eval = first_eval
@@ -409,6 +414,7 @@ class CoverageEvalCallback(BaseCallback):
             # goal k always starts from seed START_SEED_OFFSET + goal_seed + k, whatever the batching
             self.eval_env.seed(START_SEED_OFFSET + self.goal_seed + start)
             frames = np.asarray(self.eval_env.reset())  # pixel frames (checked at construction)
+            check_reset_info(self.eval_env, self._env_name)
             count = min(n_envs, self.n_goals - start)  # goals of this batch (the rest wrap around)
             reached = np.zeros(n_envs, bool)
             alive = np.ones(n_envs, bool)  # only the first episode of each env counts
@@ -421,6 +427,7 @@ class CoverageEvalCallback(BaseCallback):
                 actions, _ = self.model.predict(obs, deterministic=self.deterministic)
                 observations, _, dones, infos = self.eval_env.step(actions)
                 frames = np.asarray(observations)
+                check_state_info(infos[0], self._env_name, "step")
                 states = np.stack([info["state"] for info in infos])
                 hit = alive & (np.linalg.norm(states - targets, axis=-1) < self.threshold)
                 first[hit & ~reached] = t + 1
@@ -455,7 +462,9 @@ class CoverageEvalCallback(BaseCallback):
                 with atomic_path(os.path.join(self.best_model_save_path, "best_model.zip")) as tmp:
                     self.model.save(tmp)
         if self.verbose:
-            print(f"Eval num_timesteps={self.num_timesteps}, success coverage={coverage:.3f}")
+            print(
+                f"== Evaluation at step {self.num_timesteps}: success coverage {coverage:.3f} (best {self.best_coverage:.3f})"
+            )
         self.logger.record("time/total_timesteps", self.num_timesteps)  # the csv row has no step column otherwise
         self.logger.dump(self.num_timesteps)
         return coverage
@@ -474,6 +483,10 @@ class CoverageEvalCallback(BaseCallback):
                 ep_lengths=np.array(self.ep_lengths),
                 successes=successes,
                 goal_states=self.goal_states,
+                # what python -m sb3_drag.plots needs of a run without train.py's args.yml
+                env=self._env_id,
+                method=self.representation.config.method,
+                seed=-1 if self.model.seed is None else self.model.seed,
             )
 
     def state_dict(self) -> dict[str, Any]:

@@ -84,7 +84,12 @@ class RunArgs:
         metavar="RUN_DIR",
     )
     verbose: int = _flag("--verbose", "0 quiet, 1 info, 2 debug", 1)
-    log_interval: int = _flag("--log-interval", "episodes between log dumps, -1 the algorithm's default", -1)
+    log_interval: int = _flag(
+        "--log-interval",
+        "episodes between log dumps, each with SB3's console table; -1: the algorithm's default (4 episodes) "
+        "in progress.csv, a console table every ~5000 steps",
+        -1,
+    )
     num_threads: int = _flag(
         "--num-threads", "torch threads of the agent (env steps, encoding, gradient updates), -1: one", -1
     )
@@ -143,7 +148,7 @@ class _OneLineParser(argparse.ArgumentParser):
 
 
 _EPILOG = """examples:
-  python train.py --algo td3 --method drag                  # cpu scale (zoo_configs/td3.yml), < 1 h on 2 cores
+  python train.py --algo td3 --method drag                  # cpu scale (zoo_configs/td3.yml), about 1 h on 2 cores
   python train.py --algo tqc --method drag --device cuda    # paper scale (zoo_configs/tqc.yml)
   python train.py --method skewfit --seed 3 -params representation.alpha:-0.5 learning_rate:3e-4
   python train.py --method rig -f logs/rig --save-freq 10000   # checkpoints; kill it any time, then:
