@@ -175,12 +175,12 @@ def verdict(rows: Sequence[PhaseReadout], gain: float) -> tuple[bool, str]:
     if last.r2_knn >= FLOOR_R2:
         return (
             True,
-            f"sees the agent roughly: held-out 10-NN R² {last.r2_knn:.2f} after {last.phase} phases (floor {FLOOR_R2}, target {SEES_R2})",
+            f"sees the agent roughly: held-out 10-NN R² {last.r2_knn:.2f} after {last.phase} phase{'s' if last.phase > 1 else ''} (floor {FLOOR_R2}, target {SEES_R2})",
         )
     rise = last.r2_knn - rows[max(0, len(rows) - 3)].r2_knn
     if rise >= RISING_R2:
         return True, (
-            f"still learning: held-out 10-NN R² {last.r2_knn:.2f} after {last.phase} phases, up {rise:.2f} over the last two; "
+            f"still learning: held-out 10-NN R² {last.r2_knn:.2f} after {last.phase} phase{'s' if last.phase > 1 else ''}, up {rise:.2f} over the last two; "
             "run more phases (--phases) before you judge"
         )
     tries = []
@@ -192,7 +192,11 @@ def verdict(rows: Sequence[PhaseReadout], gain: float) -> tuple[bool, str]:
             "a bigger or brighter agent) or raise representation.image_size"
         )
     tries.append("try representation.likelihood:gaussian_learned")
-    return False, f"blind: held-out 10-NN R² {last.r2_knn:.2f} after {last.phase} phases; " + "; ".join(tries)
+    return (
+        False,
+        f"blind: held-out 10-NN R² {last.r2_knn:.2f} after {last.phase} phase{'s' if last.phase > 1 else ''}; "
+        + "; ".join(tries),
+    )
 
 
 def blind_phases(kls: Sequence[float]) -> bool:
