@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import importlib
 import re
-import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -88,17 +87,18 @@ def test_the_console_table_is_sparse_by_default_and_every_dump_with_log_interval
 
 
 def test_ctrl_c_while_the_modules_load_is_one_line_and_exit_130(tmp_path: Path) -> None:
-    """A SIGINT once numpy is loaded and torch is loading (``-X importtime`` tells which module is done)."""
-    command = [sys.executable, "-X", "importtime", str(Path(__file__).resolve().parents[1] / "train.py"), "--help"]
-    process = subprocess.Popen(command, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    assert process.stderr is not None
-    lines = []
-    for line in process.stderr:
-        lines.append(line)
-        if re.search(r"\|\s+numpy$", line.rstrip()):
-            process.send_signal(signal.SIGINT)
-            break
-    out, rest = process.communicate(timeout=120)
-    said = [line for line in [*lines, *rest.splitlines(keepends=True)] if not line.startswith("import time:")]
-    assert process.returncode == 130 and out == "", "".join(said)
-    assert said == ["train.py: interrupted while loading its modules; nothing was written\n"]
+    """A Ctrl-C while torch loads: an import hook raises KeyboardInterrupt at ``import torch``, as SIGINT would there."""
+    train_py = Path(__file__).resolve().parents[1] / "train.py"
+    hook = (
+        "import runpy, sys\n"
+        "class CtrlC:\n"
+        "    def find_spec(self, name, path=None, target=None):\n"
+        "        if name == 'torch':\n"
+        "            raise KeyboardInterrupt\n"
+        "sys.meta_path.insert(0, CtrlC())\n"
+        f"sys.argv = [{str(train_py)!r}, '--help']\n"
+        f"runpy.run_path({str(train_py)!r}, run_name='__main__')\n"
+    )
+    done = subprocess.run([sys.executable, "-c", hook], cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 130 and done.stdout == "", done.stderr
+    assert done.stderr == "train.py: interrupted while loading its modules; nothing was written\n"

@@ -120,10 +120,13 @@ def test_the_cpu_evaluations_of_the_mujoco_envs_are_sized_to_their_renderers(alg
         config = load_experiment_config(REPO / "zoo_configs" / f"{algo}.yml", env_id, algo, "drag")
         evaluation, horizon = config.evaluation, gym.spec(env_id).max_episode_steps
         assert evaluation["n_goals"] * horizon <= 9600 and evaluation["eval_freq"] <= config.n_timesteps // 2, env_id
-        if env_id in POINT_MAZE_IDS:
-            assert config.pixel_env_kwargs == {"image_size": 48}  # the PointMazes keep their rendering
+        if (
+            env_id in POINT_MAZE_IDS
+        ):  # the UMaze draws its ball larger and white (representation-screen); the others as they are
+            ball = {"ball_scale": 2.0, "ball_rgba": [1.0, 1.0, 1.0, 1.0]} if "UMaze" in env_id else {}
+            assert config.pixel_env_kwargs == {"image_size": 48, **ball}
     arm = load_experiment_config(REPO / "zoo_configs" / f"{algo}.yml", "sb3_drag/PixelReachHardWalls-v0", algo, "drag")
-    assert arm.pixel_env_kwargs == {"fast_rendering": True, "image_size": 48} and arm.n_timesteps == 50_000
+    assert arm.pixel_env_kwargs == {"fast_rendering": True, "image_size": 64} and arm.n_timesteps == 50_000
 
 
 @pytest.mark.parametrize("algo", ["td3", "sac", "tqc"])
