@@ -35,7 +35,9 @@ EVALUATIONS_FILE = "evaluations.npz"
 #: SB3's csv log of the run, one row per log dump
 PROGRESS_FILE = "progress.csv"
 REPRESENTATION_FILE = "representation.pt"
-REPLAY_BUFFER_FILE = "replay_buffer.pkl"
+REPLAY_BUFFER_FILE = "replay_buffer.npz"
+#: what ``--save-replay-buffer`` wrote before run folders held no pickle (refused when loaded)
+OLD_REPLAY_BUFFER_FILE = "replay_buffer.pkl"
 #: ``<run>/checkpoints/latest.yml``: the step of the last complete checkpoint
 LATEST_CHECKPOINT = "latest.yml"
 

@@ -13,6 +13,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs, VecEnvStepR
 
 from sb3_drag.goals import GoalStrategy, PriorGoalStrategy
 from sb3_drag.latent_cache import LatentCache
+from sb3_drag.plain import OBJECTS, restore, snapshot
 from sb3_drag.representation import Representation
 
 REWARD_TYPES = ("sparse", "dense")
@@ -278,10 +279,12 @@ class LatentGoalWrapper(VecEnvWrapper):
         }
         envs = getattr(self.venv, "envs", None)
         if envs is not None:
-            try:
-                state["envs"] = pickle.dumps(envs)
-            except Exception:  # MuJoCo envs hold unpicklable renderer handles: resume resets them
+            try:  # the test that all their state is data: MuJoCo envs hold renderer handles, resume resets them
+                pickle.dumps(envs)
+            except Exception:
                 state["envs"] = None
+            else:
+                state["envs"] = snapshot(envs)  # data only: a checkpoint holds no pickle
         return state
 
     def load_state_dict(self, state: dict[str, Any]) -> bool:
@@ -300,11 +303,10 @@ class LatentGoalWrapper(VecEnvWrapper):
         self._finished_reached = deque((bool(r) for r in reached), maxlen=MAX_FINISHED_GOALS)
         if "latent_cache" in state:  # absent from checkpoints before the cache was kept
             self.latent_cache.load_state_dict(state["latent_cache"])
-        if state["envs"] is not None and hasattr(self.venv, "envs"):
-            envs = pickle.loads(state["envs"])
-            if len(envs) == self.num_envs:
-                self.venv.envs[:] = envs
-                return True
+        envs = state["envs"]
+        if envs is not None and len(getattr(self.venv, "envs", [])) == len(envs.get(OBJECTS, ())):
+            restore(self.venv.envs, envs)  # into the envs just built from the config
+            return True
         return False
 
 

@@ -1,13 +1,12 @@
 """``train.py --resume`` on every registered env id: a tiny run, stopped mid-episode, continues.
 
-The toy mazes pickle, so their episodes continue where they were; the MuJoCo envs (renderer
+The toy mazes' state is data, so their episodes continue where they were; the MuJoCo envs (renderer
 handles) cannot, so a resume closes their unfinished episode in the buffer and restarts it.
 The MuJoCo ones render in software (~10-20 frames/s) and are marked slow.
 """
 
 from __future__ import annotations
 
-import pickle
 from pathlib import Path
 
 import gymnasium as gym
@@ -19,6 +18,7 @@ from sb3_drag.cli import main
 from sb3_drag.cli.checkpoint import read_checkpoint
 from sb3_drag.results import env_name
 from latent_agent import TINY_YML_REPRESENTATION
+from test_train_cli import saved_buffer
 
 ENV_IDS = [i for i in gym.registry if i.startswith("sb3_drag/")]
 #: pure numpy envs, fast enough for the default suite
@@ -56,8 +56,7 @@ def test_a_tiny_run_of_every_registered_env_resumes_and_continues(
     assert restored is (env_id in FAST_IDS)
     assert main([*common, "--resume", str(run), "-n", str(RESUMED)]) == 0
     assert read_checkpoint(run / "checkpoints").meta["step"] == RESUMED
-    with (run / "replay_buffer.pkl").open("rb") as f:
-        buffer = pickle.load(f)
+    buffer = saved_buffer(run / "replay_buffer.npz")
     assert buffer.size() == RESUMED
     # an env that could not be restored restarted its episode: the buffer closed the one before
     assert bool(buffer.dones[FIRST - 1, 0]) is not restored

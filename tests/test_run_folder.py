@@ -9,7 +9,6 @@ from __future__ import annotations
 import errno
 import io
 import os
-import pickle
 import zipfile
 import shutil
 import signal
@@ -28,8 +27,9 @@ from stable_baselines3 import TD3
 from stable_baselines3.common.logger import CSVOutputFormat
 from stable_baselines3.common.monitor import ResultsWriter, load_results
 from stable_baselines3.common.save_util import load_from_zip_file
-from test_train_cli import ENV_NAME, TRAIN, _assert_same_runs, write_tiny_conf
+from test_train_cli import ENV_NAME, TRAIN, _assert_same_runs, saved_buffer, write_tiny_conf
 
+import sb3_drag.cli.checkpoint as checkpoint_files
 from sb3_drag.cli import main
 from sb3_drag.cli.checkpoint import FILES, MANIFEST, _sha256, read_checkpoint
 from sb3_drag.cli.logs import ProgressCSVOutputFormat
@@ -112,7 +112,7 @@ def _torch_full_disk(*args: object, **kwargs: object) -> None:
 @pytest.mark.parametrize(
     ("target", "fail", "flags", "names"),
     [
-        (TD3, ("save_replay_buffer", _full_disk), ["--save-replay-buffer"], "replay_buffer.pkl in"),  # the final save
+        (checkpoint_files, ("save_replay_buffer", _full_disk), ["--save-replay-buffer"], "replay_buffer.npz in"),  # the final save
         (TD3, ("save", _full_disk), [], f"{ENV_NAME}.zip in"),
         (torch, ("save", _torch_full_disk), [], "representation.pt after phase 1 in"),  # the first phase's save
     ],
@@ -592,8 +592,7 @@ def assert_bit_identical(run_a: Path, run_b: Path) -> None:
     model = f"{ENV_NAME}.zip"
     _same(load_from_zip_file(run_a / model, device="cpu")[1], load_from_zip_file(run_b / model, device="cpu")[1], model)
     if (run_a / REPLAY_BUFFER_FILE).is_file() or (run_b / REPLAY_BUFFER_FILE).is_file():
-        with (run_a / REPLAY_BUFFER_FILE).open("rb") as fa, (run_b / REPLAY_BUFFER_FILE).open("rb") as fb:
-            buffer_a, buffer_b = pickle.load(fa), pickle.load(fb)
+        buffer_a, buffer_b = saved_buffer(run_a / REPLAY_BUFFER_FILE), saved_buffer(run_b / REPLAY_BUFFER_FILE)
         arrays = [k for k, v in vars(buffer_a).items() if isinstance(v, (np.ndarray, dict))]
         _same({k: getattr(buffer_a, k) for k in arrays}, {k: getattr(buffer_b, k) for k in arrays}, REPLAY_BUFFER_FILE)
     rep = REPRESENTATION_FILE

@@ -9,7 +9,6 @@ from __future__ import annotations
 import errno
 import inspect
 import os
-import pickle
 import shutil
 import signal
 import subprocess
@@ -17,6 +16,7 @@ import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
+from types import SimpleNamespace
 
 import gymnasium as gym
 import numpy as np
@@ -35,6 +35,7 @@ from sb3_drag.cli.arguments import parse_args
 from sb3_drag.cli.checkpoint import read_checkpoint, verify_checkpoint
 from sb3_drag.cli.logs import ProgressCSVOutputFormat
 from sb3_drag.envs.registration import POINT_MAZE_IDS
+from sb3_drag.plain import load_arrays
 from sb3_drag.config import N_EVAL_ENVS, build_experiment_config, load_experiment_config, resolve_section
 from sb3_drag.results import REPRESENTATION_FILE
 from sb3_drag.yml import parse_key_values, parse_value
@@ -459,7 +460,7 @@ def _damage(path: Path, how: str) -> None:
         path.write_bytes(bytes(range(256)) * 4)
 
 
-CHECKPOINT_FILES = ["model.zip", "replay_buffer.pkl", "state.pt", "meta.yml", "manifest.yml"]
+CHECKPOINT_FILES = ["model.zip", "replay_buffer.npz", "state.pt", "meta.yml", "manifest.yml"]
 
 
 @pytest.mark.parametrize("how", ["truncated", "garbled", "emptied"])
@@ -485,11 +486,11 @@ def test_resume_falls_back_in_one_line_and_refuses_when_nothing_is_intact(
     finished_run: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
     run = _resume_copy(finished_run, tmp_path, "copy")
-    _damage(run / "checkpoints" / "step_0000001500" / "replay_buffer.pkl", "garbled")
+    _damage(run / "checkpoints" / "step_0000001500" / "replay_buffer.npz", "garbled")
     monkeypatch.chdir(tmp_path)
     assert main(["--resume", str(run), "-n", "1600", "--num-threads", "1", "--verbose", "0"]) == 0
     err = capsys.readouterr().err
-    assert err.splitlines() == [err.strip()] and "replay_buffer.pkl does not match its checksum" in err
+    assert err.splitlines() == [err.strip()] and "replay_buffer.npz does not match its checksum" in err
     assert "resuming from step_0000001000" in err
     assert load_model(run / f"{ENV_NAME}.zip").num_timesteps == 1600
     for folder in (run / "checkpoints").glob("step_*"):
@@ -560,9 +561,19 @@ def _wait_for_checkpoint(process: subprocess.Popen[str], checkpoints: Path, min_
     raise AssertionError("no checkpoint in time")
 
 
-def _final_buffer(run: Path) -> object:
-    with (run / "replay_buffer.pkl").open("rb") as f:
-        return pickle.load(f)
+class SavedBuffer(SimpleNamespace):
+    """A saved replay buffer's data (``replay_buffer.npz``), read as the buffer's attributes."""
+
+    def size(self) -> int:
+        return self.buffer_size if self.full else self.pos
+
+
+def saved_buffer(path: Path) -> SavedBuffer:
+    return SavedBuffer(**{k: v["value"] for k, v in load_arrays(path)["attrs"].items() if "value" in v})
+
+
+def _final_buffer(run: Path) -> SavedBuffer:
+    return saved_buffer(run / "replay_buffer.npz")
 
 
 @pytest.mark.slow

@@ -7,8 +7,10 @@ surfaces before the run folder exists.
 from __future__ import annotations
 
 import inspect
+import json
 import os
 import warnings
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -31,8 +33,9 @@ from sb3_drag.envs import get_pixel_env
 from sb3_drag.envs.base import ENV_BYTES
 from sb3_drag.finite import describe, nonfinite_tensors
 from sb3_drag.goals import make_goal_strategy
+from sb3_drag.plain import load_arrays, restore, save_arrays, snapshot
 from sb3_drag.representation import Representation
-from sb3_drag.results import REPLAY_BUFFER_FILE, REPRESENTATION_FILE
+from sb3_drag.results import OLD_REPLAY_BUFFER_FILE, REPLAY_BUFFER_FILE, REPRESENTATION_FILE
 from sb3_drag.wrappers import LatentGoalWrapper
 
 
@@ -267,7 +270,7 @@ def build_training(
     :param device: a torch device name
     :param verbose: SB3 verbosity
     :param trained_agent: a model ``.zip``; ``representation.pt`` beside it is required, and
-        ``replay_buffer.pkl`` beside it is loaded when present (rl-zoo's ``-i``)
+        ``replay_buffer.npz`` beside it is loaded when present (rl-zoo's ``-i``)
     :raises UsageError: for any invalid setting (nothing is written)
     """
     algo_class = resolve_dotted(ALGO_CLASSES[algo], "--algo")
@@ -285,17 +288,107 @@ def build_training(
         with user_errors("algorithm settings"):
             model = algo_class(_policy(config), monitor, seed=seed, device=device, verbose=verbose, **arguments)
     else:
-        with user_errors("-i/--trained-agent"):
-            model = algo_class.load(trained_agent, env=monitor, device=device, seed=seed, verbose=verbose, **arguments)
+        model = load_model(Path(trained_agent), algo, config, monitor, device, "-i/--trained-agent", seed=seed, verbose=verbose)
         broken = nonfinite_tensors(model.policy) + [f"representation {name}" for name in representation.nonfinite_parameters()]
         if broken:
             raise UsageError(
                 f"-i/--trained-agent: {trained_agent!r} holds NaN/inf ({describe(broken)}); continue from an earlier checkpoint's model"
             )
+        old_buffer = Path(trained_agent).with_name(OLD_REPLAY_BUFFER_FILE)
+        if old_buffer.exists() and not Path(trained_agent).with_name(REPLAY_BUFFER_FILE).exists():
+            raise UsageError(f"-i/--trained-agent: {str(old_buffer)!r} {pickle_refusal(old_buffer.parent)}")
         buffer = Path(trained_agent).with_name(REPLAY_BUFFER_FILE)
         if buffer.exists():
-            model.load_replay_buffer(buffer)
+            with user_errors(f"-i/--trained-agent: {str(buffer)!r} is unreadable"):
+                load_replay_buffer(model, buffer, truncate_last_traj=True)
     return Training(model, representation, latent_env, monitor, eval_env)
+
+
+#: what SB3 pickles into a model's ``data`` that changes while it trains (the rest follows from the config)
+RUNTIME_KEYS = ("_last_obs", "_last_original_obs", "_last_episode_starts", "ep_info_buffer", "ep_success_buffer", "action_noise")
+
+
+def pickle_refusal(folder: Path) -> str:
+    """The end of the one line that refuses a pickled file written before run folders held none."""
+    return (
+        "is a pickle (from before run folders held none), and loading a pickle can run code; if you trust "
+        f"whoever wrote it, convert the run with: python -m sb3_drag.cli.convert --trust-pickle {str(folder)!r}"
+    )
+
+
+def model_runtime(model: OffPolicyAlgorithm) -> dict[str, Any]:
+    """The :data:`RUNTIME_KEYS` of ``model`` as plain data (a checkpoint's ``state.pt`` keeps them)."""
+    return {key: snapshot(getattr(model, key)) for key in RUNTIME_KEYS}
+
+
+def load_model(
+    path: Path,
+    algo: str,
+    config: ExperimentConfig,
+    env: VecEnv,
+    device: str,
+    what: str,
+    runtime: dict[str, Any] | None = None,
+    **kwargs: Any,
+) -> OffPolicyAlgorithm:
+    """SB3's ``load`` of a model ``.zip`` without unpickling anything from it.
+
+    SB3 cloudpickles some of a model's ``data`` (classes, spaces, schedules, the last
+    observation); every such key is given to ``load`` as a ``custom_objects`` entry, so that no
+    pickle in the file is read: the :data:`RUNTIME_KEYS` from ``runtime`` (a checkpoint's), the
+    others from a model built from ``config`` and not set up. The weights are ``.pth`` files,
+    which SB3 reads with ``weights_only=True``.
+
+    :param path: the ``.zip``
+    :param algo: ``td3``, ``sac`` or ``tqc``
+    :param config: the run's configuration
+    :param env: the env the model acts in
+    :param device: a torch device name
+    :param what: where the file came from, for messages (``"--resume"``)
+    :param runtime: :func:`model_runtime` of the saved model; ``None``: SB3's start values
+    :param kwargs: passed on to ``load``
+    :raises UsageError: in one line, when the file is no model ``train.py`` writes or does not fit ``config``
+    """
+    algo_class = resolve_dotted(ALGO_CLASSES[algo], "--algo")
+    arguments = _algo_arguments(config, algo_class, int(np.prod(env.action_space.shape or ())))
+    with user_errors(f"{what}: {str(path)!r} does not fit the run's config"):
+        fresh = algo_class(_policy(config), env, device=device, _init_setup_model=False, **arguments)
+        fresh._setup_lr_schedule()
+        fresh._convert_train_freq()
+    with user_errors(f"{what}: {str(path)!r} is no model zip"), zipfile.ZipFile(path) as archive:
+        data = json.loads(archive.read("data"))
+    custom: dict[str, Any] = {}
+    for key in (k for k, v in data.items() if isinstance(v, dict) and ":serialized:" in v):
+        if key in RUNTIME_KEYS:
+            custom[key] = None if runtime is None else restore(getattr(fresh, key), runtime[key])
+        elif hasattr(fresh, key):
+            custom[key] = getattr(fresh, key)
+        else:
+            raise UsageError(f"{what}: {str(path)!r} holds a pickled {key!r}, which train.py never writes; it was not loaded")
+    with user_errors(f"{what}: {str(path)!r} does not fit the run's config"):
+        return algo_class.load(path, env=env, device=device, custom_objects=custom, **kwargs)
+
+
+def save_replay_buffer(model: OffPolicyAlgorithm, path: Path) -> None:
+    """Write the model's replay buffer as arrays and a JSON header (:func:`sb3_drag.plain.save_arrays`)."""
+    save_arrays(snapshot(model.replay_buffer), path)
+
+
+def load_replay_buffer(model: OffPolicyAlgorithm, path: Path, truncate_last_traj: bool) -> None:
+    """Put :func:`save_replay_buffer`'s file into the model's (fresh) replay buffer, as SB3's
+    ``load_replay_buffer`` does with a pickle: attach the env, close the unfinished episodes.
+
+    :raises ValueError: when the file is no such buffer, or another run's
+    """
+    buffer = model.replay_buffer
+    assert isinstance(buffer, DRAGBuffer), "train.py builds a DRAGBuffer"
+    restore(buffer, load_arrays(path))
+    buffer.set_env(model.get_env())  # type: ignore[arg-type]
+    if truncate_last_traj:
+        with warnings.catch_warnings():  # SB3 warns that the last trajectory is truncated: here that is the point
+            warnings.filterwarnings("ignore", message="The last trajectory in the replay buffer will be truncated")
+            buffer.truncate_last_trajectory()
+    buffer.device = model.device
 
 
 def load_agent_representation(agent: Path, config: ExperimentConfig, device: str) -> Representation:

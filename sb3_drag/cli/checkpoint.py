@@ -1,12 +1,16 @@
 """Crash-safe checkpoints of a whole run, and the callback that writes them.
 
 A checkpoint is one folder ``<run>/checkpoints/step_<N>/`` holding ``model.zip``,
-``replay_buffer.pkl``, ``state.pt`` (representation, env, callbacks, monitor, RNG states, the
-logger's values not yet dumped) and ``meta.yml``, and last ``manifest.yml`` (size and sha256 of
+``replay_buffer.npz``, ``state.pt`` (representation, env, callbacks, monitor, RNG states, the
+logger's values not yet dumped, the model's last observation) and ``meta.yml``, and last ``manifest.yml`` (size and sha256 of
 each file). It is written under a temporary name, fsynced, renamed into place; then the pointer
 ``checkpoints/latest.yml`` is replaced atomically and all but the two newest checkpoints are
 removed. A crash at any moment leaves an intact checkpoint, and ``--resume`` takes the newest
 one whose files match their manifest, falling back to the one before when the newest is damaged.
+
+Reading a checkpoint never unpickles: ``state.pt`` is plain data read with ``weights_only=True``,
+the replay buffer arrays with a JSON header, and ``model.zip`` is loaded with every pickled
+entry replaced (:func:`sb3_drag.cli.assembly.load_model`).
 
 Checkpoints are taken at the start of a rollout, after the previous rollout's gradient
 updates: the one point where nothing is half done, so a resumed run makes exactly the same
@@ -22,7 +26,6 @@ import numbers
 import os
 import shutil
 import time
-import warnings
 import zipfile
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -35,16 +38,27 @@ import yaml
 from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_drag.callbacks import CoverageEvalCallback, RepresentationCallback
-from sb3_drag.checks import UsageError, resolve_dotted, user_errors
-from sb3_drag.cli.assembly import Training, build_envs
+from sb3_drag.checks import UsageError, user_errors
+from sb3_drag.cli.assembly import (
+    Training,
+    build_envs,
+    load_model,
+    load_replay_buffer,
+    model_runtime,
+    pickle_refusal,
+    save_replay_buffer,
+)
 from sb3_drag.cli.logs import ProgressCSVOutputFormat, load_monitor_state, logger_state, monitor_state
 from sb3_drag.cli.rng import capture_rng
-from sb3_drag.config import ALGO_CLASSES, ExperimentConfig
+from sb3_drag.config import ExperimentConfig
 from sb3_drag.files import atomic_path, fsync
 from sb3_drag.finite import NonFiniteError, describe, nonfinite_tensors
+from sb3_drag.plain import HEADER, load_state, save_state
 from sb3_drag.representation import Representation
 from sb3_drag.results import (
     LATEST_CHECKPOINT,
+    OLD_REPLAY_BUFFER_FILE,
+    REPLAY_BUFFER_FILE,
     RunPaths,
     checkpoint_folders,
     latest_checkpoint_step,
@@ -53,9 +67,10 @@ from sb3_drag.results import (
     write_yaml,
 )
 
-FORMAT_VERSION = 1
+#: 2: no pickle in a checkpoint (1: ``state.pt`` and ``replay_buffer.pkl`` were pickles)
+FORMAT_VERSION = 2
 MANIFEST = "manifest.yml"
-FILES = ("model.zip", "replay_buffer.pkl", "state.pt", "meta.yml")
+FILES = ("model.zip", REPLAY_BUFFER_FILE, "state.pt", "meta.yml")
 #: checkpoints kept: the newest, and one to fall back on when it is damaged
 KEEP = 2
 
@@ -167,7 +182,7 @@ def _write_files(
 ) -> None:
     model = training.model
     model.save(folder / "model.zip")
-    model.save_replay_buffer(folder / "replay_buffer.pkl")
+    save_replay_buffer(model, folder / REPLAY_BUFFER_FILE)
     state = {
         "format_version": FORMAT_VERSION,
         "num_timesteps": step,
@@ -181,8 +196,9 @@ def _write_files(
         "eval_callback": None if eval_callback is None else eval_callback.state_dict(),
         "rng": capture_rng(model.action_space),
         "config": meta["config"],
+        "model": model_runtime(model),
     }
-    torch.save(state, folder / "state.pt")
+    save_state(state, folder / "state.pt")
     summary = {k: v for k, v in meta.items() if k != "config"}
     summary.update(
         step=step,
@@ -247,6 +263,9 @@ def unusable(checkpoint: Checkpoint) -> str | None:
         return f"its step is {meta.get('step')} (state.pt: {state.get('num_timesteps')}), its folder's is {folder_step}"
     with zipfile.ZipFile(path / "model.zip") as archive, archive.open("policy.pth") as f:
         policy = torch.load(io.BytesIO(f.read()), map_location="cpu", weights_only=True)
+    with np.load(path / REPLAY_BUFFER_FILE, allow_pickle=False) as buffer:
+        if HEADER not in buffer.files:
+            return f"{REPLAY_BUFFER_FILE} has no {HEADER}"
     broken = _nonfinite_entries(policy, "policy") + _nonfinite_entries(state["representation"], "representation")
     broken += _nonfinite_entries({k: state["env"][k] for k in ("latents", "goals", "start_latents")}, "env")
     return f"it holds NaN/inf ({describe(broken)})" if broken else None
@@ -274,10 +293,12 @@ def read_checkpoint(checkpoints_dir: Path, belongs: Callable[[Checkpoint], str |
     skipped: list[str] = []
     foreign = 0  # checkpoints that are sound but not the run's
     for path in folders:
+        if (path / OLD_REPLAY_BUFFER_FILE).exists() and not (path / REPLAY_BUFFER_FILE).exists():
+            raise UsageError(f"--resume: {str(path / OLD_REPLAY_BUFFER_FILE)!r} {pickle_refusal(checkpoints_dir.parent)}")
         problem = verify_checkpoint(path)
         if problem is None:
             try:
-                state = torch.load(path / "state.pt", map_location="cpu", weights_only=False)
+                state = load_state(path / "state.pt")
                 meta = read_yaml(path / "meta.yml")
             except Exception as e:  # verified, yet unreadable: written by something else
                 problem = f"state.pt or meta.yml is unreadable ({type(e).__name__})"
@@ -312,7 +333,7 @@ def write_final_files(training: Training, paths: RunPaths, with_replay_buffer: b
 
     :param training: the run's objects
     :param paths: the run folder
-    :param with_replay_buffer: also ``replay_buffer.pkl`` (``--save-replay-buffer``)
+    :param with_replay_buffer: also ``replay_buffer.npz`` (``--save-replay-buffer``)
     :raises NonFiniteError: when parameters hold NaN/inf (nothing is written)
     :raises RunWriteError: when the disk is full or unwritable (each file is whole or as it was)
     """
@@ -322,7 +343,7 @@ def write_final_files(training: Training, paths: RunPaths, with_replay_buffer: b
     with write_errors(f"{paths.representation_file.name} in {str(paths.run_dir)!r}", kept):
         training.representation.save(paths.representation_file)  # atomic itself
     writers = [(paths.final_model, model.save)] + (
-        [(paths.replay_buffer_file, model.save_replay_buffer)] if with_replay_buffer else []
+        [(paths.replay_buffer_file, lambda path: save_replay_buffer(model, path))] if with_replay_buffer else []
     )
     for path, write in writers:
         with write_errors(f"{path.name} in {str(paths.run_dir)!r}", kept), atomic_path(path) as tmp:
@@ -437,12 +458,10 @@ def restore_training(
     # envs (and the monitor's running sums), and the buffer closes the episodes it was in
     continued = latent_env.load_state_dict(state["env"])
     load_monitor_state(monitor, state["monitor"])
-    algo_class = resolve_dotted(ALGO_CLASSES[algo], "--algo")
-    with user_errors("--resume: the checkpoint's model does not fit config.yml"):
-        model = algo_class.load(
-            checkpoint.path / "model.zip", env=monitor, device=device, force_reset=not continued, verbose=verbose
-        )
-    with warnings.catch_warnings():  # SB3 warns that the last trajectory is truncated: here that is the point
-        warnings.filterwarnings("ignore", message="The last trajectory in the replay buffer will be truncated")
-        model.load_replay_buffer(checkpoint.path / "replay_buffer.pkl", truncate_last_traj=not continued)
+    model = load_model(
+        checkpoint.path / "model.zip", algo, config, monitor, device, "--resume", state["model"],
+        force_reset=not continued, verbose=verbose,
+    )  # fmt: skip
+    with user_errors(f"--resume: {checkpoint.path.name}'s {REPLAY_BUFFER_FILE} does not fit config.yml"):
+        load_replay_buffer(model, checkpoint.path / REPLAY_BUFFER_FILE, truncate_last_traj=not continued)
     return Training(model, representation, latent_env, monitor, eval_env)
