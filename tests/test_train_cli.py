@@ -30,6 +30,7 @@ from stable_baselines3.common.save_util import load_from_zip_file, save_to_zip_f
 
 from sb3_drag import CoverageEvalCallback, DRAGBuffer, LatentGoalWrapper, Representation, RepresentationSchedule
 from sb3_drag.checks import UsageError
+import sb3_drag.cli.checkpoint as checkpoint_files
 from sb3_drag.cli import main
 from sb3_drag.cli.arguments import parse_args
 from sb3_drag.cli.checkpoint import read_checkpoint, verify_checkpoint
@@ -521,17 +522,17 @@ def test_a_full_disk_is_one_line_and_leaves_no_temporary_folder(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
     conf = write_tiny_conf(tmp_path)
-    save_replay_buffer = TD3.save_replay_buffer
+    save_replay_buffer = checkpoint_files.save_replay_buffer
     calls = [0]
 
-    def full_disk_on_second_checkpoint(self: TD3, path: object) -> None:
+    def full_disk_on_second_checkpoint(model: TD3, path: Path) -> None:
         calls[0] += 1
         if calls[0] == 2:
             raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
-        save_replay_buffer(self, path)
+        save_replay_buffer(model, path)
 
     monkeypatch.chdir(tmp_path)
-    monkeypatch.setattr(TD3, "save_replay_buffer", full_disk_on_second_checkpoint)
+    monkeypatch.setattr(checkpoint_files, "save_replay_buffer", full_disk_on_second_checkpoint)
     argv = ["-conf", str(conf), "--seed", "3", "--save-freq", "200", "--verbose", "0", "--num-threads", "1", "--device", "cpu"]
     assert main(argv) == 1
     err = capsys.readouterr().err
