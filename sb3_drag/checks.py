@@ -11,6 +11,7 @@ import difflib
 import importlib
 import inspect
 import numbers
+import pickle
 import types
 import typing
 from collections.abc import Callable, Iterable, Iterator
@@ -92,6 +93,26 @@ def user_errors(where: str) -> Iterator[None]:
         raise
     except (ValueError, TypeError) as e:
         raise UsageError(f"{where}: {e}" if where else str(e)) from e
+
+
+@contextmanager
+def file_errors(where: str) -> Iterator[None]:
+    """Turn any error while reading an untrusted file into one line: a :class:`UsageError` saying ``where``.
+
+    A pickle that ``weights_only=True`` refuses is named as such (torch's own message
+    suggests loading it unsafely).
+
+    :param where: the file and what it should be, e.g. ``"'run/representation.pt' is unreadable"``
+    """
+    try:
+        yield
+    except UsageError:
+        raise
+    except pickle.UnpicklingError as e:
+        raise UsageError(f"{where}: it holds a pickled object, which is refused (loading it could run code)") from e
+    except Exception as e:
+        first = (str(e).strip().splitlines() or [""])[0]
+        raise UsageError(f"{where} ({type(e).__name__}{': ' + first if first else ''})") from e
 
 
 _TYPE_NAMES = {int: "an integer", float: "a number", bool: "true or false", str: "a string", dict: "a mapping"}

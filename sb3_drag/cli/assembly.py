@@ -329,6 +329,7 @@ def load_model(
     device: str,
     what: str,
     runtime: dict[str, Any] | None = None,
+    with_buffer: bool = True,
     **kwargs: Any,
 ) -> OffPolicyAlgorithm:
     """SB3's ``load`` of a model ``.zip`` without unpickling anything from it.
@@ -346,6 +347,7 @@ def load_model(
     :param device: a torch device name
     :param what: where the file came from, for messages (``"--resume"``)
     :param runtime: :func:`model_runtime` of the saved model; ``None``: SB3's start values
+    :param with_buffer: build the config's replay buffer (``False``: SB3's DictReplayBuffer of latents, to act only)
     :param kwargs: passed on to ``load``
     :raises UsageError: in one line, when the file is no model ``train.py`` writes or does not fit ``config``
     """
@@ -357,8 +359,10 @@ def load_model(
         fresh._convert_train_freq()
     with user_errors(f"{what}: {str(path)!r} is no model zip"), zipfile.ZipFile(path) as archive:
         data = json.loads(archive.read("data"))
-    custom: dict[str, Any] = {}
+    custom: dict[str, Any] = {} if with_buffer else {"replay_buffer_class": None, "replay_buffer_kwargs": {}}
     for key in (k for k, v in data.items() if isinstance(v, dict) and ":serialized:" in v):
+        if key in custom:
+            continue
         if key in RUNTIME_KEYS:
             custom[key] = None if runtime is None else restore(getattr(fresh, key), runtime[key])
         elif hasattr(fresh, key):

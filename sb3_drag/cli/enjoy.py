@@ -20,9 +20,12 @@ from PIL import Image, ImageDraw
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.env_util import make_vec_env
 
-from sb3_drag.checks import USAGE_EXIT_CODE, UsageError, resolve_dotted, user_errors
+from sb3_drag.checks import USAGE_EXIT_CODE, UsageError, file_errors, user_errors
 from sb3_drag.cli.arguments import ALGOS, DEFAULT_ENV, check_algo
-from sb3_drag.config import ALGO_CLASSES, ExperimentConfig, build_experiment_config, select_section
+from sb3_drag.cli.assembly import load_model, make_pixel_venv
+from sb3_drag.cli.checkpoint import verify_checkpoint
+from sb3_drag.config import ExperimentConfig, build_experiment_config, select_section
+from sb3_drag.plain import load_state
 from sb3_drag.representation import Representation, methods
 from sb3_drag.results import RunPaths, checkpoint_folders, env_name, read_yaml
 from sb3_drag.wrappers import LatentGoalWrapper
@@ -143,9 +146,13 @@ def load_agent(paths: RunPaths, load_best: bool = False, checkpoint_step: int | 
             raise UsageError(
                 f"--load-checkpoint {checkpoint_step}: no such checkpoint in {str(paths.checkpoints_dir)!r} (steps: {sorted(steps) or 'none'})"
             )
-        state = torch.load(folder / "state.pt", map_location="cpu", weights_only=False)
-        representation = Representation(config.representation, device=device)
-        representation.load_state_dict(state["representation"])
+        problem = verify_checkpoint(folder)
+        if problem is not None:
+            raise UsageError(f"--load-checkpoint {checkpoint_step}: {problem}; load another checkpoint")
+        with file_errors(f"--load-checkpoint {checkpoint_step}: {str(folder / 'state.pt')!r} is unreadable"):
+            state = load_state(folder / "state.pt")
+            representation = Representation(config.representation, device=device)
+            representation.load_state_dict(state["representation"])
         model_file, source = folder / "model.zip", f"checkpoint at step {checkpoint_step}"
     else:
         model_file = paths.run_dir / "best_model.zip" if load_best else paths.final_model
@@ -154,12 +161,11 @@ def load_agent(paths: RunPaths, load_best: bool = False, checkpoint_step: int | 
             steps = [int(p.name.split("_")[1]) for p in checkpoint_folders(paths.checkpoints_dir)]
             hint = f"load a checkpoint with --load-checkpoint STEP (steps: {sorted(steps)})" if steps else "let the run finish"
             raise UsageError(f"{', '.join(missing)} not found (the run has not finished?); {hint}")
-        representation = Representation.load(paths.representation_file, device=device)
+        with file_errors(f"{str(paths.representation_file)!r} is unreadable"):
+            representation = Representation.load(paths.representation_file, device=device)
         source = str(model_file.name) + (" (with the final representation.pt)" if load_best else "")
-    with user_errors(f"loading {model_file}"):
-        model = resolve_dotted(ALGO_CLASSES[algo], "--algo").load(
-            model_file, device=device, custom_objects={"replay_buffer_class": None, "replay_buffer_kwargs": {}}
-        )
+    env = LatentGoalWrapper(make_pixel_venv(env_id, 1, 0, config.pixel_env_kwargs), representation)
+    model = load_model(model_file, algo, config, env, device, "enjoy.py", with_buffer=False)
     return Agent(model, representation, config, env_id, source)
 
 
