@@ -268,6 +268,27 @@ def signature_kwargs(
         return {key: coerce(key, mapping.get(key, default), annotation) for key, (default, annotation) in defaults.items()}
 
 
+def resolve_allowed(name: Any, what: str, base: type, prefixes: tuple[str, ...], example: str) -> type:
+    """:func:`resolve_dotted` for a setting that names a class: only a ``base`` subclass from
+    ``prefixes`` is allowed, checked on the name before anything is imported. The class is
+    imported, never called: a run folder's settings cannot make a run import or call other code.
+
+    :param name: the dotted name
+    :param what: the setting, for the message (``"policy_kwargs.activation_fn"``)
+    :param base: the class it must subclass
+    :param prefixes: the dotted prefixes it may start with (``("torch.nn.",)``)
+    :param example: an allowed name, for the message
+    :raises UsageError: in one line naming the allowed ones
+    """
+    allowed = f"a {base.__name__} subclass from {' or '.join(p.rstrip('.') for p in prefixes)}, e.g. {example!r}"
+    if not (isinstance(name, str) and name.replace(":", ".").startswith(prefixes)):
+        raise UsageError(f"{what}: {name!r} is not allowed; give {allowed}")
+    obj = resolve_dotted(name, what)
+    if not (isinstance(obj, type) and issubclass(obj, base)):
+        raise UsageError(f"{what}: {name!r} is not a class of the kind allowed; give {allowed}")
+    return obj
+
+
 def resolve_dotted(name: str, what: str) -> Any:
     """Import the object a dotted path names: ``"sb3_drag.DRAGBuffer"``, ``"torch.nn.ReLU"`` (never ``eval``).
 

@@ -21,12 +21,22 @@ import torch
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.noise import ActionNoise, NormalActionNoise, OrnsteinUhlenbeckActionNoise
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.common.utils import get_device
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 
 from sb3_drag.buffer import DRAGBuffer
 from sb3_drag.callbacks import CoverageEvalCallback, RepresentationCallback
-from sb3_drag.checks import UsageError, check_keys, did_you_mean, keyword_parameters, resolve_dotted, user_errors
+from sb3_drag.checks import (
+    UsageError,
+    check_keys,
+    did_you_mean,
+    keyword_parameters,
+    resolve_allowed,
+    resolve_dotted,
+    user_errors,
+)
 from sb3_drag.cli.logs import MONITOR_INFO_KEYWORDS
 from sb3_drag.config import ALGO_CLASSES, ExperimentConfig
 from sb3_drag.envs import get_pixel_env
@@ -126,15 +136,28 @@ def make_action_noise(config: ExperimentConfig, n_actions: int) -> ActionNoise |
     return OrnsteinUhlenbeckActionNoise(mean, sigma)
 
 
+#: the packages whose classes a setting may name (importing them runs none of a run folder's code)
+SB3_PACKAGES = ("stable_baselines3.", "sb3_contrib.", "sb3_drag.")
+
+#: what a dotted name in ``policy_kwargs`` may be: (base class, allowed prefixes, example); other ``*_class`` keys: any class of SB3
+_POLICY_CLASSES: dict[str, tuple[type, tuple[str, ...], str]] = {
+    "activation_fn": (torch.nn.Module, ("torch.nn.",), "torch.nn.ReLU"),
+    "optimizer_class": (torch.optim.Optimizer, ("torch.optim.",), "torch.optim.Adam"),
+    "features_extractor_class": (BaseFeaturesExtractor, SB3_PACKAGES, "stable_baselines3.common.torch_layers.CombinedExtractor"),
+}
+
+
 def resolve_policy_kwargs(policy_kwargs: dict[str, Any]) -> dict[str, Any]:
-    """``policy_kwargs`` with ``activation_fn`` and ``*_class`` values given as dotted names imported.
+    """``policy_kwargs`` with ``activation_fn`` and ``*_class`` values given as dotted names imported
+    (from :data:`_POLICY_CLASSES`' allow-list, never called here).
 
     :param policy_kwargs: the yml's ``policy_kwargs``
     """
     resolved = dict(policy_kwargs)
     for key, value in policy_kwargs.items():
         if isinstance(value, str) and (key == "activation_fn" or key.endswith("_class")):
-            resolved[key] = resolve_dotted(value, f"policy_kwargs.{key}")
+            base, prefixes, example = _POLICY_CLASSES.get(key, (object, SB3_PACKAGES, "stable_baselines3.common.torch_layers.NatureCNN"))
+            resolved[key] = resolve_allowed(value, f"policy_kwargs.{key}", base, prefixes, example)
     return resolved
 
 
@@ -144,9 +167,7 @@ _POLICY_SET_BY_SB3 = ("observation_space", "action_space", "lr_schedule")
 
 
 def _algo_arguments(config: ExperimentConfig, algo_class: type, n_actions: int) -> dict[str, Any]:
-    buffer_class = resolve_dotted(config.replay_buffer_class, "replay_buffer_class")
-    if not (isinstance(buffer_class, type) and issubclass(buffer_class, DRAGBuffer)):
-        raise UsageError(f"replay_buffer_class must be sb3_drag.DRAGBuffer or a subclass, got {config.replay_buffer_class!r}")
+    buffer_class = resolve_allowed(config.replay_buffer_class, "replay_buffer_class", DRAGBuffer, ("sb3_drag.",), "sb3_drag.DRAGBuffer")
     check_keys("replay_buffer_kwargs", config.replay_buffer_kwargs, keyword_parameters(buffer_class, _BUFFER_SET_BY_SB3))
     policy = _policy(config)
     policy_class = algo_class.policy_aliases.get(policy, policy) if isinstance(policy, str) else policy  # type: ignore[attr-defined]
@@ -165,7 +186,9 @@ def _algo_arguments(config: ExperimentConfig, algo_class: type, n_actions: int) 
 
 
 def _policy(config: ExperimentConfig) -> Any:
-    return resolve_dotted(config.policy, "policy") if "." in config.policy else config.policy
+    if "." not in config.policy:  # an alias of the algorithm (MultiInputPolicy)
+        return config.policy
+    return resolve_allowed(config.policy, "policy", BasePolicy, SB3_PACKAGES, "stable_baselines3.td3.policies.MultiInputPolicy")
 
 
 def build_envs(
