@@ -280,7 +280,7 @@ def resolve_allowed(name: Any, what: str, base: type, prefixes: tuple[str, ...],
     :param example: an allowed name, for the message
     :raises UsageError: in one line naming the allowed ones
     """
-    allowed = f"a {base.__name__} subclass from {' or '.join(p.rstrip('.') for p in prefixes)}, e.g. {example!r}"
+    allowed = f"a subclass of {base.__name__} from {' or '.join(p.rstrip('.') for p in prefixes)}, e.g. {example!r}"
     if not (isinstance(name, str) and name.replace(":", ".").startswith(prefixes)):
         raise UsageError(f"{what}: {name!r} is not allowed; give {allowed}")
     obj = resolve_dotted(name, what)
