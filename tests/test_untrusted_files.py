@@ -18,13 +18,27 @@ import numpy as np
 import pytest
 import torch
 import yaml
-from test_run_folder import BASE, STEP_200, STEP_400, copy_run, one_error_line, reseal, run_dir, tiny_run  # noqa: F401
+from test_run_folder import (  # noqa: F401  (tiny_run: the fixture)
+    BASE,
+    STEP_200,
+    STEP_400,
+    assert_bit_identical,
+    copy_run,
+    one_error_line,
+    reseal,
+    run_dir,
+    tiny_run,
+)
 from test_train_cli import ENV_NAME, write_tiny_conf
 
 from sb3_drag.cli import main
-from sb3_drag.cli.checkpoint import read_checkpoint
+from sb3_drag.cli.checkpoint import MANIFEST, Checkpoint, _sha256, read_checkpoint, restore_training
+from sb3_drag.cli.convert import main as convert_main
 from sb3_drag.cli.enjoy import main as enjoy_main
-from sb3_drag.results import REPLAY_BUFFER_FILE, REPRESENTATION_FILE
+from sb3_drag.cli.enjoy import run_paths
+from sb3_drag.config import build_experiment_config, select_section
+from sb3_drag.plain import load_state
+from sb3_drag.results import REPLAY_BUFFER_FILE, REPRESENTATION_FILE, read_yaml
 
 
 class Payload:
@@ -236,3 +250,44 @@ def test_a_dotted_name_outside_the_allow_list_is_refused_before_it_is_imported(
     assert main([*BASE, "-conf", str(conf), "-n", "100", *params]) == 2
     one_error_line(capsys.readouterr().err, f"{key.split('.')[-1]}: {value!r} ", allowed)
     assert not (tmp_path / "logs").exists()
+
+
+
+ENV_ID = "sb3_drag/PixelMaze1-v0"
+
+
+def _as_written_before_this_change(run: Path) -> None:
+    """The run's checkpoints and final buffer as sb3_drag wrote them while it pickled: ``state.pt``
+    a pickle with the envs pickled inside, ``replay_buffer.pkl`` SB3's pickle, manifest format 1."""
+    paths = run_paths(run)
+    config = build_experiment_config(dict(select_section(read_yaml(paths.config_file), ENV_ID, paths.config_file)), "td3")
+    for folder in _checkpoints(run):
+        checkpoint = Checkpoint(folder, read_yaml(folder / "meta.yml"), load_state(folder / "state.pt"))
+        training = restore_training(checkpoint, config, "td3", ENV_ID, 1, "cpu", 0)
+        for path in (folder / "replay_buffer.pkl", run / "replay_buffer.pkl"):
+            training.model.save_replay_buffer(path)
+        state = checkpoint.state
+        state["env"]["envs"] = pickle.dumps(training.latent_env.venv.envs)
+        del state["model"]
+        state["format_version"] = 1
+        torch.save(state, folder / "state.pt")
+        (folder / REPLAY_BUFFER_FILE).unlink()
+        names = ["model.zip", "replay_buffer.pkl", "state.pt", "meta.yml"]
+        files = {name: {"size": (folder / name).stat().st_size, "sha256": _sha256(folder / name)} for name in names}
+        (folder / MANIFEST).write_text(yaml.safe_dump({"format_version": 1, "files": files}))
+    (run / REPLAY_BUFFER_FILE).unlink()
+
+
+def test_a_run_folder_written_before_is_refused_with_its_conversion_and_converted_resumes_bit_for_bit(
+    tiny_run: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    old, new = copy_run(tiny_run, tmp_path, "old"), copy_run(tiny_run, tmp_path, "new")
+    _as_written_before_this_change(old)
+    assert _resumed(old, tmp_path, monkeypatch) == 2
+    one_error_line(capsys.readouterr().err, "replay_buffer.pkl' is a pickle", f"python -m sb3_drag.cli.convert --trust-pickle {str(old)!r}")
+    assert convert_main([str(old)]) == 2 and "add --trust-pickle if you trust" in capsys.readouterr().err
+    assert convert_main(["--trust-pickle", str(old)]) == 0
+    assert capsys.readouterr().out == f"converted {STEP_400}, {STEP_200}, replay_buffer.pkl\n"
+    assert not list(old.rglob("*.pkl"))
+    assert _resumed(old, tmp_path, monkeypatch) == 0 and _resumed(new, tmp_path, monkeypatch) == 0
+    assert_bit_identical(old, new)

@@ -207,6 +207,11 @@ def _write_files(
         written_at=time.strftime("%Y-%m-%d %H:%M:%S"),
     )
     write_yaml(folder / "meta.yml", summary)
+    seal(folder)
+
+
+def seal(folder: Path) -> None:
+    """Flush a checkpoint's files, then write its ``manifest.yml`` (size and sha256 of each)."""
     for name in FILES:
         fsync(folder / name)
     manifest = {name: {"size": (folder / name).stat().st_size, "sha256": _sha256(folder / name)} for name in FILES}
