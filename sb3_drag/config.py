@@ -34,7 +34,7 @@ from sb3_drag.checks import (
     to_plain,
     user_errors,
 )
-from sb3_drag.finite import FLOAT32_MAX
+from sb3_drag.finite import FLOAT32_RANGE, float32_positive
 from sb3_drag.representation import RepresentationConfig, methods as registered_methods
 from sb3_drag.representation.config import INFINITE_ALLOWED
 from sb3_drag.schedule import RepresentationSchedule
@@ -294,8 +294,8 @@ def _check_finite(value: Any, key: str) -> None:
 #: ranges of algorithm settings that SB3 would only trip over during training
 _ALGO_RANGES: dict[str, tuple[Any, str]] = {
     "learning_rate": (
-        lambda v: 0 < v <= FLOAT32_MAX,
-        f"> 0 and representable in float32 (<= {FLOAT32_MAX:.3g}), as the optimisers are",
+        float32_positive,
+        FLOAT32_RANGE,
     ),
     "buffer_size": (lambda v: v >= 1, ">= 1"),
     "learning_starts": (lambda v: v >= 0, ">= 0"),
@@ -345,6 +345,14 @@ def resolve_section(section: dict[str, Any], method: str, overrides: dict[str, A
     resolved = apply_method(section, method)
     for key, value in (overrides or {}).items():
         set_dotted(resolved, key, value)
+    representation = resolved.get("representation")
+    if isinstance(representation, dict):  # a run is labelled with --method everywhere: it must train it
+        given = representation.setdefault("method", method)
+        if given != method:
+            raise UsageError(
+                f"representation.method:{given} conflicts with --method {method}: the method comes from --method; "
+                f"drop the key, or pass --method {given}"
+            )
     return resolved
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import sys
 import typing
 from dataclasses import dataclass, field
 from typing import Any, NoReturn
@@ -63,13 +64,16 @@ class RunArgs:
     )
     hyperparams: dict[str, Any] = _flag(
         "-params --hyperparams",
-        "override yml keys, e.g. learning_rate:1e-3 representation.lam:10",
+        "override yml keys, e.g. learning_rate:1e-3 representation.lam:10 (given twice: merged in order)",
         {},
         nargs="+",
+        action="extend",
         metavar="KEY:VALUE",
     )
     conf_file: str | None = _flag("-conf --conf-file", "yml hyperparameter file (default: zoo_configs/<algo>.yml)")
-    env_kwargs: dict[str, Any] = _flag("--env-kwargs", "override the yml's env_kwargs", {}, nargs="+", metavar="KEY:VALUE")
+    env_kwargs: dict[str, Any] = _flag(
+        "--env-kwargs", "override the yml's env_kwargs (given twice: merged in order)", {}, nargs="+", action="extend", metavar="KEY:VALUE"
+    )
     n_envs: int | None = _flag("--n-envs", "number of training envs (default: yml, else 1)")
     device: str = _flag("--device", "torch device of the model and the representation (cpu, cuda, auto)", "auto")
     tensorboard_log: str = _flag("-tb --tensorboard-log", "tensorboard log root, '' for none", "")
@@ -177,6 +181,13 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _note_repeated_keys(parsed: dict[str, Any], namespace: argparse.Namespace, field_name: str, flag: str) -> None:
+    """One line on stderr for each key given more than once to ``flag`` (the last value is used)."""
+    keys = [item.partition(":")[0].strip() for item in getattr(namespace, field_name) or []]
+    for key in sorted({k for k in keys if keys.count(k) > 1}):
+        print(f"train.py: note: {flag} {key} is given {keys.count(key)} times; the last value, {parsed[key]!r}, is used", file=sys.stderr)
+
+
 def parse_args(argv: list[str] | None) -> RunArgs:
     """Parse and check the command line.
 
@@ -186,9 +197,9 @@ def parse_args(argv: list[str] | None) -> RunArgs:
     namespace = build_parser().parse_args(argv)
     given = {k for k, v in vars(namespace).items() if v is not None and v is not False}
     values: dict[str, Any] = {k: v for k, v in vars(namespace).items() if k in given}
-    values["hyperparams"] = parse_key_values(values.get("hyperparams", []), "-params")
-    values["env_kwargs"] = parse_key_values(values.get("env_kwargs", []), "--env-kwargs")
-    for key in ("hyperparams", "env_kwargs"):
+    for key, flag in (("hyperparams", "-params"), ("env_kwargs", "--env-kwargs")):
+        values[key] = parse_key_values(values.get(key, []), flag)
+        _note_repeated_keys(values.get(key, {}), namespace, key, flag)
         if not values[key]:
             given.discard(key)
     args = RunArgs(**values, given=frozenset(given))

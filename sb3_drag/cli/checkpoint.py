@@ -52,7 +52,7 @@ from sb3_drag.cli.logs import ProgressCSVOutputFormat, load_monitor_state, logge
 from sb3_drag.cli.rng import capture_rng
 from sb3_drag.config import ExperimentConfig
 from sb3_drag.files import atomic_path, fsync
-from sb3_drag.finite import NonFiniteError, describe, nonfinite_tensors
+from sb3_drag.finite import NonFiniteError, describe, nonfinite_entries
 from sb3_drag.plain import HEADER, load_state, save_state
 from sb3_drag.representation import Representation
 from sb3_drag.results import (
@@ -100,18 +100,30 @@ def _sha256(path: Path) -> str:
 
 
 def check_finite(training: Training, what: str, checkpoints_dir: Path) -> None:
-    """Refuse to write ``what`` from a diverged run: no NaN/inf parameter is ever saved.
+    """Refuse to write ``what`` from a diverged run: nothing a resume would refuse is ever saved
+    (:func:`nonfinite_state`: parameters, optimiser state, the env's latents).
 
     :param training: the run's objects
     :param what: what would be written, for the message (``"the checkpoint at step 300"``)
     :param checkpoints_dir: ``<run>/checkpoints``, to name the checkpoint that is kept
     :raises NonFiniteError: naming the first non-finite tensors
     """
-    broken = [
-        f"policy.{name}" for name in nonfinite_tensors(training.model.policy)
-    ] + training.representation.nonfinite_parameters()
+    env = training.latent_env.state_dict()
+    broken = nonfinite_state(training.model.policy.state_dict(), training.representation.state_dict(), env)
     if broken:
-        raise NonFiniteError(f"not writing {what}: parameters hold NaN/inf ({describe(broken)}); {_kept(checkpoints_dir)}")
+        raise NonFiniteError(f"not writing {what}: it would hold NaN/inf ({describe(broken)}); {_kept(checkpoints_dir)}")
+
+
+def nonfinite_state(policy: dict[str, Any], representation: dict[str, Any], env: dict[str, Any]) -> list[str]:
+    """The NaN/inf entries of a run's state, by the one rule of writing and of resuming: the
+    policy, the representation (its optimisers' state included) and the env's latents.
+
+    :param policy: the policy's state dict (``policy.pth``)
+    :param representation: :meth:`Representation.state_dict`
+    :param env: :meth:`LatentGoalWrapper.state_dict`
+    """
+    broken = nonfinite_entries(policy, "policy") + nonfinite_entries(representation, "representation")
+    return broken + nonfinite_entries({k: env[k] for k in ("latents", "goals", "start_latents")}, "env")
 
 
 def write_checkpoint(
@@ -241,19 +253,6 @@ def verify_checkpoint(path: Path) -> str | None:
     return None
 
 
-def _nonfinite_entries(value: Any, name: str) -> list[str]:
-    """Names of the NaN/inf float tensors and arrays in nested dicts and lists."""
-    if isinstance(value, dict):
-        return [n for k, v in value.items() for n in _nonfinite_entries(v, f"{name}.{k}")]
-    if isinstance(value, (list, tuple)):
-        return [n for i, v in enumerate(value) for n in _nonfinite_entries(v, f"{name}.{i}")]
-    if isinstance(value, torch.Tensor) and value.is_floating_point():
-        return [] if bool(torch.isfinite(value).all()) else [name]
-    if isinstance(value, np.ndarray) and np.issubdtype(value.dtype, np.floating):
-        return [] if bool(np.isfinite(value).all()) else [name]
-    return []
-
-
 def unusable(checkpoint: Checkpoint) -> str | None:
     """Why a checkpoint whose files match their manifest still cannot be resumed (one phrase), or ``None``.
 
@@ -271,8 +270,7 @@ def unusable(checkpoint: Checkpoint) -> str | None:
     with np.load(path / REPLAY_BUFFER_FILE, allow_pickle=False) as buffer:
         if HEADER not in buffer.files:
             return f"{REPLAY_BUFFER_FILE} has no {HEADER}"
-    broken = _nonfinite_entries(policy, "policy") + _nonfinite_entries(state["representation"], "representation")
-    broken += _nonfinite_entries({k: state["env"][k] for k in ("latents", "goals", "start_latents")}, "env")
+    broken = nonfinite_state(policy, state["representation"], state["env"])
     return f"it holds NaN/inf ({describe(broken)})" if broken else None
 
 

@@ -17,7 +17,7 @@ from typing import Any
 
 from sb3_drag.checks import check_fields, did_you_mean
 from sb3_drag.envs.base import DEFAULT_IMAGE_SIZE, PAPER_IMAGE_SIZE
-from sb3_drag.finite import FLOAT32_MAX
+from sb3_drag.finite import FLOAT32_RANGE, float32_positive
 from sb3_drag.representation.methods import weighting_class
 from sb3_drag.representation.precision import PRECISIONS
 from sb3_drag.representation.vae import LIKELIHOODS, conv_spatial_sizes
@@ -164,11 +164,8 @@ class RepresentationConfig:
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
         for name in ("vae_lr", "weighter_lr"):
-            if not 0 < getattr(self, name) <= FLOAT32_MAX:
-                raise ValueError(
-                    f"{name} must be > 0 and representable in float32 (<= {FLOAT32_MAX:.3g}), as the optimisers are, "
-                    f"got {getattr(self, name)}"
-                )
+            if not float32_positive(getattr(self, name)):
+                raise ValueError(f"{name} must be {FLOAT32_RANGE}, got {getattr(self, name)}")
         for prefix, (channels, dense) in [("", (self.channels, self.dense)), ("weighter_", self.weighter_architecture)]:
             if not channels or not dense or min(channels + dense) < 1:
                 raise ValueError(

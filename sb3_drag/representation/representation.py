@@ -19,7 +19,7 @@ from scipy.linalg import orthogonal_procrustes
 from torch import nn
 
 from sb3_drag.files import atomic_path
-from sb3_drag.finite import NonFiniteError, describe, nonfinite_tensors
+from sb3_drag.finite import NonFiniteError, describe, nonfinite_entries, nonfinite_tensors
 from sb3_drag.representation.config import RepresentationConfig
 from sb3_drag.representation.methods import LogPx, Weighting, weighting_class
 from sb3_drag.representation.precision import autocast, training_dtype
@@ -271,9 +271,10 @@ class Representation:
         return self._minibatch_weights(self._to_input(frames), generator).double().cpu().numpy()
 
     def nonfinite_parameters(self) -> list[str]:
-        """Names of the networks' parameters (VAE, delayed encoder, weighting's) that hold NaN or inf."""
-        modules = {"vae": self.vae, "ema_encoder": self.ema_encoder, **self.weighting.modules()}
-        return [f"{prefix}.{name}" for prefix, module in modules.items() for name in nonfinite_tensors(module)]
+        """Names of the entries of :meth:`state_dict` that hold NaN or inf: the networks' parameters
+        (VAE, delayed encoder, weighting's) and their optimisers' state (Adam's moments can
+        overflow while the parameters stay finite)."""
+        return nonfinite_entries(self.state_dict())
 
     # ----------------------------------------------------------------------------- training
     def _precision(self) -> contextlib.AbstractContextManager[Any]:
@@ -367,8 +368,9 @@ class Representation:
             broken = self.nonfinite_parameters()
             if broken:
                 raise NonFiniteError(
-                    f"representation phase {phase}: its last step left non-finite parameters ({describe(broken)}); the "
-                    f"representation is left as before the phase. Usual cause: a learning rate too large (vae_lr={c.vae_lr:g})"
+                    f"representation phase {phase}: its last step left non-finite parameters or optimiser state "
+                    f"({describe(broken)}); the representation is left as before the phase. Usual cause: a learning rate "
+                    f"or a loss weight too large (vae_lr={c.vae_lr:g}, beta={c.beta:g})"
                 )
             if c.align_latents or c.standardize_latents:
                 self.fit_coordinates(reference, before)
