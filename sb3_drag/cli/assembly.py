@@ -25,6 +25,7 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.common.utils import get_device
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor
+from stable_baselines3.her.goal_selection_strategy import KEY_TO_GOAL_STRATEGY
 
 from sb3_drag.buffer import DRAGBuffer
 from sb3_drag.callbacks import CoverageEvalCallback, RepresentationCallback
@@ -32,6 +33,7 @@ from sb3_drag.checks import (
     UsageError,
     check_keys,
     did_you_mean,
+    file_errors,
     keyword_parameters,
     resolve_allowed,
     resolve_dotted,
@@ -169,6 +171,7 @@ _POLICY_SET_BY_SB3 = ("observation_space", "action_space", "lr_schedule")
 def _algo_arguments(config: ExperimentConfig, algo_class: type, n_actions: int) -> dict[str, Any]:
     buffer_class = resolve_allowed(config.replay_buffer_class, "replay_buffer_class", DRAGBuffer, ("sb3_drag.",), "sb3_drag.DRAGBuffer")
     check_keys("replay_buffer_kwargs", config.replay_buffer_kwargs, keyword_parameters(buffer_class, _BUFFER_SET_BY_SB3))
+    _check_her_kwargs(config.replay_buffer_kwargs)
     policy = _policy(config)
     policy_class = algo_class.policy_aliases.get(policy, policy) if isinstance(policy, str) else policy  # type: ignore[attr-defined]
     if isinstance(policy_class, str):
@@ -183,6 +186,22 @@ def _algo_arguments(config: ExperimentConfig, algo_class: type, n_actions: int) 
         "policy_kwargs": resolve_policy_kwargs(config.policy_kwargs),
         "action_noise": make_action_noise(config, n_actions),
     }
+
+
+def _check_her_kwargs(kwargs: dict[str, Any]) -> None:
+    """HER's settings, which SB3 would only trip over in the buffer (a ZeroDivisionError, a bare KeyError)."""
+    n_sampled_goal = kwargs.get("n_sampled_goal", 4)
+    if isinstance(n_sampled_goal, bool) or not isinstance(n_sampled_goal, int) or n_sampled_goal < 0:
+        raise UsageError(
+            f"replay_buffer_kwargs.n_sampled_goal must be an integer >= 0 (relabelled goals per real one; 4 gives "
+            f"HER's 0.8), got {n_sampled_goal!r}"
+        )
+    strategy = kwargs.get("goal_selection_strategy", "future")
+    if isinstance(strategy, str) and strategy not in KEY_TO_GOAL_STRATEGY:
+        raise UsageError(
+            f"replay_buffer_kwargs.goal_selection_strategy must be one of {', '.join(KEY_TO_GOAL_STRATEGY)}, got "
+            f"{strategy!r}{did_you_mean(strategy, KEY_TO_GOAL_STRATEGY)}"
+        )
 
 
 def _policy(config: ExperimentConfig) -> Any:
@@ -432,7 +451,7 @@ def load_agent_representation(agent: Path, config: ExperimentConfig, device: str
         raise UsageError(
             f"-i/--trained-agent: no representation.pt beside {str(agent)!r}; the agent is useless without its encoder"
         )
-    with user_errors("-i/--trained-agent"):
+    with file_errors(f"-i/--trained-agent: {str(path)!r} is unreadable"):
         representation = Representation.load(path, device=device)
     saved, wanted = representation.config.to_dict(), config.representation.to_dict()
     diff = {k: (saved[k], wanted[k]) for k in saved if saved[k] != wanted[k]}

@@ -7,6 +7,7 @@ import importlib
 import shlex
 import sys
 import time
+import typing
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -17,8 +18,8 @@ import numpy as np
 import torch
 
 from sb3_drag.callbacks import CoverageEvalCallback, EvaluationInterrupted, RepresentationCallback
-from sb3_drag.checks import USAGE_EXIT_CODE, UsageError
-from sb3_drag.cli.arguments import RunArgs, parse_args
+from sb3_drag.checks import USAGE_EXIT_CODE, UsageError, coerce, user_errors
+from sb3_drag.cli.arguments import FLAG_KEYS, RunArgs, parse_args
 from sb3_drag.cli.assembly import Training, build_callbacks, build_training, check_env_id, resolve_device
 from sb3_drag.cli.checkpoint import (
     Checkpoint,
@@ -64,6 +65,7 @@ from sb3_drag.results import (
     write_yaml,
 )
 from sb3_drag.threads import oversubscription_warning
+from sb3_drag.yml import get_dotted
 
 #: a set-up step that takes at least this long gets a line with its duration
 SETUP_LINE_SECONDS = 3.0
@@ -173,6 +175,30 @@ def _check_resume_flags(args: RunArgs, saved: dict[str, Any]) -> None:
             )
 
 
+def _saved_args(saved: dict[str, Any], paths: RunPaths) -> RunArgs:
+    """``args.yml`` as :class:`RunArgs`, each value checked against its flag's type, and the flags
+    that set a config key against ``config.yml``: an edit is refused before anything is rewritten.
+
+    :raises UsageError: naming the value and the fix
+    """
+    hints = typing.get_type_hints(RunArgs)
+    values = {}
+    for f in dataclasses.fields(RunArgs):
+        if f.name in saved and f.name != "given":
+            with user_errors(f"--resume: {str(paths.args_file)!r} is damaged"):
+                values[f.name] = coerce(f.name, saved[f.name], hints[f.name])
+    saved_args = RunArgs(**values)
+    section = select_section(read_yaml(paths.config_file), saved_args.env, paths.config_file)
+    for flag, key in FLAG_KEYS.items():
+        value, recorded = values.get(flag), get_dotted(section, key)
+        if flag != "n_timesteps" and value is not None and value != recorded:
+            raise UsageError(
+                f"--resume: {str(paths.args_file)!r} says {flag} {value!r}, but the run's config.yml has {key} "
+                f"{recorded!r}; restore the run's args.yml, or start a new run"
+            )
+    return saved_args
+
+
 #: what makes a checkpoint a run's own (its meta.yml, checksummed by its manifest, against args.yml)
 RUN_IDENTITY = ("algo", "method", "env", "seed")
 
@@ -216,7 +242,7 @@ def _plan_resume(args: RunArgs, paths: RunPaths) -> Plan:
             f"--resume: {str(paths.args_file)!r} is damaged (no {', '.join(missing)}); restore it or start a new run"
         )
     _check_resume_flags(args, saved)
-    saved_args = RunArgs(**{f.name: saved[f.name] for f in dataclasses.fields(RunArgs) if f.name in saved})
+    saved_args = _saved_args(saved, paths)
     _import_gym_packages(saved_args.gym_packages)
     check_env_id(saved_args.env)
     verbose = args.verbose if "verbose" in args.given else int(saved.get("verbose", args.verbose))
