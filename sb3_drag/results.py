@@ -26,6 +26,7 @@ import yaml
 from sb3_drag import metrics
 from sb3_drag.checks import UsageError
 from sb3_drag.envs import PixelEnv, get_pixel_env
+from sb3_drag.yml import check_bounded
 from sb3_drag.files import atomic_path as atomic_path, write_text_atomic  # atomic_path: re-exported for the run writers
 
 if TYPE_CHECKING:
@@ -297,7 +298,7 @@ def read_yaml(path: str | os.PathLike[str]) -> dict[str, Any]:
         raise UsageError(f"cannot read {str(path)!r}: {' '.join(str(e).split())}; the run folder is damaged") from e
     if not isinstance(data, dict):
         raise UsageError(f"{str(path)!r} does not hold a mapping; the run folder is damaged")
-    return data
+    return check_bounded(data, repr(str(path)))
 
 
 def append_command(paths: RunPaths, command: str) -> None:

@@ -38,6 +38,33 @@ ConfigLoader.add_implicit_resolver(
 )
 
 
+#: the most values and nesting a settings file may hold (a "billion laughs" file of aliases holds 10^9)
+MAX_VALUES, MAX_DEPTH = 100_000, 32
+
+
+def check_bounded(data: Any, where: str) -> Any:
+    """``data`` itself, once it is known to hold at most :data:`MAX_VALUES` values (aliases counted
+    each time they are used) nested at most :data:`MAX_DEPTH` deep: the checks that walk it stay quick.
+
+    :param data: what ``yaml.load`` returned
+    :param where: the file, for the message
+    :raises UsageError: when it holds more
+    """
+    count = 0
+    stack = [(data, 0)]
+    while stack:
+        value, depth = stack.pop()
+        count += 1
+        if count > MAX_VALUES or depth > MAX_DEPTH:
+            raise UsageError(
+                f"{where} holds more than {MAX_VALUES} values or nests deeper than {MAX_DEPTH} (aliases counted each time "
+                "they are used); a settings file is smaller: give the run's own file"
+            )
+        children = value.values() if isinstance(value, dict) else value if isinstance(value, list) else ()
+        stack.extend((child, depth + 1) for child in children)
+    return data
+
+
 def load_yaml(path: str | Path, what: str) -> Any:
     """Read a yml file with :class:`ConfigLoader`.
 
@@ -50,11 +77,12 @@ def load_yaml(path: str | Path, what: str) -> Any:
         raise UsageError(f"{what}: no such file {str(path)!r}; give the path of an existing .yml file")
     try:
         with path.open() as f:
-            return yaml.load(f, Loader=ConfigLoader)  # noqa: S506 (a SafeLoader subclass)
+            data = yaml.load(f, Loader=ConfigLoader)  # noqa: S506 (a SafeLoader subclass)
     except UnicodeDecodeError as e:
         raise UsageError(f"{what}: {str(path)!r} is not a text file (a binary or zip?); give a .yml file") from e
     except (OSError, yaml.YAMLError) as e:
         raise UsageError(f"{what}: cannot read {str(path)!r}: {' '.join(str(e).split())}") from e
+    return check_bounded(data, f"{what}: {str(path)!r}")
 
 
 def _dict_call(text: str) -> dict[str, Any] | None:
