@@ -215,6 +215,25 @@ class RunFolderLock:
             ) from None
         self._fd = fd
 
+    def check_held(self) -> None:
+        """Make sure the lock is still the folder's: a deleted or replaced lock file lets a second
+        ``train.py`` lock a new one and write beside this one.
+
+        :raises RunWriteError: when the lock file is gone or another file
+        """
+        if self._fd is None:
+            return
+        held = os.fstat(self._fd)
+        try:
+            current = os.stat(self.paths.lock_file)
+        except FileNotFoundError:
+            current = None
+        if current is None or (current.st_dev, current.st_ino) != (held.st_dev, held.st_ino):
+            raise RunWriteError(
+                f"{str(self.paths.lock_file)!r} was deleted or replaced while this run wrote, so another train.py "
+                "may be writing the folder too: stopping without writing; check that no other run uses it, then resume"
+            )
+
     def release(self) -> None:
         """Release the lock (the file stays, so that no second process locks a new file beside it)."""
         if self._fd is not None:

@@ -440,7 +440,11 @@ def run(plan: Plan, command: str) -> int:
         load_logger_state(logger, resumed.state.get("logger"))
     meta = {"algo": args.algo, "method": args.method, "env": args.env, "seed": args.seed, "config": plan.config.to_section()}
 
+    lock = plan.lock
+    assert lock is not None, "the run folder is locked before it is written"
+
     def write() -> Path:
+        lock.check_held()
         return write_checkpoint(paths.checkpoints_dir, training, plan.rep_callback, plan.eval_callback, progress_csv, meta)
 
     stop = StopRequest()
@@ -486,6 +490,7 @@ def run(plan: Plan, command: str) -> int:
             ):  # a signal: the last step's checkpoint, no final files; the resume evaluates and ends
                 checkpointer.stop_now()
         if not checkpointer.stopped or checkpointer.last_step != model.num_timesteps:
+            lock.check_held()
             write_final_files(training, paths, args.save_replay_buffer)
     logger.close()
     training.monitor.close()
