@@ -46,7 +46,11 @@ def run_dir(tmp_path: Path) -> Path:
 @pytest.fixture(scope="module")
 def tiny_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A finished tiny run (seed 1, 400 steps) with checkpoints at 200 and 400."""
-    cwd = tmp_path_factory.mktemp("tiny")
+    return write_tiny_run(tmp_path_factory.mktemp("tiny"))
+
+
+def write_tiny_run(cwd: Path) -> Path:
+    """Run ``tiny_run``'s command in ``cwd``; returns the run folder."""
     conf = write_tiny_conf(cwd)
     result = subprocess.run(
         [sys.executable, str(TRAIN), *BASE, "-conf", str(conf), "--seed", "1", "-n", "400", "--save-freq", "200", "--save-replay-buffer"],

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 import torch
 import yaml
-from test_run_folder import (  # noqa: F401  (tiny_run: the fixture)
+from test_run_folder import (
     BASE,
     STEP_200,
     STEP_400,
@@ -27,7 +27,7 @@ from test_run_folder import (  # noqa: F401  (tiny_run: the fixture)
     one_error_line,
     reseal,
     run_dir,
-    tiny_run,
+    write_tiny_run,
 )
 from test_train_cli import ENV_NAME, write_tiny_conf
 
@@ -39,6 +39,12 @@ from sb3_drag.cli.enjoy import run_paths
 from sb3_drag.config import build_experiment_config, select_section
 from sb3_drag.plain import load_state
 from sb3_drag.results import REPLAY_BUFFER_FILE, REPRESENTATION_FILE, read_yaml
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """``test_run_folder``'s finished tiny run (checkpoints at 200 and 400, a final replay buffer)."""
+    return write_tiny_run(tmp_path_factory.mktemp("tiny"))
 
 
 class Payload:
@@ -107,7 +113,13 @@ def _resumed(run: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> int:
     ids=["state_pt", "replay_buffer_pickle"],
 )
 def test_a_pickle_in_a_resealed_checkpoint_is_refused_on_resume(
-    tiny_run: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], marker: Path, poison, message: str
+    tiny_run: Path,
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+    marker: Path,
+    poison,
+    message: str,
 ) -> None:
     run = copy_run(tiny_run, tmp_path)
     for folder in _checkpoints(run):
@@ -160,9 +172,7 @@ def _enjoy_error(capsys: pytest.CaptureFixture[str], *parts: str) -> None:
 
 
 @pytest.mark.parametrize("flags", [[], ["--load-best"], ["--load-checkpoint", "400"]], ids=["final", "best", "checkpoint"])
-def test_enjoy_never_reads_the_pickles_in_a_model_zip(
-    tiny_run: Path, tmp_path: Path, marker: Path, flags: list[str]
-) -> None:
+def test_enjoy_never_reads_the_pickles_in_a_model_zip(tiny_run: Path, tmp_path: Path, marker: Path, flags: list[str]) -> None:
     run = copy_run(tiny_run, tmp_path)
     for model in [run / f"{ENV_NAME}.zip", run / "best_model.zip", run / "checkpoints" / STEP_400 / "model.zip"]:
         _poison_model_zip(model, marker)
@@ -224,7 +234,10 @@ def test_a_trained_agent_beside_an_old_pickled_replay_buffer_is_refused_with_the
     ("setting", "allowed"),
     [
         ("policy_kwargs.activation_fn:tempfile.mkdtemp", "give a subclass of Module from torch.nn, e.g. 'torch.nn.ReLU'"),
-        ("policy_kwargs.activation_fn:torch.nn.functional.relu", "is not a class of the kind allowed; give a subclass of Module"),
+        (
+            "policy_kwargs.activation_fn:torch.nn.functional.relu",
+            "is not a class of the kind allowed; give a subclass of Module",
+        ),
         ("policy:os.system", "give a subclass of BasePolicy from stable_baselines3 or sb3_contrib or sb3_drag"),
         ("replay_buffer_class:shutil.rmtree", "give a subclass of DRAGBuffer from sb3_drag"),
         ("policy_kwargs.optimizer_class:os.system", "give a subclass of Optimizer from torch.optim"),
@@ -250,7 +263,6 @@ def test_a_dotted_name_outside_the_allow_list_is_refused_before_it_is_imported(
     assert main([*BASE, "-conf", str(conf), "-n", "100", *params]) == 2
     one_error_line(capsys.readouterr().err, f"{key.split('.')[-1]}: {value!r} ", allowed)
     assert not (tmp_path / "logs").exists()
-
 
 
 ENV_ID = "sb3_drag/PixelMaze1-v0"
@@ -284,7 +296,11 @@ def test_a_run_folder_written_before_is_refused_with_its_conversion_and_converte
     old, new = copy_run(tiny_run, tmp_path, "old"), copy_run(tiny_run, tmp_path, "new")
     _as_written_before_this_change(old)
     assert _resumed(old, tmp_path, monkeypatch) == 2
-    one_error_line(capsys.readouterr().err, "replay_buffer.pkl' is a pickle", f"python -m sb3_drag.cli.convert --trust-pickle {str(old)!r}")
+    one_error_line(
+        capsys.readouterr().err,
+        "replay_buffer.pkl' is a pickle",
+        f"python -m sb3_drag.cli.convert --trust-pickle {str(old)!r}",
+    )
     assert convert_main([str(old)]) == 2 and "add --trust-pickle if you trust" in capsys.readouterr().err
     assert convert_main(["--trust-pickle", str(old)]) == 0
     assert capsys.readouterr().out == f"converted {STEP_400}, {STEP_200}, replay_buffer.pkl\n"

@@ -72,7 +72,12 @@ class RunArgs:
     )
     conf_file: str | None = _flag("-conf --conf-file", "yml hyperparameter file (default: zoo_configs/<algo>.yml)")
     env_kwargs: dict[str, Any] = _flag(
-        "--env-kwargs", "override the yml's env_kwargs (given twice: merged in order)", {}, nargs="+", action="extend", metavar="KEY:VALUE"
+        "--env-kwargs",
+        "override the yml's env_kwargs (given twice: merged in order)",
+        {},
+        nargs="+",
+        action="extend",
+        metavar="KEY:VALUE",
     )
     n_envs: int | None = _flag("--n-envs", "number of training envs (default: yml, else 1)")
     device: str = _flag("--device", "torch device of the model and the representation (cpu, cuda, auto)", "auto")
@@ -185,7 +190,10 @@ def _note_repeated_keys(parsed: dict[str, Any], namespace: argparse.Namespace, f
     """One line on stderr for each key given more than once to ``flag`` (the last value is used)."""
     keys = [item.partition(":")[0].strip() for item in getattr(namespace, field_name) or []]
     for key in sorted({k for k in keys if keys.count(k) > 1}):
-        print(f"train.py: note: {flag} {key} is given {keys.count(key)} times; the last value, {parsed[key]!r}, is used", file=sys.stderr)
+        print(
+            f"train.py: note: {flag} {key} is given {keys.count(key)} times; the last value, {parsed[key]!r}, is used",
+            file=sys.stderr,
+        )
 
 
 def parse_args(argv: list[str] | None) -> RunArgs:

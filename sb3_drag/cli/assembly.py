@@ -145,7 +145,11 @@ SB3_PACKAGES = ("stable_baselines3.", "sb3_contrib.", "sb3_drag.")
 _POLICY_CLASSES: dict[str, tuple[type, tuple[str, ...], str]] = {
     "activation_fn": (torch.nn.Module, ("torch.nn.",), "torch.nn.ReLU"),
     "optimizer_class": (torch.optim.Optimizer, ("torch.optim.",), "torch.optim.Adam"),
-    "features_extractor_class": (BaseFeaturesExtractor, SB3_PACKAGES, "stable_baselines3.common.torch_layers.CombinedExtractor"),
+    "features_extractor_class": (
+        BaseFeaturesExtractor,
+        SB3_PACKAGES,
+        "stable_baselines3.common.torch_layers.CombinedExtractor",
+    ),
 }
 
 
@@ -158,7 +162,9 @@ def resolve_policy_kwargs(policy_kwargs: dict[str, Any]) -> dict[str, Any]:
     resolved = dict(policy_kwargs)
     for key, value in policy_kwargs.items():
         if isinstance(value, str) and (key == "activation_fn" or key.endswith("_class")):
-            base, prefixes, example = _POLICY_CLASSES.get(key, (object, SB3_PACKAGES, "stable_baselines3.common.torch_layers.NatureCNN"))
+            base, prefixes, example = _POLICY_CLASSES.get(
+                key, (object, SB3_PACKAGES, "stable_baselines3.common.torch_layers.NatureCNN")
+            )
             resolved[key] = resolve_allowed(value, f"policy_kwargs.{key}", base, prefixes, example)
     return resolved
 
@@ -169,7 +175,9 @@ _POLICY_SET_BY_SB3 = ("observation_space", "action_space", "lr_schedule")
 
 
 def _algo_arguments(config: ExperimentConfig, algo_class: type, n_actions: int) -> dict[str, Any]:
-    buffer_class = resolve_allowed(config.replay_buffer_class, "replay_buffer_class", DRAGBuffer, ("sb3_drag.",), "sb3_drag.DRAGBuffer")
+    buffer_class = resolve_allowed(
+        config.replay_buffer_class, "replay_buffer_class", DRAGBuffer, ("sb3_drag.",), "sb3_drag.DRAGBuffer"
+    )
     check_keys("replay_buffer_kwargs", config.replay_buffer_kwargs, keyword_parameters(buffer_class, _BUFFER_SET_BY_SB3))
     _check_her_kwargs(config.replay_buffer_kwargs)
     policy = _policy(config)
@@ -207,7 +215,9 @@ def _check_her_kwargs(kwargs: dict[str, Any]) -> None:
 def _policy(config: ExperimentConfig) -> Any:
     if "." not in config.policy:  # an alias of the algorithm (MultiInputPolicy)
         return config.policy
-    return resolve_allowed(config.policy, "policy", BasePolicy, SB3_PACKAGES, "stable_baselines3.td3.policies.MultiInputPolicy")
+    return resolve_allowed(
+        config.policy, "policy", BasePolicy, SB3_PACKAGES, "stable_baselines3.td3.policies.MultiInputPolicy"
+    )
 
 
 def build_envs(
@@ -330,7 +340,9 @@ def build_training(
         with user_errors("algorithm settings"):
             model = algo_class(_policy(config), monitor, seed=seed, device=device, verbose=verbose, **arguments)
     else:
-        model = load_model(Path(trained_agent), algo, config, monitor, device, "-i/--trained-agent", seed=seed, verbose=verbose)
+        model = load_model(
+            Path(trained_agent), algo, config, monitor, device, "-i/--trained-agent", seed=seed, verbose=verbose
+        )
         broken = nonfinite_tensors(model.policy) + [f"representation {name}" for name in representation.nonfinite_parameters()]
         if broken:
             raise UsageError(
@@ -347,7 +359,14 @@ def build_training(
 
 
 #: what SB3 pickles into a model's ``data`` that changes while it trains (the rest follows from the config)
-RUNTIME_KEYS = ("_last_obs", "_last_original_obs", "_last_episode_starts", "ep_info_buffer", "ep_success_buffer", "action_noise")
+RUNTIME_KEYS = (
+    "_last_obs",
+    "_last_original_obs",
+    "_last_episode_starts",
+    "ep_info_buffer",
+    "ep_success_buffer",
+    "action_noise",
+)
 
 
 def pickle_refusal(folder: Path) -> str:

@@ -80,7 +80,9 @@ def main(argv: list[str] | None = None) -> int:
     """Run the conversion with ``argv`` (default ``sys.argv[1:]``); returns the exit status (2: bad input)."""
     parser = argparse.ArgumentParser(prog="python -m sb3_drag.cli.convert", description=__doc__.split("\n\n")[0])
     parser.add_argument("run_dir", help="the run folder to convert in place")
-    parser.add_argument("--trust-pickle", action="store_true", help="unpickle its files: do it only if you trust who wrote them")
+    parser.add_argument(
+        "--trust-pickle", action="store_true", help="unpickle its files: do it only if you trust who wrote them"
+    )
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
     try:
         if not args.trust_pickle:

@@ -54,6 +54,7 @@ from sb3_drag.frontier import GoalFrontierCallback
 from sb3_drag.results import (
     PROGRESS_FILE,
     RunFolderLock,
+    EVALUATIONS_FILE,
     RunPaths,
     RunWriteError,
     append_command,
@@ -91,6 +92,7 @@ class Plan:
         (``None``: an older checkpoint, the file is cut back to its rows)
     :param lock: the run folder's writer lock, held from planning a resume (or creating a new
         run's folder) to the end of the process's run
+    :param evaluations_damaged: resuming: ``evaluations.npz`` is unreadable, and is rewritten from the checkpoint
     """
 
     args: RunArgs
@@ -103,6 +105,7 @@ class Plan:
     monitor_content: bytes | None = None
     progress_lines: list[str] | None = None
     lock: RunFolderLock | None = None
+    evaluations_damaged: bool = False
 
 
 @contextmanager
@@ -306,13 +309,32 @@ def _plan_resume(args: RunArgs, paths: RunPaths) -> Plan:
             training, config, paths.run_dir, resolved.thread_counts()[1], resolved.verbose
         )
     rep_callback.load_state_dict(checkpoint.state["rep_callback"])  # the schedule position, the coverage history
+    evaluations_damage = None
     if eval_callback is not None and checkpoint.state["eval_callback"] is not None:
         eval_callback.load_state_dict(checkpoint.state["eval_callback"])
-    for path, damage in ((paths.monitor_file, monitor_damage), (progress, progress_damage)):
+        evaluations_damage = _evaluations_damage(paths.run_dir / EVALUATIONS_FILE, eval_callback.timesteps)
+    evaluations = paths.run_dir / EVALUATIONS_FILE
+    for path, damage in ((paths.monitor_file, monitor_damage), (progress, progress_damage), (evaluations, evaluations_damage)):
         if damage is not None:  # (once every check has passed: the file is rewritten when the run starts)
             print(f"train.py: warning: {str(path)!r} {damage}; rewritten from {checkpoint.path.name}'s copy",
                   file=sys.stderr, flush=True)  # fmt: skip
-    return Plan(resolved, config, training, rep_callback, eval_callback, paths, checkpoint, monitor_content, progress_lines)
+    return Plan(
+        resolved, config, training, rep_callback, eval_callback, paths, checkpoint, monitor_content, progress_lines,
+        evaluations_damaged=evaluations_damage is not None,
+    )  # fmt: skip
+
+
+def _evaluations_damage(path: Path, timesteps: list[int]) -> str | None:
+    """Why ``evaluations.npz`` cannot be the run's (one phrase), or ``None``: it must load and hold
+    at least the checkpoint's evaluations (those after it are evaluated again)."""
+    if not path.is_file():
+        return "is missing" if timesteps else None
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            saved = [int(t) for t in data["timesteps"]]
+    except Exception:  # truncated, garbled, not an npz, no timesteps
+        return "is unreadable"
+    return None if saved[: len(timesteps)] == [int(t) for t in timesteps] else "differs from the checkpoint's copy"
 
 
 def _tensorboard_dir(args: RunArgs, paths: RunPaths) -> str | None:
@@ -339,6 +361,8 @@ def _open_run_folder(plan: Plan, command: str) -> RunPaths:
         paths = plan.paths
         for stray in paths.run_dir.glob(".tmp_*"):  # final files of a process killed while writing them
             stray.unlink()
+        if plan.evaluations_damaged and plan.eval_callback is not None:
+            plan.eval_callback._save_evaluations(str(paths.run_dir))
         config = read_yaml(paths.config_file)
         if config.get("n_timesteps") != args.n_timesteps:
             write_yaml(paths.config_file, {**config, "n_timesteps": args.n_timesteps})
