@@ -264,7 +264,12 @@ def build_experiment_config(section: dict[str, Any], algo: str) -> ExperimentCon
         )
     _check_net_arch(policy_kwargs or {})
     algo_kwargs = _check_algo_kwargs(algo_class, {key: value for key, value in section.items() if key in algo_keys})
-    return from_mapping(ExperimentConfig, {**own, "algo_kwargs": algo_kwargs}, "")
+    defaults = {  # SB3's own defaults, so that config.yml records every value the run used
+        name: p.default
+        for name, p in inspect.signature(algo_class).parameters.items()
+        if name in algo_keys and isinstance(p.default, (bool, int, float, str, tuple))
+    }
+    return from_mapping(ExperimentConfig, {**own, "algo_kwargs": {**defaults, **algo_kwargs}}, "")
 
 
 def _check_net_arch(policy_kwargs: dict[str, Any]) -> None:
