@@ -32,6 +32,7 @@ from test_run_folder import (
 from test_train_cli import ENV_NAME, write_tiny_conf
 
 from sb3_drag.cli import main
+from sb3_drag.cli.assembly import Training
 from sb3_drag.cli.checkpoint import MANIFEST, Checkpoint, _sha256, read_checkpoint, restore_training
 from sb3_drag.cli.convert import main as convert_main
 from sb3_drag.cli.enjoy import main as enjoy_main
@@ -268,17 +269,22 @@ def test_a_dotted_name_outside_the_allow_list_is_refused_before_it_is_imported(
 ENV_ID = "sb3_drag/PixelMaze1-v0"
 
 
+def restored_training(run: Path, folder: Path) -> Training:
+    """A tiny run's objects rebuilt from its checkpoint in ``folder``, as ``--resume`` does."""
+    paths = run_paths(run)
+    config = build_experiment_config(dict(select_section(read_yaml(paths.config_file), ENV_ID, paths.config_file)), "td3")
+    checkpoint = Checkpoint(folder, read_yaml(folder / "meta.yml"), load_state(folder / "state.pt"))
+    return restore_training(checkpoint, config, "td3", ENV_ID, 1, "cpu", 0)
+
+
 def _as_written_before_this_change(run: Path) -> None:
     """The run's checkpoints and final buffer as sb3_drag wrote them while it pickled: ``state.pt``
     a pickle with the envs pickled inside, ``replay_buffer.pkl`` SB3's pickle, manifest format 1."""
-    paths = run_paths(run)
-    config = build_experiment_config(dict(select_section(read_yaml(paths.config_file), ENV_ID, paths.config_file)), "td3")
     for folder in _checkpoints(run):
-        checkpoint = Checkpoint(folder, read_yaml(folder / "meta.yml"), load_state(folder / "state.pt"))
-        training = restore_training(checkpoint, config, "td3", ENV_ID, 1, "cpu", 0)
+        training = restored_training(run, folder)
         for path in (folder / "replay_buffer.pkl", run / "replay_buffer.pkl"):
             training.model.save_replay_buffer(path)
-        state = checkpoint.state
+        state = load_state(folder / "state.pt")
         state["env"]["envs"] = pickle.dumps(training.latent_env.venv.envs)
         del state["model"]
         state["format_version"] = 1
