@@ -130,8 +130,9 @@ def _edit_args(**changes: object):
         (_edit_args(save_freq="abc"), "save_freq must be an integer, got 'abc'"),
         (_edit_args(env_kwargs=5), "env_kwargs must be a mapping, got 5"),
         (_edit_args(n_envs=2), "says n_envs 2, but the run's config.yml has n_envs 1; restore the run's args.yml"),
+        (_edit_args(gym_packages=["antigravity"]), "names --gym-packages antigravity, and importing a module runs its code"),
     ],
-    ids=["T5_verbose", "T6_num_threads", "T7_save_freq", "S9_env_kwargs", "S8_n_envs"],
+    ids=["T5_verbose", "T6_num_threads", "T7_save_freq", "S9_env_kwargs", "S8_n_envs", "gym_packages_to_import"],
 )
 def test_an_edited_args_yml_is_refused_in_one_line_before_anything_is_rewritten(
     tiny_run: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], edit, message: str

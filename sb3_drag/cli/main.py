@@ -246,6 +246,12 @@ def _plan_resume(args: RunArgs, paths: RunPaths) -> Plan:
         )
     _check_resume_flags(args, saved)
     saved_args = _saved_args(saved, paths)
+    if saved_args.gym_packages and "gym_packages" not in args.given:  # a shared folder must not choose what is imported
+        named = " ".join(saved_args.gym_packages)
+        raise UsageError(
+            f"--resume: {str(paths.args_file)!r} names --gym-packages {named}, and importing a module runs its code: "
+            f"pass --gym-packages {named} to confirm"
+        )
     _import_gym_packages(saved_args.gym_packages)
     check_env_id(saved_args.env)
     verbose = args.verbose if "verbose" in args.given else int(saved.get("verbose", args.verbose))
