@@ -143,8 +143,9 @@ def save_arrays(value: Any, path: str | Path) -> None:
         return key
 
     header = json.dumps(encode(value, store))
+    arrays[HEADER] = np.frombuffer(header.encode(), dtype=np.uint8)
     with open(path, "wb") as f:
-        np.savez(f, **{HEADER: np.frombuffer(header.encode(), dtype=np.uint8)}, **arrays)
+        np.savez(f, **arrays)  # type: ignore[arg-type]  # (numpy's stub types **kwds as allow_pickle's bool)
 
 
 def load_arrays(path: str | Path) -> Any:

@@ -303,9 +303,9 @@ class LatentGoalWrapper(VecEnvWrapper):
         self._finished_reached = deque((bool(r) for r in reached), maxlen=MAX_FINISHED_GOALS)
         if "latent_cache" in state:  # absent from checkpoints before the cache was kept
             self.latent_cache.load_state_dict(state["latent_cache"])
-        envs = state["envs"]
-        if envs is not None and len(getattr(self.venv, "envs", [])) == len(envs.get(OBJECTS, ())):
-            restore(self.venv.envs, envs)  # into the envs just built from the config
+        saved, envs = state["envs"], getattr(self.venv, "envs", None)
+        if saved is not None and envs is not None and len(envs) == len(saved.get(OBJECTS, ())):
+            restore(envs, saved)  # into the envs just built from the config
             return True
         return False
 
