@@ -337,12 +337,6 @@ def _check_algo_kwargs(algo_class: type, kwargs: dict[str, Any]) -> dict[str, An
             valid, text = _ALGO_RANGES[key]
             if not valid(checked[key]):
                 raise UsageError(f"{key} must be {text}, got {value!r}")
-    batch_size, buffer_size = (checked.get(k, defaults.get(k)) for k in ("batch_size", "buffer_size"))
-    if isinstance(batch_size, int) and isinstance(buffer_size, int) and batch_size > buffer_size:
-        raise UsageError(
-            f"batch_size {batch_size} is larger than buffer_size {buffer_size}: each gradient step draws a minibatch "
-            "from the buffer (its arrays would be allocated at once); lower batch_size"
-        )
     return checked
 
 

@@ -46,7 +46,7 @@ BAD_SETTINGS = [
     ("S1_weighter_lr_0_in_float32", ["-params", "representation.weighter_lr:1e-50"], "weighter_lr must be > 0"),
     ("S2_method_against_flag", ["--method", "drag", "-params", "representation.method:rig"],
      "representation.method:rig conflicts with --method drag: the method comes from --method"),
-    ("T1_batch_beyond_buffer", ["-params", "batch_size:1e10"], "batch_size 10000000000 is larger than buffer_size 2000"),
+    ("T1_batch_beyond_memory", ["-params", "batch_size:1e10"], "for batch_size 10000000000 x 104 B per sampled transition; lower it"),
     ("T2_negative_her_goals", ["-params", "replay_buffer_kwargs.n_sampled_goal:-1"], "n_sampled_goal must be an integer >= 0"),
     ("T3_unknown_her_strategy", ["-params", "replay_buffer_kwargs.goal_selection_strategy:futur"],
      "goal_selection_strategy must be one of future, final, episode, got 'futur'; did you mean 'future'"),

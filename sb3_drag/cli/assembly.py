@@ -269,7 +269,7 @@ def _size(n_bytes: float) -> str:
     raise AssertionError("unreachable")
 
 
-def check_memory(config: ExperimentConfig, buffer_size: int) -> None:
+def check_memory(config: ExperimentConfig, buffer_size: int, batch_size: int) -> None:
     """Refuse a run whose arrays cannot fit in this machine's memory, before any is allocated.
 
     The estimate is an order of magnitude: the replay buffer, the envs, the evaluation and the
@@ -277,11 +277,13 @@ def check_memory(config: ExperimentConfig, buffer_size: int) -> None:
 
     :param config: the experiment config
     :param buffer_size: the replay buffer's size (the yml's or the algorithm's default)
+    :param batch_size: the minibatch size (likewise): each gradient step allocates one
     :raises UsageError: naming the largest part and the estimate
     """
     rep = config.representation
     frame = (rep.image_size, rep.image_size, 3)
     transition = DRAGBuffer.transition_bytes(frame, rep.latent_dim)
+    sampled = DRAGBuffer.transition_bytes((0,), rep.latent_dim) + 8  # latents, action, flags and the int64 index
     with user_errors("representation"):
         representation = Representation.tensor_bytes(rep)
     evaluation = config.evaluation
@@ -290,6 +292,7 @@ def check_memory(config: ExperimentConfig, buffer_size: int) -> None:
     parts = [
         (buffer_size * transition, f"buffer_size {buffer_size} x {_size(transition)} per transition "
                                    f"(a {rep.image_size}x{rep.image_size}x3 frame, 6 latents of representation.latent_dim {rep.latent_dim})"),
+        (batch_size * sampled, f"batch_size {batch_size} x {_size(sampled)} per sampled transition"),
         (config.n_envs * ENV_BYTES, f"n_envs {config.n_envs} (--n-envs) x {_size(ENV_BYTES)}"),
         (n_eval_envs * ENV_BYTES, f"evaluation.n_eval_envs {n_eval_envs} (--n-eval-envs) x {_size(ENV_BYTES)}"),
         (CoverageEvalCallback.evaluation_bytes(n_goals, frame), f"evaluation.n_goals {n_goals} (--eval-episodes)"),
@@ -326,8 +329,9 @@ def build_training(
     :raises UsageError: for any invalid setting (nothing is written)
     """
     algo_class = resolve_dotted(ALGO_CLASSES[algo], "--algo")
-    buffer_size = config.algo_kwargs.get("buffer_size", inspect.signature(algo_class).parameters["buffer_size"].default)
-    check_memory(config, buffer_size)
+    defaults = inspect.signature(algo_class).parameters
+    buffer_size, batch_size = (config.algo_kwargs.get(k, defaults[k].default) for k in ("buffer_size", "batch_size"))
+    check_memory(config, buffer_size, batch_size)
     if trained_agent is None:
         with user_errors("representation"):
             representation = Representation(config.representation, device=device, seed=seed)
