@@ -165,7 +165,7 @@ def load_agent(paths: RunPaths, load_best: bool = False, checkpoint_step: int | 
             representation = Representation.load(paths.representation_file, device=device)
         source = str(model_file.name) + (" (with the final representation.pt)" if load_best else "")
     env = LatentGoalWrapper(make_pixel_venv(env_id, 1, 0, config.pixel_env_kwargs), representation)
-    model = load_model(model_file, algo, config, env, device, "enjoy.py", with_buffer=False)
+    model = load_model(model_file, algo, config, env, device, "loading", with_buffer=False)
     return Agent(model, representation, config, env_id, source)
 
 
