@@ -271,10 +271,13 @@ class Representation:
         return self._minibatch_weights(self._to_input(frames), generator).double().cpu().numpy()
 
     def nonfinite_parameters(self) -> list[str]:
-        """Names of the entries of :meth:`state_dict` that hold NaN or inf: the networks' parameters
-        (VAE, delayed encoder, weighting's) and their optimisers' state (Adam's moments can
-        overflow while the parameters stay finite)."""
-        return nonfinite_entries(self.state_dict())
+        """Names of the networks' parameters (VAE, delayed encoder, weighting's) and of their
+        optimisers' state entries that hold NaN or inf (Adam's moments can overflow while the
+        parameters stay finite)."""
+        modules = {"vae": self.vae, "ema_encoder": self.ema_encoder, **self.weighting.modules()}
+        parameters = [f"{prefix}.{name}" for prefix, module in modules.items() for name in nonfinite_tensors(module)]
+        optimisers = {"vae_optimizer": self.vae_optimizer.state_dict(), "weighting": self.weighting.state_dict()}
+        return parameters + [name for name in nonfinite_entries(optimisers) if "optimizer" in name]
 
     # ----------------------------------------------------------------------------- training
     def _precision(self) -> contextlib.AbstractContextManager[Any]:
