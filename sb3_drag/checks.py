@@ -11,6 +11,7 @@ import difflib
 import importlib
 import inspect
 import numbers
+import pickle
 import types
 import typing
 from collections.abc import Callable, Iterable, Iterator
@@ -92,6 +93,26 @@ def user_errors(where: str) -> Iterator[None]:
         raise
     except (ValueError, TypeError) as e:
         raise UsageError(f"{where}: {e}" if where else str(e)) from e
+
+
+@contextmanager
+def file_errors(where: str) -> Iterator[None]:
+    """Turn any error while reading an untrusted file into one line: a :class:`UsageError` saying ``where``.
+
+    A pickle that ``weights_only=True`` refuses is named as such (torch's own message
+    suggests loading it unsafely).
+
+    :param where: the file and what it should be, e.g. ``"'run/representation.pt' is unreadable"``
+    """
+    try:
+        yield
+    except UsageError:
+        raise
+    except pickle.UnpicklingError as e:
+        raise UsageError(f"{where}: it holds a pickled object, which is refused (loading it could run code)") from e
+    except Exception as e:
+        first = (str(e).strip().splitlines() or [""])[0]
+        raise UsageError(f"{where} ({type(e).__name__}{': ' + first if first else ''})") from e
 
 
 _TYPE_NAMES = {int: "an integer", float: "a number", bool: "true or false", str: "a string", dict: "a mapping"}
@@ -245,6 +266,27 @@ def signature_kwargs(
     check_keys(where, mapping, defaults)
     with user_errors(where):
         return {key: coerce(key, mapping.get(key, default), annotation) for key, (default, annotation) in defaults.items()}
+
+
+def resolve_allowed(name: Any, what: str, base: type, prefixes: tuple[str, ...], example: str) -> type:
+    """:func:`resolve_dotted` for a setting that names a class: only a ``base`` subclass from
+    ``prefixes`` is allowed, checked on the name before anything is imported. The class is
+    imported, never called: a run folder's settings cannot make a run import or call other code.
+
+    :param name: the dotted name
+    :param what: the setting, for the message (``"policy_kwargs.activation_fn"``)
+    :param base: the class it must subclass
+    :param prefixes: the dotted prefixes it may start with (``("torch.nn.",)``)
+    :param example: an allowed name, for the message
+    :raises UsageError: in one line naming the allowed ones
+    """
+    allowed = f"a subclass of {base.__name__} from {' or '.join(p.rstrip('.') for p in prefixes)}, e.g. {example!r}"
+    if not (isinstance(name, str) and name.replace(":", ".").startswith(prefixes)):
+        raise UsageError(f"{what}: {name!r} is not allowed; give {allowed}")
+    obj = resolve_dotted(name, what)
+    if not (isinstance(obj, type) and issubclass(obj, base)):
+        raise UsageError(f"{what}: {name!r} is not a class of the kind allowed; give {allowed}")
+    return obj
 
 
 def resolve_dotted(name: str, what: str) -> Any:

@@ -27,6 +27,7 @@ import yaml
 from sb3_drag import metrics
 from sb3_drag.checks import UsageError
 from sb3_drag.envs import PixelEnv, get_pixel_env
+from sb3_drag.yml import check_bounded
 from sb3_drag.files import atomic_path as atomic_path, write_text_atomic  # atomic_path: re-exported for the run writers
 
 if TYPE_CHECKING:
@@ -36,7 +37,9 @@ EVALUATIONS_FILE = "evaluations.npz"
 #: SB3's csv log of the run, one row per log dump
 PROGRESS_FILE = "progress.csv"
 REPRESENTATION_FILE = "representation.pt"
-REPLAY_BUFFER_FILE = "replay_buffer.pkl"
+REPLAY_BUFFER_FILE = "replay_buffer.npz"
+#: what ``--save-replay-buffer`` wrote before run folders held no pickle (refused when loaded)
+OLD_REPLAY_BUFFER_FILE = "replay_buffer.pkl"
 #: ``<run>/checkpoints/latest.yml``: the step of the last complete checkpoint
 LATEST_CHECKPOINT = "latest.yml"
 
@@ -219,6 +222,25 @@ class RunFolderLock:
             ) from None
         self._fd = fd
 
+    def check_held(self) -> None:
+        """Make sure the lock is still the folder's: a deleted or replaced lock file lets a second
+        ``train.py`` lock a new one and write beside this one.
+
+        :raises RunWriteError: when the lock file is gone or another file
+        """
+        if self._fd is None:
+            return
+        held = os.fstat(self._fd)
+        try:
+            current = os.stat(self.paths.lock_file)
+        except FileNotFoundError:
+            current = None
+        if current is None or (current.st_dev, current.st_ino) != (held.st_dev, held.st_ino):
+            raise RunWriteError(
+                f"{str(self.paths.lock_file)!r} was deleted or replaced while this run wrote, so another train.py "
+                "may be writing the folder too: stopping without writing; check that no other run uses it, then resume"
+            )
+
     def release(self) -> None:
         """Release the lock (the file stays, so that no second process locks a new file beside it)."""
         if self._fd is not None:
@@ -302,7 +324,7 @@ def read_yaml(path: str | os.PathLike[str]) -> dict[str, Any]:
         raise UsageError(f"cannot read {str(path)!r}: {' '.join(str(e).split())}; the run folder is damaged") from e
     if not isinstance(data, dict):
         raise UsageError(f"{str(path)!r} does not hold a mapping; the run folder is damaged")
-    return data
+    return check_bounded(data, repr(str(path)))
 
 
 def append_command(paths: RunPaths, command: str) -> None:

@@ -7,8 +7,10 @@ surfaces before the run folder exists.
 from __future__ import annotations
 
 import inspect
+import json
 import os
 import warnings
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -19,20 +21,33 @@ import torch
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.noise import ActionNoise, NormalActionNoise, OrnsteinUhlenbeckActionNoise
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.common.utils import get_device
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor
+from stable_baselines3.her.goal_selection_strategy import KEY_TO_GOAL_STRATEGY
 
 from sb3_drag.buffer import DRAGBuffer
 from sb3_drag.callbacks import CoverageEvalCallback, RepresentationCallback
-from sb3_drag.checks import UsageError, check_keys, did_you_mean, keyword_parameters, resolve_dotted, user_errors
+from sb3_drag.checks import (
+    UsageError,
+    check_keys,
+    did_you_mean,
+    file_errors,
+    keyword_parameters,
+    resolve_allowed,
+    resolve_dotted,
+    user_errors,
+)
 from sb3_drag.cli.logs import MONITOR_INFO_KEYWORDS
 from sb3_drag.config import ALGO_CLASSES, ExperimentConfig
 from sb3_drag.envs import get_pixel_env
 from sb3_drag.envs.base import ENV_BYTES
 from sb3_drag.finite import describe, nonfinite_tensors
 from sb3_drag.goals import make_goal_strategy
+from sb3_drag.plain import load_arrays, restore, save_arrays, snapshot
 from sb3_drag.representation import Representation
-from sb3_drag.results import REPLAY_BUFFER_FILE, REPRESENTATION_FILE
+from sb3_drag.results import OLD_REPLAY_BUFFER_FILE, REPLAY_BUFFER_FILE, REPRESENTATION_FILE
 from sb3_drag.wrappers import LatentGoalWrapper
 
 
@@ -123,15 +138,34 @@ def make_action_noise(config: ExperimentConfig, n_actions: int) -> ActionNoise |
     return OrnsteinUhlenbeckActionNoise(mean, sigma)
 
 
+#: the packages whose classes a setting may name (importing them runs none of a run folder's code)
+SB3_PACKAGES = ("stable_baselines3.", "sb3_contrib.", "sb3_drag.")
+
+#: what a dotted name in ``policy_kwargs`` may be: (base class, allowed prefixes, example); other ``*_class`` keys: any class of SB3
+_POLICY_CLASSES: dict[str, tuple[type, tuple[str, ...], str]] = {
+    "activation_fn": (torch.nn.Module, ("torch.nn.",), "torch.nn.ReLU"),
+    "optimizer_class": (torch.optim.Optimizer, ("torch.optim.",), "torch.optim.Adam"),
+    "features_extractor_class": (
+        BaseFeaturesExtractor,
+        SB3_PACKAGES,
+        "stable_baselines3.common.torch_layers.CombinedExtractor",
+    ),
+}
+
+
 def resolve_policy_kwargs(policy_kwargs: dict[str, Any]) -> dict[str, Any]:
-    """``policy_kwargs`` with ``activation_fn`` and ``*_class`` values given as dotted names imported.
+    """``policy_kwargs`` with ``activation_fn`` and ``*_class`` values given as dotted names imported
+    (from :data:`_POLICY_CLASSES`' allow-list, never called here).
 
     :param policy_kwargs: the yml's ``policy_kwargs``
     """
     resolved = dict(policy_kwargs)
     for key, value in policy_kwargs.items():
         if isinstance(value, str) and (key == "activation_fn" or key.endswith("_class")):
-            resolved[key] = resolve_dotted(value, f"policy_kwargs.{key}")
+            base, prefixes, example = _POLICY_CLASSES.get(
+                key, (object, SB3_PACKAGES, "stable_baselines3.common.torch_layers.NatureCNN")
+            )
+            resolved[key] = resolve_allowed(value, f"policy_kwargs.{key}", base, prefixes, example)
     return resolved
 
 
@@ -141,10 +175,11 @@ _POLICY_SET_BY_SB3 = ("observation_space", "action_space", "lr_schedule")
 
 
 def _algo_arguments(config: ExperimentConfig, algo_class: type, n_actions: int) -> dict[str, Any]:
-    buffer_class = resolve_dotted(config.replay_buffer_class, "replay_buffer_class")
-    if not (isinstance(buffer_class, type) and issubclass(buffer_class, DRAGBuffer)):
-        raise UsageError(f"replay_buffer_class must be sb3_drag.DRAGBuffer or a subclass, got {config.replay_buffer_class!r}")
+    buffer_class = resolve_allowed(
+        config.replay_buffer_class, "replay_buffer_class", DRAGBuffer, ("sb3_drag.",), "sb3_drag.DRAGBuffer"
+    )
     check_keys("replay_buffer_kwargs", config.replay_buffer_kwargs, keyword_parameters(buffer_class, _BUFFER_SET_BY_SB3))
+    _check_her_kwargs(config.replay_buffer_kwargs)
     policy = _policy(config)
     policy_class = algo_class.policy_aliases.get(policy, policy) if isinstance(policy, str) else policy  # type: ignore[attr-defined]
     if isinstance(policy_class, str):
@@ -161,8 +196,28 @@ def _algo_arguments(config: ExperimentConfig, algo_class: type, n_actions: int) 
     }
 
 
+def _check_her_kwargs(kwargs: dict[str, Any]) -> None:
+    """HER's settings, which SB3 would only trip over in the buffer (a ZeroDivisionError, a bare KeyError)."""
+    n_sampled_goal = kwargs.get("n_sampled_goal", 4)
+    if isinstance(n_sampled_goal, bool) or not isinstance(n_sampled_goal, int) or n_sampled_goal < 0:
+        raise UsageError(
+            f"replay_buffer_kwargs.n_sampled_goal must be an integer >= 0 (relabelled goals per real one; 4 gives "
+            f"HER's 0.8), got {n_sampled_goal!r}"
+        )
+    strategy = kwargs.get("goal_selection_strategy", "future")
+    if isinstance(strategy, str) and strategy not in KEY_TO_GOAL_STRATEGY:
+        raise UsageError(
+            f"replay_buffer_kwargs.goal_selection_strategy must be one of {', '.join(KEY_TO_GOAL_STRATEGY)}, got "
+            f"{strategy!r}{did_you_mean(strategy, KEY_TO_GOAL_STRATEGY)}"
+        )
+
+
 def _policy(config: ExperimentConfig) -> Any:
-    return resolve_dotted(config.policy, "policy") if "." in config.policy else config.policy
+    if "." not in config.policy:  # an alias of the algorithm (MultiInputPolicy)
+        return config.policy
+    return resolve_allowed(
+        config.policy, "policy", BasePolicy, SB3_PACKAGES, "stable_baselines3.td3.policies.MultiInputPolicy"
+    )
 
 
 def build_envs(
@@ -204,7 +259,7 @@ def _size(n_bytes: float) -> str:
     raise AssertionError("unreachable")
 
 
-def check_memory(config: ExperimentConfig, buffer_size: int) -> None:
+def check_memory(config: ExperimentConfig, buffer_size: int, batch_size: int) -> None:
     """Refuse a run whose arrays cannot fit in this machine's memory, before any is allocated.
 
     The estimate is an order of magnitude: the replay buffer, the envs, the evaluation and the
@@ -212,11 +267,13 @@ def check_memory(config: ExperimentConfig, buffer_size: int) -> None:
 
     :param config: the experiment config
     :param buffer_size: the replay buffer's size (the yml's or the algorithm's default)
+    :param batch_size: the minibatch size (likewise): each gradient step allocates one
     :raises UsageError: naming the largest part and the estimate
     """
     rep = config.representation
     frame = (rep.image_size, rep.image_size, 3)
     transition = DRAGBuffer.transition_bytes(frame, rep.latent_dim)
+    sampled = DRAGBuffer.transition_bytes((0,), rep.latent_dim) + 8  # latents, action, flags and the int64 index
     with user_errors("representation"):
         representation = Representation.tensor_bytes(rep)
     evaluation = config.evaluation
@@ -225,6 +282,7 @@ def check_memory(config: ExperimentConfig, buffer_size: int) -> None:
     parts = [
         (buffer_size * transition, f"buffer_size {buffer_size} x {_size(transition)} per transition "
                                    f"(a {rep.image_size}x{rep.image_size}x3 frame, 6 latents of representation.latent_dim {rep.latent_dim})"),
+        (batch_size * sampled, f"batch_size {batch_size} x {_size(sampled)} per sampled transition"),
         (config.n_envs * ENV_BYTES, f"n_envs {config.n_envs} (--n-envs) x {_size(ENV_BYTES)}"),
         (n_eval_envs * ENV_BYTES, f"evaluation.n_eval_envs {n_eval_envs} (--n-eval-envs) x {_size(ENV_BYTES)}"),
         (CoverageEvalCallback.evaluation_bytes(n_goals, frame), f"evaluation.n_goals {n_goals} (--eval-episodes)"),
@@ -257,12 +315,13 @@ def build_training(
     :param device: a torch device name
     :param verbose: SB3 verbosity
     :param trained_agent: a model ``.zip``; ``representation.pt`` beside it is required, and
-        ``replay_buffer.pkl`` beside it is loaded when present (rl-zoo's ``-i``)
+        ``replay_buffer.npz`` beside it is loaded when present (rl-zoo's ``-i``)
     :raises UsageError: for any invalid setting (nothing is written)
     """
     algo_class = resolve_dotted(ALGO_CLASSES[algo], "--algo")
-    buffer_size = config.algo_kwargs.get("buffer_size", inspect.signature(algo_class).parameters["buffer_size"].default)
-    check_memory(config, buffer_size)
+    defaults = inspect.signature(algo_class).parameters
+    buffer_size, batch_size = (config.algo_kwargs.get(k, defaults[k].default) for k in ("buffer_size", "batch_size"))
+    check_memory(config, buffer_size, batch_size)
     if trained_agent is None:
         with user_errors("representation"):
             representation = Representation(config.representation, device=device, seed=seed)
@@ -274,17 +333,120 @@ def build_training(
         with user_errors("algorithm settings"):
             model = algo_class(_policy(config), monitor, seed=seed, device=device, verbose=verbose, **arguments)
     else:
-        with user_errors("-i/--trained-agent"):
-            model = algo_class.load(trained_agent, env=monitor, device=device, seed=seed, verbose=verbose, **arguments)
+        model = load_model(
+            Path(trained_agent), algo, config, monitor, device, "-i/--trained-agent", seed=seed, verbose=verbose
+        )
         broken = nonfinite_tensors(model.policy) + [f"representation {name}" for name in representation.nonfinite_parameters()]
         if broken:
             raise UsageError(
                 f"-i/--trained-agent: {trained_agent!r} holds NaN/inf ({describe(broken)}); continue from an earlier checkpoint's model"
             )
+        old_buffer = Path(trained_agent).with_name(OLD_REPLAY_BUFFER_FILE)
+        if old_buffer.exists() and not Path(trained_agent).with_name(REPLAY_BUFFER_FILE).exists():
+            raise UsageError(f"-i/--trained-agent: {str(old_buffer)!r} {pickle_refusal(old_buffer.parent)}")
         buffer = Path(trained_agent).with_name(REPLAY_BUFFER_FILE)
         if buffer.exists():
-            model.load_replay_buffer(buffer)
+            with user_errors(f"-i/--trained-agent: {str(buffer)!r} is unreadable"):
+                load_replay_buffer(model, buffer, truncate_last_traj=True)
     return Training(model, representation, latent_env, monitor, eval_env)
+
+
+#: what SB3 pickles into a model's ``data`` that changes while it trains (the rest follows from the config)
+RUNTIME_KEYS = (
+    "_last_obs",
+    "_last_original_obs",
+    "_last_episode_starts",
+    "ep_info_buffer",
+    "ep_success_buffer",
+    "action_noise",
+)
+
+
+def pickle_refusal(folder: Path) -> str:
+    """The end of the one line that refuses a pickled file written before run folders held none."""
+    return (
+        "is a pickle (from before run folders held none), and loading a pickle can run code; if you trust "
+        f"whoever wrote it, convert the run with: python -m sb3_drag.cli.convert --trust-pickle {str(folder)!r}"
+    )
+
+
+def model_runtime(model: OffPolicyAlgorithm) -> dict[str, Any]:
+    """The :data:`RUNTIME_KEYS` of ``model`` as plain data (a checkpoint's ``state.pt`` keeps them)."""
+    return {key: snapshot(getattr(model, key)) for key in RUNTIME_KEYS}
+
+
+def load_model(
+    path: Path,
+    algo: str,
+    config: ExperimentConfig,
+    env: VecEnv,
+    device: str,
+    what: str,
+    runtime: dict[str, Any] | None = None,
+    with_buffer: bool = True,
+    **kwargs: Any,
+) -> OffPolicyAlgorithm:
+    """SB3's ``load`` of a model ``.zip`` without unpickling anything from it.
+
+    SB3 cloudpickles some of a model's ``data`` (classes, spaces, schedules, the last
+    observation); every such key is given to ``load`` as a ``custom_objects`` entry, so that no
+    pickle in the file is read: the :data:`RUNTIME_KEYS` from ``runtime`` (a checkpoint's), the
+    others from a model built from ``config`` and not set up. The weights are ``.pth`` files,
+    which SB3 reads with ``weights_only=True``.
+
+    :param path: the ``.zip``
+    :param algo: ``td3``, ``sac`` or ``tqc``
+    :param config: the run's configuration
+    :param env: the env the model acts in
+    :param device: a torch device name
+    :param what: where the file came from, for messages (``"--resume"``)
+    :param runtime: :func:`model_runtime` of the saved model; ``None``: SB3's start values
+    :param with_buffer: build the config's replay buffer (``False``: SB3's DictReplayBuffer of latents, to act only)
+    :param kwargs: passed on to ``load``
+    :raises UsageError: in one line, when the file is no model ``train.py`` writes or does not fit ``config``
+    """
+    algo_class = resolve_dotted(ALGO_CLASSES[algo], "--algo")
+    arguments = _algo_arguments(config, algo_class, int(np.prod(env.action_space.shape or ())))
+    with user_errors(f"{what}: {str(path)!r} does not fit the run's config"):
+        fresh = algo_class(_policy(config), env, device=device, _init_setup_model=False, **arguments)
+        fresh._setup_lr_schedule()
+        fresh._convert_train_freq()
+    with user_errors(f"{what}: {str(path)!r} is no model zip"), zipfile.ZipFile(path) as archive:
+        data = json.loads(archive.read("data"))
+    custom: dict[str, Any] = {} if with_buffer else {"replay_buffer_class": None, "replay_buffer_kwargs": {}}
+    for key in (k for k, v in data.items() if isinstance(v, dict) and ":serialized:" in v):
+        if key in custom:
+            continue
+        if key in RUNTIME_KEYS:
+            custom[key] = None if runtime is None else restore(getattr(fresh, key), runtime[key])
+        elif hasattr(fresh, key):
+            custom[key] = getattr(fresh, key)
+        else:
+            raise UsageError(f"{what}: {str(path)!r} holds a pickled {key!r}, which train.py never writes; it was not loaded")
+    with user_errors(f"{what}: {str(path)!r} does not fit the run's config"):
+        return algo_class.load(path, env=env, device=device, custom_objects=custom, **kwargs)
+
+
+def save_replay_buffer(model: OffPolicyAlgorithm, path: Path) -> None:
+    """Write the model's replay buffer as arrays and a JSON header (:func:`sb3_drag.plain.save_arrays`)."""
+    save_arrays(snapshot(model.replay_buffer), path)
+
+
+def load_replay_buffer(model: OffPolicyAlgorithm, path: Path, truncate_last_traj: bool) -> None:
+    """Put :func:`save_replay_buffer`'s file into the model's (fresh) replay buffer, as SB3's
+    ``load_replay_buffer`` does with a pickle: attach the env, close the unfinished episodes.
+
+    :raises ValueError: when the file is no such buffer, or another run's
+    """
+    buffer = model.replay_buffer
+    assert isinstance(buffer, DRAGBuffer), "train.py builds a DRAGBuffer"
+    restore(buffer, load_arrays(path))
+    buffer.set_env(model.get_env())  # type: ignore[arg-type]
+    if truncate_last_traj:
+        with warnings.catch_warnings():  # SB3 warns that the last trajectory is truncated: here that is the point
+            warnings.filterwarnings("ignore", message="The last trajectory in the replay buffer will be truncated")
+            buffer.truncate_last_trajectory()
+    buffer.device = model.device
 
 
 def load_agent_representation(agent: Path, config: ExperimentConfig, device: str) -> Representation:
@@ -301,7 +463,7 @@ def load_agent_representation(agent: Path, config: ExperimentConfig, device: str
         raise UsageError(
             f"-i/--trained-agent: no representation.pt beside {str(agent)!r}; the agent is useless without its encoder"
         )
-    with user_errors("-i/--trained-agent"):
+    with file_errors(f"-i/--trained-agent: {str(path)!r} is unreadable"):
         representation = Representation.load(path, device=device)
     saved, wanted = representation.config.to_dict(), config.representation.to_dict()
     diff = {k: (saved[k], wanted[k]) for k in saved if saved[k] != wanted[k]}

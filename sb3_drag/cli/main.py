@@ -7,6 +7,7 @@ import importlib
 import shlex
 import sys
 import time
+import typing
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -17,8 +18,8 @@ import numpy as np
 import torch
 
 from sb3_drag.callbacks import CoverageEvalCallback, EvaluationInterrupted, RepresentationCallback
-from sb3_drag.checks import USAGE_EXIT_CODE, UsageError
-from sb3_drag.cli.arguments import RunArgs, parse_args
+from sb3_drag.checks import USAGE_EXIT_CODE, UsageError, coerce, user_errors
+from sb3_drag.cli.arguments import FLAG_KEYS, RunArgs, parse_args
 from sb3_drag.cli.assembly import Training, build_callbacks, build_training, check_env_id, resolve_device
 from sb3_drag.cli.checkpoint import (
     Checkpoint,
@@ -55,6 +56,7 @@ from sb3_drag.frontier import GoalFrontierCallback
 from sb3_drag.results import (
     PROGRESS_FILE,
     RunFolderLock,
+    EVALUATIONS_FILE,
     RunPaths,
     RunWriteError,
     append_command,
@@ -66,6 +68,7 @@ from sb3_drag.results import (
     write_yaml,
 )
 from sb3_drag.threads import oversubscription_warning
+from sb3_drag.yml import get_dotted
 
 #: a set-up step that takes at least this long gets a line with its duration
 SETUP_LINE_SECONDS = 3.0
@@ -91,6 +94,7 @@ class Plan:
         (``None``: an older checkpoint, the file is cut back to its rows)
     :param lock: the run folder's writer lock, held from planning a resume (or creating a new
         run's folder) to the end of the process's run
+    :param evaluations_damaged: resuming: ``evaluations.npz`` is unreadable, and is rewritten from the checkpoint
     """
 
     args: RunArgs
@@ -103,6 +107,7 @@ class Plan:
     monitor_content: bytes | None = None
     progress_lines: list[str] | None = None
     lock: RunFolderLock | None = None
+    evaluations_damaged: bool = False
 
 
 @contextmanager
@@ -175,6 +180,30 @@ def _check_resume_flags(args: RunArgs, saved: dict[str, Any]) -> None:
             )
 
 
+def _saved_args(saved: dict[str, Any], paths: RunPaths) -> RunArgs:
+    """``args.yml`` as :class:`RunArgs`, each value checked against its flag's type, and the flags
+    that set a config key against ``config.yml``: an edit is refused before anything is rewritten.
+
+    :raises UsageError: naming the value and the fix
+    """
+    hints = typing.get_type_hints(RunArgs)
+    values = {}
+    for f in dataclasses.fields(RunArgs):
+        if f.name in saved and f.name != "given":
+            with user_errors(f"--resume: {str(paths.args_file)!r} is damaged"):
+                values[f.name] = coerce(f.name, saved[f.name], hints[f.name])
+    saved_args = RunArgs(**values)
+    section = select_section(read_yaml(paths.config_file), saved_args.env, paths.config_file)
+    for flag, key in FLAG_KEYS.items():
+        value, recorded = values.get(flag), get_dotted(section, key)
+        if flag != "n_timesteps" and value is not None and value != recorded:
+            raise UsageError(
+                f"--resume: {str(paths.args_file)!r} says {flag} {value!r}, but the run's config.yml has {key} "
+                f"{recorded!r}; restore the run's args.yml, or start a new run"
+            )
+    return saved_args
+
+
 #: what makes a checkpoint a run's own (its meta.yml, checksummed by its manifest, against args.yml)
 RUN_IDENTITY = ("algo", "method", "env", "seed")
 
@@ -218,7 +247,13 @@ def _plan_resume(args: RunArgs, paths: RunPaths) -> Plan:
             f"--resume: {str(paths.args_file)!r} is damaged (no {', '.join(missing)}); restore it or start a new run"
         )
     _check_resume_flags(args, saved)
-    saved_args = RunArgs(**{f.name: saved[f.name] for f in dataclasses.fields(RunArgs) if f.name in saved})
+    saved_args = _saved_args(saved, paths)
+    if saved_args.gym_packages and "gym_packages" not in args.given:  # a shared folder must not choose what is imported
+        named = " ".join(saved_args.gym_packages)
+        raise UsageError(
+            f"--resume: {str(paths.args_file)!r} names --gym-packages {named}, and importing a module runs its code: "
+            f"pass --gym-packages {named} to confirm"
+        )
     _import_gym_packages(saved_args.gym_packages)
     check_env_id(saved_args.env)
     verbose = args.verbose if "verbose" in args.given else int(saved.get("verbose", args.verbose))
@@ -282,13 +317,32 @@ def _plan_resume(args: RunArgs, paths: RunPaths) -> Plan:
             training, config, paths.run_dir, resolved.thread_counts()[1], resolved.verbose
         )
     rep_callback.load_state_dict(checkpoint.state["rep_callback"])  # the schedule position, the coverage history
+    evaluations_damage = None
     if eval_callback is not None and checkpoint.state["eval_callback"] is not None:
         eval_callback.load_state_dict(checkpoint.state["eval_callback"])
-    for path, damage in ((paths.monitor_file, monitor_damage), (progress, progress_damage)):
+        evaluations_damage = _evaluations_damage(paths.run_dir / EVALUATIONS_FILE, eval_callback.timesteps)
+    evaluations = paths.run_dir / EVALUATIONS_FILE
+    for path, damage in ((paths.monitor_file, monitor_damage), (progress, progress_damage), (evaluations, evaluations_damage)):
         if damage is not None:  # (once every check has passed: the file is rewritten when the run starts)
             print(f"train.py: warning: {str(path)!r} {damage}; rewritten from {checkpoint.path.name}'s copy",
                   file=sys.stderr, flush=True)  # fmt: skip
-    return Plan(resolved, config, training, rep_callback, eval_callback, paths, checkpoint, monitor_content, progress_lines)
+    return Plan(
+        resolved, config, training, rep_callback, eval_callback, paths, checkpoint, monitor_content, progress_lines,
+        evaluations_damaged=evaluations_damage is not None,
+    )  # fmt: skip
+
+
+def _evaluations_damage(path: Path, timesteps: list[int]) -> str | None:
+    """Why ``evaluations.npz`` cannot be the run's (one phrase), or ``None``: it must load and hold
+    at least the checkpoint's evaluations (those after it are evaluated again)."""
+    if not path.is_file():
+        return "is missing" if timesteps else None
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            saved = [int(t) for t in data["timesteps"]]
+    except Exception:  # truncated, garbled, not an npz, no timesteps
+        return "is unreadable"
+    return None if saved[: len(timesteps)] == [int(t) for t in timesteps] else "differs from the checkpoint's copy"
 
 
 def _tensorboard_dir(args: RunArgs, paths: RunPaths) -> str | None:
@@ -315,6 +369,8 @@ def _open_run_folder(plan: Plan, command: str) -> RunPaths:
         paths = plan.paths
         for stray in paths.run_dir.glob(".tmp_*"):  # final files of a process killed while writing them
             stray.unlink()
+        if plan.evaluations_damaged and plan.eval_callback is not None:
+            plan.eval_callback._save_evaluations(str(paths.run_dir))
         config = read_yaml(paths.config_file)
         if config.get("n_timesteps") != args.n_timesteps:
             write_yaml(paths.config_file, {**config, "n_timesteps": args.n_timesteps})
@@ -417,7 +473,11 @@ def run(plan: Plan, command: str) -> int:
         load_logger_state(logger, resumed.state.get("logger"))
     meta = {"algo": args.algo, "method": args.method, "env": args.env, "seed": args.seed, "config": plan.config.to_section()}
 
+    lock = plan.lock
+    assert lock is not None, "the run folder is locked before it is written"
+
     def write() -> Path:
+        lock.check_held()
         return write_checkpoint(paths.checkpoints_dir, training, plan.rep_callback, plan.eval_callback, progress_csv, meta)
 
     stop = StopRequest()
@@ -464,6 +524,7 @@ def run(plan: Plan, command: str) -> int:
             ):  # a signal: the last step's checkpoint, no final files; the resume evaluates and ends
                 checkpointer.stop_now()
         if not checkpointer.stopped or checkpointer.last_step != model.num_timesteps:
+            lock.check_held()
             write_final_files(training, paths, args.save_replay_buffer)
     logger.close()
     training.monitor.close()
