@@ -9,7 +9,7 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Callable, Sequence
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -255,19 +255,9 @@ def task_probability_of_improvement(
     :param tasks_x: per task, X's scores (n_x_j,)
     :param tasks_y: per task, Y's scores (n_y_j,), the same tasks in the same order
     """
-    if len(tasks_x) != len(tasks_y) or not tasks_x:
-        raise ValueError(f"tasks_x and tasks_y must hold the same >= 1 tasks, got {len(tasks_x)} and {len(tasks_y)}")
-    columns = [_score_matrix("a task's scores", np.reshape(t, (-1, 1))) for t in [*tasks_x, *tasks_y]]
-    _check_bootstrap(reps, confidence)
     from rliable import metrics
 
-    n = len(tasks_x)
-
-    def mean_over_tasks(*matrices: np.ndarray) -> np.ndarray:
-        return np.mean([metrics.probability_of_improvement(matrices[j], matrices[n + j]) for j in range(n)])
-
-    point, low, high = _stratified_bootstrap(mean_over_tasks, columns, reps, confidence, np.random.default_rng(seed))
-    return Interval(float(point), float(low), float(high))
+    return _task_interval(metrics.probability_of_improvement, tasks_x, tasks_y, reps, confidence, seed)
 
 
 def task_mean_difference(
@@ -285,16 +275,28 @@ def task_mean_difference(
     :param tasks_x: per task, X's scores (n_x_j,)
     :param tasks_y: per task, Y's scores (n_y_j,), the same tasks in the same order
     """
+    return _task_interval(lambda x, y: x.mean() - y.mean(), tasks_x, tasks_y, reps, confidence, seed)
+
+
+def _task_interval(
+    per_task: Callable[[np.ndarray, np.ndarray], Any],
+    tasks_x: Sequence[np.ndarray],
+    tasks_y: Sequence[np.ndarray],
+    reps: int,
+    confidence: float,
+    seed: int | None,
+) -> Interval:
+    """The mean over tasks of ``per_task(X_j, Y_j)``, with the stratified-bootstrap CI (each task's runs of X and Y on their own)."""
     if len(tasks_x) != len(tasks_y) or not tasks_x:
         raise ValueError(f"tasks_x and tasks_y must hold the same >= 1 tasks, got {len(tasks_x)} and {len(tasks_y)}")
     columns = [_score_matrix("a task's scores", np.reshape(t, (-1, 1))) for t in [*tasks_x, *tasks_y]]
     _check_bootstrap(reps, confidence)
     n = len(tasks_x)
 
-    def mean_gap(*matrices: np.ndarray) -> np.ndarray:
-        return np.mean([matrices[j].mean() - matrices[n + j].mean() for j in range(n)])
+    def mean_over_tasks(*matrices: np.ndarray) -> np.ndarray:
+        return np.mean([per_task(matrices[j], matrices[n + j]) for j in range(n)])
 
-    point, low, high = _stratified_bootstrap(mean_gap, columns, reps, confidence, np.random.default_rng(seed))
+    point, low, high = _stratified_bootstrap(mean_over_tasks, columns, reps, confidence, np.random.default_rng(seed))
     return Interval(float(point), float(low), float(high))
 
 

@@ -60,7 +60,7 @@ class RunArgs:
     n_eval_envs: int | None = _flag("--n-eval-envs", "evaluation envs run side by side, no effect on results (default: yml)")
     save_freq: int = _flag("--save-freq", "env steps between checkpoints (all envs counted); <= 0: only on SIGINT/SIGTERM", -1)
     save_replay_buffer: bool = _flag(
-        "--save-replay-buffer", "also write replay_buffer.pkl at the end", False, action="store_true"
+        "--save-replay-buffer", "also write replay_buffer.npz at the end", False, action="store_true"
     )
     hyperparams: dict[str, Any] = _flag(
         "-params --hyperparams",
@@ -85,7 +85,7 @@ class RunArgs:
     progress: bool = _flag("-P --progress", "show a progress bar (tqdm + rich)", False, action="store_true")
     trained_agent: str | None = _flag(
         "-i --trained-agent",
-        "model .zip to continue training in a new run (loads representation.pt and replay_buffer.pkl beside it)",
+        "model .zip to continue training in a new run (loads representation.pt and replay_buffer.npz beside it)",
     )
     resume: str | None = _flag(
         "--resume",
