@@ -167,8 +167,14 @@ def _state_of(obj: Any) -> dict[str, Any]:
     return dict(state) if isinstance(state, dict) else dict(vars(obj))
 
 
+#: classes that stand for another with the same data: rl_zoo3 replaces gymnasium's TimeLimit by its subclass
+#: when it is imported, so a run saved in one process and resumed in another may see either
+CLASS_ALIASES = {"rl_zoo3.gym_patches.PatchedTimeLimit": "gymnasium.wrappers.common.TimeLimit"}
+
+
 def _class_name(obj: Any) -> str:
-    return f"{type(obj).__module__}.{type(obj).__qualname__}"
+    name = f"{type(obj).__module__}.{type(obj).__qualname__}"
+    return CLASS_ALIASES.get(name, name)
 
 
 def snapshot(value: Any) -> Any:
@@ -231,7 +237,8 @@ def restore(current: Any, node: Any) -> Any:
                 if isinstance(current, list):
                     current[i] = restored
         return current
-    if node.get(OBJECT) != _class_name(current):
+    saved = str(node.get(OBJECT))
+    if CLASS_ALIASES.get(saved, saved) != _class_name(current):
         raise ValueError(f"a {node.get(OBJECT)} was saved where this run has a {_class_name(current)}")
     state = _state_of(current)
     for name, child in node["attrs"].items():

@@ -14,6 +14,7 @@ import pickle
 import zipfile
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 import pytest
 import torch
@@ -38,7 +39,7 @@ from sb3_drag.cli.convert import main as convert_main
 from sb3_drag.cli.enjoy import main as enjoy_main
 from sb3_drag.cli.enjoy import run_paths
 from sb3_drag.config import build_experiment_config, select_section
-from sb3_drag.plain import load_state
+from sb3_drag.plain import load_state, restore, snapshot
 from sb3_drag.results import REPLAY_BUFFER_FILE, REPRESENTATION_FILE, read_yaml
 
 
@@ -313,3 +314,19 @@ def test_a_run_folder_written_before_is_refused_with_its_conversion_and_converte
     assert not list(old.rglob("*.pkl"))
     assert _resumed(old, tmp_path, monkeypatch) == 0 and _resumed(new, tmp_path, monkeypatch) == 0
     assert_bit_identical(old, new)
+
+
+def test_an_env_saved_under_rl_zoos_time_limit_restores_under_gymnasiums_and_back() -> None:
+    """rl_zoo3 swaps gymnasium's TimeLimit for its subclass when imported: either one resumes the other's episode."""
+    from rl_zoo3.gym_patches import PatchedTimeLimit  # importing it patches gymnasium, as in a process that uses rl_zoo3
+
+    def env(wrapper: type) -> gym.Env:
+        return wrapper(gym.make("sb3_drag/PixelMaze1-v0", image_size=32).env, max_episode_steps=50)
+
+    for saved_with, resumed_with in [(gym.wrappers.TimeLimit, PatchedTimeLimit), (PatchedTimeLimit, gym.wrappers.TimeLimit)]:
+        saved = env(saved_with)
+        saved.reset(seed=0)
+        for _ in range(7):
+            saved.step(saved.action_space.sample())
+        resumed = restore(env(resumed_with), snapshot(saved))
+        assert type(resumed) is resumed_with and resumed._elapsed_steps == 7
