@@ -472,6 +472,7 @@ class CoverageEvalCallback(BaseCallback):
     def _save_evaluations(self, log_path: str) -> None:
         os.makedirs(log_path, exist_ok=True)
         successes = np.array(self.successes, dtype=np.float64)
+        model = getattr(self, "model", None)  # none yet when train.py repairs the file before training starts
         with (
             write_errors(f"{EVALUATIONS_FILE} in {log_path!r}", "the previous file is kept"),
             atomic_path(os.path.join(log_path, EVALUATIONS_FILE)) as tmp,
@@ -486,7 +487,7 @@ class CoverageEvalCallback(BaseCallback):
                 # what python -m sb3_drag.plots needs of a run without train.py's args.yml
                 env=self._env_id,
                 method=self.representation.config.method,
-                seed=-1 if self.model.seed is None else self.model.seed,
+                seed=-1 if model is None or model.seed is None else model.seed,
             )
 
     def state_dict(self) -> dict[str, Any]:
