@@ -195,7 +195,8 @@ class RepresentationCallback(BaseCallback):
         if self.warned_blind or not blind_phases(self.recent_kls):
             return
         self.warned_blind = True
-        spec = self.latent_env.venv.get_attr("spec", indices=[0])[0]
+        # the base env's spec: a wrapper's ``spec`` would cache itself into the env state a checkpoint holds
+        spec = getattr(self.latent_env.venv.get_attr("unwrapped", indices=[0])[0], "spec", None)
         env_id = getattr(spec, "id", None) or "ENV_ID"
         kls = ", ".join(f"{k:.2g}" for k in self.recent_kls)
         message = (

@@ -192,7 +192,8 @@ def test_a_seeded_train_run_is_bit_identical_to_the_code_before_the_plugins(tmp_
         subprocess.run(command, check=True, cwd=tmp_path, env={**os.environ, "PYTHONPATH": str(root)}, capture_output=True)
         (folders[name],) = (tmp_path / f"logs_{name}" / "td3").iterdir()
     before, now = (dict(np.load(folders[k] / "evaluations.npz")) for k in ("before", "now"))
-    assert sorted(before) == sorted(now) and len(now["timesteps"]) == 2
+    # the run's env, method and seed were added to evaluations.npz since (issue 47); every other array is the same
+    assert sorted(now) == sorted([*before, "env", "method", "seed"]) and len(now["timesteps"]) == 2
     assert all(np.array_equal(before[k], now[k]) for k in before), [k for k in before if not np.array_equal(before[k], now[k])]
     tensors = {}
     for name, folder in folders.items():
