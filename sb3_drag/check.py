@@ -15,8 +15,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import importlib
-import inspect
 import json
 import sys
 from collections.abc import Sequence
@@ -28,6 +26,8 @@ import numpy as np
 import torch
 
 from sb3_drag.checks import USAGE_EXIT_CODE, UsageError, check_choice, user_errors
+from sb3_drag.cli.assembly import env_parameters
+from sb3_drag.cli.main import import_gym_packages
 from sb3_drag.config import ExperimentConfig, default_conf_file, load_experiment_config
 from sb3_drag.envs.base import PixelEnv
 from sb3_drag.readout import PhaseReadout, likelihood_gain, read_phases, verdict
@@ -63,11 +63,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _load_config(args: argparse.Namespace) -> ExperimentConfig:
-    for module in args.gym_packages:
-        try:
-            importlib.import_module(module)
-        except ImportError as e:
-            raise UsageError(f"--gym-packages: cannot import {module!r}: {e}") from e
+    import_gym_packages(args.gym_packages)
     for flag in ("phases", "pool", "held_out", "num_threads"):
         if getattr(args, flag) < 1:
             raise UsageError(f"--{flag.replace('_', '-')} must be >= 1, got {getattr(args, flag)}")
@@ -92,12 +88,7 @@ def experiment_config(
 
 def make_env(env_id: str, config: ExperimentConfig) -> gym.Env:
     """The env with the representation's frame size where it takes one (the sb3_drag envs do)."""
-    spec = gym.spec(env_id)
-    factory = spec.entry_point if callable(spec.entry_point) else None
-    if isinstance(spec.entry_point, str):
-        module, _, name = spec.entry_point.partition(":")
-        factory = getattr(importlib.import_module(module), name)
-    takes_size = factory is not None and "image_size" in inspect.signature(factory).parameters
+    takes_size = "image_size" in (env_parameters(env_id) or [])
     with user_errors("--env-kwargs"):
         return gym.make(env_id, **(config.pixel_env_kwargs if takes_size else config.env_kwargs))
 

@@ -95,11 +95,16 @@ def check_env_id(env_id: str) -> None:
         raise UsageError(f"--env: unknown env id {env_id!r}{hint} (sb3_drag ids: {', '.join(ours)}; more with --gym-packages)")
 
 
-def _check_env_kwargs(env_id: str, env_kwargs: dict[str, Any]) -> None:
+def env_parameters(env_id: str) -> list[str] | None:
+    """The keyword parameters of a registered env's entry point, ``None`` when it is not callable."""
     entry_point = gym.spec(env_id).entry_point
     factory = resolve_dotted(entry_point, f"entry point of {env_id}") if isinstance(entry_point, str) else entry_point
-    if callable(factory):
-        parameters = keyword_parameters(factory)
+    return keyword_parameters(factory) if callable(factory) else None
+
+
+def _check_env_kwargs(env_id: str, env_kwargs: dict[str, Any]) -> None:
+    parameters = env_parameters(env_id)
+    if parameters is not None:
         if "image_size" in env_kwargs and "image_size" not in parameters:
             raise UsageError(
                 f"--env {env_id} is not a pixel env (it takes no image_size): train.py needs an env whose "

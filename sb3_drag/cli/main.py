@@ -120,7 +120,8 @@ def _timed(what: str, verbose: int) -> Iterator[None]:
         print(f"{what}: {seconds:.1f} s", flush=True)
 
 
-def _import_gym_packages(modules: list[str]) -> None:
+def import_gym_packages(modules: list[str]) -> None:
+    """Import the ``--gym-packages`` modules (they register their env ids), or a :class:`UsageError`."""
     for module in modules:
         try:
             importlib.import_module(module)
@@ -134,7 +135,7 @@ def load_run_config(args: RunArgs) -> tuple[ExperimentConfig, Path]:
     :param args: the parsed command line
     :raises UsageError: for any bad input in the flags or the yml
     """
-    _import_gym_packages(args.gym_packages)
+    import_gym_packages(args.gym_packages)
     check_env_id(args.env)
     conf_file = Path(args.conf_file) if args.conf_file is not None else default_conf_file(args.algo)
     return load_experiment_config(conf_file, args.env, args.algo, args.method, args.overrides()), conf_file
@@ -254,7 +255,7 @@ def _plan_resume(args: RunArgs, paths: RunPaths) -> Plan:
             f"--resume: {str(paths.args_file)!r} names --gym-packages {named}, and importing a module runs its code: "
             f"pass --gym-packages {named} to confirm"
         )
-    _import_gym_packages(saved_args.gym_packages)
+    import_gym_packages(saved_args.gym_packages)
     check_env_id(saved_args.env)
     verbose = args.verbose if "verbose" in args.given else int(saved.get("verbose", args.verbose))
     with _timed("Set-up: checkpoint verified and read", verbose):
