@@ -117,11 +117,13 @@ def test_parse_key_values_keeps_dotted_keys_and_rejects_malformed_items() -> Non
 
 @pytest.mark.parametrize("algo", ["td3", "sac"])
 def test_the_cpu_evaluations_of_the_mujoco_envs_are_sized_to_their_renderers(algo: str) -> None:
-    """One evaluation is at most 9,600 software-rendered env steps (goals x horizon), as the yml says."""
+    """A run's evaluations are at most half its training steps in software-rendered env steps
+    (evaluations x goals x horizon; an evaluation step renders but makes no gradient step), as the yml says."""
     for env_id in ["sb3_drag/PixelReachHardWalls-v0", *POINT_MAZE_IDS]:
         config = load_experiment_config(REPO / "zoo_configs" / f"{algo}.yml", env_id, algo, "drag")
         evaluation, horizon = config.evaluation, gym.spec(env_id).max_episode_steps
-        assert evaluation["n_goals"] * horizon <= 9600 and evaluation["eval_freq"] <= config.n_timesteps // 2, env_id
+        n_evaluations = config.n_timesteps // evaluation["eval_freq"] + bool(evaluation.get("first_eval"))
+        assert n_evaluations >= 2 and evaluation["n_goals"] * horizon * n_evaluations <= config.n_timesteps // 2, env_id
         if (
             env_id in POINT_MAZE_IDS
         ):  # the UMaze draws its ball larger and white (representation-screen); the others as they are
@@ -149,11 +151,14 @@ def test_shipped_configs_load_for_every_method(algo: str, method: str) -> None:
         assert rep.align_latents == rep.standardize_latents == (algo != "tqc")  # cpu-scale fixes, off at the paper scale
         beta = 2.0 if algo == "tqc" else 0.7  # the paper's β at 82 px; scaled to the pixel count at 48 px
         assert (rep.beta, rep.tau, rep.n_importance_samples, rep.train_size, rep.batch_size) == (beta, 0.05, 1, 1000, 100)
+        # the arm's learned-σ likelihood at the cpu scale sets λ and α in units of the per-sample spread
+        spread = algo != "tqc" and "Reach" in env_id
+        assert rep.weight_scale == ("spread" if spread else "nats")
         if method == "drag":
             # the paper's 2e-6 at the paper scale; the cpu scale has ~200x fewer weighter steps
-            assert (rep.lam, rep.weighter_lr) == (100.0, 2e-6 if algo == "tqc" else 1e-4)
+            assert (rep.lam, rep.weighter_lr) == (2.5 if spread else 100.0, 2e-6 if algo == "tqc" else 1e-4)
         if method == "skewfit":  # the paper's α; −1/λ at the cpu scale, where −1 collapses the VAE
-            assert rep.alpha == (-1.0 if algo == "tqc" else -0.01)
+            assert rep.alpha == (-1.0 if algo == "tqc" else -0.5 if spread else -0.01)
 
 
 def test_tqc_config_is_the_paper_scale_and_td3_the_cpu_scale() -> None:

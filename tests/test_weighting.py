@@ -15,6 +15,7 @@ from sb3_drag.representation.weighting import (
     dro_closed_form_weights,
     effective_sample_size,
     estimate_log_px,
+    in_spread_units,
     skewfit_weights,
     weighted_negative_elbo,
     weighter_loss,
@@ -245,3 +246,66 @@ def test_uniform_weights_give_the_plain_beta_elbo() -> None:
     log_likelihood, kl = torch.randn(9), torch.rand(9)
     expected = -(log_likelihood - 2.0 * kl).mean()
     torch.testing.assert_close(weighted_negative_elbo(log_likelihood, kl, torch.ones(9), 2.0), expected)
+
+
+# --------------------------------------------------------------------------- λ and α in spread units
+def _weighting(method: str, **settings: object):  # type: ignore[no-untyped-def]
+    from contextlib import nullcontext
+
+    from sb3_drag.representation.config import RepresentationConfig
+    from sb3_drag.representation.methods import weighting_class
+
+    config = RepresentationConfig(
+        method=method, image_size=16, channels=(4,), dense=(8,), weighter_channels=(4,), weighter_dense=(8,), **settings
+    )  # type: ignore[arg-type]
+    torch.manual_seed(0)
+    return weighting_class(method)(config, torch.device("cpu"), nullcontext)
+
+
+@pytest.mark.parametrize("method", ["skewfit", "skewfit_clipped"])
+def test_spread_units_make_skewfit_weights_invariant_to_the_likelihoods_scale(method: str) -> None:
+    log_px = -50 + 5 * torch.randn(100, generator=torch.Generator().manual_seed(0))
+    x = torch.zeros(100, 3, 16, 16)
+    spread = _weighting(method, weight_scale="spread", alpha=-0.5)
+    nats = _weighting(method)  # the cpu scale's α = -0.01 in nats
+    # a likelihood that spreads the log p(x) of the same frames 40x wider (a finer σ, a larger frame)
+    wider = 40 * log_px - 3000
+    torch.testing.assert_close(spread.weights(x, lambda: wider), spread.weights(x, lambda: log_px))
+    assert effective_sample_size(nats.weights(x, lambda: wider)) < 0.5 * effective_sample_size(nats.weights(x, lambda: log_px))
+    if method == "skewfit":  # the definition: n·softmax(α L̃ / std L̃)
+        expected = 100 * torch.softmax(-0.5 * log_px / log_px.std(), dim=0)
+        torch.testing.assert_close(spread.weights(x, lambda: log_px), expected)
+
+
+@pytest.mark.parametrize("scale", [0.01, 1.0, 1e4])
+@pytest.mark.parametrize("lam", [1.5, 2.5, 5.0])
+def test_in_spread_units_the_ess_is_set_by_lambda_alone(scale: float, lam: float) -> None:
+    """Gaussian losses: log-weights N(0, 1/λ²), so ESS/n = exp(−1/λ²) whatever the losses' scale."""
+    losses = scale * torch.randn(200_000, generator=torch.Generator().manual_seed(1), dtype=torch.float64)
+    w = dro_closed_form_weights(in_spread_units(losses), lam)
+    assert float(effective_sample_size(w)) / len(w) == pytest.approx(math.exp(-1 / lam**2), rel=0.01)
+
+
+def test_spread_units_of_constant_values_give_uniform_weights() -> None:
+    w = dro_closed_form_weights(in_spread_units(torch.full((8,), -7.0)), 2.5)
+    torch.testing.assert_close(w, torch.ones(8))
+
+
+def test_drag_trains_its_weighter_on_losses_in_spread_units() -> None:
+    x = torch.rand(20, 3, 16, 16, generator=torch.Generator().manual_seed(2))
+    log_px = -1000 + 300 * torch.randn(20, generator=torch.Generator().manual_seed(3))
+    for scale, expected_losses in (("spread", -(log_px - log_px.mean()) / log_px.std()), ("nats", -log_px)):
+        drag = _weighting("drag", weight_scale=scale, lam=2.5)
+        expected = weighter_loss(drag.adversary.scores(x).detach(), expected_losses, 2.5)  # J_ψ before the step
+        torch.testing.assert_close(drag.step(x, lambda: log_px)["weighter_loss"], expected)
+
+
+def test_weight_scale_is_checked() -> None:
+    from sb3_drag.representation.config import RepresentationConfig
+
+    with pytest.raises(
+        ValueError, match=r"weight_scale must be one of \('nats', 'spread'\), got 'sprad'; did you mean 'spread'"
+    ):
+        RepresentationConfig(weight_scale="sprad")
+    with pytest.raises(ValueError, match="needs batch_size >= 2"):
+        RepresentationConfig(weight_scale="spread", batch_size=1, train_size=1)

@@ -36,8 +36,8 @@ sb3_drag/PixelReachHardWalls-v0:
   <<: *default
   # at 48 px with the Bernoulli likelihood the VAE collapsed to its prior on these frames (benchmarks/results/arm-pixels);
   # with a learned-σ Gaussian at 64 px the check sees the hand: held-out R² 0.73 / 0.92 (benchmarks/results/representation-screen)
-  # Open: at this likelihood DRAG's and Skew-Fit's weights go nearly one-hot (ESS 13 and 6 of 100 by phase 6, the same
-  # screen): lam and alpha need rescaling before the three methods are compared here.
+  # At this likelihood lam and alpha in nats made DRAG's and Skew-Fit's weights nearly one-hot (ESS 13 and 6 of 100):
+  # in units of the per-sample spread they stay in the mazes' range (representation-screen/spread-units)
   n_timesteps: 50000           # the state oracle's plateau: 42 % at 50k, 44 % at 200k (benchmarks/results/arm-oracle)
   env_kwargs:
     fast_rendering: true       # no shadows, reflection or anti-aliasing: ~58 instead of ~8 frames/s at 48 px (tqc.yml keeps them)
@@ -45,6 +45,9 @@ sb3_drag/PixelReachHardWalls-v0:
     latent_dim: 3                # paper Table 1: 3 for the arm
     likelihood: gaussian_learned # one pixel σ learned with the VAE (the σ-VAE): R² 0.80 against 0.65 with the Bernoulli
     image_size: 64               # 64 px alone: R² 0.83; with the learned σ (the screen's combination) 0.83 too
+    weight_scale: spread         # lam and alpha in units of the minibatch's spread of log p(x) (RepresentationConfig)
+    lam: 2.5                     # ESS/n = exp(-1/lam^2) = 0.85 for Gaussian losses: the mazes' RL range, ESS 70-93
+    alpha: -0.5                  # exp(-alpha^2) = 0.78: Skew-Fit's RL range on the mazes, ESS 59-88
   evaluation:                    # sized to software rendering (benchmarks/results/arm-oracle/README.md):
     n_goals: 16                  # 2 evaluations x 16 goals x <= 300 steps: 7-9 % of a 50k TD3 run (benchmarks/results/arm-pixels)
     eval_freq: 25000
@@ -64,9 +67,12 @@ sb3_drag/PixelPointMaze-UMaze-v0:
   representation:
     likelihood: gaussian_learned
     latent_dim: 4                # R² 0.22 against 0.07 with 2, at the other defaults
+    weight_scale: spread         # as the arm's: lam and alpha in units of the per-sample spread
+    lam: 2.5
+    alpha: -0.5
   evaluation:
-    n_goals: 32                  # x T = 300
-    eval_freq: 25000
+    n_goals: 48                  # x T = 300; three evaluations, ~10 % of a 100k run (benchmarks/results/umaze-rl)
+    eval_freq: 50000
     first_eval: 5000             # the untrained agent's number
     n_eval_envs: 8
 sb3_drag/PixelPointMaze-Medium-v0:

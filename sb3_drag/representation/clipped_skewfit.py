@@ -60,7 +60,7 @@ class ClippedSkewFitWeighting(SkewFitWeighting):
     max_weight: ClassVar[float] = 5.0
 
     def weights(self, x: torch.Tensor, log_px: LogPx) -> torch.Tensor:
-        return capped_softmax_weights(self.config.alpha * log_px(), self.max_weight)  # App. C.2, capped
+        return capped_softmax_weights(self.config.alpha * self.scaled(log_px()), self.max_weight)  # App. C.2, capped
 
 
 register_weighting("skewfit_clipped", ClippedSkewFitWeighting)

@@ -21,7 +21,7 @@ from sb3_drag.finite import FLOAT32_RANGE, float32_positive
 from sb3_drag.representation.methods import weighting_class
 from sb3_drag.representation.precision import PRECISIONS
 from sb3_drag.representation.vae import LIKELIHOODS, conv_spatial_sizes
-from sb3_drag.representation.weighting import check_lam
+from sb3_drag.representation.weighting import WEIGHT_SCALES, check_lam
 
 #: the fields where an infinite value has a meaning (λ → inf: uniform weights, RIG)
 INFINITE_ALLOWED = ("lam",)
@@ -68,6 +68,10 @@ class RepresentationConfig:
     #: pixel-summed log-likelihoods α = −1 ... −0.03 let one frame take a minibatch's weight and the
     #: VAE collapse (``benchmarks/results/imagination/alpha``, docs/imagination.md)
     alpha: float = -0.01
+    #: units of ``lam`` and ``alpha``: "nats" (the per-sample log-likelihoods as they are) or "spread"
+    #: (standardised over the minibatch: divided by their standard deviation, so that λ and α keep their meaning under any
+    #: likelihood and frame size; :func:`~sb3_drag.representation.weighting.in_spread_units`) [nats]
+    weight_scale: str = "nats"
     #: number M >= 1 of importance samples of the log p(x) estimate L̃ [1]
     n_importance_samples: int = 1
     #: Adam learning rate of the VAE [1e-3]
@@ -143,6 +147,12 @@ class RepresentationConfig:
         if self.likelihood not in LIKELIHOODS:
             raise ValueError(f"likelihood must be one of {LIKELIHOODS}, got {self.likelihood!r}")
         check_lam(self.lam)
+        if self.weight_scale not in WEIGHT_SCALES:
+            raise ValueError(
+                f"weight_scale must be one of {WEIGHT_SCALES}, got {self.weight_scale!r}{did_you_mean(str(self.weight_scale), list(WEIGHT_SCALES))}"
+            )
+        if self.weight_scale == "spread" and self.batch_size < 2:
+            raise ValueError("weight_scale='spread' needs batch_size >= 2 (a spread over the minibatch); raise batch_size")
         if self.alpha > 0:
             raise ValueError(f"alpha (α) must be <= 0, got {self.alpha}; the paper uses alpha=-1")
         if self.min_latent_spread is not None and not self.min_latent_spread >= 0:

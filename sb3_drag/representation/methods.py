@@ -29,7 +29,7 @@ from torch import nn
 
 from sb3_drag.checks import did_you_mean
 from sb3_drag.representation.dro import AdversarialWeighter
-from sb3_drag.representation.weighting import DROWeighter, check_lam, skewfit_weights
+from sb3_drag.representation.weighting import DROWeighter, check_lam, in_spread_units, skewfit_weights
 
 if TYPE_CHECKING:
     from sb3_drag.representation.config import RepresentationConfig
@@ -70,6 +70,11 @@ class Weighting:
     def check_config(cls, config: RepresentationConfig) -> None:
         """ValueError for settings the method cannot use (called by :class:`RepresentationConfig`)."""
 
+    def scaled(self, values: torch.Tensor) -> torch.Tensor:
+        """Per-sample losses or log-likelihoods in the units of λ and α (``config.weight_scale``):
+        as they are ("nats"), or standardised over the minibatch ("spread", :func:`in_spread_units`)."""
+        return in_spread_units(values) if self.config.weight_scale == "spread" else values
+
     def weights(self, x: torch.Tensor, log_px: LogPx) -> torch.Tensor:
         """r_i of Eq. (5) for one minibatch, without gradient: non-negative, shape (n,), mean 1.
 
@@ -105,19 +110,20 @@ class UniformWeighting(Weighting):
 
 
 class SkewFitWeighting(Weighting):
-    """Skew-Fit: r_i = n·softmax(α L̃(x))_i ∝ p(x_i)^α with ``config.alpha`` (App. C.2; Pong et al. 2020)."""
+    """Skew-Fit: r_i = n·softmax(α L̃(x))_i ∝ p(x_i)^α with ``config.alpha`` (App. C.2; Pong et al. 2020),
+    L̃ in the units of ``config.weight_scale``."""
 
     label = "Skew-Fit"
 
     def weights(self, x: torch.Tensor, log_px: LogPx) -> torch.Tensor:
-        return skewfit_weights(log_px(), self.config.alpha)
+        return skewfit_weights(self.scaled(log_px()), self.config.alpha)
 
 
 class DRAGWeighting(Weighting):
     """DRAG: r_ψ = n·softmax f_ψ (Eq. 2), f_ψ a CNN trained on J_ψ (Eq. 4) with loss ℓ = −L̃(x).
 
     The weighter's architecture is ``config.weighter_architecture``, its Adam learning rate
-    ``config.weighter_lr`` and its temperature ``config.lam``.
+    ``config.weighter_lr`` and its temperature ``config.lam``, in the units of ``config.weight_scale``.
     """
 
     label = "DRAG"
@@ -137,7 +143,7 @@ class DRAGWeighting(Weighting):
 
     def step(self, x: torch.Tensor, log_px: LogPx) -> dict[str, torch.Tensor]:
         with self.precision():
-            losses = -log_px()  # the DRO-VAE's per-sample loss (§3)
+            losses = self.scaled(-log_px())  # the DRO-VAE's per-sample loss (§3)
         return {"weighter_loss": self.adversary.step(x, losses)}
 
     def modules(self) -> dict[str, nn.Module]:

@@ -20,6 +20,9 @@ from sb3_drag.representation.precision import full_precision
 from sb3_drag.representation.vae import conv_trunk
 
 LOG_2PI = math.log(2 * math.pi)
+#: units of DRAG's λ and Skew-Fit's α: "nats" (the per-sample log-likelihoods as they are, the paper's)
+#: or "spread" (standardised over the minibatch, :func:`in_spread_units`)
+WEIGHT_SCALES = ("nats", "spread")
 
 
 def diagonal_gaussian_log_density(z: torch.Tensor, mu: torch.Tensor, logvar: torch.Tensor) -> torch.Tensor:
@@ -75,6 +78,23 @@ def check_lam(lam: float, finite: bool = False) -> None:
         raise ValueError(f"lam (λ) must be > 0, got {lam}; the paper uses lam=100 (λ → inf gives uniform weights, RIG)")
     if finite and math.isinf(lam):
         raise ValueError("lam=inf makes the DRO weights uniform: use method='rig' (uniform weights) instead, or a finite lam")
+
+
+def in_spread_units(values: torch.Tensor) -> torch.Tensor:
+    """``(values − mean) / std`` over the minibatch (dim 0): per-sample losses or log-likelihoods
+    made dimensionless, so that λ and α mean the same under any likelihood and frame size.
+
+    The weights n·softmax(ℓ/λ) of Eq. (1) and n·softmax(α L̃) of App. C.2 depend on the losses only
+    through ℓ/λ: a likelihood or frame size that multiplies the per-sample losses' spread by c acts as
+    λ/c. In spread units the weights are invariant to ℓ → aℓ + b (a > 0), and ESS is set by λ alone
+    (for Gaussian losses ESS/n ≈ exp(−1/λ²)).
+
+    :param values: per-sample values (n,), n >= 2
+    :return: the values centred (which leaves every softmax weight as it is) and divided by their
+        (unbiased) standard deviation; equal values give zeros
+    """
+    centred = values - values.mean()
+    return centred / values.std().clamp(min=torch.finfo(values.dtype).tiny)
 
 
 def dro_closed_form_weights(losses: torch.Tensor, lam: float) -> torch.Tensor:

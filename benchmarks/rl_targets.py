@@ -1,0 +1,183 @@
+"""Does the agent learn on an env? Issue 45's targets for a folder of pixel runs and its state oracle.
+
+For each pixel run (a ``compare.py`` folder or any rl-zoo log folder) and each oracle run
+(``state_oracle.py --out`` folders, the same goals), over the evaluations at ``--steps``:
+
+1. coverage: mean success coverage on the fixed goals; the target is DRAG >= 0.5 x the oracle's;
+2. latent success: the largest ``diagnostics/latent_success`` logged after ``--latent-after`` steps
+   (the latent reward's own success on prior goals); the target is > 0;
+3. far goals: coverage of the goals farther than 2δ from the start (the mean of ``--starts`` reset
+   states), against the same run's first evaluation (the untrained agent's) on those goals.
+
+Also: the binomial standard error of one evaluation's coverage, sqrt(p(1-p)/K), and the share of
+each run's wall time its evaluations took. Writes ``OUT/targets.md`` and ``OUT/targets.json``::
+
+    python benchmarks/rl_targets.py --runs benchmarks/results/umaze-rl/runs \
+        --oracle benchmarks/results/umaze-rl/oracle/seed0 benchmarks/results/umaze-rl/oracle/seed1 \
+        --steps 50000 100000 --out benchmarks/results/umaze-rl
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+import sb3_drag  # noqa: F401  (registers the envs)
+from sb3_drag import results
+from sb3_drag.envs import get_pixel_env
+
+#: the issue's bar: DRAG's coverage against the state oracle's on the same goals
+ORACLE_FRACTION = 0.5
+
+
+def start_and_threshold(env_id: str, n_starts: int) -> tuple[np.ndarray, float]:
+    """The mean start state over ``n_starts`` seeded resets, and the env's success threshold δ."""
+    env = gym.make(env_id)
+    try:
+        starts = [np.asarray(env.reset(seed=seed)[1]["state"], np.float64) for seed in range(n_starts)]
+        return np.mean(starts, axis=0), float(get_pixel_env(env).success_threshold)
+    finally:
+        env.close()
+
+
+def at_steps(timesteps: np.ndarray, successes: np.ndarray, steps: Sequence[int], where: str) -> np.ndarray:
+    """The rows of ``successes`` evaluated at ``steps`` (a ValueError naming the missing ones)."""
+    index = {int(t): i for i, t in enumerate(timesteps)}
+    missing = [s for s in steps if s not in index]
+    if missing:
+        raise ValueError(f"{where} has no evaluation at {missing} (it has {sorted(index)}); pass --steps it has")
+    return successes[[index[s] for s in steps]]
+
+
+def run_row(run: results.Run, steps: Sequence[int], far: np.ndarray, latent_after: int) -> dict[str, Any]:
+    """The targets' numbers of one pixel run."""
+    chosen = at_steps(run.timesteps, run.successes, steps, str(run.path))
+    latent_steps, latent = run.logged("diagnostics/latent_success")
+    late = latent[latent_steps > latent_after]
+    eval_s = run.logged("eval/time")[1].sum()
+    elapsed = run.logged("time/time_elapsed")[1]
+    return {
+        "method": run.method,
+        "seed": run.seed,
+        "coverage": float(chosen.mean()),
+        "coverage_by_step": [float(c) for c in chosen.mean(axis=1)],
+        "untrained": float(run.successes[0].mean()),
+        "untrained_step": int(run.timesteps[0]),
+        "far_coverage": float(chosen[:, far].mean()),
+        "far_untrained": float(run.successes[0, far].mean()),
+        "latent_success_max": float(late.max()) if len(late) else float("nan"),
+        "latent_success_mean": float(late.mean()) if len(late) else float("nan"),
+        "eval_share": float(eval_s / (elapsed.max() + eval_s)) if len(elapsed) else float("nan"),
+    }
+
+
+def oracle_row(folder: Path, steps: Sequence[int], far: np.ndarray, goals: np.ndarray) -> dict[str, Any]:
+    """The oracle's coverage at ``steps`` from a ``state_oracle.py`` folder (a ValueError for other goals)."""
+    with np.load(folder / results.EVALUATIONS_FILE) as data:
+        timesteps, successes = data["timesteps"], data["successes"]
+        if not np.allclose(data["goal_states"], goals):
+            raise ValueError(
+                f"{folder} was evaluated on other goals than the pixel runs: use their --eval-goals and --goal-seed"
+            )
+    summary = json.loads((folder / "results.json").read_text())
+    chosen = at_steps(timesteps, successes, steps, str(folder))
+    return {"seed": summary["seed"], "coverage": float(chosen.mean()), "far_coverage": float(chosen[:, far].mean())}
+
+
+def standard_error(p: float, k: int) -> float:
+    """Binomial standard error of one evaluation's coverage p over k goals."""
+    return float(np.sqrt(p * (1 - p) / k))
+
+
+def report(rows: list[dict[str, Any]], oracle: list[dict[str, Any]], meta: dict[str, Any]) -> str:
+    """The targets' table, per run and per method (mean of its seeds), with the verdicts for DRAG."""
+    k, steps = meta["n_goals"], meta["steps"]
+    oracle_cov = float(np.mean([o["coverage"] for o in oracle])) if oracle else float("nan")
+    lines = [
+        f"# Targets of issue 45 on `{meta['env']}`",
+        "",
+        f"Written by `python benchmarks/rl_targets.py {meta['argv']}`.",
+        "",
+        f"Coverage: the mean over the evaluations at {', '.join(f'{s:,}' for s in steps)} steps on the {k} fixed goals. "
+        f"Far goals: the {meta['n_far']} of {k} goals farther than 2δ = {2 * meta['threshold']:.2f} from the start "
+        f"({', '.join(f'{v:.2f}' for v in meta['start'])}). Untrained: the run's first evaluation. One evaluation's "
+        f"binomial standard error is {100 * standard_error(0.25, k):.1f} points at 25 % coverage "
+        f"({100 * standard_error(0.5, k):.1f} at 50 %).",
+        "",
+        "| method | seed | coverage % (by step) | untrained % | far goals % | far, untrained % "
+        "| latent success after "
+        f"{meta['latent_after']:,} (max, mean) | evaluation share of the run |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in sorted(rows, key=lambda r: (r["method"], r["seed"])):
+        lines.append(
+            f"| {r['method']} | {r['seed']} | {100 * r['coverage']:.1f} ({', '.join(f'{100 * c:.1f}' for c in r['coverage_by_step'])}) "
+            f"| {100 * r['untrained']:.1f} | {100 * r['far_coverage']:.1f} | {100 * r['far_untrained']:.1f} "
+            f"| {r['latent_success_max']:.3f}, {r['latent_success_mean']:.3f} | {100 * r['eval_share']:.0f} % |"
+        )
+    for o in oracle:
+        lines.append(f"| state oracle | {o['seed']} | {100 * o['coverage']:.1f} | | {100 * o['far_coverage']:.1f} | | | |")
+    lines += ["", "## DRAG against the targets (mean of its seeds)", ""]
+    drag = [r for r in rows if r["method"] == "drag"]
+    if drag and oracle:
+        cov = float(np.mean([r["coverage"] for r in drag]))
+        lines.append(
+            f"- coverage {100 * cov:.1f} % against the oracle's {100 * oracle_cov:.1f} %: "
+            f"{cov / oracle_cov:.2f}x (target >= {ORACLE_FRACTION}x): **{'met' if cov >= ORACLE_FRACTION * oracle_cov else 'missed'}**"
+        )
+    for r in sorted(drag, key=lambda r: r["seed"]):
+        lines.append(
+            f"- seed {r['seed']}: latent success {r['latent_success_max']:.3f} at most after {meta['latent_after']:,} steps "
+            f"(target > 0: **{'met' if r['latent_success_max'] > 0 else 'missed'}**); far goals {100 * r['far_coverage']:.1f} % "
+            f"against {100 * r['far_untrained']:.1f} % untrained (**{'met' if r['far_coverage'] > r['far_untrained'] else 'missed'}**)"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--runs", nargs="+", type=Path, required=True, help="folders holding the pixel runs")
+    parser.add_argument("--oracle", nargs="*", type=Path, default=[], help="state_oracle.py --out folders")
+    parser.add_argument("--steps", nargs="+", type=int, required=True, help="the evaluations the endpoint averages")
+    parser.add_argument("--latent-after", type=int, default=50_000, help="latent success counted after this step")
+    parser.add_argument("--starts", type=int, default=16, help="resets whose mean state is the start")
+    parser.add_argument("--out", type=Path, required=True)
+    args = parser.parse_args(argv)
+    runs = results.find_runs(args.runs)
+    envs = {run.env_id for run in runs}
+    if len(envs) != 1:
+        parser.error(f"the runs must share one env, got {sorted(envs)}")
+    env_id = envs.pop()
+    goals = runs[0].goal_states
+    for run in runs:
+        if not np.array_equal(run.goal_states, goals):
+            parser.error(f"{run.path} was evaluated on other goals than {runs[0].path}: compare runs on the same goals")
+    start, threshold = start_and_threshold(env_id, args.starts)
+    far = np.linalg.norm(goals - start, axis=1) > 2 * threshold
+    rows = [run_row(run, args.steps, far, args.latent_after) for run in runs]
+    oracle = [oracle_row(folder, args.steps, far, goals) for folder in args.oracle]
+    meta = {
+        "env": env_id,
+        "steps": args.steps,
+        "n_goals": len(goals),
+        "n_far": int(far.sum()),
+        "start": [float(v) for v in start],
+        "threshold": threshold,
+        "latent_after": args.latent_after,
+        "argv": " ".join(str(a) for a in (argv if argv is not None else sys.argv[1:])),
+    }
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "targets.json").write_text(json.dumps({"meta": meta, "runs": rows, "oracle": oracle}, indent=1) + "\n")
+    (args.out / "targets.md").write_text(report(rows, oracle, meta))
+    print((args.out / "targets.md").read_text())
+
+
+if __name__ == "__main__":
+    main()
