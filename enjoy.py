@@ -2,7 +2,7 @@
 
 import sys
 
-from sb3_drag.cli.enjoy import main
+from sb3_drag.zoo.cli.enjoy import main
 
 if __name__ == "__main__":
     sys.exit(main())

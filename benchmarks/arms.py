@@ -1,8 +1,8 @@
 """Arms of a screening check side by side: the same methods and seeds run under different settings.
 
 Each arm is a ``compare.py`` folder (``<folder>/<arm>/runs/...``). Per method and seed the report
-gives, for every arm, the mechanism inside RL (``goals/*`` of :class:`sb3_drag.frontier.GoalFrontierCallback`,
-averaged over the phases from ``--from-step`` on, :func:`sb3_drag.tables.frontier_means`) and the
+gives, for every arm, the mechanism inside RL (``goals/*`` of :class:`sb3_drag.zoo.frontier.GoalFrontierCallback`,
+averaged over the phases from ``--from-step`` on, :func:`sb3_drag.zoo.tables.frontier_means`) and the
 mean coverage of the last ``--last`` evaluations, then each arm's paired difference from the first.
 
     python benchmarks/arms.py benchmarks/results/refit-rl --arms current candidate afterthought --last 2
@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sb3_drag import endpoints, plots, results, tables
+from sb3_drag.zoo import endpoints, plots, results, tables
 
 #: the per-run numbers of the report, with their column labels
 COLUMNS: dict[str, str] = {"goals/rare_share": "rare share", "goals/unvisited_share": "unvisited share",

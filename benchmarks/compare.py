@@ -15,7 +15,7 @@ when the cores allow), then writes one folder::
 It keeps its own runner (a thread pool of ``train.py`` processes) rather than the sweep runner
 (``python -m sb3_drag.sweep``, e.g. ``sweeps/cpu.yml``): that one needs Ray Tune, an optional
 dependency, while this script runs with the base install; both read and write the run folders
-through :mod:`sb3_drag.results`.
+through :mod:`sb3_drag.zoo.results`.
 
 Three presets (``--preset``): ``cpu``, the default, is sized for this 2-core CPU machine
 (PixelMaze1, 3 methods x 2 seeds, at most about 90 minutes); ``table7`` asks the paper's Table 7
@@ -61,12 +61,13 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from sb3_drag import endpoints, metrics, plots, results, tables
+from sb3_drag import metrics
+from sb3_drag.zoo import endpoints, plots, results, tables
 from sb3_drag.representation.methods import BUILTIN_METHODS, methods
 
 REPO = Path(__file__).resolve().parents[1]
 MAZES = tuple(f"sb3_drag/PixelMaze{i}-v0" for i in range(1, 5))
-#: the pre-registered endpoints (``sb3_drag.endpoints``; ``benchmarks/results/campaign-200k/PLAN.md`` says why):
+#: the pre-registered endpoints (``sb3_drag.zoo.endpoints``; ``benchmarks/results/campaign-200k/PLAN.md`` says why):
 #: the report leads with the primary one, then gives the secondary ones in this order
 PRIMARY_ENDPOINT = "last5"
 SECONDARY_ENDPOINTS = ("auc", "final")

@@ -29,7 +29,7 @@ from stable_baselines3.common.env_util import make_vec_env  # noqa: E402
 
 import sb3_drag  # noqa: E402, F401  (registers the envs)
 from sb3_drag import CoverageEvalCallback  # noqa: E402
-from sb3_drag.results import Run, RunPaths  # noqa: E402
+from sb3_drag.zoo.results import Run, RunPaths  # noqa: E402
 
 ALGOS: dict[str, type[OffPolicyAlgorithm]] = {"td3": TD3, "sac": SAC, "tqc": TQC}
 

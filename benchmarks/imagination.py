@@ -51,9 +51,9 @@ from scipy import stats
 
 import sb3_drag  # noqa: F401  (registers the envs)
 from sb3_drag import Representation, RepresentationConfig
-from sb3_drag.config import default_conf_file, load_experiment_config
+from sb3_drag.zoo.config import default_conf_file, load_experiment_config
 from sb3_drag.envs.maze import MazeCanvas, PixelMazeEnv
-from sb3_drag.frontier import nearest_index
+from sb3_drag.zoo.frontier import nearest_index
 from sb3_drag.metrics import trustworthiness
 
 REPO = Path(__file__).resolve().parents[1]
@@ -308,7 +308,7 @@ def plot(results: list[dict[str, Any]], variants: list[str], env_id: str, out: P
     through the encoder (top row) and through the decoder (bottom row; decodes that show an agent)."""
     from matplotlib.figure import Figure
 
-    from sb3_drag.plots import _draw_walls, save_figure
+    from sb3_drag.zoo.plots import _draw_walls, save_figure
 
     env = cast(PixelMazeEnv, gym.make(env_id, image_size=48).unwrapped)
     fig = Figure(figsize=(3.4 * len(variants), 6.8), layout="constrained")
@@ -345,7 +345,7 @@ def plot_sweep(results: list[dict[str, Any]], variants: list[str], key: str, out
     """Each metric against the swept setting: every seed as a dot, the mean over seeds as a line."""
     from matplotlib.figure import Figure
 
-    from sb3_drag.plots import save_figure
+    from sb3_drag.zoo.plots import save_figure
 
     values = np.abs([parse_variant(v)[1][key] for v in variants])
     fig = Figure(figsize=(3.2 * len(METRICS), 3.0), layout="constrained")

@@ -33,7 +33,7 @@ from stable_baselines3.common.noise import NormalActionNoise
 
 import sb3_drag  # noqa: F401  (registers the envs)
 from sb3_drag import CoverageEvalCallback, DRAGBuffer, LatentGoalWrapper, Representation
-from sb3_drag.config import default_conf_file, load_experiment_config
+from sb3_drag.zoo.config import default_conf_file, load_experiment_config
 from sb3_drag.envs import get_pixel_env
 from sb3_drag.goals import GoalStrategy, PriorGoalStrategy
 from sb3_drag.metrics import trustworthiness

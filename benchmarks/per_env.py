@@ -16,7 +16,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from sb3_drag.results import Run, find_runs
+from sb3_drag.zoo.results import Run, find_runs
 
 
 def _numbers(run: Run, index: int) -> tuple[float, float, float]:

@@ -22,7 +22,7 @@ import numpy as np
 import torch
 
 import sb3_drag  # noqa: F401  (registers the ids)
-from sb3_drag.check import experiment_config, frames_and_states, make_env
+from sb3_drag.zoo.check import experiment_config, frames_and_states, make_env
 from sb3_drag.readout import SEES_R2, first_phase_at, likelihood_gain, read_phases
 
 ARM, UMAZE = "sb3_drag/PixelReachHardWalls-v0", "sb3_drag/PixelPointMaze-UMaze-v0"
@@ -115,7 +115,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     if args.stage == "report":
         cells = []
     elif args.stage == "cells":
-        from sb3_drag.yml import parse_key_values
+        from sb3_drag.zoo.yml import parse_key_values
 
         cells = [(args.cell[0], args.cell[1], parse_key_values(args.cell[2:], "--cell"))]
     else:

@@ -30,7 +30,7 @@ import gymnasium as gym
 import numpy as np
 
 import sb3_drag  # noqa: F401  (registers the envs)
-from sb3_drag import results
+from sb3_drag.zoo import results
 from sb3_drag.envs import get_pixel_env
 
 #: the issue's bar: DRAG's coverage against the state oracle's on the same goals

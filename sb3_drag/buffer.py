@@ -131,7 +131,7 @@ class DRAGBuffer(HerReplayBuffer):
             #: next frame of the latest transition of each env (its successor is not stored yet)
             self.last_next_frames = np.zeros((self.n_envs, *frame_shape), dtype=np.uint8)
         #: true state after each stored transition (``info["state"]``) when the env reports one, for
-        #: diagnostics only (:mod:`sb3_drag.frontier`): nothing trains on it; ``None`` until the first one
+        #: diagnostics only (:mod:`sb3_drag.zoo.frontier`): nothing trains on it; ``None`` until the first one
         self.states: np.ndarray | None = None
 
     # -- run-time links (never pickled) -----------------------------------------------------

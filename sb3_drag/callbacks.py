@@ -21,7 +21,7 @@ from sb3_drag.imagined_goals import record_imagined_goals
 from sb3_drag.latent_cache import LatentCache
 from sb3_drag.readout import BLIND_KL, BLIND_PHASES, blind_phases
 from sb3_drag.representation import PhaseInterrupted, Representation
-from sb3_drag.results import EVALUATIONS_FILE, REPRESENTATION_FILE, atomic_path, write_errors
+from sb3_drag.files import EVALUATIONS_FILE, REPRESENTATION_FILE, atomic_path, write_errors
 from sb3_drag.schedule import RepresentationSchedule
 from sb3_drag.threads import torch_threads
 from sb3_drag.wrappers import LatentGoalWrapper

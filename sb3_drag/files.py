@@ -1,16 +1,24 @@
-"""Atomic file writes, on the ground floor of the package: it imports nothing of ``sb3_drag``, so
-any module (the representation, the run folders, the sweeps) can save through it.
+"""Atomic file writes and the names of the files the library writes, on the ground floor of the
+package: it imports nothing of ``sb3_drag``, so any module (the representation, the callbacks, the
+harness's run folders and sweeps) can save through it.
 
-A crash leaves the old file or the new one, never half of one.
+A crash leaves the old file or the new one, never half of one; a failed write is one
+:class:`RunWriteError` line.
 """
 
 from __future__ import annotations
 
+import errno
 import os
 import secrets
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
+
+#: the coverage evaluations of :class:`~sb3_drag.CoverageEvalCallback` (SB3's keys plus the goals)
+EVALUATIONS_FILE = "evaluations.npz"
+#: the representation :class:`~sb3_drag.RepresentationCallback` saves
+REPRESENTATION_FILE = "representation.pt"
 
 
 def fsync(path: str | os.PathLike[str]) -> None:
@@ -59,4 +67,41 @@ def write_text_atomic(path: Path, text: str) -> None:
         tmp.write_text(text)
 
 
-__all__ = ["atomic_path", "fsync", "write_text_atomic"]
+class RunWriteError(RuntimeError):
+    """A run file or checkpoint could not be written (full disk, I/O error); nothing half-written is left."""
+
+
+@contextmanager
+def write_errors(what: str, kept: str) -> Iterator[None]:
+    """Turn an ``OSError`` (or torch's ``RuntimeError`` for a full disk) while writing ``what`` into one
+    :class:`RunWriteError` line naming the cause, what is kept and the fix.
+
+    >>> with write_errors("notes.txt", "nothing else changed"):
+    ...     raise OSError(28, "No space left on device")
+    Traceback (most recent call last):
+    sb3_drag.files.RunWriteError: cannot write notes.txt (No space left on device); nothing else changed: free disk space, then resume
+
+    :param what: the file, for the message
+    :param kept: what survives the failed write (``"the checkpoint at step 300 is kept"``)
+    """
+    try:
+        yield
+    except RunWriteError:
+        raise
+    except (OSError, RuntimeError) as e:  # torch.save reports a full disk as a RuntimeError
+        reason = e.strerror if isinstance(e, OSError) and e.strerror else str(e).splitlines()[0]
+        full = not isinstance(e, OSError) or e.errno in (errno.ENOSPC, errno.EDQUOT)  # torch names no cause
+        raise RunWriteError(
+            f"cannot write {what} ({reason}); {kept}: {'free disk space' if full else 'fix the cause'}, then resume"
+        ) from e
+
+
+__all__ = [
+    "EVALUATIONS_FILE",
+    "REPRESENTATION_FILE",
+    "RunWriteError",
+    "atomic_path",
+    "fsync",
+    "write_errors",
+    "write_text_atomic",
+]

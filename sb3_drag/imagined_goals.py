@@ -3,7 +3,7 @@
 :class:`~sb3_drag.RepresentationCallback` calls :func:`record_imagined_goals` after each phase
 that it saves; phases 1, 2, 4, 8, ... are kept (a handful of rows for any run length) in the run
 folder's ``imagined_goals.npz``, which ``python -m sb3_drag.plots`` draws as a grid
-(:func:`sb3_drag.plots.plot_imagined_goals`). The latents are fixed
+(:func:`sb3_drag.zoo.plots.plot_imagined_goals`). The latents are fixed
 (:data:`IMAGINED_GOALS_SEED`), so each column is one goal seen by every phase's decoder.
 """
 
@@ -16,7 +16,7 @@ from typing import NamedTuple
 import numpy as np
 
 from sb3_drag.representation import Representation
-from sb3_drag.results import atomic_path
+from sb3_drag.files import atomic_path
 
 IMAGINED_GOALS_FILE = "imagined_goals.npz"
 #: prior draws decoded per recorded phase

@@ -17,9 +17,9 @@ from typing import Any
 from stable_baselines3.common.vec_env import VecMonitor
 
 from sb3_drag import CoverageEvalCallback, DRAGBuffer, Representation
-from sb3_drag.cli import checkpoint, logs
+from sb3_drag.zoo.cli import checkpoint, logs
 
-main = importlib.import_module("sb3_drag.cli.main")  # the module (``sb3_drag.cli.main`` is also its function)
+main = importlib.import_module("sb3_drag.zoo.cli.main")  # the module (``sb3_drag.zoo.cli.main`` is also its function)
 
 #: event -> (owner, function, kill before it runs (else after it returned))
 EVENTS: dict[str, tuple[Any, str, bool]] = {

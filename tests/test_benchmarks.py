@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.util
+import json
 import sys
 from pathlib import Path
 
@@ -197,7 +198,7 @@ def test_the_report_regenerates_from_the_small_result_files(tmp_path: Path) -> N
     from test_plots import ENV_ID, TINY_CONFIG
 
     from sb3_drag import metrics
-    from sb3_drag.cli import main as train_main
+    from sb3_drag.zoo.cli import main as train_main
 
     compare = load_compare()
     out, conf = tmp_path / "cmp", tmp_path / "tiny.yml"
@@ -441,7 +442,7 @@ def test_eval_noise_evaluates_a_finished_run_again_and_repeats_exactly_on_one_go
     import yaml
     from test_plots import ENV_ID, TINY_CONFIG
 
-    from sb3_drag.cli import main as train_main
+    from sb3_drag.zoo.cli import main as train_main
 
     conf = tmp_path / "tiny.yml"
     conf.write_text(yaml.safe_dump(TINY_CONFIG))
@@ -485,7 +486,7 @@ def test_vae_step_variants_compute_the_plain_steps_gradients(capsys: pytest.Capt
 
 def test_per_env_table_reads_each_runs_coverage_and_minutes_at_the_step(tmp_path: Path) -> None:
     per_env = load_benchmark("per_env")
-    from sb3_drag.results import find_runs
+    from sb3_drag.zoo.results import find_runs
 
     compare = load_compare()
     for seed, reached, seconds in [(0, 1, 600.0), (1, 3, 1200.0)]:
@@ -569,3 +570,52 @@ def test_the_report_counts_every_run_where_the_seed_counts_differ(tmp_path: Path
     assert compare.missing_line(rows, preset, tmp_path).endswith(
         "13 runs; 12 reached 70,000 steps; still to run (the same commands run them): rig_PixelMaze3-v0_3"
     )
+
+
+def test_rl_targets_reads_coverage_far_goals_latent_success_and_the_oracle(tmp_path: Path) -> None:
+    """Issue 45's three targets from a run's small files, on goals near and far from the start."""
+    targets = load_benchmark("rl_targets")
+    compare = load_compare()
+    env_id = "sb3_drag/PixelMaze1-v0"
+    start, delta = targets.start_and_threshold(env_id, 4)
+    goals = np.array([start, start, start + [3 * delta, 0], start + [0, 3 * delta]])  # two near, two beyond 2δ
+    folder = fake_run_folder(tmp_path, compare.Task("drag", env_id, 0), 1, 200)
+    # evaluations at 50 (untrained: the near goals), 100 and 200 (near, then one far goal more)
+    successes = np.array([[1, 1, 0, 0], [1, 0, 1, 0], [1, 1, 1, 1]], dtype=np.float64)
+    np.savez(folder / "evaluations.npz", timesteps=np.array([50, 100, 200]), successes=successes, goal_states=goals)
+    (folder / "progress.csv").write_text(
+        "time/total_timesteps,time/time_elapsed,eval/time,diagnostics/latent_success\n"
+        "50,10,,0.5\n50,,5,\n100,20,,0.0\n150,30,,0.25\n200,40,,0.0\n200,,5,\n"
+    )
+    oracle = tmp_path / "oracle"
+    oracle.mkdir()
+    np.savez(oracle / "evaluations.npz", timesteps=np.array([100, 200]), successes=np.ones((2, 4)), goal_states=goals)
+    (oracle / "results.json").write_text('{"seed": 0}')
+    targets.main(
+        [
+            "--runs",
+            str(tmp_path / "runs"),
+            "--oracle",
+            str(oracle),
+            "--steps",
+            "100",
+            "200",
+            "--latent-after",
+            "100",
+            "--starts",
+            "4",
+            "--out",
+            str(tmp_path),
+        ]
+    )
+    (row,), (oracle_row,) = (json.loads((tmp_path / "targets.json").read_text())[k] for k in ("runs", "oracle"))
+    assert row["coverage"] == pytest.approx(6 / 8) and row["coverage_by_step"] == [0.5, 1.0]
+    assert (row["untrained"], row["far_coverage"], row["far_untrained"]) == (0.5, 0.75, 0.0)
+    assert row["latent_success_max"] == 0.25  # logged after step 100 only: 0.25 at 150, 0 at 200
+    assert row["eval_share"] == pytest.approx(10 / 50)
+    assert oracle_row["coverage"] == 1.0
+    report = (tmp_path / "targets.md").read_text()
+    assert "75.0 % against the oracle's 100.0 %: 0.75x (target >= 0.5x): **met**" in report
+    assert "far goals 75.0 % against 0.0 % untrained (**met**)" in report
+    with pytest.raises(ValueError, match=r"has no evaluation at \[150\]"):
+        targets.main(["--runs", str(tmp_path / "runs"), "--steps", "150", "--out", str(tmp_path)])

@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from sb3_drag.representation import Representation, methods
-from sb3_drag.representation.clipped_skewfit import ClippedSkewFitWeighting, capped_softmax_weights
+from sb3_drag.representation.clipped_skewfit import ClippedSkewFitSettings, ClippedSkewFitWeighting, capped_softmax_weights
 from sb3_drag.representation.weighting import effective_sample_size, skewfit_weights
 from test_representation import SMALL, skewed_sampler
 
@@ -50,8 +50,24 @@ def test_the_fourth_method_is_registered_and_caps_skewfits_weights_in_a_phase() 
         rep = Representation(method=method, seed=0, alpha=-1.0, **SMALL)
         stats[method] = rep.train_phase(skewed_sampler(0, p_rare=0.2))
     assert isinstance(rep.weighting, ClippedSkewFitWeighting)
-    assert stats["skewfit"]["weight_max"] > ClippedSkewFitWeighting.max_weight
-    assert stats["skewfit_clipped"]["weight_max"] <= ClippedSkewFitWeighting.max_weight * (1 + 1e-6)
-    assert stats["skewfit_clipped"]["ess"] >= 20 / ClippedSkewFitWeighting.max_weight  # ESS >= n / c
+    assert stats["skewfit"]["weight_max"] > ClippedSkewFitSettings.max_weight
+    assert stats["skewfit_clipped"]["weight_max"] <= ClippedSkewFitSettings.max_weight * (1 + 1e-6)
+    assert stats["skewfit_clipped"]["ess"] >= 20 / ClippedSkewFitSettings.max_weight  # ESS >= n / c
     assert stats["skewfit_clipped"]["weight_mean"] == pytest.approx(1.0, rel=1e-5)
     assert np.isfinite(list(stats["skewfit_clipped"].values())).all()
+
+
+def test_the_cap_is_a_setting_of_the_method() -> None:
+    """A tighter cap from ``settings`` (a yml's ``representation.settings``) bounds the weights tighter."""
+    rep = Representation(method="skewfit_clipped", seed=0, alpha=-1.0, settings={"max_weight": 2.0}, **SMALL)
+    assert rep.weighting.settings == ClippedSkewFitSettings(max_weight=2.0)
+    stats = rep.train_phase(skewed_sampler(0, p_rare=0.2))
+    assert stats["weight_max"] <= 2.0 * (1 + 1e-6) and stats["ess"] >= 20 / 2.0
+    with pytest.raises(ValueError, match=r"must be a finite number >= 1, got 0.5"):
+        Representation(method="skewfit_clipped", settings={"max_weight": 0.5}, **SMALL)
+    with pytest.raises(ValueError, match=r"method 'skewfit_clipped' has no setting 'max_weigth'; did you mean 'max_weight'"):
+        Representation(method="skewfit_clipped", settings={"max_weigth": 2.0}, **SMALL)
+    with pytest.raises(
+        ValueError, match=r"method 'skewfit' has no setting 'max_weight' \(its representation.settings: none\)"
+    ):
+        Representation(method="skewfit", settings={"max_weight": 2.0}, **SMALL)

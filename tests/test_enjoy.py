@@ -11,8 +11,8 @@ import yaml
 from PIL import Image
 from latent_agent import TINY_RUN as TINY
 
-from sb3_drag.cli import main as train_main
-from sb3_drag.cli.enjoy import animation_frames, load_agent, main, rollout, run_paths, side_by_side
+from sb3_drag.zoo.cli import main as train_main
+from sb3_drag.zoo.cli.enjoy import animation_frames, load_agent, main, rollout, run_paths, side_by_side
 
 ENV_NAME = "sb3_drag-PixelMaze1-v0"
 

@@ -1,4 +1,4 @@
-"""Where the training goals lie (``sb3_drag.frontier``), and the data it reads: the buffer's true
+"""Where the training goals lie (``sb3_drag.zoo.frontier``), and the data it reads: the buffer's true
 states and the wrapper's log of finished goals."""
 
 from __future__ import annotations
@@ -8,7 +8,7 @@ import pytest
 from latent_agent import make_agent
 
 from sb3_drag import RepresentationCallback, RepresentationSchedule
-from sb3_drag.frontier import GoalFrontierCallback, frontier_statistics, nearest_cells
+from sb3_drag.zoo.frontier import GoalFrontierCallback, frontier_statistics, nearest_cells
 
 
 def test_nearest_cells_reads_each_goal_as_its_nearest_reference_state() -> None:

@@ -3,7 +3,11 @@
 from __future__ import annotations
 
 import ast
+import subprocess
+import sys
 from pathlib import Path
+
+import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "sb3_drag"
 
@@ -80,10 +84,59 @@ def test_the_cycle_finder_finds_cycles() -> None:
 
 def test_the_graph_sees_function_level_and_relative_imports_but_not_type_checking_ones() -> None:
     graph = import_graph()
-    assert "sb3_drag.representation" in graph["sb3_drag.results"]  # imported inside Run.representation
+    assert "sb3_drag.representation" in graph["sb3_drag.zoo.results"]  # imported inside Run.representation
     assert "sb3_drag.representation.config" not in graph["sb3_drag.representation.methods"]  # TYPE_CHECKING only
     assert "sb3_drag.files" in graph["sb3_drag.representation.representation"]
 
 
 def test_the_import_graph_of_sb3_drag_has_no_cycle() -> None:
     assert find_cycle(import_graph()) == []
+
+
+#: the library's old homes of the harness's commands: they forward to sb3_drag.zoo by name only
+SHIMS = {"sb3_drag.plots", "sb3_drag.sweep", "sb3_drag.check"}
+HARNESS = "sb3_drag.zoo"
+
+
+def is_harness(module: str) -> bool:
+    return module == HARNESS or module.startswith(HARNESS + ".")
+
+
+def test_the_library_imports_nothing_of_the_harness() -> None:
+    """sb3_drag as SB3 is to rl-zoo: no import arrow from the library into ``sb3_drag.zoo``."""
+    graph = import_graph()
+    library = {module for module in graph if not is_harness(module)}
+    arrows = sorted(f"{module} -> {target}" for module in library for target in graph[module] if is_harness(target))
+    assert arrows == []
+    assert SHIMS <= library and all(
+        not graph[shim] - {"sb3_drag.moved"} for shim in SHIMS
+    )  # a shim imports only the forwarder
+
+
+def test_the_check_sees_an_arrow_into_the_harness() -> None:
+    visitor = Imports("sb3_drag.buffer", False, {"sb3_drag.zoo.results", "sb3_drag.files"})
+    visitor.visit(ast.parse("def f():\n    from sb3_drag.zoo import results\n"))
+    assert visitor.found == {"sb3_drag.zoo.results"} and is_harness("sb3_drag.zoo.results")
+    assert not is_harness("sb3_drag.zookeeper")
+
+
+@pytest.mark.parametrize("shim", sorted(SHIMS))
+def test_the_old_commands_run_the_harness(shim: str) -> None:
+    """``python -m sb3_drag.plots`` (``.sweep``, ``.check``) still runs its command: the same help as the new module's."""
+    old, new = (
+        subprocess.run([sys.executable, "-m", name, "--help"], capture_output=True, text=True)
+        for name in (shim, shim.replace("sb3_drag.", "sb3_drag.zoo."))
+    )
+    assert old.returncode == new.returncode == 0 and old.stdout == new.stdout and "usage" in old.stdout
+
+
+def test_an_old_import_warns_and_names_the_new_one() -> None:
+    import sb3_drag.plots
+    from sb3_drag.zoo import plots
+
+    with pytest.warns(
+        DeprecationWarning, match="sb3_drag.plots moved to sb3_drag.zoo.plots: import main from sb3_drag.zoo.plots"
+    ):
+        assert sb3_drag.plots.main is plots.main
+    with pytest.raises(AttributeError, match="module 'sb3_drag.plots' has no attribute 'nothing'"):
+        sb3_drag.plots.nothing  # noqa: B018

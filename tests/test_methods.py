@@ -8,6 +8,7 @@ import shutil
 import subprocess
 import sys
 from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -22,7 +23,9 @@ from sb3_drag.representation import (
     register_weighting,
     unregister_weighting,
 )
+from sb3_drag.checks import UsageError
 from sb3_drag.representation.methods import BUILTIN_METHODS, LogPx, weighting_class
+from sb3_drag.zoo.config import load_experiment_config
 
 REPO = Path(__file__).resolve().parents[1]
 S = 32
@@ -118,8 +121,50 @@ def test_a_learned_weighting_steps_saves_and_reports_its_statistics(registered: 
     assert rep.nonfinite_parameters() == ["bias.0"]
 
 
+@dataclass(frozen=True)
+class TemperedSettings:
+    """The one tunable of the fifth method below."""
+
+    temperature: float = 1.0
+
+
+class Tempered(Weighting):
+    """A fifth weighting, written in test code: n·softmax(−L̃ / temperature), one tunable."""
+
+    Settings = TemperedSettings
+
+    def weights(self, x: torch.Tensor, log_px: LogPx) -> torch.Tensor:
+        return x.shape[0] * torch.softmax(-log_px() / self.settings.temperature, dim=0)
+
+
+def test_a_fifth_method_with_a_tunable_is_one_class_and_one_registry_line(tmp_path: Path) -> None:
+    register_weighting("tempered", Tempered)  # the registry line
+    try:
+        yml = tmp_path / "mine.yml"
+        yml.write_text(
+            (REPO / "zoo_configs" / "td3.yml").read_text()
+            + "\nmine:\n  <<: *default\n  representation:\n    settings: {temperature: 1.0e+9}\n"
+        )
+        config = load_experiment_config(yml, "mine", "td3", "tempered", {"representation.settings.temperature": 4.0})
+        assert config.representation.method == "tempered" and config.representation.settings == {"temperature": 4.0}
+        rep = Representation(config=config.representation.replace(**SMALL), seed=0)
+        assert rep.weighting.settings == TemperedSettings(temperature=4.0)
+        uniform = load_experiment_config(yml, "mine", "td3", "tempered").representation.replace(**SMALL)
+        ess = {
+            t: Representation(config=c, seed=0).train_phase(random_frames(0))["ess"]
+            for t, c in [(4.0, rep.config), (1e9, uniform)]
+        }
+        assert ess[1e9] > 19.99 and ess[4.0] < 19  # the yml's knob reached the weights (n = 20)
+        with pytest.raises(UsageError, match="temprature"):
+            load_experiment_config(yml, "mine", "td3", "tempered", {"representation.settings.temprature": 4.0})
+        with pytest.raises(UsageError, match="temperature"):
+            load_experiment_config(yml, "mine", "td3", "tempered", {"representation.settings.temperature": "hot"})
+    finally:
+        unregister_weighting("tempered")
+
+
 def test_registered_methods_are_valid_settings_and_labels(registered: None) -> None:
-    from sb3_drag import plots
+    from sb3_drag.zoo import plots
 
     assert RepresentationConfig(method="first_half").method == "first_half"
     assert plots.method_label("first_half") == "First half" and plots.method_label("learned_bias") == "learned_bias"

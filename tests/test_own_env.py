@@ -19,7 +19,7 @@ from stable_baselines3 import TD3
 from stable_baselines3.common.env_util import make_vec_env
 
 import examples.own_env
-from sb3_drag import plots
+from sb3_drag.zoo import plots
 from sb3_drag import CoverageEvalCallback, DRAGBuffer, LatentGoalWrapper, Representation
 from sb3_drag.envs import EnvContractError, get_pixel_env
 

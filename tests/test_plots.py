@@ -1,4 +1,4 @@
-"""sb3_drag.plots on tiny real train.py runs (rl-zoo folder layout)."""
+"""sb3_drag.zoo.plots on tiny real train.py runs (rl-zoo folder layout)."""
 
 from __future__ import annotations
 
@@ -17,9 +17,10 @@ from matplotlib.collections import PathCollection
 from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 
-from sb3_drag import metrics, plots, results
+from sb3_drag import metrics
+from sb3_drag.zoo import plots, results
 from sb3_drag.checks import UsageError
-from sb3_drag.cli import main as train_main
+from sb3_drag.zoo.cli import main as train_main
 from sb3_drag.envs import PixelEnv
 from sb3_drag.imagined_goals import imagined_latents, load_imagined_goals, record_imagined_goals
 from sb3_drag.representation import Representation
@@ -540,5 +541,7 @@ def test_a_python_api_folder_plots_from_its_evaluations_alone(
 
 
 def test_module_entry_point_runs() -> None:
-    result = subprocess.run([sys.executable, "-m", "sb3_drag.plots", "--help"], capture_output=True, text=True, timeout=120)
+    result = subprocess.run(
+        [sys.executable, "-m", "sb3_drag.zoo.plots", "--help"], capture_output=True, text=True, timeout=120
+    )
     assert result.returncode == 0 and "LOG_DIR" in result.stdout.upper()

@@ -12,9 +12,9 @@ import pytest
 import yaml
 from latent_agent import TINY_RUN as TINY
 
-from sb3_drag.cli import main
+from sb3_drag.zoo.cli import main
 
-cli_main_module = importlib.import_module("sb3_drag.cli.main")  # the package's ``main`` is the function
+cli_main_module = importlib.import_module("sb3_drag.zoo.cli.main")  # the package's ``main`` is the function
 
 RUN = "sb3_drag-PixelMaze1-v0"
 PHASE_LINE = re.compile(

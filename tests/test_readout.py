@@ -15,7 +15,7 @@ from stable_baselines3.common.env_util import make_vec_env
 
 from sb3_drag import DRAGBuffer, LatentGoalWrapper, Representation, RepresentationCallback
 from sb3_drag.callbacks import BlindRepresentationWarning
-from sb3_drag.check import main
+from sb3_drag.zoo.check import main
 from sb3_drag.envs import PixelEnv
 from sb3_drag.readout import PhaseReadout, blind_phases, first_phase_at, likelihood_gain, state_r2, verdict
 from sb3_drag.representation.vae import ConvBetaVAE

@@ -14,9 +14,9 @@ import pytest
 import yaml
 
 import sb3_drag  # noqa: F401  (registers the ids)
-from sb3_drag.cli import main
-from sb3_drag.cli.checkpoint import read_checkpoint
-from sb3_drag.results import env_name
+from sb3_drag.zoo.cli import main
+from sb3_drag.zoo.cli.checkpoint import read_checkpoint
+from sb3_drag.zoo.results import env_name
 from latent_agent import TINY_YML_REPRESENTATION
 from test_train_cli import saved_buffer
 

@@ -30,12 +30,19 @@ from stable_baselines3.common.monitor import ResultsWriter, load_results
 from stable_baselines3.common.save_util import load_from_zip_file
 from test_train_cli import ENV_NAME, TRAIN, _assert_same_runs, saved_buffer, write_tiny_conf
 
-import sb3_drag.cli.checkpoint as checkpoint_files
+import sb3_drag.zoo.cli.checkpoint as checkpoint_files
 from sb3_drag.checks import UsageError
-from sb3_drag.cli import main
-from sb3_drag.cli.checkpoint import FILES, MANIFEST, _sha256, read_checkpoint
-from sb3_drag.cli.logs import ProgressCSVOutputFormat
-from sb3_drag.results import EVALUATIONS_FILE, REPLAY_BUFFER_FILE, REPRESENTATION_FILE, RunFolderLock, RunPaths, _flock_holder
+from sb3_drag.zoo.cli import main
+from sb3_drag.zoo.cli.checkpoint import FILES, MANIFEST, _sha256, read_checkpoint
+from sb3_drag.zoo.cli.logs import ProgressCSVOutputFormat
+from sb3_drag.zoo.results import (
+    EVALUATIONS_FILE,
+    REPLAY_BUFFER_FILE,
+    REPRESENTATION_FILE,
+    RunFolderLock,
+    RunPaths,
+    _flock_holder,
+)
 
 BASE = ["--num-threads", "1", "--device", "cpu", "--verbose", "0"]
 MONITOR = "0.monitor.csv"

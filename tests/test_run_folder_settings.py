@@ -17,12 +17,12 @@ from test_run_folder import BASE, STEP_200, STEP_400, copy_run, one_error_line, 
 from test_train_cli import ENV_NAME, write_tiny_conf
 from test_untrusted_files import restored_training
 
-from sb3_drag.cli import main
-from sb3_drag.cli.checkpoint import check_finite, read_checkpoint
+from sb3_drag.zoo.cli import main
+from sb3_drag.zoo.cli.checkpoint import check_finite, read_checkpoint
 from sb3_drag.finite import NonFiniteError
-from sb3_drag.results import EVALUATIONS_FILE, REPLAY_BUFFER_FILE, read_yaml
+from sb3_drag.zoo.results import EVALUATIONS_FILE, REPLAY_BUFFER_FILE, read_yaml
 
-train_main = importlib.import_module("sb3_drag.cli.main")  # the module (sb3_drag.cli.main is also the function)
+train_main = importlib.import_module("sb3_drag.zoo.cli.main")  # the module (sb3_drag.zoo.cli.main is also the function)
 
 
 @pytest.fixture(scope="module")

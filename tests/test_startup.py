@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from sb3_drag import LatentGoalWrapper
-from sb3_drag.cli import main
+from sb3_drag.zoo.cli import main
 
 #: the most seconds from ``train.py``'s call (modules imported) to the first env step on a maze
 MAZE_STARTUP_SECONDS = 30.0

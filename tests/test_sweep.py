@@ -1,4 +1,4 @@
-"""sb3_drag.sweep: sweep files -> trials, one trial on disk (skip, resume), Ray Tune with kills and relaunches."""
+"""sb3_drag.zoo.sweep: sweep files -> trials, one trial on disk (skip, resume), Ray Tune with kills and relaunches."""
 
 from __future__ import annotations
 
@@ -20,15 +20,15 @@ import numpy as np
 import pytest
 import yaml
 
-from sb3_drag.cli.arguments import parse_args
-from sb3_drag.config import ZOO_CONFIGS
-from sb3_drag.results import latest_checkpoint_step
-from sb3_drag.sweep import TrialError, TrialState, load_sweep, parse_sweep, run_trial, trial_state
-from sb3_drag.sweep.main import main as sweep_main
-from sb3_drag.sweep.ray_tune import require_ray
-from sb3_drag.sweep.spec import Trial, format_value, parse_resources
-from sb3_drag.sweep.trial import DONE_MARKER, find_run_dir, read_record, trial_file
-from sb3_drag.yml import parse_value
+from sb3_drag.zoo.cli.arguments import parse_args
+from sb3_drag.zoo.config import ZOO_CONFIGS
+from sb3_drag.zoo.results import latest_checkpoint_step
+from sb3_drag.zoo.sweep import TrialError, TrialState, load_sweep, parse_sweep, run_trial, trial_state
+from sb3_drag.zoo.sweep.main import main as sweep_main
+from sb3_drag.zoo.sweep.ray_tune import require_ray
+from sb3_drag.zoo.sweep.spec import Trial, format_value, parse_resources
+from sb3_drag.zoo.sweep.trial import DONE_MARKER, find_run_dir, read_record, trial_file
+from sb3_drag.zoo.yml import parse_value
 from latent_agent import TINY_YML_REPRESENTATION
 
 REPO = Path(__file__).resolve().parents[1]
@@ -67,7 +67,7 @@ def write_sweep(path: Path, **entries: Any) -> Path:
 
 
 def test_import_sb3_drag_and_sweep_does_not_import_ray() -> None:
-    code = "import sys, sb3_drag, sb3_drag.sweep, sb3_drag.sweep.main; assert 'ray' not in sys.modules, 'ray imported'"
+    code = "import sys, sb3_drag, sb3_drag.zoo.sweep, sb3_drag.zoo.sweep.main; assert 'ray' not in sys.modules, 'ray imported'"
     subprocess.run([sys.executable, "-c", code], check=True, cwd=REPO)
 
 
@@ -352,7 +352,7 @@ def ray_temp_dir(tmp_path: Path) -> Iterator[Path]:
 
 
 def launch(sweep: Path, ray_temp_dir: Path) -> subprocess.Popen[str]:
-    command = [sys.executable, "-m", "sb3_drag.sweep", str(sweep), "--num-cpus", "2", "--temp-dir", str(ray_temp_dir)]
+    command = [sys.executable, "-m", "sb3_drag.zoo.sweep", str(sweep), "--num-cpus", "2", "--temp-dir", str(ray_temp_dir)]
     return subprocess.Popen(command, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 

@@ -8,8 +8,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from sb3_drag import metrics, tables
-from sb3_drag.results import Run
+from sb3_drag import metrics
+from sb3_drag.zoo import tables
+from sb3_drag.zoo.results import Run
 
 MAZES = ("sb3_drag/PixelMaze1-v0", "sb3_drag/PixelMaze3-v0")
 
@@ -78,7 +79,7 @@ def _curve(method: str, env: str, seed: int, coverages: list[float], n_goals: in
 
 
 def test_endpoints_of_a_curve() -> None:
-    from sb3_drag import endpoints
+    from sb3_drag.zoo import endpoints
 
     run = _curve("drag", MAZES[0], 0, [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 1.0])
     assert endpoints.last_mean(run) == pytest.approx(np.mean([0.2, 0.3, 0.4, 0.5, 1.0]))
@@ -145,7 +146,7 @@ def test_frontier_table_averages_each_run_from_its_first_counted_phase(tmp_path:
 
 
 def test_what_the_runs_rule_out_is_the_mean_gap_and_its_slope_in_points() -> None:
-    from sb3_drag import endpoints
+    from sb3_drag.zoo import endpoints
 
     # DRAG's curves climb 10 points per 100k steps faster than RIG's on one maze, 20 on the other
     runs = [

@@ -10,7 +10,7 @@ from stable_baselines3.common.env_util import make_vec_env
 
 from sb3_drag import DRAGBuffer, LatentGoalWrapper, Representation, RepresentationCallback, RepresentationSchedule
 from sb3_drag.checks import UsageError
-from sb3_drag.cli.arguments import parse_args
+from sb3_drag.zoo.cli.arguments import parse_args
 from sb3_drag.threads import SMALL_BATCH, oversubscription_warning, torch_threads
 
 SIZE = 48

@@ -30,16 +30,16 @@ from stable_baselines3.common.save_util import load_from_zip_file, save_to_zip_f
 
 from sb3_drag import CoverageEvalCallback, DRAGBuffer, LatentGoalWrapper, Representation, RepresentationSchedule
 from sb3_drag.checks import UsageError
-import sb3_drag.cli.checkpoint as checkpoint_files
-from sb3_drag.cli import main
-from sb3_drag.cli.arguments import parse_args
-from sb3_drag.cli.checkpoint import read_checkpoint, verify_checkpoint
-from sb3_drag.cli.logs import ProgressCSVOutputFormat
+import sb3_drag.zoo.cli.checkpoint as checkpoint_files
+from sb3_drag.zoo.cli import main
+from sb3_drag.zoo.cli.arguments import parse_args
+from sb3_drag.zoo.cli.checkpoint import read_checkpoint, verify_checkpoint
+from sb3_drag.zoo.cli.logs import ProgressCSVOutputFormat
 from sb3_drag.envs.registration import POINT_MAZE_IDS
 from sb3_drag.plain import load_arrays
-from sb3_drag.config import N_EVAL_ENVS, build_experiment_config, load_experiment_config, resolve_section
-from sb3_drag.results import REPRESENTATION_FILE
-from sb3_drag.yml import parse_key_values, parse_value
+from sb3_drag.zoo.config import N_EVAL_ENVS, build_experiment_config, load_experiment_config, resolve_section
+from sb3_drag.zoo.results import REPRESENTATION_FILE
+from sb3_drag.zoo.yml import parse_key_values, parse_value
 from latent_agent import TINY_YML_REPRESENTATION
 
 REPO = Path(__file__).resolve().parents[1]

@@ -32,15 +32,15 @@ from test_run_folder import (
 )
 from test_train_cli import ENV_NAME, write_tiny_conf
 
-from sb3_drag.cli import main
-from sb3_drag.cli.assembly import Training
-from sb3_drag.cli.checkpoint import MANIFEST, Checkpoint, _sha256, read_checkpoint, restore_training
-from sb3_drag.cli.convert import main as convert_main
-from sb3_drag.cli.enjoy import main as enjoy_main
-from sb3_drag.cli.enjoy import run_paths
-from sb3_drag.config import build_experiment_config, select_section
+from sb3_drag.zoo.cli import main
+from sb3_drag.zoo.cli.assembly import Training
+from sb3_drag.zoo.cli.checkpoint import MANIFEST, Checkpoint, _sha256, read_checkpoint, restore_training
+from sb3_drag.zoo.cli.convert import main as convert_main
+from sb3_drag.zoo.cli.enjoy import main as enjoy_main
+from sb3_drag.zoo.cli.enjoy import run_paths
+from sb3_drag.zoo.config import build_experiment_config, select_section
 from sb3_drag.plain import load_state, restore, snapshot
-from sb3_drag.results import REPLAY_BUFFER_FILE, REPRESENTATION_FILE, read_yaml
+from sb3_drag.zoo.results import REPLAY_BUFFER_FILE, REPRESENTATION_FILE, read_yaml
 
 
 @pytest.fixture(scope="module")
@@ -228,7 +228,9 @@ def test_a_trained_agent_beside_an_old_pickled_replay_buffer_is_refused_with_the
     monkeypatch.chdir(tmp_path)
     conf = write_tiny_conf(tmp_path)
     assert main([*BASE, "-conf", str(conf), "-i", str(run / f"{ENV_NAME}.zip"), "-n", "200"]) == 2
-    one_error_line(capsys.readouterr().err, "replay_buffer.pkl' is a pickle", "python -m sb3_drag.cli.convert --trust-pickle")
+    one_error_line(
+        capsys.readouterr().err, "replay_buffer.pkl' is a pickle", "python -m sb3_drag.zoo.cli.convert --trust-pickle"
+    )
     assert not marker.exists() and not run_dir(tmp_path).exists()
 
 
@@ -306,7 +308,7 @@ def test_a_run_folder_written_before_is_refused_with_its_conversion_and_converte
     one_error_line(
         capsys.readouterr().err,
         "replay_buffer.pkl' is a pickle",
-        f"python -m sb3_drag.cli.convert --trust-pickle {str(old)!r}",
+        f"python -m sb3_drag.zoo.cli.convert --trust-pickle {str(old)!r}",
     )
     assert convert_main([str(old)]) == 2 and "add --trust-pickle if you trust" in capsys.readouterr().err
     assert convert_main(["--trust-pickle", str(old)]) == 0

@@ -10,7 +10,7 @@
 
 default: &default
   n_timesteps: 100000
-  # --- SAC (SB3 defaults unless noted; calibration.md: train_freq 4 / gradient_steps 2 is 2.2x faster than 1/1)
+  # --- SAC (SB3 defaults unless noted; the project's state-oracle calibration: train_freq 4 / gradient_steps 2 is 2.2x faster than 1/1)
   learning_rate: 1.0e-3
   buffer_size: 100000          # >= n_timesteps; a checkpoint stores the whole buffer (48x48x3 uint8 per step)
   learning_starts: 2500        # paper Table 2: warm-up steps

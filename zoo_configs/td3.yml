@@ -13,7 +13,7 @@ default: &default
   # TD3's MultiInputPolicy with the HER reference's exploration (Andrychowicz et al. 2017): a plain
   # TD3 actor saturates after learning_starts and pins the point to a wall (docs/agent-learning.md)
   policy: sb3_drag.policies.ExplorationPolicy
-  # --- TD3 (SB3 defaults unless noted; calibration.md: train_freq 4 / gradient_steps 2 is 2.2x faster than 1/1)
+  # --- TD3 (SB3 defaults unless noted; the project's state-oracle calibration: train_freq 4 / gradient_steps 2 is 2.2x faster than 1/1)
   learning_rate: 1.0e-3
   buffer_size: 100000          # >= n_timesteps; a checkpoint stores the whole buffer (48x48x3 uint8 per step)
   learning_starts: 2500        # paper Table 2: warm-up steps

@@ -2,7 +2,7 @@
 # App. A.2): 82 px frames, the paper's VAE (channels 32-64-128-256, dense 512-128, 50 epochs per
 # phase), TQC with batch 2000 and 3x512 layers. Meant for a GPU:
 #   python train.py --algo tqc --method drag --device cuda
-# On 2 CPU cores one env step costs ~0.3 s (calibration.md): 4M steps would take weeks.
+# On 2 CPU cores one env step costs ~0.3 s (the project's calibration runs): 4M steps would take weeks.
 #
 # Lookup as in rl-zoo: the section of the exact env id, else `default`. Keys that are not
 # sb3_drag settings go to sb3_contrib.TQC. `methods:` holds per-method overrides.

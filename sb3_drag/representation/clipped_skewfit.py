@@ -12,11 +12,15 @@ weights, Ionides 2008).
 from __future__ import annotations
 
 import math
-from typing import ClassVar
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import torch
 
 from sb3_drag.representation.methods import LogPx, SkewFitWeighting, register_weighting
+
+if TYPE_CHECKING:
+    from sb3_drag.representation.config import RepresentationConfig
 
 
 def capped_softmax_weights(logits: torch.Tensor, max_weight: float) -> torch.Tensor:
@@ -48,21 +52,34 @@ def capped_softmax_weights(logits: torch.Tensor, max_weight: float) -> torch.Ten
     return (n * torch.softmax(s.clamp(max=tau[fits.nonzero()[0, 0]]), dim=0)).to(logits.dtype)
 
 
+@dataclass(frozen=True)
+class ClippedSkewFitSettings:
+    """The tunable of ``skewfit_clipped`` (yml: ``representation: {settings: {max_weight: 5.0}}``)."""
+
+    #: the cap c >= 1 of every weight (mean-1 units): ESS >= n / c, a fifth of the minibatch at 5
+    max_weight: float = 5.0
+
+
 class ClippedSkewFitWeighting(SkewFitWeighting):
-    """Skew-Fit's weights n·softmax(α L̃) (App. C.2) capped at :attr:`max_weight` (:func:`capped_softmax_weights`).
+    """Skew-Fit's weights n·softmax(α L̃) (App. C.2) capped at ``settings.max_weight`` (:func:`capped_softmax_weights`).
 
     Paper: Pong et al. 2020 (Skew-Fit), with truncated importance weights; Castanet et al. 2025,
     App. C.2 for the uncapped weights. α is ``config.alpha``.
     """
 
     label = "Skew-Fit (clipped)"
-    #: the cap c: ESS >= n / c, a fifth of the minibatch
-    max_weight: ClassVar[float] = 5.0
+    Settings = ClippedSkewFitSettings
+
+    @classmethod
+    def check_config(cls, config: RepresentationConfig) -> None:
+        cap = cls.settings_of(config).max_weight
+        if not 1 <= cap < math.inf:
+            raise ValueError(f"skewfit_clipped's max_weight (the cap c) must be a finite number >= 1, got {cap}; e.g. 5.0")
 
     def weights(self, x: torch.Tensor, log_px: LogPx) -> torch.Tensor:
-        return capped_softmax_weights(self.config.alpha * self.scaled(log_px()), self.max_weight)  # App. C.2, capped
+        return capped_softmax_weights(self.config.alpha * self.scaled(log_px()), self.settings.max_weight)  # App. C.2, capped
 
 
 register_weighting("skewfit_clipped", ClippedSkewFitWeighting)
 
-__all__ = ["ClippedSkewFitWeighting", "capped_softmax_weights"]
+__all__ = ["ClippedSkewFitSettings", "ClippedSkewFitWeighting", "capped_softmax_weights"]

@@ -62,6 +62,9 @@ class RepresentationConfig:
     #: sample weighting of the VAE loss: "rig" (uniform), "skewfit" (p(x)^α), "drag" (r_ψ), or another
     #: name registered with :func:`sb3_drag.representation.register_weighting`
     method: str = "drag"
+    #: the method's own tunables by name, the fields of its ``Weighting.Settings`` (e.g.
+    #: ``{"max_weight": 3.0}`` for "skewfit_clipped"); unset ones keep the method's defaults
+    settings: dict[str, Any] = dataclasses.field(default_factory=dict)
     #: DRO temperature λ > 0 of DRAG, for log-likelihoods summed over pixels [100, see paper-notes §3.3]
     lam: float = 100.0
     #: Skew-Fit exponent α <= 0 [-1]. The cpu scale uses α = −0.01 = −1/λ, DRAG's temperature: with
@@ -141,7 +144,9 @@ class RepresentationConfig:
                 and not (f.name in INFINITE_ALLOWED and value == math.inf)
             ):
                 raise ValueError(f"{f.name} must be a finite number, got {value}; e.g. {f.name}={f.default!r}")
-        weighting_class(self.method).check_config(self)  # ValueError for an unknown method or what it cannot use
+        weighting = weighting_class(self.method)  # ValueError for an unknown method
+        weighting.settings_of(self)  # ValueError / TypeError for a setting the method does not have
+        weighting.check_config(self)  # ValueError for what it cannot use
         if self.training_precision not in PRECISIONS:
             raise ValueError(f"training_precision must be one of {PRECISIONS}, got {self.training_precision!r}")
         if self.likelihood not in LIKELIHOODS:

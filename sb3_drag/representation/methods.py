@@ -4,7 +4,9 @@ registry that maps a ``method`` name to its class.
 Paper: Castanet et al. 2025, Eq. (5): RIG weights uniformly, Skew-Fit with the closed-form
 p(x)^α weights (App. C.2), DRAG with the learned r_ψ of Eq. (2) trained on Eq. (4).
 
-A new method is a :class:`Weighting` subclass registered from any code, without editing the package:
+A new method is a :class:`Weighting` subclass registered from any code, without editing the package.
+Its tunables are a frozen dataclass, its :attr:`Weighting.Settings`, set from the yml's
+``representation.settings`` block (``RepresentationConfig(settings={...})``):
 
 Example:
     >>> import torch
@@ -22,12 +24,13 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from contextlib import AbstractContextManager
+from dataclasses import dataclass, fields
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import torch
 from torch import nn
 
-from sb3_drag.checks import did_you_mean
+from sb3_drag.checks import check_fields, did_you_mean
 from sb3_drag.representation.dro import AdversarialWeighter
 from sb3_drag.representation.weighting import DROWeighter, check_lam, in_spread_units, skewfit_weights
 
@@ -40,6 +43,11 @@ if TYPE_CHECKING:
 LogPx = Callable[[], torch.Tensor]
 #: ``precision()`` enters the training phase's autocast (``config.training_precision``)
 Precision = Callable[[], AbstractContextManager[Any]]
+
+
+@dataclass(frozen=True)
+class NoSettings:
+    """The settings of a weighting without tunables of its own."""
 
 
 class Weighting:
@@ -62,9 +70,32 @@ class Weighting:
     learned: ClassVar[bool] = False
     #: the method's display name in plots and tables (``None``: its registered name)
     label: ClassVar[str | None] = None
+    #: the method's own tunables: a frozen dataclass with a default for every field, filled from
+    #: ``config.settings`` (the yml's ``representation.settings`` block) into :attr:`settings`
+    Settings: ClassVar[type] = NoSettings
 
     def __init__(self, config: RepresentationConfig, device: torch.device, precision: Precision) -> None:
         self.config, self.device, self.precision = config, device, precision
+        self.settings = self.settings_of(config)
+
+    @classmethod
+    def settings_of(cls, config: RepresentationConfig) -> Any:
+        """``config.settings`` as a :attr:`Settings` instance, each value checked against its annotation.
+
+        :raises ValueError: for a name the method does not have, suggesting the closest one
+        :raises TypeError: for a value of the wrong type
+        """
+        names = [f.name for f in fields(cls.Settings)]
+        for key in config.settings:
+            if key not in names:
+                valid = ", ".join(names) if names else "none"
+                raise ValueError(
+                    f"method {config.method!r} has no setting {key!r}{did_you_mean(str(key), names)} "
+                    f"(its representation.settings: {valid})"
+                )
+        settings = cls.Settings(**config.settings)
+        check_fields(settings)  # a TypeError naming the setting and its default
+        return settings
 
     @classmethod
     def check_config(cls, config: RepresentationConfig) -> None:
@@ -204,6 +235,7 @@ __all__ = [
     "BUILTIN_METHODS",
     "DRAGWeighting",
     "LogPx",
+    "NoSettings",
     "SkewFitWeighting",
     "UniformWeighting",
     "Weighting",

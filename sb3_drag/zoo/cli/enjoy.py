@@ -21,13 +21,13 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.env_util import make_vec_env
 
 from sb3_drag.checks import USAGE_EXIT_CODE, UsageError, file_errors, user_errors
-from sb3_drag.cli.arguments import ALGOS, DEFAULT_ENV, check_algo
-from sb3_drag.cli.assembly import load_model, make_pixel_venv
-from sb3_drag.cli.checkpoint import verify_checkpoint
-from sb3_drag.config import ExperimentConfig, build_experiment_config, select_section
+from sb3_drag.zoo.cli.arguments import ALGOS, DEFAULT_ENV, check_algo
+from sb3_drag.zoo.cli.assembly import load_model, make_pixel_venv
+from sb3_drag.zoo.cli.checkpoint import verify_checkpoint
+from sb3_drag.zoo.config import ExperimentConfig, build_experiment_config, select_section
 from sb3_drag.plain import load_state
 from sb3_drag.representation import Representation, methods
-from sb3_drag.results import RunPaths, checkpoint_folders, env_name, read_yaml
+from sb3_drag.zoo.results import RunPaths, checkpoint_folders, env_name, read_yaml
 from sb3_drag.wrappers import LatentGoalWrapper
 
 #: each frame of the animation is enlarged to about this many pixels a side (nearest neighbour)

@@ -15,7 +15,7 @@ from stable_baselines3.common.monitor import ResultsWriter
 from stable_baselines3.common.vec_env import VecMonitor
 
 from sb3_drag.checks import UsageError
-from sb3_drag.results import atomic_path, write_errors
+from sb3_drag.zoo.results import atomic_path, write_errors
 
 #: what survives a failed write of a log row (a resume cuts the logs back to the checkpoint)
 LOGS_KEPT = "the last checkpoint is kept"
@@ -47,7 +47,7 @@ class ProgressCSVOutputFormat(CSVOutputFormat):
         checkpoint); ``None`` starts a new file. The kept rows go to a new file that replaces the
         old one atomically, so a kill at any moment leaves either the old rows or the kept ones.
 
-    A failed write (a full disk) is one :class:`~sb3_drag.results.RunWriteError` line.
+    A failed write (a full disk) is one :class:`~sb3_drag.zoo.results.RunWriteError` line.
     """
 
     def __init__(self, filename: str, keep_rows: int | None = None, kept_lines: list[str] | None = None) -> None:
@@ -127,7 +127,7 @@ def progress_at_checkpoint(path: Path, rows: int, copy: str | None) -> tuple[lis
 
 
 class MonitorWriter(ResultsWriter):
-    """SB3's monitor file writer, with a full disk as one :class:`~sb3_drag.results.RunWriteError` line."""
+    """SB3's monitor file writer, with a full disk as one :class:`~sb3_drag.zoo.results.RunWriteError` line."""
 
     def write_row(self, epinfo: dict[str, float]) -> None:
         with write_errors(f"a row of {self.file_handler.name!r}", LOGS_KEPT):

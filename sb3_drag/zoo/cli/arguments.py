@@ -10,9 +10,9 @@ from dataclasses import dataclass, field
 from typing import Any, NoReturn
 
 from sb3_drag.checks import UsageError, check_choice
-from sb3_drag.config import ALGO_CLASSES, ExperimentConfig
+from sb3_drag.zoo.config import ALGO_CLASSES, ExperimentConfig
 from sb3_drag.representation import methods
-from sb3_drag.yml import get_dotted, parse_key_values
+from sb3_drag.zoo.yml import get_dotted, parse_key_values
 
 ALGOS = tuple(ALGO_CLASSES)
 #: SB3 / sb3-contrib algorithms that learn on-policy, from rollouts without a replay buffer

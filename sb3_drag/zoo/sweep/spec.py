@@ -31,11 +31,11 @@ from typing import Any
 import yaml
 
 from sb3_drag.checks import UsageError, check_choice, check_keys, coerce, user_errors
-from sb3_drag.cli.arguments import ALGOS, parse_args
-from sb3_drag.cli.main import load_run_config
+from sb3_drag.zoo.cli.arguments import ALGOS, parse_args
+from sb3_drag.zoo.cli.main import load_run_config
 from sb3_drag.representation import methods as registered_methods
-from sb3_drag.results import env_name
-from sb3_drag.yml import load_yaml
+from sb3_drag.zoo.results import env_name
+from sb3_drag.zoo.yml import load_yaml
 
 #: flags a trial's train.py command gets from the sweep (``train_args`` may not repeat them)
 SWEEP_FLAGS = (

@@ -7,14 +7,12 @@ re-exported here): a crash leaves the old file or the new one, never half of one
 
 from __future__ import annotations
 
-import errno
 import fcntl
 import importlib
 import os
 import re
 import tempfile
-from collections.abc import Iterable, Iterator
-from contextlib import contextmanager
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -27,16 +25,21 @@ import yaml
 from sb3_drag import metrics
 from sb3_drag.checks import UsageError
 from sb3_drag.envs import PixelEnv, get_pixel_env
-from sb3_drag.yml import check_bounded
-from sb3_drag.files import atomic_path as atomic_path, write_text_atomic  # atomic_path: re-exported for the run writers
+from sb3_drag.zoo.yml import check_bounded
+from sb3_drag.files import (  # re-exported: the run writers and readers take the core's names from here
+    EVALUATIONS_FILE as EVALUATIONS_FILE,
+    REPRESENTATION_FILE as REPRESENTATION_FILE,
+    RunWriteError as RunWriteError,
+    atomic_path as atomic_path,
+    write_errors as write_errors,
+    write_text_atomic,
+)
 
 if TYPE_CHECKING:
     from sb3_drag.representation import Representation
 
-EVALUATIONS_FILE = "evaluations.npz"
 #: SB3's csv log of the run, one row per log dump
 PROGRESS_FILE = "progress.csv"
-REPRESENTATION_FILE = "representation.pt"
 REPLAY_BUFFER_FILE = "replay_buffer.npz"
 #: what ``--save-replay-buffer`` wrote before run folders held no pickle (refused when loaded)
 OLD_REPLAY_BUFFER_FILE = "replay_buffer.pkl"
@@ -259,35 +262,6 @@ def _flock_holder(stat: os.stat_result) -> int | None:
         if len(fields) > 5 and fields[1] == "FLOCK" and fields[5] == device and fields[4].isdigit():
             return int(fields[4])
     return None
-
-
-class RunWriteError(RuntimeError):
-    """A run file or checkpoint could not be written (full disk, I/O error); nothing half-written is left."""
-
-
-@contextmanager
-def write_errors(what: str, kept: str) -> Iterator[None]:
-    """Turn an ``OSError`` (or torch's ``RuntimeError`` for a full disk) while writing ``what`` into one
-    :class:`RunWriteError` line naming the cause, what is kept and the fix.
-
-    >>> with write_errors("notes.txt", "nothing else changed"):
-    ...     raise OSError(28, "No space left on device")
-    Traceback (most recent call last):
-    sb3_drag.results.RunWriteError: cannot write notes.txt (No space left on device); nothing else changed: free disk space, then resume
-
-    :param what: the file, for the message
-    :param kept: what survives the failed write (``"the checkpoint at step 300 is kept"``)
-    """
-    try:
-        yield
-    except RunWriteError:
-        raise
-    except (OSError, RuntimeError) as e:  # torch.save reports a full disk as a RuntimeError
-        reason = e.strerror if isinstance(e, OSError) and e.strerror else str(e).splitlines()[0]
-        full = not isinstance(e, OSError) or e.errno in (errno.ENOSPC, errno.EDQUOT)  # torch names no cause
-        raise RunWriteError(
-            f"cannot write {what} ({reason}); {kept}: {'free disk space' if full else 'fix the cause'}, then resume"
-        ) from e
 
 
 def write_yaml(path: Path, data: dict[str, Any]) -> None:

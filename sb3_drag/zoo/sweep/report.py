@@ -1,9 +1,9 @@
 """A sweep's report: ``python -m sb3_drag.sweep report OUT`` writes ``OUT/report.md``, ``results.json``, ``plots/``.
 
-The numbers are read from the run folders (``evaluations.npz`` through :mod:`sb3_drag.results`)
+The numbers are read from the run folders (``evaluations.npz`` through :mod:`sb3_drag.zoo.results`)
 of the trials listed in ``OUT/sweep.json``; a variant is one row per env, its seeds averaged.
 The rliable aggregates and the probability of improvement (of DRAG, else of the first variant in
-the paper's method order, over each other variant) are :mod:`sb3_drag.tables`'s.
+the paper's method order, over each other variant) are :mod:`sb3_drag.zoo.tables`'s.
 Figures: when every variant is a plain method (the main comparison) they are exactly
 ``python -m sb3_drag.plots``'s; otherwise (a hyperparameter sweep) coverage curves and rliable
 aggregates compare the variants, and each variant gets its own set of figures in
@@ -21,10 +21,10 @@ from typing import Any
 
 import numpy as np
 
-from sb3_drag import plots, tables
-from sb3_drag.results import EVALUATIONS_FILE, Run, write_text_atomic
-from sb3_drag.sweep.spec import Trial
-from sb3_drag.sweep.trial import read_record, trial_state
+from sb3_drag.zoo import plots, tables
+from sb3_drag.zoo.results import EVALUATIONS_FILE, Run, write_text_atomic
+from sb3_drag.zoo.sweep.spec import Trial
+from sb3_drag.zoo.sweep.trial import read_record, trial_state
 
 #: evaluations averaged for the "last evaluations" column (one evaluation is noisy)
 LAST_EVALS = 3

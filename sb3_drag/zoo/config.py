@@ -39,7 +39,7 @@ from sb3_drag.representation import RepresentationConfig, methods as registered_
 from sb3_drag.representation.config import INFINITE_ALLOWED
 from sb3_drag.schedule import RepresentationSchedule
 from sb3_drag.wrappers import LatentGoalWrapper
-from sb3_drag.yml import deep_merge, load_yaml, set_dotted
+from sb3_drag.zoo.yml import deep_merge, load_yaml, set_dotted
 
 #: ``--algo`` -> dotted class
 ALGO_CLASSES: dict[str, str] = {
@@ -61,7 +61,7 @@ _SET_BY_TRAIN: dict[str, str] = {
 NOISE_TYPES = ("normal", "ornstein-uhlenbeck")
 
 #: repository folder holding the shipped yml files
-ZOO_CONFIGS = Path(__file__).resolve().parents[1] / "zoo_configs"
+ZOO_CONFIGS = Path(__file__).resolve().parents[2] / "zoo_configs"
 
 
 #: the evaluation setting that is not :class:`~sb3_drag.CoverageEvalCallback`'s: envs run side by side

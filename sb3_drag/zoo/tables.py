@@ -4,7 +4,7 @@
 the aggregates (median, IQM, mean, optimality gap; their heading says which runs a full runs × envs
 matrix keeps) and the probability of improvement of one method over the others on every run, both
 with 95 % stratified-bootstrap CIs (Agarwal et al. 2021). ``compare.py`` leads with
-:func:`endpoint_lines` of its pre-registered endpoint (:mod:`sb3_drag.endpoints`): every run of
+:func:`endpoint_lines` of its pre-registered endpoint (:mod:`sb3_drag.zoo.endpoints`): every run of
 every env, with permutation tests, and what the runs rule out (:func:`rules_out_lines`), and gives
 the mechanism inside RL with :func:`frontier_lines`.
 """
@@ -15,9 +15,10 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from sb3_drag import endpoints, metrics, plots
-from sb3_drag.frontier import RARE_SHARE
-from sb3_drag.results import Run
+from sb3_drag import metrics
+from sb3_drag.zoo import endpoints, plots
+from sb3_drag.zoo.frontier import RARE_SHARE
+from sb3_drag.zoo.results import Run
 
 
 def percent(interval: metrics.Interval) -> str:
@@ -28,7 +29,7 @@ def percent(interval: metrics.Interval) -> str:
 def aggregate_lines(runs: Sequence[Run], column: str = "method") -> list[str]:
     """The rliable aggregates of each method's final coverage, tasks = the envs all methods ran.
 
-    rliable's aggregates need a full runs × envs matrix (:func:`sb3_drag.plots.full_matrices`): where
+    rliable's aggregates need a full runs × envs matrix (:func:`sb3_drag.zoo.plots.full_matrices`): where
     the envs hold different numbers of runs the heading says which runs the table keeps.
 
     :param runs: the runs (``run.method`` names the row)
@@ -97,7 +98,7 @@ def endpoint_lines(runs: Sequence[Run], name: str, heading: str, pairs: Sequence
     over the envs both ran and per env.
 
     :param runs: the runs
-    :param name: a key of :data:`sb3_drag.endpoints.ENDPOINTS`
+    :param name: a key of :data:`sb3_drag.zoo.endpoints.ENDPOINTS`
     :param heading: the section's heading (e.g. "Primary endpoint (pre-registered)")
     :param pairs: the (X, Y) pairs; those with a method missing are left out
     """
@@ -154,11 +155,11 @@ def rules_out_lines(runs: Sequence[Run], name: str, x: str, y: str, from_step: i
     """What the runs rule out, as one bullet: the 95 % CIs of the mean gap X − Y of endpoint ``name`` in points,
     over the envs both ran (each weighted alike) and per env, and of the gap's slope over training.
 
-    The slope is that of each run's coverage from ``from_step`` on (:func:`sb3_drag.endpoints.coverage_slope`),
+    The slope is that of each run's coverage from ``from_step`` on (:func:`sb3_drag.zoo.endpoints.coverage_slope`),
     whose mean gap is the slope of the gap of the mean curves; its CI resamples whole runs.
 
     :param runs: the runs
-    :param name: a key of :data:`sb3_drag.endpoints.ENDPOINTS`
+    :param name: a key of :data:`sb3_drag.zoo.endpoints.ENDPOINTS`
     :param x: the method ahead when the gap is positive
     :param y: the method it is compared with
     :return: the bullet, or ``[]`` when no env has runs of both
@@ -209,7 +210,7 @@ FRONTIER_FROM_STEP = 10_000
 
 
 def frontier_means(run: Run, key: str, from_step: int = FRONTIER_FROM_STEP) -> float:
-    """The mean of one run's ``goals/*`` key (:class:`sb3_drag.frontier.GoalFrontierCallback`) over its
+    """The mean of one run's ``goals/*`` key (:class:`sb3_drag.zoo.frontier.GoalFrontierCallback`) over its
     phases at ``from_step`` and later; nan when it logged none there."""
     steps, values = run.logged(key)
     kept = values[(steps >= from_step) & np.isfinite(values)]

@@ -1,4 +1,4 @@
-"""``python -m sb3_drag.cli.convert --trust-pickle RUN``: a run folder from before run folders held
+"""``python -m sb3_drag.zoo.cli.convert --trust-pickle RUN``: a run folder from before run folders held
 no pickle, rewritten in today's format.
 
 Its checkpoints' ``state.pt`` (a pickle then) and ``replay_buffer.pkl``, and the final
@@ -20,11 +20,11 @@ import torch
 from stable_baselines3.common.save_util import load_from_zip_file
 
 from sb3_drag.checks import USAGE_EXIT_CODE, UsageError, file_errors
-from sb3_drag.cli.assembly import RUNTIME_KEYS
-from sb3_drag.cli.checkpoint import FORMAT_VERSION, seal
+from sb3_drag.zoo.cli.assembly import RUNTIME_KEYS
+from sb3_drag.zoo.cli.checkpoint import FORMAT_VERSION, seal
 from sb3_drag.files import atomic_path
 from sb3_drag.plain import save_arrays, save_state, snapshot
-from sb3_drag.results import OLD_REPLAY_BUFFER_FILE, REPLAY_BUFFER_FILE, checkpoint_folders
+from sb3_drag.zoo.results import OLD_REPLAY_BUFFER_FILE, REPLAY_BUFFER_FILE, checkpoint_folders
 
 
 def _convert_buffer(old: Path) -> None:
@@ -78,7 +78,7 @@ def convert_run(run_dir: Path) -> list[str]:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the conversion with ``argv`` (default ``sys.argv[1:]``); returns the exit status (2: bad input)."""
-    parser = argparse.ArgumentParser(prog="python -m sb3_drag.cli.convert", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m sb3_drag.zoo.cli.convert", description=__doc__.split("\n\n")[0])
     parser.add_argument("run_dir", help="the run folder to convert in place")
     parser.add_argument(
         "--trust-pickle", action="store_true", help="unpickle its files: do it only if you trust who wrote them"

@@ -1,6 +1,6 @@
 """Run a sweep's trials on Ray Tune: a local instance sized to the machine, or an existing cluster.
 
-Each trial is a function trainable that runs :func:`sb3_drag.sweep.trial.run_trial` (one
+Each trial is a function trainable that runs :func:`sb3_drag.zoo.sweep.trial.run_trial` (one
 train.py process). Ray Tune schedules the trials on the resources each one asks for and
 retries a failed one up to ``max_failures`` times (``FailureConfig``); a retry resumes the
 run from its last train.py checkpoint. The run folder on the shared output folder *is* the
@@ -20,8 +20,8 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-from sb3_drag.sweep.spec import SweepSpec, Trial
-from sb3_drag.sweep.trial import run_trial
+from sb3_drag.zoo.sweep.spec import SweepSpec, Trial
+from sb3_drag.zoo.sweep.trial import run_trial
 
 INSTALL_HINT = 'pip install "sb3_drag[sweep]"'
 

@@ -19,9 +19,9 @@ import torch
 
 from sb3_drag.callbacks import CoverageEvalCallback, EvaluationInterrupted, RepresentationCallback
 from sb3_drag.checks import USAGE_EXIT_CODE, UsageError, coerce, user_errors
-from sb3_drag.cli.arguments import FLAG_KEYS, RunArgs, parse_args
-from sb3_drag.cli.assembly import Training, build_callbacks, build_training, check_env_id, resolve_device
-from sb3_drag.cli.checkpoint import (
+from sb3_drag.zoo.cli.arguments import FLAG_KEYS, RunArgs, parse_args
+from sb3_drag.zoo.cli.assembly import Training, build_callbacks, build_training, check_env_id, resolve_device
+from sb3_drag.zoo.cli.checkpoint import (
     Checkpoint,
     ResumeCheckpointCallback,
     StopRequest,
@@ -32,7 +32,7 @@ from sb3_drag.cli.checkpoint import (
     write_checkpoint,
     write_final_files,
 )
-from sb3_drag.cli.logs import (
+from sb3_drag.zoo.cli.logs import (
     CONSOLE_EVERY_STEPS,
     ProgressLineCallback,
     attach_monitor_file,
@@ -41,9 +41,9 @@ from sb3_drag.cli.logs import (
     monitor_at_checkpoint,
     progress_at_checkpoint,
 )
-from sb3_drag.cli.rng import restore_rng
-from sb3_drag.cli.signals import TrainingStarted, stop_on_signals
-from sb3_drag.config import (
+from sb3_drag.zoo.cli.rng import restore_rng
+from sb3_drag.zoo.cli.signals import TrainingStarted, stop_on_signals
+from sb3_drag.zoo.config import (
     ExperimentConfig,
     build_experiment_config,
     default_conf_file,
@@ -52,8 +52,8 @@ from sb3_drag.config import (
 )
 from sb3_drag.diagnostics import AgentDiagnosticsCallback
 from sb3_drag.finite import NonFiniteError
-from sb3_drag.frontier import GoalFrontierCallback
-from sb3_drag.results import (
+from sb3_drag.zoo.frontier import GoalFrontierCallback
+from sb3_drag.zoo.results import (
     PROGRESS_FILE,
     RunFolderLock,
     EVALUATIONS_FILE,
@@ -68,7 +68,7 @@ from sb3_drag.results import (
     write_yaml,
 )
 from sb3_drag.threads import oversubscription_warning
-from sb3_drag.yml import get_dotted
+from sb3_drag.zoo.yml import get_dotted
 
 #: a set-up step that takes at least this long gets a line with its duration
 SETUP_LINE_SECONDS = 3.0
@@ -241,6 +241,38 @@ def plan_resume(args: RunArgs) -> Plan:
 
 
 def _plan_resume(args: RunArgs, paths: RunPaths) -> Plan:
+    """Every check of a resume, in order, then the run's objects restored from its checkpoint."""
+    saved, saved_args = _read_saved_args(args, paths)
+    verbose = args.verbose if "verbose" in args.given else int(saved.get("verbose", args.verbose))
+    with _timed("Set-up: checkpoint verified and read", verbose):
+        checkpoint = read_checkpoint(paths.checkpoints_dir, lambda candidate: _foreign(candidate, saved_args))
+    monitor_content, monitor_damage = monitor_at_checkpoint(paths.monitor_file, checkpoint.state["monitor"])
+    progress = paths.run_dir / PROGRESS_FILE
+    progress_lines, progress_damage = progress_at_checkpoint(
+        progress, int(checkpoint.state["progress_rows"]), checkpoint.state.get("progress")
+    )
+    if checkpoint.skipped:
+        print(f"train.py: warning: newer checkpoint(s) skipped, damaged or not this run's ({'; '.join(checkpoint.skipped)}); "
+              f"resuming from {checkpoint.path.name}", file=sys.stderr, flush=True)  # fmt: skip
+    config = _resumed_config(args, saved, saved_args, paths, checkpoint)
+    resolved = _resumed_args(args, saved_args, config.n_timesteps, paths)
+    training, rep_callback, eval_callback = _restore_run(resolved, config, paths, checkpoint)
+    evaluations = paths.run_dir / EVALUATIONS_FILE
+    evaluations_damage = None
+    if eval_callback is not None and checkpoint.state["eval_callback"] is not None:
+        evaluations_damage = _evaluations_damage(evaluations, eval_callback.timesteps)
+    for path, damage in ((paths.monitor_file, monitor_damage), (progress, progress_damage), (evaluations, evaluations_damage)):
+        if damage is not None:  # (once every check has passed: the file is rewritten when the run starts)
+            print(f"train.py: warning: {str(path)!r} {damage}; rewritten from {checkpoint.path.name}'s copy",
+                  file=sys.stderr, flush=True)  # fmt: skip
+    return Plan(
+        resolved, config, training, rep_callback, eval_callback, paths, checkpoint, monitor_content, progress_lines,
+        evaluations_damaged=evaluations_damage is not None,
+    )  # fmt: skip
+
+
+def _read_saved_args(args: RunArgs, paths: RunPaths) -> tuple[dict[str, Any], RunArgs]:
+    """``args.yml`` read and checked against the command line; its ``--gym-packages`` imported once confirmed."""
     saved = read_yaml(paths.args_file)
     missing = [name for name in ("algo", "method", "env", "seed") if not isinstance(saved, dict) or name not in saved]
     if missing:
@@ -257,17 +289,13 @@ def _plan_resume(args: RunArgs, paths: RunPaths) -> Plan:
         )
     import_gym_packages(saved_args.gym_packages)
     check_env_id(saved_args.env)
-    verbose = args.verbose if "verbose" in args.given else int(saved.get("verbose", args.verbose))
-    with _timed("Set-up: checkpoint verified and read", verbose):
-        checkpoint = read_checkpoint(paths.checkpoints_dir, lambda candidate: _foreign(candidate, saved_args))
-    monitor_content, monitor_damage = monitor_at_checkpoint(paths.monitor_file, checkpoint.state["monitor"])
-    progress = paths.run_dir / PROGRESS_FILE
-    progress_lines, progress_damage = progress_at_checkpoint(
-        progress, int(checkpoint.state["progress_rows"]), checkpoint.state.get("progress")
-    )
-    if checkpoint.skipped:
-        print(f"train.py: warning: newer checkpoint(s) skipped, damaged or not this run's ({'; '.join(checkpoint.skipped)}); "
-              f"resuming from {checkpoint.path.name}", file=sys.stderr, flush=True)  # fmt: skip
+    return saved, saved_args
+
+
+def _resumed_config(
+    args: RunArgs, saved: dict[str, Any], saved_args: RunArgs, paths: RunPaths, checkpoint: Checkpoint
+) -> ExperimentConfig:
+    """The run's ``config.yml`` with the resumed ``n_timesteps``, refused where it differs from the checkpoint's."""
     section = dict(select_section(read_yaml(paths.config_file), saved_args.env, paths.config_file))
     n_timesteps = args.n_timesteps if args.n_timesteps is not None else int(section["n_timesteps"])
     step = int(checkpoint.state["num_timesteps"])
@@ -297,6 +325,11 @@ def _plan_resume(args: RunArgs, paths: RunPaths) -> Plan:
             f"--resume: incompatible config: {paths.config_file} differs from the checkpoint's in {', '.join(changed)}; "
             "undo the edit to continue the run, or start a new run"
         )
+    return config
+
+
+def _resumed_args(args: RunArgs, saved_args: RunArgs, n_timesteps: int, paths: RunPaths) -> RunArgs:
+    """The saved command line with the flags given now that a resume may change (``--n-timesteps``, ``-tb``, ...)."""
     run_flags = [
         f.name
         for f in dataclasses.fields(RunArgs)
@@ -310,6 +343,13 @@ def _plan_resume(args: RunArgs, paths: RunPaths) -> Plan:
     )
     if resolved.tensorboard_log:
         check_writable(resolved.tensorboard_log, "-tb/--tensorboard-log")
+    return resolved
+
+
+def _restore_run(
+    resolved: RunArgs, config: ExperimentConfig, paths: RunPaths, checkpoint: Checkpoint
+) -> tuple[Training, RepresentationCallback, CoverageEvalCallback | None]:
+    """The model, buffer, envs and callbacks, each restored to its state at the checkpoint."""
     device = resolve_device(resolved.device)
     with _timed(f"Set-up: model, replay buffer and envs restored from {checkpoint.path.name}", resolved.verbose):
         training = restore_training(checkpoint, config, resolved.algo, resolved.env, resolved.seed, device, resolved.verbose)
@@ -318,19 +358,9 @@ def _plan_resume(args: RunArgs, paths: RunPaths) -> Plan:
             training, config, paths.run_dir, resolved.thread_counts()[1], resolved.verbose
         )
     rep_callback.load_state_dict(checkpoint.state["rep_callback"])  # the schedule position, the coverage history
-    evaluations_damage = None
     if eval_callback is not None and checkpoint.state["eval_callback"] is not None:
         eval_callback.load_state_dict(checkpoint.state["eval_callback"])
-        evaluations_damage = _evaluations_damage(paths.run_dir / EVALUATIONS_FILE, eval_callback.timesteps)
-    evaluations = paths.run_dir / EVALUATIONS_FILE
-    for path, damage in ((paths.monitor_file, monitor_damage), (progress, progress_damage), (evaluations, evaluations_damage)):
-        if damage is not None:  # (once every check has passed: the file is rewritten when the run starts)
-            print(f"train.py: warning: {str(path)!r} {damage}; rewritten from {checkpoint.path.name}'s copy",
-                  file=sys.stderr, flush=True)  # fmt: skip
-    return Plan(
-        resolved, config, training, rep_callback, eval_callback, paths, checkpoint, monitor_content, progress_lines,
-        evaluations_damaged=evaluations_damage is not None,
-    )  # fmt: skip
+    return training, rep_callback, eval_callback
 
 
 def _evaluations_damage(path: Path, timesteps: list[int]) -> str | None:

@@ -10,7 +10,7 @@ from types import FrameType
 
 from stable_baselines3.common.callbacks import BaseCallback
 
-from sb3_drag.cli.checkpoint import StopRequest
+from sb3_drag.zoo.cli.checkpoint import StopRequest
 
 
 class TrainingStarted(BaseCallback):

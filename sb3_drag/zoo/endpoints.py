@@ -11,7 +11,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from sb3_drag.results import Run
+from sb3_drag.zoo.results import Run
 
 
 def last_mean(run: Run, k: int = 5) -> float:

@@ -10,10 +10,10 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from sb3_drag.checks import USAGE_EXIT_CODE
-from sb3_drag.results import write_text_atomic
-from sb3_drag.sweep.report import SWEEP_FILE, write_report
-from sb3_drag.sweep.spec import SweepSpec, Trial, load_sweep, parse_resources
-from sb3_drag.sweep.trial import TrialState, blocked_message, train_command, trial_state
+from sb3_drag.zoo.results import write_text_atomic
+from sb3_drag.zoo.sweep.report import SWEEP_FILE, write_report
+from sb3_drag.zoo.sweep.spec import SweepSpec, Trial, load_sweep, parse_resources
+from sb3_drag.zoo.sweep.trial import TrialState, blocked_message, train_command, trial_state
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -55,7 +55,7 @@ def _write_sweep_file(spec: SweepSpec, trials: list[Trial], sweep_file: str, com
 
 def run_sweep(args: argparse.Namespace, command: str) -> int:
     """Plan the sweep (every check first), run the unfinished trials on Ray Tune, write the report."""
-    from sb3_drag.sweep import ray_tune
+    from sb3_drag.zoo.sweep import ray_tune
 
     if args.address is not None and (args.num_cpus is not None or args.temp_dir is not None):
         raise ValueError(
@@ -106,7 +106,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     retries: exit status 1 (re-running the command resumes it).
     """
     argv = list(sys.argv[1:] if argv is None else argv)
-    command = shlex.join(["python", "-m", "sb3_drag.sweep", *argv])
+    command = shlex.join(["python", "-m", "sb3_drag.zoo.sweep", *argv])
     if argv[:1] == ["report"]:
         report = argparse.ArgumentParser(
             prog="python -m sb3_drag.sweep report", description="Rebuild a sweep's report and plots."

@@ -39,15 +39,15 @@ from sb3_drag.checks import (
     resolve_dotted,
     user_errors,
 )
-from sb3_drag.cli.logs import MONITOR_INFO_KEYWORDS
-from sb3_drag.config import ALGO_CLASSES, ExperimentConfig
+from sb3_drag.zoo.cli.logs import MONITOR_INFO_KEYWORDS
+from sb3_drag.zoo.config import ALGO_CLASSES, ExperimentConfig
 from sb3_drag.envs import get_pixel_env
 from sb3_drag.envs.base import ENV_BYTES
 from sb3_drag.finite import describe, nonfinite_tensors
 from sb3_drag.goals import make_goal_strategy
 from sb3_drag.plain import load_arrays, restore, save_arrays, snapshot
 from sb3_drag.representation import Representation
-from sb3_drag.results import OLD_REPLAY_BUFFER_FILE, REPLAY_BUFFER_FILE, REPRESENTATION_FILE
+from sb3_drag.zoo.results import OLD_REPLAY_BUFFER_FILE, REPLAY_BUFFER_FILE, REPRESENTATION_FILE
 from sb3_drag.wrappers import LatentGoalWrapper
 
 
@@ -371,7 +371,7 @@ def pickle_refusal(folder: Path) -> str:
     """The end of the one line that refuses a pickled file written before run folders held none."""
     return (
         "is a pickle (from before run folders held none), and loading a pickle can run code; if you trust "
-        f"whoever wrote it, convert the run with: python -m sb3_drag.cli.convert --trust-pickle {str(folder)!r}"
+        f"whoever wrote it, convert the run with: python -m sb3_drag.zoo.cli.convert --trust-pickle {str(folder)!r}"
     )
 
 

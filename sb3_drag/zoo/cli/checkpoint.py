@@ -10,7 +10,7 @@ one whose files match their manifest, falling back to the one before when the ne
 
 Reading a checkpoint never unpickles: ``state.pt`` is plain data read with ``weights_only=True``,
 the replay buffer arrays with a JSON header, and ``model.zip`` is loaded with every pickled
-entry replaced (:func:`sb3_drag.cli.assembly.load_model`).
+entry replaced (:func:`sb3_drag.zoo.cli.assembly.load_model`).
 
 Checkpoints are taken at the start of a rollout, after the previous rollout's gradient
 updates: the one point where nothing is half done, so a resumed run makes exactly the same
@@ -39,7 +39,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_drag.callbacks import CoverageEvalCallback, RepresentationCallback
 from sb3_drag.checks import UsageError, user_errors
-from sb3_drag.cli.assembly import (
+from sb3_drag.zoo.cli.assembly import (
     Training,
     build_envs,
     load_model,
@@ -48,14 +48,14 @@ from sb3_drag.cli.assembly import (
     pickle_refusal,
     save_replay_buffer,
 )
-from sb3_drag.cli.logs import ProgressCSVOutputFormat, load_monitor_state, logger_state, monitor_state
-from sb3_drag.cli.rng import capture_rng
-from sb3_drag.config import ExperimentConfig
+from sb3_drag.zoo.cli.logs import ProgressCSVOutputFormat, load_monitor_state, logger_state, monitor_state
+from sb3_drag.zoo.cli.rng import capture_rng
+from sb3_drag.zoo.config import ExperimentConfig
 from sb3_drag.files import atomic_path, fsync
 from sb3_drag.finite import NonFiniteError, describe, nonfinite_entries
 from sb3_drag.plain import HEADER, load_state, save_state
 from sb3_drag.representation import Representation
-from sb3_drag.results import (
+from sb3_drag.zoo.results import (
     LATEST_CHECKPOINT,
     OLD_REPLAY_BUFFER_FILE,
     REPLAY_BUFFER_FILE,
@@ -360,7 +360,7 @@ def final_files_complete(paths: RunPaths, with_replay_buffer: bool) -> bool:
 
 
 class StopRequest:
-    """Whether a signal asked the run to stop (set by :mod:`sb3_drag.cli.signals`).
+    """Whether a signal asked the run to stop (set by :mod:`sb3_drag.zoo.cli.signals`).
 
     :param signal_name: ``"SIGINT"``/``"SIGTERM"`` once requested, else ``None``
     """
@@ -441,7 +441,7 @@ def restore_training(
     """Rebuild a run's objects and put the checkpoint's state back into them.
 
     The callbacks' state (their ``load_state_dict``) and the global RNG states
-    (:func:`sb3_drag.cli.rng.restore_rng`, right before ``learn``) are restored separately.
+    (:func:`sb3_drag.zoo.cli.rng.restore_rng`, right before ``learn``) are restored separately.
 
     :param checkpoint: the checkpoint
     :param config: the run's configuration (its ``config.yml``)

@@ -27,8 +27,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
 
-from sb3_drag.results import env_name, latest_checkpoint_step, read_yaml, write_text_atomic, write_yaml
-from sb3_drag.sweep.spec import Trial
+from sb3_drag.zoo.results import env_name, latest_checkpoint_step, read_yaml, write_text_atomic, write_yaml
+from sb3_drag.zoo.sweep.spec import Trial
 
 #: written into a run folder once its run reached ``n_timesteps``
 DONE_MARKER = "sweep_done.yml"
@@ -112,7 +112,7 @@ def trial_state(trial: Trial) -> TrialState:
 def train_command(trial: Trial, state: TrialState, num_threads: int, device: str) -> list[str]:
     """The command of the trial's next attempt: a new run, or ``--resume`` of its run folder.
 
-    ``python -m sb3_drag.cli FLAGS`` is ``python train.py FLAGS`` wherever sb3_drag is installed.
+    ``python -m sb3_drag.zoo.cli FLAGS`` is ``python train.py FLAGS`` wherever sb3_drag is installed.
     """
     if state.status == "resume":
         assert state.run_dir is not None, "a resumable trial has a run folder"
@@ -120,7 +120,7 @@ def train_command(trial: Trial, state: TrialState, num_threads: int, device: str
     else:
         flags = list(trial.train_flags)
     flags += ["--save-freq", str(trial.save_freq), "--num-threads", str(num_threads), "--device", device, "--verbose", "0"]
-    return [sys.executable, "-m", "sb3_drag.cli", *flags]
+    return [sys.executable, "-m", "sb3_drag.zoo.cli", *flags]
 
 
 def read_record(trial: Trial) -> dict[str, Any]:

@@ -1,8 +1,0 @@
-"""``python -m sb3_drag.cli ...``: the same command line as ``python train.py ...``."""
-
-import sys
-
-from sb3_drag.cli import main
-
-if __name__ == "__main__":
-    sys.exit(main())
