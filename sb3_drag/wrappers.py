@@ -162,6 +162,30 @@ class LatentGoalWrapper(VecEnvWrapper):
         self.venv.step_async(actions)
 
     def step_wait(self) -> VecEnvStepReturn:
+        frames, dones, infos, next_frames = self._step_inner()
+        ended = np.flatnonzero(dones)
+        next_latents, reset_latents = self._encode_step(next_frames, frames[ended])
+        rewards = self.compute_reward(next_latents, self._goals)
+        distance = np.linalg.norm(next_latents - self._goals, axis=-1)
+        self._reached |= self._within(distance)
+        if self.terminate_on_success:
+            reset_latents = self._end_on_success(frames, dones, infos, next_latents, reset_latents)
+            ended = np.flatnonzero(dones)
+        self._fill_infos(infos, dones, next_frames, next_latents, distance)
+        renewed = self._finish_goals(dones)
+        self._frames = frames
+        self._latents = next_latents.copy()
+        self._latents[ended] = reset_latents
+        if len(ended) or len(renewed):  # a renewed goal starts from the frame the agent is in
+            self._start_episodes(np.union1d(ended, renewed))
+        self.num_steps += self.num_envs
+        self.goal_stats = self.goal_strategy.on_step(self.num_steps) or self.goal_stats
+        return self._observation(), rewards, dones, infos
+
+    # -- the steps of step_wait ----------------------------------------------------------
+    def _step_inner(self) -> tuple[np.ndarray, np.ndarray, list[dict[str, Any]], np.ndarray]:
+        """The inner envs' step, checked: frames after it (reset frames where an episode ended),
+        dones, infos, and the frames each step led to (the terminal frames where one ended)."""
         frames, _, dones, infos = self.venv.step_wait()
         check_state_info(infos[0], self._env_name, "step")
         frames = np.asarray(frames, dtype=np.uint8)
@@ -170,28 +194,49 @@ class LatentGoalWrapper(VecEnvWrapper):
         next_frames = frames.copy()
         for i in np.flatnonzero(dones).tolist():
             next_frames[i] = infos[i]["terminal_observation"]
-        # one encoder pass for the frames after the step and the reset frames of ended episodes
+        return frames, dones, infos, next_frames
+
+    def _encode_step(self, next_frames: np.ndarray, reset_frames: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """One encoder pass for the frames after the step and the reset frames of ended episodes."""
+        latents = self.latent_cache.encode(np.concatenate([next_frames, reset_frames]))
+        return latents[: self.num_envs], latents[self.num_envs :]
+
+    def _end_on_success(
+        self,
+        frames: np.ndarray,
+        dones: np.ndarray,
+        infos: list[dict[str, Any]],
+        next_latents: np.ndarray,
+        reset_latents: np.ndarray,
+    ) -> np.ndarray:
+        """``terminate_on_success``: end (and reset) the episodes that reached their goal this step.
+
+        ``frames``, ``dones`` and ``infos`` are updated in place; returns the reset latents of all
+        ended episodes, in env order.
+        """
         ended = np.flatnonzero(dones)
-        latents = self.latent_cache.encode(np.concatenate([next_frames, frames[ended]]))
-        next_latents, reset_latents = latents[: self.num_envs], latents[self.num_envs :]
-        rewards = self.compute_reward(next_latents, self._goals)
-        distance = np.linalg.norm(next_latents - self._goals, axis=-1)
-        self._reached |= self._within(distance)
+        newly_done = np.flatnonzero(self._reached & ~dones)
+        for i in newly_done.tolist():
+            frames[i] = self._reset_one(i)
+            infos[i]["TimeLimit.truncated"] = False
+        if not len(newly_done):
+            return reset_latents
+        first_latents = np.zeros_like(next_latents)  # encode only the new reset frames, then merge in env order
+        first_latents[ended] = reset_latents
+        first_latents[newly_done] = self.latent_cache.encode(frames[newly_done])
+        dones[newly_done] = True
+        self._episode_steps[newly_done] = 0
+        return first_latents[np.flatnonzero(dones)]
 
-        if self.terminate_on_success:
-            newly_done = np.flatnonzero(self._reached & ~dones)
-            for i in newly_done.tolist():
-                frames[i] = self._reset_one(i)
-                infos[i]["TimeLimit.truncated"] = False
-            if len(newly_done):  # encode only the new reset frames, then merge in env order
-                first_latents = np.zeros_like(next_latents)
-                first_latents[ended] = reset_latents
-                first_latents[newly_done] = self.latent_cache.encode(frames[newly_done])
-                dones[newly_done] = True
-                self._episode_steps[newly_done] = 0
-                ended = np.flatnonzero(dones)
-                reset_latents = first_latents[ended]
-
+    def _fill_infos(
+        self,
+        infos: list[dict[str, Any]],
+        dones: np.ndarray,
+        next_frames: np.ndarray,
+        next_latents: np.ndarray,
+        distance: np.ndarray,
+    ) -> None:
+        """The documented info keys: the transition's frames (for DRAGBuffer), success, latent distance, terminal observation."""
         for i, info in enumerate(infos):
             info["obs_frame"] = self._frames[i]
             info["next_frame"] = next_frames[i]
@@ -203,19 +248,15 @@ class LatentGoalWrapper(VecEnvWrapper):
                     "achieved_goal": next_latents[i],
                     "desired_goal": self._goals[i].copy(),
                 }
-                self._finish_goal(i, bool(self._reached[i]))
+
+    def _finish_goals(self, dones: np.ndarray) -> np.ndarray:
+        """End the goals of the ended episodes, then those reached with ``new_goal_on_success``; returns the latter envs."""
+        for i in np.flatnonzero(dones).tolist():
+            self._finish_goal(i, bool(self._reached[i]))
         renewed = np.flatnonzero(self._reached & ~dones & self.new_goal_on_success)
         for i in renewed.tolist():
             self._finish_goal(i, True)
-
-        self._frames = frames
-        self._latents = next_latents.copy()
-        self._latents[ended] = reset_latents
-        if len(ended) or len(renewed):  # a renewed goal starts from the frame the agent is in
-            self._start_episodes(np.union1d(ended, renewed))
-        self.num_steps += self.num_envs
-        self.goal_stats = self.goal_strategy.on_step(self.num_steps) or self.goal_stats
-        return self._observation(), rewards, dones, infos
+        return renewed
 
     # -- helpers ------------------------------------------------------------------------
     def _check_horizon(self, dones: np.ndarray) -> None:
