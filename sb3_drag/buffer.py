@@ -128,12 +128,16 @@ class BaseDRAGBuffer(HerReplayBuffer):
         done: np.ndarray,
         infos: list[dict[str, Any]],
     ) -> None:
-        """HER's add, keeping the true states the env reports in ``info["state"]``."""
+        """HER's add, after what this mode keeps beside the transition (:meth:`_store_extras`)."""
+        self._store_extras(done, infos)
+        super().add(obs, next_obs, action, reward, done, infos)
+
+    def _store_extras(self, done: np.ndarray, infos: list[dict[str, Any]]) -> None:
+        """Keep the true states the env reports in ``info["state"]``."""
         if "state" in infos[0]:
             if self.states is None:
                 self.states = np.zeros((self.buffer_size, self.n_envs, np.size(infos[0]["state"])), dtype=np.float32)
             self.states[self.pos] = [np.ravel(info["state"]) for info in infos]
-        super().add(obs, next_obs, action, reward, done, infos)
 
     def stored_states(self) -> np.ndarray | None:
         """The true states of the stored transitions, (size · n_envs, state_dim); ``None`` when the env reports none."""
@@ -285,16 +289,8 @@ class DRAGBuffer(BaseDRAGBuffer):
         return self.latent_env
 
     # -- storage ------------------------------------------------------------------------------
-    def add(  # type: ignore[override]
-        self,
-        obs: dict[str, np.ndarray],
-        next_obs: dict[str, np.ndarray],
-        action: np.ndarray,
-        reward: np.ndarray,
-        done: np.ndarray,
-        infos: list[dict[str, Any]],
-    ) -> None:
-        """Store the frames of LatentGoalWrapper's ``info["obs_frame"]`` and ``info["next_frame"]``, then the transition."""
+    def _store_extras(self, done: np.ndarray, infos: list[dict[str, Any]]) -> None:
+        """Keep the frames of LatentGoalWrapper's ``info["obs_frame"]`` and ``info["next_frame"]``, then the true states."""
         if "obs_frame" not in infos[0]:
             raise ValueError(
                 "DRAGBuffer in pixel mode stores frames from LatentGoalWrapper's info['obs_frame']; "
@@ -306,7 +302,7 @@ class DRAGBuffer(BaseDRAGBuffer):
             self.terminal_frames.pop((self.pos, env_idx), None)
             if done[env_idx]:
                 self.terminal_frames[(self.pos, env_idx)] = np.array(info["next_frame"], dtype=np.uint8)
-        super().add(obs, next_obs, action, reward, done, infos)
+        super()._store_extras(done, infos)
 
     def sample_images(self, n: int) -> np.ndarray:
         """``n`` stored frames drawn uniformly with replacement (the representation's data R).

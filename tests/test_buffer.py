@@ -15,6 +15,7 @@ from sb3_drag import (
     LatentGoalWrapper,
     Representation,
 )
+from sb3_drag.buffer import StateDRAGBuffer
 
 
 def test_hindsight_goals_come_from_the_same_episode_future() -> None:
@@ -74,6 +75,23 @@ def test_drop_in_replacement_for_her_on_a_goal_env(image_obs_space: bool, algo, 
         assert torch.equal(her.observations[key], drag.observations[key])
     assert torch.equal(her.actions, drag.actions)
     assert torch.equal(her.rewards, drag.rewards) and torch.equal(her.dones, drag.dones)
+
+
+def test_dragbuffer_builds_the_class_of_its_env_and_pickles_keep_it(tmp_path) -> None:
+    """A LatentGoalWrapper env gets the pixel DRAGBuffer, any other goal env a StateDRAGBuffer (a DRAGBuffer too)."""
+    _, _, pixel = make_agent("rig", n_envs=1)
+    state = TD3("MultiInputPolicy", BitFlippingEnv(n_bits=4, continuous=True), replay_buffer_class=DRAGBuffer)
+    assert type(pixel.replay_buffer) is DRAGBuffer and pixel.replay_buffer.pixel_mode
+    assert type(state.replay_buffer) is StateDRAGBuffer and not state.replay_buffer.pixel_mode
+    assert isinstance(state.replay_buffer, DRAGBuffer) and issubclass(StateDRAGBuffer, DRAGBuffer)
+    state.learn(60)
+    state.save_replay_buffer(tmp_path / "state.pkl")
+    state.load_replay_buffer(tmp_path / "state.pkl")
+    assert type(state.replay_buffer) is StateDRAGBuffer
+    # a state-mode pickle from when one DRAGBuffer class held both modes (its pixel_mode attribute False)
+    legacy = DRAGBuffer.__new__(DRAGBuffer)
+    legacy.__setstate__({**state.replay_buffer.__getstate__(), "pixel_mode": False})
+    assert type(legacy) is StateDRAGBuffer and "pixel_mode" not in vars(legacy)
 
 
 def test_save_and_load_replay_buffer_keeps_frames(tmp_path) -> None:
