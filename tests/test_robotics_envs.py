@@ -18,6 +18,9 @@ from stable_baselines3.common.env_checker import check_env
 
 import sb3_drag  # noqa: F401  (registers the ids)
 from sb3_drag.envs import mujoco_gl
+from sb3_drag.envs.base import check_image_size
+from sb3_drag.envs.maze import PixelMazeEnv
+from sb3_drag.envs.mujoco_env import MujocoPixelEnv
 from sb3_drag.envs.mujoco_gl import choose_gl_backend, configure_mujoco_gl
 from sb3_drag.envs.point_maze import PixelPointMazeEnv
 from sb3_drag.envs.reach_hard_walls import (
@@ -444,6 +447,31 @@ def test_point_maze_wall_distance_closed_form(umaze: PixelPointMazeEnv) -> None:
     # the block (2, 2) spans [-0.5, 0.5]^2, its corner (0.5, 0.5) is nearest to (0.6, 0.6)
     points = np.array([[-1.0, -1.0], [-1.0, -1.4], [-1.0, -2.0], [0.0, 0.0], [0.6, 0.6]])
     np.testing.assert_allclose(umaze.wall_distance(points), [0.5, 0.1, 0.0, 0.0, np.hypot(0.1, 0.1)])
+
+
+@pytest.mark.parametrize("env_class", [PixelMazeEnv, PixelPointMazeEnv, PixelReachHardWallsEnv], ids=lambda c: c.__name__)
+@pytest.mark.parametrize(
+    ("image_size", "error"), [(31, ValueError), (8, ValueError), (48.0, TypeError), (True, TypeError), ("48", TypeError)]
+)
+def test_every_env_checks_image_size_and_render_mode_with_the_same_errors(
+    env_class: type, image_size: object, error: type
+) -> None:
+    with pytest.raises(error) as shared:
+        check_image_size(image_size)
+    assert "image_size must be an int" in str(shared.value) and ("32" in str(shared.value)) == (error is ValueError)
+    with pytest.raises(error) as raised:
+        env_class(image_size=image_size)
+    assert str(raised.value) == str(shared.value)
+    with pytest.raises(ValueError, match=r"render_mode must be None or one of \['rgb_array'\], got 'human'"):
+        env_class(render_mode="human")
+    assert check_image_size(np.int64(40)) == 40 and type(check_image_size(np.int64(40))) is int
+
+
+def test_the_mujoco_envs_share_one_render_path() -> None:
+    for env_class in (PixelPointMazeEnv, PixelReachHardWallsEnv):
+        assert issubclass(env_class, MujocoPixelEnv)
+        for name in ("render_states", "_render_states", "set_state", "_current_frame"):
+            assert name not in vars(env_class), f"{env_class.__name__} has its own {name}"
 
 
 def test_point_maze_bad_arguments(umaze: PixelPointMazeEnv) -> None:

@@ -114,6 +114,27 @@ def check_state_count(n: Any) -> int:
     return int(n)
 
 
+def check_image_size(image_size: Any) -> int:
+    """Validate an env's ``image_size`` (an int >= :data:`MIN_IMAGE_SIZE`) and return it as an int.
+
+    :raises TypeError: for a value that is not an int (a float, a bool)
+    :raises ValueError: for an int below :data:`MIN_IMAGE_SIZE`
+    """
+    if isinstance(image_size, bool) or not isinstance(image_size, int | np.integer):
+        raise TypeError(f"image_size must be an int (e.g. image_size=48), got {type(image_size).__name__} {image_size!r}")
+    if image_size < MIN_IMAGE_SIZE:
+        raise ValueError(
+            f"image_size must be an int >= {MIN_IMAGE_SIZE} (e.g. 48, 64, 82, 128), got {image_size}; pass a larger image_size"
+        )
+    return int(image_size)
+
+
+def check_render_mode(render_mode: str | None, render_modes: list[str]) -> None:
+    """Raise a ``ValueError`` unless ``render_mode`` is ``None`` or one of the env's ``metadata["render_modes"]``."""
+    if render_mode is not None and render_mode not in render_modes:
+        raise ValueError(f"render_mode must be None or one of {render_modes}, got {render_mode!r}")
+
+
 def _is_int(value: Any, low: int) -> bool:
     return isinstance(value, int | np.integer) and not isinstance(value, bool) and bool(value >= low)
 

@@ -12,7 +12,14 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from sb3_drag.envs.base import DEFAULT_IMAGE_SIZE, MIN_IMAGE_SIZE, PAPER_IMAGE_SIZE, PixelEnv, check_state_count
+from sb3_drag.envs.base import (
+    DEFAULT_IMAGE_SIZE,
+    PAPER_IMAGE_SIZE,
+    PixelEnv,
+    check_image_size,
+    check_render_mode,
+    check_state_count,
+)
 from sb3_drag.envs.maze_geometry import MazeGeometry
 
 # the sizes below are given at the paper's resolution (PAPER_IMAGE_SIZE) and scale with the image
@@ -141,17 +148,11 @@ class PixelMazeEnv(PixelEnv):
     def __init__(
         self, maze: str = "square_pbcs_0", image_size: int = DEFAULT_IMAGE_SIZE, render_mode: str | None = None
     ) -> None:
-        if isinstance(image_size, bool) or not isinstance(image_size, int | np.integer):
-            raise TypeError(f"image_size must be an int (e.g. image_size=48), got {type(image_size).__name__} {image_size!r}")
-        if image_size < MIN_IMAGE_SIZE:
-            raise ValueError(
-                f"image_size must be an int >= {MIN_IMAGE_SIZE} (e.g. 48, 64, 82, 128), got {image_size}; pass a larger image_size"
-            )
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+        image_size = check_image_size(image_size)
+        check_render_mode(render_mode, self.metadata["render_modes"])
         self.geometry = MazeGeometry(maze)
         self.maze_name = maze
-        self.image_size = int(image_size)
+        self.image_size = image_size
         self.render_mode = render_mode
         self.canvas = MazeCanvas(self.geometry, self.image_size)
         self.observation_space = spaces.Box(0, 255, (self.image_size, self.image_size, 3), np.uint8)

@@ -12,7 +12,7 @@ from __future__ import annotations
 import copy
 from typing import Any
 
-from sb3_drag.envs.mujoco_gl import FreeCamera, OffscreenRenderer, configure_mujoco_gl, silence_robotics_notice
+from sb3_drag.envs.mujoco_gl import FreeCamera, configure_mujoco_gl, silence_robotics_notice
 
 configure_mujoco_gl()  # before mujoco and gymnasium_robotics are imported
 silence_robotics_notice()
@@ -23,8 +23,8 @@ from gymnasium import spaces  # noqa: E402
 from gymnasium_robotics.envs.maze.maps import LARGE_MAZE, MEDIUM_MAZE, U_MAZE  # noqa: E402
 from gymnasium_robotics.envs.maze.point_maze import PointMazeEnv  # noqa: E402
 
-from sb3_drag.envs.base import DEFAULT_IMAGE_SIZE, MIN_IMAGE_SIZE, PixelEnv, check_state_count  # noqa: E402
-from sb3_drag.envs.frame_cache import FrameCache  # noqa: E402
+from sb3_drag.envs.base import DEFAULT_IMAGE_SIZE, check_image_size, check_render_mode, check_state_count  # noqa: E402
+from sb3_drag.envs.mujoco_env import MujocoPixelEnv  # noqa: E402
 from sb3_drag.envs.registration import POINT_MAZE_IDS  # noqa: E402
 
 #: map name -> Gymnasium-Robotics layout (1 = wall block, 0 = free cell; row 0 is the top)
@@ -35,7 +35,7 @@ HORIZONS: dict[str, int] = {name: horizon for name, horizon in POINT_MAZE_IDS.va
 MAX_BALL_SCALE = 2.5
 
 
-class PixelPointMazeEnv(PixelEnv):
+class PixelPointMazeEnv(MujocoPixelEnv):
     """A Gymnasium-Robotics PointMaze map observed from straight above as an RGB image.
 
     - State: the ball's position (x, y), float64, in Gymnasium-Robotics' coordinates (cell
@@ -66,6 +66,7 @@ class PixelPointMazeEnv(PixelEnv):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 100}
     success_threshold = 0.45
     state_dim = 2
+    state_name = "a ball position (x, y)"
 
     def __init__(
         self,
@@ -78,17 +79,13 @@ class PixelPointMazeEnv(PixelEnv):
     ) -> None:
         if maze_map not in MAZE_MAPS:
             raise ValueError(f"maze_map must be one of {sorted(MAZE_MAPS)}, got {maze_map!r}")
-        if isinstance(image_size, bool) or not isinstance(image_size, int | np.integer):
-            raise TypeError(f"image_size must be an int (e.g. 48 or 82), got {type(image_size).__name__} {image_size!r}")
-        if image_size < MIN_IMAGE_SIZE:
-            raise ValueError(f"image_size must be an int >= {MIN_IMAGE_SIZE} (e.g. 48, 64, 82, 128), got {image_size}")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+        image_size = check_image_size(image_size)
+        check_render_mode(render_mode, self.metadata["render_modes"])
         layout = np.array([[1 if cell == 1 else 0 for cell in row] for row in MAZE_MAPS[maze_map]])
         self.start_cell = self._check_start_cell(layout, start_cell)
         self.maze_map = maze_map
         self.horizon = HORIZONS[maze_map]
-        self.image_size = int(image_size)
+        self.image_size = image_size
         self.render_mode = render_mode
         self.point_maze = PointMazeEnv(maze_map=MAZE_MAPS[maze_map], continuing_task=True, reset_target=False)
         maze = self.point_maze.maze
@@ -108,9 +105,7 @@ class PixelPointMazeEnv(PixelEnv):
         distance = float(self.extent.max()) / (2 * np.tan(half_fovy))
         camera = FreeCamera(lookat=(0.0, 0.0, 0.0), distance=distance, azimuth=90.0, elevation=-90.0, orthographic=True)
         drawn = self._drawn_model(ball_scale, ball_rgba)
-        self._renderer = OffscreenRenderer(drawn, self.image_size, camera)
-        self._frame_cache = FrameCache(drawn, self.image_size, str(camera), (type(self), OffscreenRenderer))
-        self._scratch = mujoco.MjData(self._model)
+        self._setup_rendering(drawn, self._model, camera, str(camera))
         self.observation_space = spaces.Box(0, 255, (self.image_size, self.image_size, 3), np.uint8)
         self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
 
@@ -130,7 +125,7 @@ class PixelPointMazeEnv(PixelEnv):
         return self._current_frame(), 0.0, False, False, {"state": obs["achieved_goal"].copy()}
 
     def close(self) -> None:
-        self._renderer.close()
+        super().close()
         self.point_maze.close()
 
     # ------------------------------------------------------------------ evaluation API
@@ -151,36 +146,10 @@ class PixelPointMazeEnv(PixelEnv):
             points = np.concatenate([points, candidates[self.wall_distance(candidates) >= self.ball_radius]])
         return points[: int(n)]
 
-    def render_states(self, states: np.ndarray) -> np.ndarray:
-        """The observations at ball positions ``states`` (n, 2) -> uint8 (n, H, W, 3); the env's state is untouched.
-
-        Sets of 10 states or more are rendered once per machine (:mod:`sb3_drag.envs.frame_cache`).
-        """
-        return self._frame_cache.render(self._check_states(states), self._render_states)
-
-    def _render_states(self, states: np.ndarray) -> np.ndarray:
-        frames = np.empty((len(states), self.image_size, self.image_size, 3), dtype=np.uint8)
-        for i, state in enumerate(states):
-            self._place_ball(self._scratch, state)
-            frames[i] = self._renderer.render(self._scratch)
-        return frames
-
-    def set_state(self, state: np.ndarray) -> np.ndarray:
-        """Put the ball at ``state`` (2,), at rest, and return the observation there."""
-        state = np.asarray(state, dtype=np.float64)
-        if state.shape != (2,):
-            raise ValueError(f"state must be a ball position (x, y) of shape (2,), got shape {state.shape}")
-        (state,) = self._check_states(state[None])
-        self._place_ball(self._data, state)
-        return self._current_frame()
-
     def wall_distance(self, states: np.ndarray) -> np.ndarray:
         """Distance (n,) of each position (n, 2) to the nearest wall block; 0 inside a block."""
         gap = np.abs(np.asarray(states, dtype=np.float64)[:, None, :] - self.wall_centres[None]) - self._half_cell
         return np.linalg.norm(np.maximum(gap, 0.0), axis=-1).min(axis=1)
-
-    def _current_frame(self) -> np.ndarray:
-        return self._renderer.render(self._data)
 
     # ------------------------------------------------------------------ helpers
     def _drawn_model(self, ball_scale: float, ball_rgba: tuple[float, float, float, float] | None) -> mujoco.MjModel:
@@ -198,7 +167,10 @@ class PixelPointMazeEnv(PixelEnv):
         ball.rgba[:] = ball.rgba if rgba is None else rgba
         return drawn
 
-    def _place_ball(self, data: mujoco.MjData, state: np.ndarray) -> None:
+    def _physics(self) -> mujoco.MjData:
+        return self._data
+
+    def _place(self, data: mujoco.MjData, state: np.ndarray) -> None:
         data.qpos[:2] = state
         data.qvel[:] = 0.0
         mujoco.mj_forward(self._model, data)

@@ -16,7 +16,7 @@ import pickle
 import sys
 from typing import Any
 
-from sb3_drag.envs.mujoco_gl import FreeCamera, OffscreenRenderer, configure_mujoco_gl
+from sb3_drag.envs.mujoco_gl import FreeCamera, configure_mujoco_gl
 
 configure_mujoco_gl()  # before mujoco and metaworld are imported
 
@@ -27,8 +27,8 @@ from metaworld.asset_path_utils import full_V3_path_for  # noqa: E402
 from metaworld.envs.sawyer_reach_v3 import SawyerReachEnvV3  # noqa: E402
 from metaworld.types import Task  # noqa: E402
 
-from sb3_drag.envs.base import DEFAULT_IMAGE_SIZE, MIN_IMAGE_SIZE, PixelEnv, check_state_count  # noqa: E402
-from sb3_drag.envs.frame_cache import FrameCache  # noqa: E402
+from sb3_drag.envs.base import DEFAULT_IMAGE_SIZE, check_image_size, check_render_mode, check_state_count  # noqa: E402
+from sb3_drag.envs.mujoco_env import MujocoPixelEnv  # noqa: E402
 
 #: the paper's walls (paper-notes §5.2): body name -> (centre, box half-sizes), in metres.
 #: Together they form a "#": x = ±0.15 for y in [0.31, 0.79], y = 0.35 and 0.65 for x in [-0.4, 0.4],
@@ -138,7 +138,7 @@ class SawyerReachHardWalls(SawyerReachEnvV3):
         return model, mujoco.MjData(model)
 
 
-class PixelReachHardWallsEnv(PixelEnv):
+class PixelReachHardWallsEnv(MujocoPixelEnv):
     """Sawyer reach with four walls, observed through the paper's camera as an RGB image.
 
     Paper: Castanet et al. 2025, App. A.1 (Pixel Reach-Hard-Walls).
@@ -177,6 +177,7 @@ class PixelReachHardWallsEnv(PixelEnv):
     success_threshold = 0.1
     horizon = 300
     state_dim = 3
+    state_name = "a hand position (x, y, z)"
 
     def __init__(
         self,
@@ -185,15 +186,11 @@ class PixelReachHardWallsEnv(PixelEnv):
         fast_rendering: bool = False,
         camera: str = "paper",
     ) -> None:
-        if isinstance(image_size, bool) or not isinstance(image_size, int | np.integer):
-            raise TypeError(f"image_size must be an int (e.g. 48 or 82), got {type(image_size).__name__} {image_size!r}")
-        if image_size < MIN_IMAGE_SIZE:
-            raise ValueError(f"image_size must be an int >= {MIN_IMAGE_SIZE} (e.g. 48, 64, 82, 128), got {image_size}")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+        image_size = check_image_size(image_size)
+        check_render_mode(render_mode, self.metadata["render_modes"])
         if camera not in CAMERAS:
             raise ValueError(f"camera must be one of {sorted(CAMERAS)}, got {camera!r}")
-        self.image_size = int(image_size)
+        self.image_size = image_size
         self.render_mode = render_mode
         self.sawyer = SawyerReachHardWalls()
         self.sawyer.reset()
@@ -202,11 +199,8 @@ class PixelReachHardWallsEnv(PixelEnv):
         self._state_kind = mujoco.mjtState.mjSTATE_INTEGRATION
         #: the full physics state at the start: the rest pose every placement starts from
         self._rest_state = self._get_physics_state(self.sawyer.data)
-        #: physics of the rendering-only placements of render_states (the env's own is untouched)
-        self._scratch = mujoco.MjData(self._model)
-        self._renderer = OffscreenRenderer(self._model, self.image_size, CAMERAS[camera], plain=bool(fast_rendering))
         settings = f"{CAMERAS[camera]}|plain={bool(fast_rendering)}"
-        self._frame_cache = FrameCache(self._model, self.image_size, settings, (type(self), OffscreenRenderer))
+        self._setup_rendering(self._model, self._model, CAMERAS[camera], settings, plain=bool(fast_rendering))
         self.observation_space = spaces.Box(0, 255, (self.image_size, self.image_size, 3), np.uint8)
         self.action_space = spaces.Box(-1.0, 1.0, (3,), np.float32)
 
@@ -229,7 +223,7 @@ class PixelReachHardWallsEnv(PixelEnv):
         return self._hand(self.sawyer.data)
 
     def close(self) -> None:
-        self._renderer.close()
+        super().close()
         self.sawyer.close()
 
     # ------------------------------------------------------------------ evaluation API
@@ -252,47 +246,23 @@ class PixelReachHardWallsEnv(PixelEnv):
             missing -= len(kept)
         return np.concatenate(accepted, axis=0) if accepted else np.empty((0, 3))
 
-    def render_states(self, states: np.ndarray) -> np.ndarray:
-        """The observations at hand positions ``states`` (n, 3) -> uint8 (n, H, W, 3); the env's state is untouched.
-
-        Sets of 10 states or more are rendered once per machine (:mod:`sb3_drag.envs.frame_cache`).
-        """
-        return self._frame_cache.render(self._check_states(states), self._render_states)
-
-    def _render_states(self, states: np.ndarray) -> np.ndarray:
-        frames = np.empty((len(states), self.image_size, self.image_size, 3), dtype=np.uint8)
-        for i, state in enumerate(states):
-            self._place_hand(self._scratch, state)
-            frames[i] = self._renderer.render(self._scratch)
-        return frames
-
-    def set_state(self, state: np.ndarray) -> np.ndarray:
-        """Place the hand at ``state`` (3,), at rest, and return the observation there.
-
-        :raises ValueError: for a state outside Metaworld's hand bounds, inside a wall, or out of
-            the arm's reach (placed more than 1 cm away)
-        """
-        state = np.asarray(state, dtype=np.float64)
-        if state.shape != (3,):
-            raise ValueError(f"state must be a hand position (x, y, z) of shape (3,), got shape {state.shape}")
-        (state,) = self._check_states(state[None])
-        self._place_hand(self.sawyer.data, state)
-        return self._current_frame()
-
-    def _current_frame(self) -> np.ndarray:
-        return self._renderer.render(self.sawyer.data)
-
     # ------------------------------------------------------------------ helpers
     def _hand(self, data: mujoco.MjData) -> np.ndarray:
         return data.xpos[self._hand_id].copy()
+
+    def _physics(self) -> mujoco.MjData:
+        return self.sawyer.data
 
     def _get_physics_state(self, data: mujoco.MjData) -> np.ndarray:
         state = np.empty(mujoco.mj_stateSize(self._model, self._state_kind))
         mujoco.mj_getState(self._model, data, state, self._state_kind)
         return state
 
-    def _place_hand(self, data: mujoco.MjData, target: np.ndarray) -> None:
-        """Bring ``data`` from the rest pose to the hand at ``target``, at rest, deterministically."""
+    def _place(self, data: mujoco.MjData, target: np.ndarray) -> None:
+        """Bring ``data`` from the rest pose to the hand at ``target``, at rest, deterministically.
+
+        :raises ValueError: for a target out of the arm's reach (placed more than 1 cm away)
+        """
         model = self._model
         mujoco.mj_setState(model, data, self._rest_state, self._state_kind)
         flags = model.opt.disableflags
