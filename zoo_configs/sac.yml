@@ -57,7 +57,7 @@ sb3_drag/PixelReachHardWalls-v0:
 # (~250 frames/s at 48 px on one core, `python benchmarks/env_speed.py --envs PointMaze --clock cpu`):
 # an evaluation is <= ~9,600 env steps (goals x horizon): 13 % of a 50k TD3 run on the UMaze. The VAE did not
 # see the 8-pixel green ball (benchmarks/results/pointmaze-check); drawn larger and white, with a learned-σ Gaussian
-# and 4 latent dimensions, the check sees it: held-out R² 1.00 / 1.00 on the UMaze (benchmarks/results/representation-screen).
+# and 2 latent dimensions, the check sees it: held-out R² 0.99 / 0.99 on the UMaze (benchmarks/results/representation-screen).
 # On the Medium and Large maps the same settings reach only 0.58 and 0.24 (the ball stays a few pixels wide): not adopted.
 sb3_drag/PixelPointMaze-UMaze-v0:
   <<: *default
@@ -66,7 +66,9 @@ sb3_drag/PixelPointMaze-UMaze-v0:
     ball_rgba: [1.0, 1.0, 1.0, 1.0]  # and white on the dark floor (drawn 2x: R² 0.93 white, 0.42 green)
   representation:
     likelihood: gaussian_learned
-    latent_dim: 4                # R² 0.22 against 0.07 with 2, at the other defaults
+    # latent_dim 2 (the default, the state's dimension): at 4 the check read R² 1.00, but the valid states' encodings
+    # are a 2-D sheet in the 4-D latent and only 0.4 % of the prior goals lie within the success radius of any of them
+    # (benchmarks/results/umaze-rl); at 2 the check reads 0.99 / 0.99 (representation-screen/umaze-latent-dim-2)
     weight_scale: spread         # as the arm's: lam and alpha in units of the per-sample spread
     lam: 2.5
     alpha: -0.5
