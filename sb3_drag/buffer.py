@@ -89,6 +89,9 @@ class BaseDRAGBuffer(HerReplayBuffer):
     def _allocate_storage(self) -> None:
         """Allocate what this mode stores besides HER's arrays (nothing by default)."""
 
+    def _restore_storage(self, state: dict[str, Any]) -> None:
+        """Bring what this mode stores besides HER's arrays back to full size in a pickled ``state`` (nothing by default)."""
+
     # -- pickling ---------------------------------------------------------------------------
     def __getstate__(self) -> dict[str, Any]:
         """Drops the env (HER) and pickles only the filled part of the true states."""
@@ -98,7 +101,10 @@ class BaseDRAGBuffer(HerReplayBuffer):
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
-        state.pop("pixel_mode", None)  # an attribute when both modes were one class; now the class says it
+        # a buffer pickled when one class held both modes is a "DRAGBuffer" with the mode as an attribute
+        if state.pop("pixel_mode", self.pixel_mode) != self.pixel_mode:
+            self.__class__ = StateDRAGBuffer if type(self) is DRAGBuffer else DRAGBuffer  # type: ignore[assignment]
+        self._restore_storage(state)
         if state.get("states") is not None:
             state["states"] = _grown(state["states"], state["buffer_size"], state["n_envs"], np.float32)
         state.setdefault("states", None)  # buffers saved before the true states were kept
@@ -252,14 +258,10 @@ class DRAGBuffer(BaseDRAGBuffer):
         state["frames"] = self.frames[: self.size()]
         return state
 
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        if state.get("pixel_mode") is False:  # pickled in state mode when one class held both modes
-            self.__class__ = StateDRAGBuffer  # type: ignore[assignment]
-            self.__setstate__(state)
-            return
+    def _restore_storage(self, state: dict[str, Any]) -> None:
+        """The frames at full size; the env link stays unset until ``set_env``."""
         state["frames"] = _grown(state["frames"], state["buffer_size"], state["n_envs"], np.uint8)
-        super().__setstate__(state)
-        self.latent_env = None
+        state["latent_env"] = None
 
     def truncate_last_trajectory(self) -> None:
         """Close unfinished episodes (SB3) and keep their last next frame as a terminal frame."""
