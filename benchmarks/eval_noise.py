@@ -29,6 +29,7 @@ from stable_baselines3.common.env_util import make_vec_env  # noqa: E402
 
 import sb3_drag  # noqa: E402, F401  (registers the envs)
 from sb3_drag import CoverageEvalCallback  # noqa: E402
+from sb3_drag.metrics import coverage_standard_error  # noqa: E402
 from sb3_drag.zoo.results import Run, RunPaths  # noqa: E402
 
 ALGOS: dict[str, type[OffPolicyAlgorithm]] = {"td3": TD3, "sac": SAC, "tqc": TQC}
@@ -75,7 +76,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
                 "n_goals": n_goals,
                 "mean": round(p, 4),
                 "sd": round(float(coverages.std(ddof=1)), 4) if len(coverages) > 1 else None,
-                "binomial_sd": round(float(np.sqrt(p * (1 - p) / n_goals)), 4),
+                "binomial_sd": round(coverage_standard_error(p, n_goals), 4),
             }
         )
     )

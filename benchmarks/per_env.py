@@ -20,16 +20,8 @@ from sb3_drag.zoo.results import Run, find_runs
 
 
 def _numbers(run: Run, index: int) -> tuple[float, float, float]:
-    """Coverage (%), training minutes and the evaluations' share of the time at evaluation ``index`` (nan: not logged).
-
-    The share is the evaluations' wall seconds (``eval/time``) up to that step over the training wall
-    time to it plus the last evaluation, which SB3's clock has not counted yet.
-    """
-    wall = float(run.eval_wall_times[index])
-    steps, seconds = run.logged("eval/time")
-    spent = seconds[steps <= run.timesteps[index]]
-    share = float(spent.sum() / (wall + spent[-1])) if len(spent) == index + 1 else float("nan")
-    return 100 * float(run.coverage[index]), wall / 60, share
+    """Coverage (%), training minutes and the evaluations' share of the time (:meth:`Run.evaluation_share`) at evaluation ``index``."""
+    return 100 * float(run.coverage[index]), float(run.eval_wall_times[index]) / 60, run.evaluation_share(index)
 
 
 def _spread(values: np.ndarray, digits: int) -> str:

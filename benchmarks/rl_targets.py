@@ -32,6 +32,7 @@ import numpy as np
 import sb3_drag  # noqa: F401  (registers the envs)
 from sb3_drag.zoo import results
 from sb3_drag.envs import get_pixel_env
+from sb3_drag.metrics import coverage_standard_error
 
 #: the issue's bar: DRAG's coverage against the state oracle's on the same goals
 ORACLE_FRACTION = 0.5
@@ -61,8 +62,6 @@ def run_row(run: results.Run, steps: Sequence[int], far: np.ndarray, latent_afte
     chosen = at_steps(run.timesteps, run.successes, steps, str(run.path))
     latent_steps, latent = run.logged("diagnostics/latent_success")
     late = latent[latent_steps > latent_after]
-    eval_s = run.logged("eval/time")[1].sum()
-    elapsed = run.logged("time/time_elapsed")[1]
     return {
         "method": run.method,
         "seed": run.seed,
@@ -74,7 +73,7 @@ def run_row(run: results.Run, steps: Sequence[int], far: np.ndarray, latent_afte
         "far_untrained": float(run.successes[0, far].mean()),
         "latent_success_max": float(late.max()) if len(late) else float("nan"),
         "latent_success_mean": float(late.mean()) if len(late) else float("nan"),
-        "eval_share": float(eval_s / (elapsed.max() + eval_s)) if len(elapsed) else float("nan"),
+        "eval_share": run.evaluation_share(len(run.timesteps) - 1),
     }
 
 
@@ -91,11 +90,6 @@ def oracle_row(folder: Path, steps: Sequence[int], far: np.ndarray, goals: np.nd
     return {"seed": summary["seed"], "coverage": float(chosen.mean()), "far_coverage": float(chosen[:, far].mean())}
 
 
-def standard_error(p: float, k: int) -> float:
-    """Binomial standard error of one evaluation's coverage p over k goals."""
-    return float(np.sqrt(p * (1 - p) / k))
-
-
 def report(rows: list[dict[str, Any]], oracle: list[dict[str, Any]], meta: dict[str, Any]) -> str:
     """The targets' table, per run and per method (mean of its seeds), with the verdicts for DRAG."""
     k, steps = meta["n_goals"], meta["steps"]
@@ -108,8 +102,8 @@ def report(rows: list[dict[str, Any]], oracle: list[dict[str, Any]], meta: dict[
         f"Coverage: the mean over the evaluations at {', '.join(f'{s:,}' for s in steps)} steps on the {k} fixed goals. "
         f"Far goals: the {meta['n_far']} of {k} goals farther than 2δ = {2 * meta['threshold']:.2f} from the start "
         f"({', '.join(f'{v:.2f}' for v in meta['start'])}). Untrained: the run's first evaluation. One evaluation's "
-        f"binomial standard error is {100 * standard_error(0.25, k):.1f} points at 25 % coverage "
-        f"({100 * standard_error(0.5, k):.1f} at 50 %).",
+        f"binomial standard error is {100 * coverage_standard_error(0.25, k):.1f} points at 25 % coverage "
+        f"({100 * coverage_standard_error(0.5, k):.1f} at 50 %).",
         "",
         "| method | seed | coverage % (by step) | untrained % | far goals % | far, untrained % "
         "| latent success after "

@@ -46,6 +46,17 @@ def success_coverage(successes: np.ndarray) -> float:
     return float(per_goal.mean())  # 1/|Ĝ| Σ_g
 
 
+def coverage_standard_error(coverage: float, n_goals: int) -> float:
+    """Binomial standard error sqrt(p (1 − p) / K) of one evaluation's success coverage p over K goals.
+
+    >>> round(coverage_standard_error(0.25, 48), 4)
+    0.0625
+    """
+    if n_goals < 1 or not 0.0 <= coverage <= 1.0:
+        raise ValueError(f"coverage must be in [0, 1] and n_goals >= 1, got {coverage} and {n_goals}")
+    return float(np.sqrt(coverage * (1.0 - coverage) / n_goals))
+
+
 def _as_matrix(name: str, array: np.ndarray) -> np.ndarray:
     """Flatten every axis after the first (states, latents or images) into a float64 matrix."""
     array = np.asarray(array)

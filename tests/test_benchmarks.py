@@ -585,7 +585,7 @@ def test_rl_targets_reads_coverage_far_goals_latent_success_and_the_oracle(tmp_p
     np.savez(folder / "evaluations.npz", timesteps=np.array([50, 100, 200]), successes=successes, goal_states=goals)
     (folder / "progress.csv").write_text(
         "time/total_timesteps,time/time_elapsed,eval/time,diagnostics/latent_success\n"
-        "50,10,,0.5\n50,,5,\n100,20,,0.0\n150,30,,0.25\n200,40,,0.0\n200,,5,\n"
+        "50,10,,0.5\n50,,5,\n100,20,,0.0\n100,,5,\n150,30,,0.25\n200,40,,0.0\n200,,5,\n"
     )
     oracle = tmp_path / "oracle"
     oracle.mkdir()
@@ -612,7 +612,9 @@ def test_rl_targets_reads_coverage_far_goals_latent_success_and_the_oracle(tmp_p
     assert row["coverage"] == pytest.approx(6 / 8) and row["coverage_by_step"] == [0.5, 1.0]
     assert (row["untrained"], row["far_coverage"], row["far_untrained"]) == (0.5, 0.75, 0.0)
     assert row["latent_success_max"] == 0.25  # logged after step 100 only: 0.25 at 150, 0 at 200
-    assert row["eval_share"] == pytest.approx(10 / 50)
+    assert row["eval_share"] == pytest.approx(
+        15 / (40 + 5)
+    )  # three evaluations of 5 s over 40 s of training, the last not yet counted
     assert oracle_row["coverage"] == 1.0
     report = (tmp_path / "targets.md").read_text()
     assert "75.0 % against the oracle's 100.0 %: 0.75x (target >= 0.5x): **met**" in report

@@ -453,6 +453,18 @@ class Run:
         gained[restarted] = elapsed[restarted]  # a resume: the clock counts from 0 again
         return np.interp(self.timesteps, steps, np.cumsum(gained))
 
+    def evaluation_share(self, index: int) -> float:
+        """The evaluations' share of the run's wall time up to evaluation ``index`` (nan: not logged).
+
+        The evaluations' wall seconds (``eval/time``) up to that step over the training wall time to
+        it plus the last evaluation, which SB3's clock has not counted yet.
+        """
+        steps, seconds = self.logged("eval/time")
+        spent = seconds[steps <= self.timesteps[index]]
+        if len(spent) != index + 1:
+            return float("nan")
+        return float(spent.sum() / (self.eval_wall_times[index] + spent[-1]))
+
     def coverage_at_time(self, seconds: float) -> float:
         """Success coverage of the last evaluation done within ``seconds`` of training (nan if none).
 
