@@ -40,6 +40,10 @@ from sb3_drag.envs import get_pixel_env  # noqa: E402
 CHEAP_FRAMES: dict[str, dict[str, Any]] = {"sb3_drag/PixelReachHardWalls-v0": {"image_size": 32, "fast_rendering": True}}
 
 
+#: what a success does to a training episode (``--on-success``)
+ON_SUCCESS = ("terminate", "new-goal")
+
+
 class StateGoalEnv(gym.Wrapper):
     """An sb3_drag env seen through its true state, with goals uniform over its valid states (a GoalEnv).
 
@@ -47,16 +51,22 @@ class StateGoalEnv(gym.Wrapper):
     horizon T itself. The reward is -1 / 0 (0 within the env's δ of the goal), as SB3's HER expects.
 
     :param env: a registered sb3_drag env (any wrappers)
-    :param terminate_on_success: end the episode at the first success (calibration.md)
+    :param on_success: what a success does to the episode: ``"terminate"`` ends it (calibration.md),
+        ``"new-goal"`` draws a new uniform valid goal and goes on (the pixel runs' ``new_goal_on_success``)
+    :param threshold: the training reward's success radius; ``None`` for the env's δ (``info["is_success"]``
+        and the coverage always use the env's δ)
     """
 
-    def __init__(self, env: gym.Env, terminate_on_success: bool = True) -> None:
+    def __init__(self, env: gym.Env, on_success: str = "terminate", threshold: float | None = None) -> None:
         super().__init__(env)
+        if on_success not in ON_SUCCESS:
+            raise ValueError(f"on_success must be one of {ON_SUCCESS}, got {on_success!r}")
         self.base = get_pixel_env(env)
         box = gym.spaces.Box(-np.inf, np.inf, (self.base.state_dim,), np.float32)
         self.observation_space = gym.spaces.Dict({"observation": box, "achieved_goal": box, "desired_goal": box})
-        self.threshold = float(self.base.success_threshold)
-        self.terminate_on_success = terminate_on_success
+        self.success_threshold = float(self.base.success_threshold)
+        self.threshold = self.success_threshold if threshold is None else float(threshold)
+        self.on_success = on_success
         self.goal = np.zeros(self.base.state_dim, np.float32)
         self._t = 0
 
@@ -72,18 +82,25 @@ class StateGoalEnv(gym.Wrapper):
         if options is not None and "goal" in options:
             self.goal = np.asarray(options["goal"], np.float32)
         else:
-            goal_seed = int(self.base.np_random.integers(2**31))
-            self.goal = self.base.sample_valid_states(1, goal_seed)[0].astype(np.float32)
+            self.goal = self._uniform_goal()
         self._t = 0
         return self._obs(info["state"]), info
+
+    def _uniform_goal(self) -> np.ndarray:
+        goal_seed = int(self.base.np_random.integers(2**31))
+        return self.base.sample_valid_states(1, goal_seed)[0].astype(np.float32)
 
     def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
         obs = self._obs(self.base.step_state(action))
         self._t += 1
-        success = bool(np.linalg.norm(obs["achieved_goal"] - self.goal) < self.threshold)
-        info = {"state": obs["achieved_goal"], "is_success": success}
+        distance = float(np.linalg.norm(obs["achieved_goal"] - self.goal))
+        info = {"state": obs["achieved_goal"], "is_success": distance < self.success_threshold}
         reward = float(self.compute_reward(obs["achieved_goal"], self.goal, info))
-        return obs, reward, success and self.terminate_on_success, self._t >= self.base.horizon, info
+        terminated = reward == 0.0 and self.on_success == "terminate"
+        if reward == 0.0 and self.on_success == "new-goal":
+            self.goal = self._uniform_goal()
+            obs["desired_goal"] = self.goal.copy()  # the next step's goal; the reward was the old one's
+        return obs, reward, terminated, self._t >= self.base.horizon, info
 
     def compute_reward(self, achieved_goal: np.ndarray, desired_goal: np.ndarray, _info: Any) -> np.ndarray:
         return -(np.linalg.norm(achieved_goal - desired_goal, axis=-1) >= self.threshold).astype(np.float32)
@@ -128,7 +145,14 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
 
     torch.set_num_threads(args.num_threads)
     env_kwargs = CHEAP_FRAMES.get(args.env, {})
-    venv = make_vec_env(args.env, n_envs=1, seed=args.seed, env_kwargs=env_kwargs, wrapper_class=StateGoalEnv)
+    venv = make_vec_env(
+        args.env,
+        n_envs=1,
+        seed=args.seed,
+        env_kwargs=env_kwargs,
+        wrapper_class=StateGoalEnv,
+        wrapper_kwargs=dict(on_success=args.on_success, threshold=args.train_threshold),
+    )
     eval_envs = [StateGoalEnv(gym.make(args.env, **env_kwargs)) for _ in range(args.eval_envs)]
     goals = eval_envs[0].base.sample_valid_states(args.eval_goals, args.goal_seed)
     assert venv.action_space.shape is not None, "the mazes and arms have Box actions"
@@ -214,6 +238,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--eval-goals", type=int, default=100, help="number K of fixed valid goal states")
     parser.add_argument("--eval-envs", type=int, default=50, help="goals evaluated side by side (batched predict)")
     parser.add_argument("--goal-seed", type=int, default=0)
+    parser.add_argument("--on-success", choices=ON_SUCCESS, default="terminate", help="a training success ends the episode or draws a new goal")
+    parser.add_argument("--train-threshold", type=float, help="the training reward's success radius (default: the env's δ, which the coverage always uses)")
     parser.add_argument("--num-threads", type=int, default=1, help="torch threads")
     parser.add_argument("--out", default="logs/state_oracle", help="folder for evaluations.npz and results.json")
     args = parser.parse_args(argv)

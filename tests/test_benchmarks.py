@@ -413,6 +413,26 @@ def test_the_state_oracle_sees_true_states_and_measures_coverage_as_the_paper(tm
     assert (out / "command.txt").read_text().startswith("python benchmarks/state_oracle.py --env sb3_drag/PixelMaze1-v0")
 
 
+def test_the_state_oracle_can_train_as_the_pixel_runs_do_a_new_goal_at_each_success_and_its_own_radius() -> None:
+    oracle = load_benchmark("state_oracle")
+    env = oracle.StateGoalEnv(gym_make("sb3_drag/PixelMaze1-v0"), on_success="new-goal", threshold=100.0)
+    obs, _ = env.reset(seed=0)
+    goals = [obs["desired_goal"]]
+    for _ in range(5):  # every step succeeds at a radius of 100: a new goal each step, the episode goes on
+        obs, reward, terminated, truncated, info = env.step(np.zeros(2, np.float32))
+        assert reward == 0.0 and not terminated and not truncated
+        assert info["is_success"] == (np.linalg.norm(info["state"] - goals[-1]) < env.base.success_threshold)
+        assert not np.allclose(obs["desired_goal"], goals[-1])
+        goals.append(obs["desired_goal"])
+    tight = oracle.StateGoalEnv(gym_make("sb3_drag/PixelMaze1-v0"), threshold=0.01)
+    start = tight.reset(seed=1)[1]["state"]
+    tight.reset(seed=1, options={"goal": start + 0.05})  # within δ = 0.15, not within 0.01
+    _, reward, terminated, _, info = tight.step(np.zeros(2, np.float32))
+    assert info["is_success"] and reward == -1.0 and not terminated  # the coverage's δ, the training reward's own radius
+    with pytest.raises(ValueError, match="on_success must be one of"):
+        oracle.StateGoalEnv(gym_make("sb3_drag/PixelMaze1-v0"), on_success="stop")
+
+
 def test_state_oracle_coverage_ends_each_episode_at_its_first_success() -> None:
     oracle = load_benchmark("state_oracle")
     envs = [oracle.StateGoalEnv(gym_make("sb3_drag/PixelMaze1-v0")) for _ in range(2)]
