@@ -238,8 +238,14 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--eval-goals", type=int, default=100, help="number K of fixed valid goal states")
     parser.add_argument("--eval-envs", type=int, default=50, help="goals evaluated side by side (batched predict)")
     parser.add_argument("--goal-seed", type=int, default=0)
-    parser.add_argument("--on-success", choices=ON_SUCCESS, default="terminate", help="a training success ends the episode or draws a new goal")
-    parser.add_argument("--train-threshold", type=float, help="the training reward's success radius (default: the env's δ, which the coverage always uses)")
+    parser.add_argument(
+        "--on-success", choices=ON_SUCCESS, default="terminate", help="a training success ends the episode or draws a new goal"
+    )
+    parser.add_argument(
+        "--train-threshold",
+        type=float,
+        help="the training reward's success radius (default: the env's δ, which the coverage always uses)",
+    )
     parser.add_argument("--num-threads", type=int, default=1, help="torch threads")
     parser.add_argument("--out", default="logs/state_oracle", help="folder for evaluations.npz and results.json")
     args = parser.parse_args(argv)

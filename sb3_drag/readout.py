@@ -11,7 +11,9 @@ RL, and :func:`blind_phases` lets training warn.
 - KL per latent dimension, mean over the training frames: a dimension at ≈ 0 nats carries nothing
   (KL bounds the information the code holds about the frame);
 - the likelihood's gain: the most any code can gain, the log-likelihood of the frames drawn exactly
-  minus drawn as their mean frame (nats a frame).
+  minus drawn as their mean frame (nats a frame);
+- the latent scale: latent units per state unit between nearby states, which converts the env's
+  success radius δ into the latent reward's (``latent_reward.distance_threshold``).
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ import numpy as np
 import torch
 from sklearn.linear_model import LinearRegression
 from sklearn.metrics import r2_score
-from sklearn.neighbors import KNeighborsRegressor
+from sklearn.neighbors import KNeighborsRegressor, NearestNeighbors
 
 from sb3_drag.representation import Representation, RepresentationConfig
 from sb3_drag.representation.vae import frames_to_tensor, gaussian_kl
@@ -80,6 +82,23 @@ def likelihood_gain(frames: np.ndarray, likelihood: str, gaussian_std: float) ->
         return float(-(x * np.log(p) + (1 - x) * np.log(1 - p)).sum(axis=(1, 2, 3)).mean())
 
     return cost(mean) - cost(x)
+
+
+def latent_scale(latents: np.ndarray, states: np.ndarray, neighbours: int = NEIGHBOURS) -> float:
+    """Latent units per state unit between nearby states: the median of ``||z_i - z_j|| / ||s_i - s_j||``.
+
+    The pairs are each state and its ``neighbours`` nearest states (Euclidean, in state space). A latent
+    radius of ``δ * latent_scale(...)`` then covers about the states within δ, so the latent reward's
+    success radius can be matched to the env's (the coverage's) δ.
+
+    :param latents: (N, d) the encodings of ``states`` (N, state_dim), N > ``neighbours``
+    """
+    k = min(neighbours, len(states) - 1)
+    distances, index = NearestNeighbors(n_neighbors=k + 1).fit(states).kneighbors(states)
+    state_gaps, neighbour_index = distances[:, 1:], index[:, 1:]
+    latent_gaps = np.linalg.norm(latents[neighbour_index] - latents[:, None, :], axis=-1)
+    apart = state_gaps > 0
+    return float(np.median(latent_gaps[apart] / state_gaps[apart]))
 
 
 @torch.no_grad()
@@ -213,6 +232,7 @@ __all__ = [
     "blind_phases",
     "first_phase_at",
     "kl_per_dim",
+    "latent_scale",
     "likelihood_gain",
     "read_phases",
     "state_r2",

@@ -15,9 +15,17 @@ from stable_baselines3.common.env_util import make_vec_env
 
 from sb3_drag import DRAGBuffer, LatentGoalWrapper, Representation, RepresentationCallback
 from sb3_drag.callbacks import BlindRepresentationWarning
-from sb3_drag.zoo.check import main
+from sb3_drag.zoo.check import main, success_radius_line
 from sb3_drag.envs import PixelEnv
-from sb3_drag.readout import PhaseReadout, blind_phases, first_phase_at, likelihood_gain, state_r2, verdict
+from sb3_drag.readout import (
+    PhaseReadout,
+    blind_phases,
+    first_phase_at,
+    latent_scale,
+    likelihood_gain,
+    state_r2,
+    verdict,
+)
 from sb3_drag.representation.vae import ConvBetaVAE
 from sb3_drag.schedule import RepresentationSchedule
 
@@ -107,6 +115,26 @@ def test_likelihood_gain_is_what_a_code_can_gain_over_the_mean_frame() -> None:
     assert likelihood_gain(np.full((3, 2, 2, 3), 90, np.uint8), "bernoulli", 0.1) == pytest.approx(0.0, abs=1e-9)
 
 
+def test_latent_scale_is_latent_units_per_state_unit_between_nearby_states() -> None:
+    rng = np.random.default_rng(0)
+    states = rng.uniform(-1, 1, (500, 2))
+    angle = 0.7
+    rotation = np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
+    assert latent_scale(3.0 * states @ rotation + 5.0, states) == pytest.approx(3.0)
+    folded = np.abs(states)  # a map that folds the square: nearby states stay nearby, scale 1
+    assert latent_scale(folded, states) == pytest.approx(1.0, abs=0.05)
+    assert latent_scale(rng.normal(size=(500, 2)), states) > 10  # no map: nearby states land far apart
+
+
+def test_the_success_radius_line_says_when_the_latent_reward_misses_the_envs_delta() -> None:
+    line = success_radius_line(scale=1.2, env_delta=0.45, threshold=0.15)  # the UMaze: 0.54 latent units against 0.15
+    assert "0.12 state units" in line and "δ = 0.45 is 0.54 latent units" in line
+    assert line.endswith("set -params latent_reward.distance_threshold:0.54")
+    assert "set -params" not in success_radius_line(scale=0.8, env_delta=0.15, threshold=0.15)  # a PixelMaze: matched
+    assert "δ" not in success_radius_line(scale=0.8, env_delta=None, threshold=0.15)
+    assert success_radius_line(scale=0.0, env_delta=0.15, threshold=0.15).endswith("do not move with the state")
+
+
 def test_verdict_tells_seeing_still_learning_and_blind_apart() -> None:
     sees, line = verdict(readouts([0.1, 0.5, 0.92, 0.95]), gain=300.0)
     assert sees and line.startswith("sees the agent") and "phase 3" in line
@@ -144,6 +172,7 @@ def test_check_flags_a_blind_env_and_exits_1(capsys: pytest.CaptureFixture[str],
     assert main([*argv, "--json", str(tmp_path / "check.json")]) == 1
     out = capsys.readouterr().out.splitlines()
     assert out[-1].startswith("blind: held-out 10-NN R²") and "a code can gain only 0 nats" in out[-1]
+    assert out[-2].startswith("latent scale: ")
     assert [line.split("|")[1].strip() for line in out if line.startswith("| ")][1:] == ["1", "2"]
     assert '"sees": false' in (tmp_path / "check.json").read_text()
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import inspect
 import json
 import sys
 from collections.abc import Sequence
@@ -25,12 +26,13 @@ import gymnasium as gym
 import numpy as np
 import torch
 
+from sb3_drag import LatentGoalWrapper
 from sb3_drag.checks import USAGE_EXIT_CODE, UsageError, check_choice, user_errors
 from sb3_drag.zoo.cli.assembly import env_parameters
 from sb3_drag.zoo.cli.main import import_gym_packages
 from sb3_drag.zoo.config import ExperimentConfig, default_conf_file, load_experiment_config
 from sb3_drag.envs.base import PixelEnv
-from sb3_drag.readout import PhaseReadout, likelihood_gain, read_phases, verdict
+from sb3_drag.readout import PhaseReadout, latent_scale, likelihood_gain, read_phases, verdict
 from sb3_drag.representation import Representation, methods
 from sb3_drag.zoo.yml import parse_key_values
 
@@ -148,6 +150,29 @@ def write_frames_png(representation: Representation, frames: np.ndarray, path: s
     plt.imsave(path, np.concatenate([np.concatenate(list(row), axis=1) for row in rows], axis=0))
 
 
+#: a latent reward radius more than this factor off the env's δ in latent units gets a hint
+RADIUS_FACTOR = 2.0
+
+
+def success_radius_line(scale: float, env_delta: float | None, threshold: float) -> str:
+    """The latent reward's radius against the env's success radius δ, both in latent units, in one line.
+
+    :param scale: latent units per state unit (:func:`~sb3_drag.readout.latent_scale`)
+    :param env_delta: the env's δ (``success_threshold``, which the coverage uses), or ``None`` if it has none
+    :param threshold: the latent reward's radius, ``latent_reward.distance_threshold``
+    """
+    if not scale > 0:
+        return f"latent scale: {scale:.2f} latent units per state unit: the latents do not move with the state"
+    line = f"latent scale: {scale:.2f} latent units per state unit; latent_reward.distance_threshold {threshold:g} is {threshold / scale:.2f} state units"
+    if env_delta is None:
+        return line
+    matched = env_delta * scale
+    line += f", the env's success radius δ = {env_delta:g} is {matched:.2f} latent units"
+    if not 1 / RADIUS_FACTOR <= threshold / matched <= RADIUS_FACTOR:
+        line += f": to reward what the coverage counts, set -params latent_reward.distance_threshold:{matched:.2f}"
+    return line
+
+
 def _row(row: PhaseReadout) -> str:
     dims = " ".join(f"{k:.2f}" for k in row.kl_per_dim)
     return (
@@ -180,6 +205,10 @@ def check(args: argparse.Namespace) -> int:
         rep_config, pool, pool_states, frames, states, args.phases, args.seed, lambda row: print(_row(row), flush=True)
     )
     sees, line = verdict(rows, gain)
+    scale = latent_scale(representation.encode(frames), states)
+    env_delta = getattr(env.unwrapped, "success_threshold", None)
+    threshold = config.latent_reward.get("distance_threshold", _default_distance_threshold())
+    print(success_radius_line(scale, env_delta, threshold))
     print(line)
     if args.frames:
         write_frames_png(representation, frames, args.frames)
@@ -189,11 +218,16 @@ def check(args: argparse.Namespace) -> int:
             "env": args.env,
             "settings": rep_config.to_dict(),
             "gain": gain,
+            "latent_scale": scale,
             "sees": sees,
             "verdict": line,
         }
         Path(args.json).write_text(json.dumps({**record, "phases": [dataclasses.asdict(r) for r in rows]}, indent=1))
     return 0 if sees else BLIND_EXIT_CODE
+
+
+def _default_distance_threshold() -> float:
+    return inspect.signature(LatentGoalWrapper).parameters["distance_threshold"].default
 
 
 def main(argv: Sequence[str] | None = None) -> int:
