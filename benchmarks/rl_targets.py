@@ -4,8 +4,12 @@ For each pixel run (a ``compare.py`` folder or any rl-zoo log folder) and each o
 (``state_oracle.py --out`` folders, the same goals), over the evaluations at ``--steps``:
 
 1. coverage: mean success coverage on the fixed goals; the target is DRAG >= 0.5 x the oracle's;
-2. latent success: the largest ``diagnostics/latent_success`` logged after ``--latent-after`` steps
-   (the latent reward's own success on prior goals); the target is > 0;
+2. latent success: the mean latent reward per training episode (``rollout/ep_rew_mean``) logged after
+   ``--latent-after`` steps; the sparse reward fires only within the latent radius of the goal, so it
+   is > 0 exactly when the agent reaches its own goals (with ``new_goal_on_success``: the goals reached
+   per episode); the target is > 0. Also the largest ``diagnostics/latent_success`` (the share of goals
+   reached; before 2026-12-25 it read only the goal held at an episode's end, ~0 with a new goal at each
+   success);
 3. far goals: coverage of the goals farther than 2δ from the start (the mean of ``--starts`` reset
    states), against the same run's first evaluation (the untrained agent's) on those goals.
 
@@ -62,6 +66,8 @@ def run_row(run: results.Run, steps: Sequence[int], far: np.ndarray, latent_afte
     chosen = at_steps(run.timesteps, run.successes, steps, str(run.path))
     latent_steps, latent = run.logged("diagnostics/latent_success")
     late = latent[latent_steps > latent_after]
+    reward_steps, rewards = run.logged("rollout/ep_rew_mean")
+    late_rewards = rewards[reward_steps > latent_after]
     return {
         "method": run.method,
         "seed": run.seed,
@@ -73,6 +79,7 @@ def run_row(run: results.Run, steps: Sequence[int], far: np.ndarray, latent_afte
         "far_untrained": float(run.successes[0, far].mean()),
         "latent_success_max": float(late.max()) if len(late) else float("nan"),
         "latent_success_mean": float(late.mean()) if len(late) else float("nan"),
+        "rewards_per_episode": float(late_rewards.mean()) if len(late_rewards) else float("nan"),
         "eval_share": run.evaluation_share(len(run.timesteps) - 1),
     }
 
@@ -106,18 +113,18 @@ def report(rows: list[dict[str, Any]], oracle: list[dict[str, Any]], meta: dict[
         f"({100 * coverage_standard_error(0.5, k):.1f} at 50 %).",
         "",
         "| method | seed | coverage % (by step) | untrained % | far goals % | far, untrained % "
-        "| latent success after "
-        f"{meta['latent_after']:,} (max, mean) | evaluation share of the run |",
-        "|---|---|---|---|---|---|---|---|",
+        f"| latent rewards per episode after {meta['latent_after']:,} | latent success (max, mean) | evaluation share of the run |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in sorted(rows, key=lambda r: (r["method"], r["seed"])):
         lines.append(
             f"| {r['method']} | {r['seed']} | {100 * r['coverage']:.1f} ({', '.join(f'{100 * c:.1f}' for c in r['coverage_by_step'])}) "
             f"| {100 * r['untrained']:.1f} | {100 * r['far_coverage']:.1f} | {100 * r['far_untrained']:.1f} "
-            f"| {r['latent_success_max']:.3f}, {r['latent_success_mean']:.3f} | {100 * r['eval_share']:.0f} % |"
+            f"| {r['rewards_per_episode']:.2f} | {r['latent_success_max']:.3f}, {r['latent_success_mean']:.3f} "
+            f"| {100 * r['eval_share']:.0f} % |"
         )
     for o in oracle:
-        lines.append(f"| state oracle | {o['seed']} | {100 * o['coverage']:.1f} | | {100 * o['far_coverage']:.1f} | | | |")
+        lines.append(f"| state oracle | {o['seed']} | {100 * o['coverage']:.1f} | | {100 * o['far_coverage']:.1f} | | | | |")
     lines += ["", "## DRAG against the targets (mean of its seeds)", ""]
     drag = [r for r in rows if r["method"] == "drag"]
     if drag and oracle:
@@ -128,8 +135,8 @@ def report(rows: list[dict[str, Any]], oracle: list[dict[str, Any]], meta: dict[
         )
     for r in sorted(drag, key=lambda r: r["seed"]):
         lines.append(
-            f"- seed {r['seed']}: latent success {r['latent_success_max']:.3f} at most after {meta['latent_after']:,} steps "
-            f"(target > 0: **{'met' if r['latent_success_max'] > 0 else 'missed'}**); far goals {100 * r['far_coverage']:.1f} % "
+            f"- seed {r['seed']}: {r['rewards_per_episode']:.2f} latent rewards per episode after {meta['latent_after']:,} steps "
+            f"(latent success, target > 0: **{'met' if r['rewards_per_episode'] > 0 else 'missed'}**); far goals {100 * r['far_coverage']:.1f} % "
             f"against {100 * r['far_untrained']:.1f} % untrained (**{'met' if r['far_coverage'] > r['far_untrained'] else 'missed'}**)"
         )
     return "\n".join(lines) + "\n"

@@ -31,7 +31,9 @@ class AgentDiagnosticsCallback(BaseCallback):
       still: an action below ~0.1 of the bound moves the point by less than a pixel at 48 px);
     - ``pinned_steps``: fraction of steps whose frame did not change although an action
       component reached half its bound (the point pressed against a wall);
-    - ``latent_success``: latent success rate of the ended training episodes (prior goals).
+    - ``latent_success``: the share of the training goals reached (latent success), over the goals
+      whose pursuit ended (``info["goal_finished"]``: at an episode's end, or at a success with
+      ``new_goal_on_success``, where a reached goal gives way to a new one within the episode).
 
     Every ``sample_freq`` steps, from the replay buffer:
 
@@ -71,8 +73,8 @@ class AgentDiagnosticsCallback(BaseCallback):
         pushing = np.abs(actions.reshape(len(infos), -1)).max(axis=1) >= PUSH
         self.logger.record_mean("diagnostics/unchanged_frames", float(np.mean(unchanged)))
         self.logger.record_mean("diagnostics/pinned_steps", float(np.mean(unchanged & pushing)))
-        for done, info in zip(self.locals["dones"], infos):
-            if done:
+        for info in infos:
+            if info["goal_finished"]:
                 self.logger.record_mean("diagnostics/latent_success", float(info["is_success"]))
         if self.num_timesteps >= self._next_sample:
             self._next_sample = (self.num_timesteps // self.sample_freq + 1) * self.sample_freq

@@ -40,6 +40,9 @@ class LatentGoalWrapper(VecEnvWrapper):
     - ``"is_success"``: **latent** success — whether ``z`` came within ``δ`` of ``z_g`` at any
       step of the episode so far (with ``new_goal_on_success``: of the current goal). Training goals are latent codes with no true state, so this
       is not the paper's success coverage (see ``CoverageEvalCallback``);
+    - ``"goal_finished"``: whether the pursuit of the step's goal ended at this step (the episode
+      ended, or with ``new_goal_on_success`` the goal was reached); ``"is_success"`` then says
+      whether that goal was reached, so that over these steps it is the share of goals reached;
     - ``"latent_distance"``: ``||z' - z_g||``;
     - ``"terminal_observation"`` (on episode end): the latent Dict observation of the last frame.
 
@@ -241,6 +244,7 @@ class LatentGoalWrapper(VecEnvWrapper):
             info["obs_frame"] = self._frames[i]
             info["next_frame"] = next_frames[i]
             info["is_success"] = bool(self._reached[i])
+            info["goal_finished"] = bool(dones[i] or (self._reached[i] and self.new_goal_on_success))
             info["latent_distance"] = float(distance[i])
             if dones[i]:
                 info["terminal_observation"] = {

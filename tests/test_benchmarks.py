@@ -604,8 +604,8 @@ def test_rl_targets_reads_coverage_far_goals_latent_success_and_the_oracle(tmp_p
     successes = np.array([[1, 1, 0, 0], [1, 0, 1, 0], [1, 1, 1, 1]], dtype=np.float64)
     np.savez(folder / "evaluations.npz", timesteps=np.array([50, 100, 200]), successes=successes, goal_states=goals)
     (folder / "progress.csv").write_text(
-        "time/total_timesteps,time/time_elapsed,eval/time,diagnostics/latent_success\n"
-        "50,10,,0.5\n50,,5,\n100,20,,0.0\n100,,5,\n150,30,,0.25\n200,40,,0.0\n200,,5,\n"
+        "time/total_timesteps,time/time_elapsed,eval/time,diagnostics/latent_success,rollout/ep_rew_mean\n"
+        "50,10,,0.5,2.0\n50,,5,,\n100,20,,0.0,0.0\n100,,5,,\n150,30,,0.25,0.5\n200,40,,0.0,1.5\n200,,5,,\n"
     )
     oracle = tmp_path / "oracle"
     oracle.mkdir()
@@ -632,6 +632,7 @@ def test_rl_targets_reads_coverage_far_goals_latent_success_and_the_oracle(tmp_p
     assert row["coverage"] == pytest.approx(6 / 8) and row["coverage_by_step"] == [0.5, 1.0]
     assert (row["untrained"], row["far_coverage"], row["far_untrained"]) == (0.5, 0.75, 0.0)
     assert row["latent_success_max"] == 0.25  # logged after step 100 only: 0.25 at 150, 0 at 200
+    assert row["rewards_per_episode"] == pytest.approx(1.0)  # after step 100: 0.5 at 150, 1.5 at 200
     assert row["eval_share"] == pytest.approx(
         15 / (40 + 5)
     )  # three evaluations of 5 s over 40 s of training, the last not yet counted
@@ -639,5 +640,6 @@ def test_rl_targets_reads_coverage_far_goals_latent_success_and_the_oracle(tmp_p
     report = (tmp_path / "targets.md").read_text()
     assert "75.0 % against the oracle's 100.0 %: 0.75x (target >= 0.5x): **met**" in report
     assert "far goals 75.0 % against 0.0 % untrained (**met**)" in report
+    assert "1.00 latent rewards per episode after 100 steps (latent success, target > 0: **met**)" in report
     with pytest.raises(ValueError, match=r"has no evaluation at \[150\]"):
         targets.main(["--runs", str(tmp_path / "runs"), "--steps", "150", "--out", str(tmp_path)])

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import pandas as pd
 from stable_baselines3 import TD3
 from stable_baselines3.common.env_util import make_vec_env
@@ -10,6 +11,7 @@ from stable_baselines3.common.logger import configure
 
 from sb3_drag import DRAGBuffer, LatentGoalWrapper, Representation
 from sb3_drag.diagnostics import AgentDiagnosticsCallback
+from sb3_drag.goals import GoalStrategy
 
 SIZE = 48
 TINY_REP = dict(image_size=SIZE, channels=(8, 16, 32), dense=(64,), train_size=200, batch_size=50, n_epochs=2)
@@ -53,6 +55,27 @@ def test_logged_fractions_match_the_stored_transitions(tmp_path) -> None:
     assert rows["diagnostics/relabelled_reward"].dropna().eq(1.0).all()
     assert rows["diagnostics/real_reward"].dropna().eq(0.0).all()
     assert (rows["diagnostics/latent_std"].dropna() < 0.15).all()
+
+
+class ReachedThenFar(GoalStrategy):
+    """Goals that alternate: the start latent (reached at the first step), then one no state reaches."""
+
+    calls = 0
+
+    def sample_goals(self, start_latents: np.ndarray) -> np.ndarray:
+        self.calls += 1
+        return start_latents.copy() if self.calls % 2 else np.full_like(start_latents, 1e3)
+
+
+def test_latent_success_is_the_share_of_goals_reached_also_with_a_new_goal_at_each_success(tmp_path) -> None:
+    rep = Representation(method="rig", seed=0, **TINY_REP)  # untrained: every frame within 0.15 of the start's
+    venv = make_vec_env("sb3_drag/PixelMaze1-v0", n_envs=1, seed=0, env_kwargs={"image_size": SIZE})
+    env = LatentGoalWrapper(venv, rep, ReachedThenFar(), seed=0, new_goal_on_success=True)
+    model = TD3("MultiInputPolicy", env, replay_buffer_class=DRAGBuffer, learning_starts=500, buffer_size=1000)
+    model.set_logger(configure(str(tmp_path), ["csv"]))
+    model.learn(200, callback=AgentDiagnosticsCallback())  # 4 episodes, each: one goal reached, one not
+    rows = pd.read_csv(tmp_path / "progress.csv")
+    assert rows["diagnostics/latent_success"].dropna().tolist() == [pytest.approx(0.5)]  # the goals at the ends: 0
 
 
 def test_training_is_the_same_with_and_without_diagnostics() -> None:
