@@ -2,8 +2,8 @@
 
 The state-based oracle of ``shared/docs/calibration.md`` reaches ~60 % success coverage on
 PixelMaze1 in 50k steps; the pixel methods stay near 0 % (``benchmarks/results/README.md``). This
-script separates the two halves of that gap. It trains a cpu-scale VAE once on frames of uniformly
-drawn valid states (no exploration needed) until its latent map is faithful, freezes it, and trains TD3 + ``DRAGBuffer`` on its
+script separates the two halves of that gap. It trains a VAE with the env's ``td3.yml`` settings
+(``-params`` overrides them, as ``train.py``'s) once on frames of uniformly drawn valid states (no exploration needed) until its latent map is faithful, freezes it, and trains TD3 + ``DRAGBuffer`` on its
 latents with training goals that are the encodings of uniformly drawn valid states (the oracle's
 goal distribution, seen through the encoder) or the paper's prior N(0, I). No representation
 phase runs during RL, so the latent coordinates never move.
@@ -16,6 +16,8 @@ phase runs during RL, so the latent coordinates never move.
     python benchmarks/latent_oracle.py --steps 50000 --goals valid prior
     python benchmarks/latent_oracle.py --goals valid --min-phases 30 --max-phases 30
     python benchmarks/latent_oracle.py --steps 100000 --goals prior --rl oracle   # the state oracle's RL settings
+    python benchmarks/latent_oracle.py --env sb3_drag/PixelPointMaze-UMaze-v0 --goals valid --eval-freq 25000 \
+        -params latent_reward.distance_threshold:0.65
 """
 
 from __future__ import annotations
@@ -24,7 +26,6 @@ import argparse
 import json
 import time
 
-import gymnasium as gym
 import numpy as np
 import torch
 from stable_baselines3 import TD3
@@ -33,8 +34,11 @@ from stable_baselines3.common.noise import NormalActionNoise
 
 import sb3_drag  # noqa: F401  (registers the envs)
 from sb3_drag import CoverageEvalCallback, DRAGBuffer, LatentGoalWrapper, Representation
-from sb3_drag.zoo.config import default_conf_file, load_experiment_config
 from sb3_drag.envs import get_pixel_env
+from sb3_drag.readout import latent_scale
+from sb3_drag.zoo.check import experiment_config, make_env
+from sb3_drag.zoo.config import ExperimentConfig
+from sb3_drag.zoo.yml import parse_key_values
 from sb3_drag.goals import GoalStrategy, PriorGoalStrategy
 from sb3_drag.metrics import trustworthiness
 from sb3_drag.policies import ExplorationPolicy
@@ -60,6 +64,8 @@ RL_SETTINGS: dict[str, dict] = {
     ),
 }
 
+#: frames of uniform valid states the representation is trained on
+N_FRAMES = 5000
 #: latent maps above this trustworthiness (k = 5) count as faithful (the pixel runs reach 0.90-0.95)
 MIN_TRUSTWORTHINESS = 0.9
 
@@ -75,18 +81,18 @@ class EncodedStateGoals(GoalStrategy):
 
 
 def pretrained_representation(
-    env_id: str, min_phases: int, max_phases: int, seed: int
+    config: ExperimentConfig, env_id: str, min_phases: int, max_phases: int, seed: int
 ) -> tuple[Representation, np.ndarray, np.ndarray, int]:
-    """A cpu-scale RIG VAE trained on frames of uniform valid states until its latent map is faithful.
+    """A representation with the env's yml settings trained on frames of uniform valid states until its latent map is faithful.
 
     At least ``min_phases`` phases run, then more until the trustworthiness of the encodings
     w.r.t. the true states exceeds ``MIN_TRUSTWORTHINESS`` (the escape from the collapsed start
     happens at a seed-dependent phase) or ``max_phases`` ran. Returns the representation, the states, their frames and the phase count.
     """
-    maze = get_pixel_env(gym.make(env_id, image_size=48))
-    states = maze.sample_valid_states(20_000, seed)
+    maze = get_pixel_env(make_env(env_id, config))
+    states = maze.sample_valid_states(N_FRAMES, seed)
     frames = maze.render_states(states)
-    rep = Representation(method="rig", seed=seed)
+    rep = Representation(config=config.representation, seed=seed)
     draw = np.random.default_rng(seed)
     while rep.n_phases < max_phases:
         rep.train_phase(lambda n: frames[draw.integers(0, len(frames), n)])
@@ -97,14 +103,16 @@ def pretrained_representation(
 
 
 def run(goals: str, args: argparse.Namespace) -> dict:
-    rep, states, frames, phases = pretrained_representation(args.env, args.min_phases, args.max_phases, args.seed)
+    config = experiment_config(args.env, "td3", "rig", parse_key_values(args.hyperparams, "-params"))
+    rep, states, frames, phases = pretrained_representation(config, args.env, args.min_phases, args.max_phases, args.seed)
     latents = rep.encode(frames)
     strategy = EncodedStateGoals(latents) if goals == "valid" else PriorGoalStrategy()
-    venv = make_vec_env(args.env, n_envs=1, seed=args.seed, env_kwargs={"image_size": 48})
+    env_kwargs = config.pixel_env_kwargs
+    venv = make_vec_env(args.env, n_envs=1, seed=args.seed, env_kwargs=env_kwargs)
     settings = RL_SETTINGS[args.rl]
-    latent_reward = settings["latent_reward"]
-    if latent_reward is None:  # td3.yml's, as train.py runs it
-        latent_reward = load_experiment_config(default_conf_file("td3"), args.env, "td3", "rig").latent_reward
+    latent_reward = {**config.latent_reward, **(settings["latent_reward"] or {})}  # the yml's, as train.py runs it
+    if settings["latent_reward"] is not None:
+        latent_reward.pop("new_goal_on_success", None)
     env = LatentGoalWrapper(venv, rep, strategy, seed=args.seed, **latent_reward)
     model = TD3(
         settings["policy"],
@@ -121,18 +129,22 @@ def run(goals: str, args: argparse.Namespace) -> dict:
         action_noise=NormalActionNoise(np.zeros(2), 0.1 * np.ones(2)),
         device="cpu",
     )
-    eval_env = make_vec_env(args.env, n_envs=50, seed=args.seed + 1, env_kwargs={"image_size": 48})
-    evaluation = CoverageEvalCallback(
-        eval_env, rep, n_goals=args.eval_goals, eval_freq=args.eval_freq, log_path=args.out, verbose=0
-    )
+    evaluation_kwargs = dict(config.evaluation)
+    n_eval_envs = evaluation_kwargs.pop("n_eval_envs")
+    evaluation_kwargs.pop("first_eval", None)
+    evaluation_kwargs.update(eval_freq=args.eval_freq, **({"n_goals": args.eval_goals} if args.eval_goals else {}))
+    eval_env = make_vec_env(args.env, n_envs=n_eval_envs, seed=args.seed + 1, env_kwargs=env_kwargs)
+    evaluation = CoverageEvalCallback(eval_env, rep, log_path=args.out, verbose=0, **evaluation_kwargs)
     start = time.perf_counter()
     model.learn(args.steps, callback=evaluation)
     return {
         "goals": goals,
         "rl": args.rl,
+        "latent_reward": latent_reward,
         "coverage": [round(float(np.mean(s)), 4) for s in evaluation.successes],
         "timesteps": evaluation.timesteps,
         "trustworthiness_states": round(trustworthiness(states[:1000], latents[:1000]), 3),
+        "latent_scale": round(latent_scale(latents[:2000], states[:2000]), 3),
         "latent_std": latents.std(0).round(2).tolist(),
         "vae_phases": phases,
         "minutes": round((time.perf_counter() - start) / 60, 1),
@@ -147,10 +159,13 @@ def main() -> None:
     parser.add_argument("--max-phases", type=int, default=30, help="most VAE phases on uniform frames before RL")
     parser.add_argument("--goals", nargs="+", choices=["valid", "prior"], default=["valid", "prior"])
     parser.add_argument("--eval-freq", type=int, default=10_000)
-    parser.add_argument("--eval-goals", type=int, default=1000)
+    parser.add_argument("--eval-goals", type=int, help="evaluation goals (default: the yml's evaluation.n_goals)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--rl", choices=sorted(RL_SETTINGS), default="pixel", help="RL settings (see RL_SETTINGS)")
     parser.add_argument("--out", help="write the evaluations.npz of the run here")
+    parser.add_argument(
+        "-params", "--hyperparams", nargs="+", default=[], help="key:value overrides of td3.yml, as train.py's"
+    )
     args = parser.parse_args()
     torch.set_num_threads(1)
     for goals in args.goals:
