@@ -136,6 +136,18 @@ def success_coverage(
     return reached, lengths
 
 
+def first_action_size(model: Any, env: StateGoalEnv, goals: np.ndarray, start_seed: int) -> float:
+    """Mean |a| (the [-1, 1]-scaled components) of the deterministic policy's first action towards each goal.
+
+    Goal k from the start of seed ``start_seed + k``, as :func:`success_coverage` runs it: an actor whose
+    actions shrink towards 0 (an action penalty stronger than its critic's gradient) moves a force-driven
+    point slowly, and reaches only the goals near its start.
+    """
+    obs = [env.reset(seed=start_seed + k, options={"goal": goal})[0] for k, goal in enumerate(goals)]
+    actions, _ = model.predict({key: np.stack([o[key] for o in obs]) for key in obs[0]}, deterministic=True)
+    return round(float(np.abs(actions).mean()), 4)
+
+
 def run(args: argparse.Namespace) -> dict[str, Any]:
     import torch
     from stable_baselines3 import TD3, HerReplayBuffer
@@ -157,8 +169,11 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     goals = eval_envs[0].base.sample_valid_states(args.eval_goals, args.goal_seed)
     assert venv.action_space.shape is not None, "the mazes and arms have Box actions"
     n_actions = venv.action_space.shape[0]
+    from sb3_drag.policies import ExplorationPolicy
+
+    explores = args.action_l2 > 0 or args.random_action_prob > 0  # the pixel runs' policy (td3.yml), else plain TD3's
     model = TD3(
-        "MultiInputPolicy",
+        ExplorationPolicy if explores else "MultiInputPolicy",
         venv,
         replay_buffer_class=HerReplayBuffer,
         replay_buffer_kwargs=dict(goal_selection_strategy="future", n_sampled_goal=4),
@@ -168,7 +183,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         gradient_steps=args.gradient_steps,
         gamma=0.98,
         buffer_size=max(args.steps, 10_000),
-        policy_kwargs=dict(net_arch=[256, 256]),
+        policy_kwargs=dict(net_arch=[256, 256])
+        | (dict(action_l2=args.action_l2, random_action_prob=args.random_action_prob) if explores else {}),
         action_noise=NormalActionNoise(np.zeros(n_actions), 0.1 * np.ones(n_actions)),
         seed=args.seed,
         device="cpu",
@@ -181,6 +197,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "eval_s": [],
         "successes": [],
         "ep_lengths": [],
+        "first_action_size": [],
     }
     start = time.perf_counter()
 
@@ -199,6 +216,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         history["wall_min"].append(round((time.perf_counter() - start) / 60, 2))
         history["successes"].append(reached)
         history["ep_lengths"].append(lengths)
+        history["first_action_size"].append(first_action_size(model, eval_envs[0], goals, args.goal_seed + 1_000_000))
         successes = np.array(history["successes"], np.float64)
         np.savez_compressed(
             os.path.join(args.out, "evaluations.npz"),
@@ -216,6 +234,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                 {
                     "step": step,
                     "coverage": history["coverage"][-1],
+                    "first_action_size": history["first_action_size"][-1],
                     "eval_s": history["eval_s"][-1],
                     "wall_min": history["wall_min"][-1],
                 }
@@ -241,6 +260,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument(
         "--on-success", choices=ON_SUCCESS, default="terminate", help="a training success ends the episode or draws a new goal"
     )
+    parser.add_argument("--action-l2", type=float, default=0.0, help="HER's actor penalty on mean(a^2) (td3.yml: 1.0)")
+    parser.add_argument("--random-action-prob", type=float, default=0.0, help="HER's uniform training actions (td3.yml: 0.3)")
     parser.add_argument(
         "--train-threshold",
         type=float,

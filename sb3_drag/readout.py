@@ -84,21 +84,34 @@ def likelihood_gain(frames: np.ndarray, likelihood: str, gaussian_std: float) ->
     return cost(mean) - cost(x)
 
 
-def latent_scale(latents: np.ndarray, states: np.ndarray, neighbours: int = NEIGHBOURS) -> float:
-    """Latent units per state unit between nearby states: the median of ``||z_i - z_j|| / ||s_i - s_j||``.
+def local_latent_scales(latents: np.ndarray, states: np.ndarray, neighbours: int = NEIGHBOURS) -> np.ndarray:
+    """Latent units per state unit around each state: the median of ``||z_i - z_j|| / ||s_i - s_j||`` over its neighbours.
 
-    The pairs are each state and its ``neighbours`` nearest states (Euclidean, in state space). A latent
-    radius of ``δ * latent_scale(...)`` then covers about the states within δ, so the latent reward's
-    success radius can be matched to the env's (the coverage's) δ.
+    The neighbours are each state's ``neighbours`` nearest states (Euclidean, in state space). Where the
+    scales differ a lot between states, no single latent radius matches the env's δ everywhere.
 
     :param latents: (N, d) the encodings of ``states`` (N, state_dim), N > ``neighbours``
+    :return: (N,) one scale per state (NaN for a state whose neighbours all share its state)
     """
     k = min(neighbours, len(states) - 1)
     distances, index = NearestNeighbors(n_neighbors=k + 1).fit(states).kneighbors(states)
     state_gaps, neighbour_index = distances[:, 1:], index[:, 1:]
     latent_gaps = np.linalg.norm(latents[neighbour_index] - latents[:, None, :], axis=-1)
-    apart = state_gaps > 0
-    return float(np.median(latent_gaps[apart] / state_gaps[apart]))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratios = np.where(state_gaps > 0, latent_gaps / state_gaps, np.nan)
+    scales = np.full(len(states), np.nan)
+    apart = ~np.all(np.isnan(ratios), axis=1)
+    scales[apart] = np.nanmedian(ratios[apart], axis=1)
+    return scales
+
+
+def latent_scale(latents: np.ndarray, states: np.ndarray, neighbours: int = NEIGHBOURS) -> float:
+    """Latent units per state unit between nearby states: the median of :func:`local_latent_scales`.
+
+    A latent radius of ``δ * latent_scale(...)`` then covers about the states within δ, so the latent
+    reward's success radius can be matched to the env's (the coverage's) δ.
+    """
+    return float(np.nanmedian(local_latent_scales(latents, states, neighbours)))
 
 
 @torch.no_grad()
@@ -233,6 +246,7 @@ __all__ = [
     "first_phase_at",
     "kl_per_dim",
     "latent_scale",
+    "local_latent_scales",
     "likelihood_gain",
     "read_phases",
     "state_r2",

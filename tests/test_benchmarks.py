@@ -406,6 +406,7 @@ def test_the_state_oracle_sees_true_states_and_measures_coverage_as_the_paper(tm
     )
     results = json.loads((out / "results.json").read_text())
     assert results["timesteps"] == [3000] and 0.0 <= results["coverage"][0] <= 1.0
+    assert len(results["first_action_size"]) == 1 and 0.0 <= results["first_action_size"][0] <= 1.0
     with np.load(out / "evaluations.npz") as data:
         reached, lengths = data["successes"][0].astype(bool), data["ep_lengths"][0]
         assert data["goal_states"].shape == (10, 2) and results["coverage"][0] == reached.mean()

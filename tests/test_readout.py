@@ -23,6 +23,7 @@ from sb3_drag.readout import (
     first_phase_at,
     latent_scale,
     likelihood_gain,
+    local_latent_scales,
     state_r2,
     verdict,
 )
@@ -124,15 +125,21 @@ def test_latent_scale_is_latent_units_per_state_unit_between_nearby_states() -> 
     folded = np.abs(states)  # a map that folds the square: nearby states stay nearby, scale 1
     assert latent_scale(folded, states) == pytest.approx(1.0, abs=0.05)
     assert latent_scale(rng.normal(size=(500, 2)), states) > 10  # no map: nearby states land far apart
+    stretched = np.where(states[:, :1] > 0, 4.0, 1.0) * states  # the right half stretched 4x
+    scales = local_latent_scales(stretched, states)
+    assert np.median(scales[states[:, 0] > 0.2]) == pytest.approx(4.0, rel=0.05)
+    assert np.median(scales[states[:, 0] < -0.2]) == pytest.approx(1.0, rel=0.05)
 
 
 def test_the_success_radius_line_says_when_the_latent_reward_misses_the_envs_delta() -> None:
-    line = success_radius_line(scale=1.2, env_delta=0.45, threshold=0.15)  # the UMaze: 0.54 latent units against 0.15
+    scales = np.linspace(0.2, 2.2, 101)  # median 1.2, 10th and 90th percentiles 0.4 and 2.0
+    line = success_radius_line(scales, env_delta=0.45, threshold=0.15)  # the UMaze: 0.54 latent units against 0.15
+    assert line.startswith("latent scale: 1.20 latent units per state unit (0.40-2.00 over 80 % of the states)")
     assert "0.12 state units" in line and "δ = 0.45 is 0.54 latent units" in line
     assert line.endswith("set -params latent_reward.distance_threshold:0.54")
-    assert "set -params" not in success_radius_line(scale=0.8, env_delta=0.15, threshold=0.15)  # a PixelMaze: matched
-    assert "δ" not in success_radius_line(scale=0.8, env_delta=None, threshold=0.15)
-    assert success_radius_line(scale=0.0, env_delta=0.15, threshold=0.15).endswith("do not move with the state")
+    assert "set -params" not in success_radius_line(np.full(9, 0.8), env_delta=0.15, threshold=0.15)  # a PixelMaze
+    assert "δ" not in success_radius_line(np.full(9, 0.8), env_delta=None, threshold=0.15)
+    assert success_radius_line(np.zeros(9), env_delta=0.15, threshold=0.15).endswith("do not move with the state")
 
 
 def test_verdict_tells_seeing_still_learning_and_blind_apart() -> None:

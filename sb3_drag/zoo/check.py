@@ -32,7 +32,7 @@ from sb3_drag.zoo.cli.assembly import env_parameters
 from sb3_drag.zoo.cli.main import import_gym_packages
 from sb3_drag.zoo.config import ExperimentConfig, default_conf_file, load_experiment_config
 from sb3_drag.envs.base import PixelEnv
-from sb3_drag.readout import PhaseReadout, latent_scale, likelihood_gain, read_phases, verdict
+from sb3_drag.readout import PhaseReadout, likelihood_gain, local_latent_scales, read_phases, verdict
 from sb3_drag.representation import Representation, methods
 from sb3_drag.zoo.yml import parse_key_values
 
@@ -154,16 +154,20 @@ def write_frames_png(representation: Representation, frames: np.ndarray, path: s
 RADIUS_FACTOR = 2.0
 
 
-def success_radius_line(scale: float, env_delta: float | None, threshold: float) -> str:
+def success_radius_line(scales: np.ndarray, env_delta: float | None, threshold: float) -> str:
     """The latent reward's radius against the env's success radius δ, both in latent units, in one line.
 
-    :param scale: latent units per state unit (:func:`~sb3_drag.readout.latent_scale`)
+    :param scales: latent units per state unit around each held-out state (:func:`~sb3_drag.readout.local_latent_scales`)
     :param env_delta: the env's δ (``success_threshold``, which the coverage uses), or ``None`` if it has none
     :param threshold: the latent reward's radius, ``latent_reward.distance_threshold``
     """
+    scale, low, high = (float(v) for v in np.nanpercentile(scales, [50, 10, 90]))
     if not scale > 0:
         return f"latent scale: {scale:.2f} latent units per state unit: the latents do not move with the state"
-    line = f"latent scale: {scale:.2f} latent units per state unit; latent_reward.distance_threshold {threshold:g} is {threshold / scale:.2f} state units"
+    line = (
+        f"latent scale: {scale:.2f} latent units per state unit ({low:.2f}-{high:.2f} over 80 % of the states); "
+        f"latent_reward.distance_threshold {threshold:g} is {threshold / scale:.2f} state units"
+    )
     if env_delta is None:
         return line
     matched = env_delta * scale
@@ -205,10 +209,10 @@ def check(args: argparse.Namespace) -> int:
         rep_config, pool, pool_states, frames, states, args.phases, args.seed, lambda row: print(_row(row), flush=True)
     )
     sees, line = verdict(rows, gain)
-    scale = latent_scale(representation.encode(frames), states)
+    scales = local_latent_scales(representation.encode(frames), states)
     env_delta = getattr(env.unwrapped, "success_threshold", None)
     threshold = config.latent_reward.get("distance_threshold", _default_distance_threshold())
-    print(success_radius_line(scale, env_delta, threshold))
+    print(success_radius_line(scales, env_delta, threshold))
     print(line)
     if args.frames:
         write_frames_png(representation, frames, args.frames)
@@ -218,7 +222,7 @@ def check(args: argparse.Namespace) -> int:
             "env": args.env,
             "settings": rep_config.to_dict(),
             "gain": gain,
-            "latent_scale": scale,
+            "latent_scale": float(np.nanmedian(scales)),
             "sees": sees,
             "verdict": line,
         }
