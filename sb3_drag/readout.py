@@ -13,7 +13,9 @@ RL, and :func:`blind_phases` lets training warn.
 - the likelihood's gain: the most any code can gain, the log-likelihood of the frames drawn exactly
   minus drawn as their mean frame (nats a frame);
 - the latent scale: latent units per state unit between nearby states, which converts the env's
-  success radius δ into the latent reward's (``latent_reward.distance_threshold``).
+  success radius δ into the latent reward's (``latent_reward.distance_threshold``);
+- the reward's agreement: how often the latent success and the env's success (within δ) agree, over
+  pairs of held-out states.
 """
 
 from __future__ import annotations
@@ -112,6 +114,26 @@ def latent_scale(latents: np.ndarray, states: np.ndarray, neighbours: int = NEIG
     reward's success radius can be matched to the env's (the coverage's) δ.
     """
     return float(np.nanmedian(local_latent_scales(latents, states, neighbours)))
+
+
+def reward_agreement(latents: np.ndarray, states: np.ndarray, radius: float, delta: float) -> tuple[float, float]:
+    """How well the latent success ``||z - z_g|| < radius`` agrees with the env's ``||s - s_g|| < δ``, over all pairs.
+
+    Every held-out state is a goal for every other. Precision: of the pairs within the latent radius,
+    the share within δ in state (a low precision rewards the agent away from its goal, e.g. across a
+    wall whose two sides the latent map put side by side). Recall: of the pairs within δ, the share
+    within the latent radius (a low recall hides successes from the reward).
+
+    :return: (precision, recall), NaN where no pair qualifies
+    """
+    latent_gaps = np.linalg.norm(latents[:, None, :] - latents[None, :, :], axis=-1)
+    state_gaps = np.linalg.norm(states[:, None, :] - states[None, :, :], axis=-1)
+    off_diagonal = ~np.eye(len(states), dtype=bool)
+    rewarded, succeeded = (latent_gaps < radius) & off_diagonal, (state_gaps < delta) & off_diagonal
+    both = float((rewarded & succeeded).sum())
+    precision = both / rewarded.sum() if rewarded.any() else float("nan")
+    recall = both / succeeded.sum() if succeeded.any() else float("nan")
+    return float(precision), float(recall)
 
 
 @torch.no_grad()
@@ -249,6 +271,7 @@ __all__ = [
     "local_latent_scales",
     "likelihood_gain",
     "read_phases",
+    "reward_agreement",
     "state_r2",
     "verdict",
 ]

@@ -24,6 +24,7 @@ from sb3_drag.readout import (
     latent_scale,
     likelihood_gain,
     local_latent_scales,
+    reward_agreement,
     state_r2,
     verdict,
 )
@@ -131,6 +132,17 @@ def test_latent_scale_is_latent_units_per_state_unit_between_nearby_states() -> 
     assert np.median(scales[states[:, 0] < -0.2]) == pytest.approx(1.0, rel=0.05)
 
 
+def test_reward_agreement_is_the_precision_and_recall_of_the_latent_success() -> None:
+    states = np.array([[0.0, 0.0], [0.1, 0.0], [3.0, 0.0], [3.1, 0.0]])
+    assert reward_agreement(2 * states, states, radius=0.3, delta=0.15) == (1.0, 1.0)  # a faithful map, radius 2δ
+    folded = states.copy()
+    folded[2:] -= [2.8, 0.0]  # the far pair put next to the near one, as across a wall: (0.2, 0) and (0.3, 0)
+    precision, recall = reward_agreement(folded, states, radius=0.25, delta=0.15)
+    # latent pairs within 0.25: (0,1), (0,2), (1,2), (1,3), (2,3) and back: 10; of them within δ in state: (0,1), (2,3)
+    assert (precision, recall) == (pytest.approx(4 / 10), 1.0)
+    assert reward_agreement(states, states, radius=0.01, delta=0.15)[1] == 0.0  # too small a radius: no success seen
+
+
 def test_the_success_radius_line_says_when_the_latent_reward_misses_the_envs_delta() -> None:
     scales = np.linspace(0.2, 2.2, 101)  # median 1.2, 10th and 90th percentiles 0.4 and 2.0
     line = success_radius_line(scales, env_delta=0.45, threshold=0.15)  # the UMaze: 0.54 latent units against 0.15
@@ -179,7 +191,7 @@ def test_check_flags_a_blind_env_and_exits_1(capsys: pytest.CaptureFixture[str],
     assert main([*argv, "--json", str(tmp_path / "check.json")]) == 1
     out = capsys.readouterr().out.splitlines()
     assert out[-1].startswith("blind: held-out 10-NN R²") and "a code can gain only 0 nats" in out[-1]
-    assert out[-2].startswith("latent scale: ")
+    assert out[-3].startswith("latent scale: ") and out[-2].startswith("the latent reward against the env's success")
     assert [line.split("|")[1].strip() for line in out if line.startswith("| ")][1:] == ["1", "2"]
     assert '"sees": false' in (tmp_path / "check.json").read_text()
 

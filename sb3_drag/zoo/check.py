@@ -32,7 +32,7 @@ from sb3_drag.zoo.cli.assembly import env_parameters
 from sb3_drag.zoo.cli.main import import_gym_packages
 from sb3_drag.zoo.config import ExperimentConfig, default_conf_file, load_experiment_config
 from sb3_drag.envs.base import PixelEnv
-from sb3_drag.readout import PhaseReadout, likelihood_gain, local_latent_scales, read_phases, verdict
+from sb3_drag.readout import PhaseReadout, likelihood_gain, local_latent_scales, read_phases, reward_agreement, verdict
 from sb3_drag.representation import Representation, methods
 from sb3_drag.zoo.yml import parse_key_values
 
@@ -177,6 +177,16 @@ def success_radius_line(scales: np.ndarray, env_delta: float | None, threshold: 
     return line
 
 
+def agreement_line(latents: np.ndarray, states: np.ndarray, threshold: float, env_delta: float, scale: float) -> str:
+    """The latent reward's precision and recall against the env's success (:func:`~sb3_drag.readout.reward_agreement`),
+    at the configured radius and at the env's δ in latent units."""
+    parts = []
+    for name, radius in (("at distance_threshold", threshold), ("at δ in latent units", env_delta * scale)):
+        precision, recall = reward_agreement(latents, states, radius, env_delta)
+        parts.append(f"{name} {radius:.2f}: precision {precision:.2f}, recall {recall:.2f}")
+    return "the latent reward against the env's success (pairs of held-out states): " + "; ".join(parts)
+
+
 def _row(row: PhaseReadout) -> str:
     dims = " ".join(f"{k:.2f}" for k in row.kl_per_dim)
     return (
@@ -209,10 +219,13 @@ def check(args: argparse.Namespace) -> int:
         rep_config, pool, pool_states, frames, states, args.phases, args.seed, lambda row: print(_row(row), flush=True)
     )
     sees, line = verdict(rows, gain)
-    scales = local_latent_scales(representation.encode(frames), states)
+    encodings = representation.encode(frames)
+    scales = local_latent_scales(encodings, states)
     env_delta = getattr(env.unwrapped, "success_threshold", None)
     threshold = config.latent_reward.get("distance_threshold", _default_distance_threshold())
     print(success_radius_line(scales, env_delta, threshold))
+    if env_delta is not None:
+        print(agreement_line(encodings, states, threshold, env_delta, float(np.nanmedian(scales))))
     print(line)
     if args.frames:
         write_frames_png(representation, frames, args.frames)
