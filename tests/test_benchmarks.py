@@ -644,3 +644,14 @@ def test_rl_targets_reads_coverage_far_goals_latent_success_and_the_oracle(tmp_p
     assert "1.00 latent rewards per episode after 100 steps (latent success, target > 0: **met**)" in report
     with pytest.raises(ValueError, match=r"has no evaluation at \[150\]"):
         targets.main(["--runs", str(tmp_path / "runs"), "--steps", "150", "--out", str(tmp_path)])
+
+
+def test_latent_map_counts_the_pairs_a_folded_map_rewards_across_a_wall() -> None:
+    latent_map = load_benchmark("latent_map")
+    states = np.array([[0.0, 0.0], [0.1, 0.0], [3.0, 0.0]])
+    folded = np.array([[0.0, 0.0], [0.1, 0.0], [0.05, 0.05]])  # the far state put beside the near ones
+    pairs = latent_map.false_pairs(folded, states, radius=0.2, delta=0.45)
+    assert (pairs["rewarded_pairs"], pairs["false_pairs"]) == (6, 4)  # every ordered pair; 4 of them 2.9-3.0 apart
+    assert pairs["false_median_state_distance"] == pytest.approx(2.95) and pairs["false_beyond_two_delta"] == 1.0
+    faithful = latent_map.false_pairs(states, states, radius=0.2, delta=0.45)
+    assert (faithful["rewarded_pairs"], faithful["false_pairs"]) == (2, 0)
