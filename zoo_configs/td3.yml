@@ -70,6 +70,17 @@ sb3_drag/PixelReachHardWalls-v0:
 # On the Medium and Large maps the same settings reach only 0.58 and 0.24 (the ball stays a few pixels wide): not adopted.
 sb3_drag/PixelPointMaze-UMaze-v0:
   <<: *default
+  policy_kwargs:
+    net_arch: [256, 256]
+    activation_fn: torch.nn.ReLU
+    # no actor penalty: the PointMaze's actions are forces, and HER's action_l2 = 1.0 held the actor's actions at 1-3 % of
+    # the bound (the state oracle with it: 26.7 % against 53.8 %); without it DRAG covers 58.3 / 63.5 % of the 48 goals
+    # (50k/100k), against 17.7 / 18.8 % (benchmarks/results/umaze-rl/action-penalty)
+    action_l2: 0.0
+    random_action_prob: 0.3
+  latent_reward:
+    new_goal_on_success: true
+    distance_threshold: 0.65     # the env's δ = 0.45 in latent units (python -m sb3_drag.check: 1.43 latent units per state unit)
   env_kwargs:                    # rendering options only: the physics is Gymnasium-Robotics' as it is
     ball_scale: 2.0              # the ball drawn at twice its radius
     ball_rgba: [1.0, 1.0, 1.0, 1.0]  # and white on the dark floor (drawn 2x: R² 0.93 white, 0.42 green)
