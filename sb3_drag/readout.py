@@ -208,7 +208,7 @@ def first_phase_at(r2_knn: Sequence[float], target: float) -> int | None:
     return next((phase for phase, r2 in enumerate(r2_knn, start=1) if r2 >= target), None)
 
 
-def verdict(rows: Sequence[PhaseReadout], gain: float) -> tuple[bool, str]:
+def verdict(rows: Sequence[PhaseReadout], gain: float, likelihood: str | None = None) -> tuple[bool, str]:
     """Whether the representation sees the agent, and one line saying so with what to try.
 
     Sees: the held-out 10-NN R² reaches :data:`SEES_R2` (or ends at the :data:`FLOOR_R2` floor).
@@ -217,6 +217,7 @@ def verdict(rows: Sequence[PhaseReadout], gain: float) -> tuple[bool, str]:
 
     :param rows: the readouts of :func:`read_phases`, in order
     :param gain: the likelihood's gain on the frames (:func:`likelihood_gain`)
+    :param likelihood: the likelihood in use; a blind verdict suggests ``gaussian_learned`` unless it is that
     :return: (not blind, the verdict line)
     """
     last = rows[-1]
@@ -245,7 +246,10 @@ def verdict(rows: Sequence[PhaseReadout], gain: float) -> tuple[bool, str]:
             f"a code can gain only {gain:.0f} nats a frame: make the agent larger in the frame (a closer camera, "
             "a bigger or brighter agent) or raise representation.image_size"
         )
-    tries.append("try representation.likelihood:gaussian_learned")
+    if likelihood != "gaussian_learned":
+        tries.append("try representation.likelihood:gaussian_learned")
+    else:
+        tries.append("try more pixels (representation.image_size), and a second seed (--seed 1): the seeds differ a lot")
     return (
         False,
         f"blind: held-out 10-NN R² {last.r2_knn:.2f} after {last.phase} phase{'s' if last.phase > 1 else ''}; "

@@ -164,6 +164,9 @@ def test_verdict_tells_seeing_still_learning_and_blind_apart() -> None:
     assert not sees and line.startswith("blind") and "lower representation.beta" in line and "4 nats" in line
     sees, line = verdict(readouts([0.39, 0.45, 0.38, 0.38]), gain=300.0)  # flat, but a code would pay: no size hint
     assert not sees and "larger in the frame" not in line and "beta" not in line
+    assert line.endswith("try representation.likelihood:gaussian_learned")
+    sees, line = verdict(readouts([0.39, 0.45, 0.38, 0.38]), gain=300.0, likelihood="gaussian_learned")
+    assert not sees and "likelihood:gaussian_learned" not in line and "--seed 1" in line
 
 
 def test_blind_phases_needs_three_phases_in_a_row_under_one_nat() -> None:

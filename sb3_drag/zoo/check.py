@@ -218,7 +218,7 @@ def check(args: argparse.Namespace) -> int:
     representation, rows = read_phases(
         rep_config, pool, pool_states, frames, states, args.phases, args.seed, lambda row: print(_row(row), flush=True)
     )
-    sees, line = verdict(rows, gain)
+    sees, line = verdict(rows, gain, rep_config.likelihood)
     encodings = representation.encode(frames)
     scales = local_latent_scales(encodings, states)
     env_delta = getattr(env.unwrapped, "success_threshold", None)
