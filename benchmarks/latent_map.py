@@ -23,16 +23,15 @@ import numpy as np
 import torch
 
 from sb3_drag.envs import get_pixel_env
-from sb3_drag.readout import local_latent_scales, read_phases
+from sb3_drag.readout import local_latent_scales, pairwise_gaps, read_phases
 from sb3_drag.zoo.check import experiment_config, frames_and_states, make_env
 from sb3_drag.zoo.yml import parse_key_values
 
 
 def false_pairs(latents: np.ndarray, states: np.ndarray, radius: float, delta: float) -> dict[str, float]:
     """Pairs within ``radius`` in latent space: how many, how many of them ≥ δ apart in state, and how far those are."""
-    latent_gaps = np.linalg.norm(latents[:, None] - latents[None], axis=-1)
-    state_gaps = np.linalg.norm(states[:, None] - states[None], axis=-1)
-    rewarded = (latent_gaps < radius) & ~np.eye(len(states), dtype=bool)
+    latent_gaps, state_gaps, distinct = pairwise_gaps(latents, states)
+    rewarded = (latent_gaps < radius) & distinct
     false = state_gaps[rewarded & (state_gaps >= delta)]
     return {
         "radius": radius,

@@ -110,9 +110,10 @@ def run(goals: str, args: argparse.Namespace) -> dict:
     env_kwargs = config.pixel_env_kwargs
     venv = make_vec_env(args.env, n_envs=1, seed=args.seed, env_kwargs=env_kwargs)
     settings = RL_SETTINGS[args.rl]
-    latent_reward = {**config.latent_reward, **(settings["latent_reward"] or {})}  # the yml's, as train.py runs it
-    if settings["latent_reward"] is not None:
-        latent_reward.pop("new_goal_on_success", None)
+    latent_reward = dict(config.latent_reward)  # the yml's, as train.py runs it
+    if settings["latent_reward"] is not None:  # the oracle's: episodes end at a latent success instead
+        latent_reward.pop("new_goal_on_success")
+        latent_reward.update(settings["latent_reward"])
     env = LatentGoalWrapper(venv, rep, strategy, seed=args.seed, **latent_reward)
     model = TD3(
         settings["policy"],

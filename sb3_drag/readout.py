@@ -116,6 +116,13 @@ def latent_scale(latents: np.ndarray, states: np.ndarray, neighbours: int = NEIG
     return float(np.nanmedian(local_latent_scales(latents, states, neighbours)))
 
 
+def pairwise_gaps(latents: np.ndarray, states: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(N, N) latent distances, state distances, and the mask of distinct pairs (i != j) of N states."""
+    latent_gaps = np.linalg.norm(latents[:, None, :] - latents[None, :, :], axis=-1)
+    state_gaps = np.linalg.norm(states[:, None, :] - states[None, :, :], axis=-1)
+    return latent_gaps, state_gaps, ~np.eye(len(states), dtype=bool)
+
+
 def reward_agreement(latents: np.ndarray, states: np.ndarray, radius: float, delta: float) -> tuple[float, float]:
     """How well the latent success ``||z - z_g|| < radius`` agrees with the env's ``||s - s_g|| < δ``, over all pairs.
 
@@ -126,9 +133,7 @@ def reward_agreement(latents: np.ndarray, states: np.ndarray, radius: float, del
 
     :return: (precision, recall), NaN where no pair qualifies
     """
-    latent_gaps = np.linalg.norm(latents[:, None, :] - latents[None, :, :], axis=-1)
-    state_gaps = np.linalg.norm(states[:, None, :] - states[None, :, :], axis=-1)
-    off_diagonal = ~np.eye(len(states), dtype=bool)
+    latent_gaps, state_gaps, off_diagonal = pairwise_gaps(latents, states)
     rewarded, succeeded = (latent_gaps < radius) & off_diagonal, (state_gaps < delta) & off_diagonal
     both = float((rewarded & succeeded).sum())
     precision = both / rewarded.sum() if rewarded.any() else float("nan")
@@ -273,6 +278,7 @@ __all__ = [
     "kl_per_dim",
     "latent_scale",
     "local_latent_scales",
+    "pairwise_gaps",
     "likelihood_gain",
     "read_phases",
     "reward_agreement",

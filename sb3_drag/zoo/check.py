@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import inspect
 import json
 import sys
 from collections.abc import Sequence
@@ -26,7 +25,6 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from sb3_drag import LatentGoalWrapper
 from sb3_drag.checks import USAGE_EXIT_CODE, UsageError, check_choice, user_errors
 from sb3_drag.zoo.cli.assembly import env_parameters
 from sb3_drag.zoo.cli.main import import_gym_packages
@@ -222,7 +220,7 @@ def check(args: argparse.Namespace) -> int:
     encodings = representation.encode(frames)
     scales = local_latent_scales(encodings, states)
     env_delta = getattr(env.unwrapped, "success_threshold", None)
-    threshold = config.latent_reward.get("distance_threshold", _default_distance_threshold())
+    threshold = config.latent_reward["distance_threshold"]  # completed with LatentGoalWrapper's default
     print(success_radius_line(scales, env_delta, threshold))
     if env_delta is not None:
         print(agreement_line(encodings, states, threshold, env_delta, float(np.nanmedian(scales))))
@@ -241,10 +239,6 @@ def check(args: argparse.Namespace) -> int:
         }
         Path(args.json).write_text(json.dumps({**record, "phases": [dataclasses.asdict(r) for r in rows]}, indent=1))
     return 0 if sees else BLIND_EXIT_CODE
-
-
-def _default_distance_threshold() -> float:
-    return inspect.signature(LatentGoalWrapper).parameters["distance_threshold"].default
 
 
 def main(argv: Sequence[str] | None = None) -> int:
