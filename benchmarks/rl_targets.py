@@ -11,7 +11,9 @@ For each pixel run (a ``compare.py`` folder or any rl-zoo log folder) and each o
    reached; before 2026-12-25 it read only the goal held at an episode's end, ~0 with a new goal at each
    success);
 3. far goals: coverage of the goals farther than 2δ from the start (the mean of ``--starts`` reset
-   states), against the same run's first evaluation (the untrained agent's) on those goals.
+   states), against the same run's first evaluation (the untrained agent's) on those goals, or, for runs
+   whose first evaluation came late, the first evaluation of the ``--untrained`` run of the same method
+   and seed (a short run of the same settings).
 
 Also: the binomial standard error of one evaluation's coverage, sqrt(p(1-p)/K), and the share of
 each run's wall time its evaluations took. Writes ``OUT/targets.md`` and ``OUT/targets.json``::
@@ -61,8 +63,11 @@ def at_steps(timesteps: np.ndarray, successes: np.ndarray, steps: Sequence[int],
     return successes[[index[s] for s in steps]]
 
 
-def run_row(run: results.Run, steps: Sequence[int], far: np.ndarray, latent_after: int) -> dict[str, Any]:
-    """The targets' numbers of one pixel run."""
+def run_row(
+    run: results.Run, steps: Sequence[int], far: np.ndarray, latent_after: int, untrained: results.Run | None = None
+) -> dict[str, Any]:
+    """The targets' numbers of one pixel run; the untrained agent's from ``untrained``'s first evaluation if given."""
+    first = untrained if untrained is not None else run
     chosen = at_steps(run.timesteps, run.successes, steps, str(run.path))
     latent_steps, latent = run.logged("diagnostics/latent_success")
     late = latent[latent_steps > latent_after]
@@ -73,10 +78,11 @@ def run_row(run: results.Run, steps: Sequence[int], far: np.ndarray, latent_afte
         "seed": run.seed,
         "coverage": float(chosen.mean()),
         "coverage_by_step": [float(c) for c in chosen.mean(axis=1)],
-        "untrained": float(run.successes[0].mean()),
-        "untrained_step": int(run.timesteps[0]),
+        "untrained": float(first.successes[0].mean()),
+        "untrained_step": int(first.timesteps[0]),
+        "untrained_run": str(first.path),
         "far_coverage": float(chosen[:, far].mean()),
-        "far_untrained": float(run.successes[0, far].mean()),
+        "far_untrained": float(first.successes[0, far].mean()),
         "latent_success_max": float(late.max()) if len(late) else float("nan"),
         "latent_success_mean": float(late.mean()) if len(late) else float("nan"),
         "rewards_per_episode": float(late_rewards.mean()) if len(late_rewards) else float("nan"),
@@ -108,7 +114,7 @@ def report(rows: list[dict[str, Any]], oracle: list[dict[str, Any]], meta: dict[
         "",
         f"Coverage: the mean over the evaluations at {', '.join(f'{s:,}' for s in steps)} steps on the {k} fixed goals. "
         f"Far goals: the {meta['n_far']} of {k} goals farther than 2δ = {2 * meta['threshold']:.2f} from the start "
-        f"({', '.join(f'{v:.2f}' for v in meta['start'])}). Untrained: the run's first evaluation. One evaluation's "
+        f"({', '.join(f'{v:.2f}' for v in meta['start'])}). Untrained: the run's first evaluation{meta['untrained_note']}. One evaluation's "
         f"binomial standard error is {100 * coverage_standard_error(0.25, k):.1f} points at 25 % coverage "
         f"({100 * coverage_standard_error(0.5, k):.1f} at 50 %).",
         "",
@@ -148,6 +154,13 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--oracle", nargs="*", type=Path, default=[], help="state_oracle.py --out folders")
     parser.add_argument("--steps", nargs="+", type=int, required=True, help="the evaluations the endpoint averages")
     parser.add_argument("--latent-after", type=int, default=50_000, help="latent success counted after this step")
+    parser.add_argument(
+        "--untrained",
+        nargs="*",
+        type=Path,
+        default=[],
+        help="folders of short runs: the untrained agent of the same method and seed",
+    )
     parser.add_argument("--starts", type=int, default=16, help="resets whose mean state is the start")
     parser.add_argument("--out", type=Path, required=True)
     args = parser.parse_args(argv)
@@ -160,9 +173,13 @@ def main(argv: Sequence[str] | None = None) -> None:
     for run in runs:
         if not np.array_equal(run.goal_states, goals):
             parser.error(f"{run.path} was evaluated on other goals than {runs[0].path}: compare runs on the same goals")
+    untrained = {(run.method, run.seed): run for run in (results.find_runs(args.untrained) if args.untrained else [])}
+    for run in untrained.values():
+        if run.env_id != env_id or not np.array_equal(run.goal_states, goals):
+            parser.error(f"{run.path} is not on the runs' env and goals: give --untrained runs of the same settings")
     start, threshold = start_and_threshold(env_id, args.starts)
     far = np.linalg.norm(goals - start, axis=1) > 2 * threshold
-    rows = [run_row(run, args.steps, far, args.latent_after) for run in runs]
+    rows = [run_row(run, args.steps, far, args.latent_after, untrained.get((run.method, run.seed))) for run in runs]
     oracle = [oracle_row(folder, args.steps, far, goals) for folder in args.oracle]
     meta = {
         "env": env_id,
@@ -172,6 +189,7 @@ def main(argv: Sequence[str] | None = None) -> None:
         "start": [float(v) for v in start],
         "threshold": threshold,
         "latent_after": args.latent_after,
+        "untrained_note": " (the `--untrained` run of the same method and seed where given)" if untrained else "",
         "argv": " ".join(str(a) for a in (argv if argv is not None else sys.argv[1:])),
     }
     args.out.mkdir(parents=True, exist_ok=True)

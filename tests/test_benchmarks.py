@@ -644,6 +644,22 @@ def test_rl_targets_reads_coverage_far_goals_latent_success_and_the_oracle(tmp_p
     assert "1.00 latent rewards per episode after 100 steps (latent success, target > 0: **met**)" in report
     with pytest.raises(ValueError, match=r"has no evaluation at \[150\]"):
         targets.main(["--runs", str(tmp_path / "runs"), "--steps", "150", "--out", str(tmp_path)])
+    # a run whose first evaluation came late takes the untrained agent from a short run of its method and seed
+    short = fake_run_folder(tmp_path / "short", compare.Task("drag", env_id, 0), 2, 5)
+    np.savez(short / "evaluations.npz", timesteps=np.array([5]), successes=np.array([[1.0, 0, 1, 0]]), goal_states=goals)
+    (short / "progress.csv").write_text((folder / "progress.csv").read_text())
+    with_short = tmp_path / "with-short"
+    targets.main(
+        ["--runs", str(tmp_path / "runs"), "--untrained", str(tmp_path / "short"), "--steps", "100", "200"]
+        + ["--starts", "4", "--out", str(with_short)]
+    )
+    (row,) = json.loads((with_short / "targets.json").read_text())["runs"]
+    assert (row["untrained"], row["untrained_step"], row["far_untrained"]) == (0.5, 5, 0.5)
+    assert "far goals 75.0 % against 50.0 % untrained (**met**)" in (with_short / "targets.md").read_text()
+    np.savez(short / "evaluations.npz", timesteps=np.array([5]), successes=np.ones((1, 2)), goal_states=goals[:2])
+    with pytest.raises(SystemExit):
+        targets.main(["--runs", str(tmp_path / "runs"), "--untrained", str(tmp_path / "short"), "--steps", "100"]
+                     + ["--out", str(with_short)])  # fmt: skip
 
 
 def test_latent_map_counts_the_pairs_a_folded_map_rewards_across_a_wall() -> None:
