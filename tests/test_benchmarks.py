@@ -476,6 +476,47 @@ def test_eval_noise_evaluates_a_finished_run_again_and_repeats_exactly_on_one_go
         assert data["successes"][-1].astype(int).tolist() == results[0]["reached"]
 
 
+def test_run_readout_reads_the_runs_radius_and_scores_an_exact_map_as_exact(tmp_path: Path, monkeypatch) -> None:
+    """A finished run's readout: its own radius from config.yml, and a representation that encodes the state itself
+    reads R² 1, latent scale 1 and a latent reward at δ that agrees with the env's success on every pair."""
+    import json
+
+    import yaml
+    from test_plots import ENV_ID, TINY_CONFIG
+
+    from sb3_drag.envs import get_pixel_env
+    from sb3_drag.zoo import results
+    from sb3_drag.zoo.cli import main as train_main
+
+    delta = get_pixel_env(gym_make(ENV_ID)).success_threshold
+    conf = tmp_path / "tiny.yml"
+    conf.write_text(yaml.safe_dump(TINY_CONFIG))
+    argv = ["--algo", "td3", "--method", "drag", "--env", ENV_ID, "-f", str(tmp_path / "logs"), "-conf", str(conf)]
+    assert (
+        train_main([*argv, "-params", f"latent_reward.distance_threshold:{delta}", "--device", "cpu", "--verbose", "0"]) == 0
+    )
+    readout = load_benchmark("run_readout")
+    (run,) = results.find_runs([tmp_path / "logs"])
+
+    class StateAsLatent:  # the frames below are the states themselves
+        @staticmethod
+        def encode(frames: np.ndarray) -> np.ndarray:
+            return np.asarray(frames, np.float32)
+
+    monkeypatch.setattr(type(run.pixel_env), "render_states", lambda self, states: np.asarray(states))
+    run._cache["representation"] = StateAsLatent()
+    row = readout.run_readout(run, n_fit=400, n_held_out=200, seed=3)
+    assert row["distance_threshold"] == delta and row["method"] == "drag"
+    assert row["r2_linear"] == pytest.approx(1.0) and row["r2_knn"] > 0.95
+    assert row["latent_scale"] == pytest.approx(1.0) and row["delta_in_latent_units"] == pytest.approx(delta)
+    assert (row["reward_precision"], row["reward_recall"]) == (1.0, 1.0)
+    monkeypatch.undo()  # the real representation, through the command line
+    out = tmp_path / "readout.json"
+    readout.main([str(tmp_path / "logs"), "--fit", "60", "--held-out", "40", "--out", str(out)])
+    (real,) = json.loads(out.read_text())
+    assert real["distance_threshold"] == delta and 0.0 <= real["reward_precision"] <= 1.0 and real["r2_linear"] <= 1.0
+
+
 def test_arms_report_gives_each_arm_and_its_paired_difference_from_the_first(tmp_path) -> None:
     arms = load_benchmark("arms")
 
