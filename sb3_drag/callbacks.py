@@ -19,7 +19,7 @@ from sb3_drag.buffer import DRAGBuffer
 from sb3_drag.envs.base import check_reset_info, check_state_info, get_pixel_env
 from sb3_drag.imagined_goals import record_imagined_goals
 from sb3_drag.latent_cache import LatentCache
-from sb3_drag.readout import BLIND_KL, BLIND_PHASES, blind_phases
+from sb3_drag.readout import BLIND_KL, BLIND_PHASES, RADIUS_FACTOR, blind_phases, latent_scale, radius_is_off
 from sb3_drag.representation import PhaseInterrupted, Representation
 from sb3_drag.files import EVALUATIONS_FILE, REPRESENTATION_FILE, atomic_path, write_errors
 from sb3_drag.schedule import RepresentationSchedule
@@ -29,6 +29,10 @@ from sb3_drag.wrappers import LatentGoalWrapper
 
 class BlindRepresentationWarning(UserWarning):
     """The representation's latents carry almost nothing about the frames (its KL stayed near 0)."""
+
+
+class SuccessRadiusWarning(UserWarning):
+    """The latent reward's radius is far from the env's success radius δ in the acting latent units."""
 
 
 #: k of the trustworthiness logged at evaluation (paper D.2)
@@ -50,12 +54,17 @@ class RepresentationCallback(BaseCallback):
     decoded prior draws to ``imagined_goals.npz``, :mod:`sb3_drag.imagined_goals`). When the mean KL
     of :data:`~sb3_drag.readout.BLIND_PHASES` phases in a row stays below
     :data:`~sb3_drag.readout.BLIND_KL` nat (a blind representation, :mod:`sb3_drag.readout`), it
-    warns once, in one line (:class:`BlindRepresentationWarning`).
+    warns once, in one line (:class:`BlindRepresentationWarning`). On the fixed valid states it also logs
+    the acting latents' scale (``representation/latent_scale``, latent units per state unit between nearby
+    states) and the env's δ in those units (``representation/delta_in_latent_units``), and warns once when
+    the latent reward's ``distance_threshold`` stays more than :data:`~sb3_drag.readout.RADIUS_FACTOR` off
+    it for :data:`~sb3_drag.readout.BLIND_PHASES` phases that were not blind (:class:`SuccessRadiusWarning`):
+    the agent is then rewarded for another success than the one the coverage counts.
 
     :param representation: the representation shared with the LatentGoalWrapper
     :param schedule: phase schedule (default: the paper's)
     :param save_path: folder where ``representation.pt`` is written after every phase
-    :param n_shift_states: valid states used for the embedding-shift metric (0 disables it)
+    :param n_shift_states: valid states used for the embedding-shift metric and the latent scale (0 disables both)
     :param phase_threads: torch threads during a phase and the buffer refresh (large batches);
         ``None`` keeps the process's count (:mod:`sb3_drag.threads`)
     :param should_stop: checked between the steps of a phase and the chunks of the buffer refresh
@@ -99,7 +108,12 @@ class RepresentationCallback(BaseCallback):
         #: the mean KL of the last phases, and whether the blind warning was given
         self.recent_kls: list[float] = []
         self.warned_blind = False
+        #: the env's δ in latent units at the last phases, and whether the radius warning was given
+        self.recent_matched_radii: list[float] = []
+        self.warned_radius = False
         self._shift_frames: np.ndarray | None = None
+        self._shift_states: np.ndarray | None = None
+        self._env_delta: float | None = None
 
     def _init_callback(self) -> None:
         buffer = self.model.replay_buffer
@@ -119,6 +133,8 @@ class RepresentationCallback(BaseCallback):
         if self.n_shift_states > 0:
             states = self.latent_env.venv.env_method("sample_valid_states", self.n_shift_states, 0, indices=[0])[0]
             self._shift_frames = self.latent_env.venv.env_method("render_states", states, indices=[0])[0]
+            self._shift_states = np.asarray(states, np.float64)
+            self._env_delta = float(self.latent_env.venv.get_attr("success_threshold", indices=[0])[0])
 
     def _on_training_start(self) -> None:
         if self.pending_updates is None:
@@ -173,6 +189,7 @@ class RepresentationCallback(BaseCallback):
             after = self.representation.encode_current(shift_frames)
             stats["embedding_shift"] = metrics.embedding_shift(before, after)
             stats["embedding_shift_relative"] = metrics.relative_embedding_shift(before, after)
+            stats.update(self._latent_scale_stats(shift_frames))
         for key, value in stats.items():
             self.logger.record(f"representation/{key}", value)
         if self.save_path is not None:
@@ -187,7 +204,34 @@ class RepresentationCallback(BaseCallback):
             print(self._phase_line(stats, time.perf_counter() - start), flush=True)
         self.last_stats = stats
         self._warn_if_blind(stats["kl"])
+        if "delta_in_latent_units" in stats and stats["kl"] >= BLIND_KL:  # a blind phase's scale means nothing
+            self._warn_if_radius_off(stats["latent_scale"], stats["delta_in_latent_units"])
         return stats
+
+    def _latent_scale_stats(self, shift_frames: np.ndarray) -> dict[str, float]:
+        """The acting latents' scale on the fixed valid states (:func:`~sb3_drag.readout.latent_scale`), and δ in latent units."""
+        assert self._shift_states is not None and self._env_delta is not None
+        scale = latent_scale(self.representation.encode(shift_frames), self._shift_states)
+        if not scale > 0:  # NaN or 0: the latents do not move with the state (the blind warning's case)
+            return {"latent_scale": scale}
+        return {"latent_scale": scale, "delta_in_latent_units": self._env_delta * scale}
+
+    def _warn_if_radius_off(self, scale: float, matched: float) -> None:
+        """Warn once, in one line, when the radius was off δ in latent units for the last :data:`BLIND_PHASES` phases."""
+        threshold = self.latent_env.distance_threshold
+        self.recent_matched_radii = [*self.recent_matched_radii, matched][-BLIND_PHASES:]
+        recent = self.recent_matched_radii
+        if self.warned_radius or len(recent) < BLIND_PHASES or not all(radius_is_off(threshold, m) for m in recent):
+            return
+        self.warned_radius = True
+        message = (
+            f"the latent reward's radius latent_reward.distance_threshold {threshold:g} is {threshold / scale:.3g} state units, "
+            f"but the env's success radius δ is {matched:.3g} latent units (latent scale {scale:.3g} on valid states, phase "
+            f"{self.representation.n_phases}; more than {RADIUS_FACTOR:g}x off for {BLIND_PHASES} phases): the agent is "
+            f"rewarded for another success than the coverage counts; try -params latent_reward.distance_threshold:{matched:.2g} "
+            f"(docs/representation-check.md)"
+        )
+        warnings.warn_explicit(message, SuccessRadiusWarning, "sb3_drag.RepresentationCallback", 0, "sb3_drag.callbacks")
 
     def _warn_if_blind(self, kl: float) -> None:
         """Warn once, in one line, when the last :data:`BLIND_PHASES` phases were blind."""
@@ -225,6 +269,8 @@ class RepresentationCallback(BaseCallback):
             "pending_updates": self.pending_updates,
             "recent_kls": self.recent_kls,
             "warned_blind": self.warned_blind,
+            "recent_matched_radii": self.recent_matched_radii,
+            "warned_radius": self.warned_radius,
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -232,6 +278,8 @@ class RepresentationCallback(BaseCallback):
         self.pending_updates = state.get("pending_updates")
         self.recent_kls = [float(k) for k in state.get("recent_kls", [])]  # older checkpoints: none
         self.warned_blind = bool(state.get("warned_blind", False))
+        self.recent_matched_radii = [float(r) for r in state.get("recent_matched_radii", [])]
+        self.warned_radius = bool(state.get("warned_radius", False))
         self._restored = True
 
 

@@ -47,6 +47,9 @@ BLIND_PHASES = 3
 SMALL_GAIN = 50.0
 #: nearest neighbours of the R² readout
 NEIGHBOURS = 10
+#: a latent reward radius more than this factor off the env's δ in latent units (either way) rewards another
+#: success than the coverage counts: the check gives the matched radius, and training warns
+RADIUS_FACTOR = 2.0
 
 
 def state_r2(
@@ -114,6 +117,11 @@ def latent_scale(latents: np.ndarray, states: np.ndarray, neighbours: int = NEIG
     reward's success radius can be matched to the env's (the coverage's) δ.
     """
     return float(np.nanmedian(local_latent_scales(latents, states, neighbours)))
+
+
+def radius_is_off(threshold: float, matched: float) -> bool:
+    """Whether the latent reward's radius ``threshold`` is more than :data:`RADIUS_FACTOR` off ``matched``, δ in latent units."""
+    return not 1 / RADIUS_FACTOR <= threshold / matched <= RADIUS_FACTOR
 
 
 def pairwise_gaps(latents: np.ndarray, states: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

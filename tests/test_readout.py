@@ -14,7 +14,7 @@ from stable_baselines3 import TD3
 from stable_baselines3.common.env_util import make_vec_env
 
 from sb3_drag import DRAGBuffer, LatentGoalWrapper, Representation, RepresentationCallback
-from sb3_drag.callbacks import BlindRepresentationWarning
+from sb3_drag.callbacks import BlindRepresentationWarning, SuccessRadiusWarning
 from sb3_drag.zoo.check import main, success_radius_line
 from sb3_drag.envs import PixelEnv
 from sb3_drag.readout import (
@@ -248,6 +248,44 @@ def test_training_warns_once_on_a_blind_representation_and_not_on_a_seeing_one()
     # a faster VAE with a cheap KL codes more than 1 nat from its second phase: no warning
     seeing = Representation(method="rig", seed=0, **{**TINY_YML_REPRESENTATION, "n_epochs": 2, "beta": 0.01, "vae_lr": 3e-3})
     assert _train(seeing, 600) == [] and seeing.n_phases >= 4
+
+
+def test_training_logs_the_latent_scale_and_warns_once_when_the_radius_is_far_from_delta() -> None:
+    """A radius of 1000 latent units is far from δ in any latent units: one warning naming δ's latent radius."""
+    seeing = {**TINY_YML_REPRESENTATION, "n_epochs": 2, "beta": 0.01, "vae_lr": 3e-3}  # over 1 nat from phase 2
+    representation = Representation(method="rig", seed=0, **seeing)
+    venv = make_vec_env("sb3_drag/PixelMaze1-v0", n_envs=1, seed=0, env_kwargs={"image_size": 32})
+    env = LatentGoalWrapper(venv, representation, seed=0, distance_threshold=1000.0)
+    model = TD3("MultiInputPolicy", env, replay_buffer_class=DRAGBuffer, buffer_size=2000, learning_starts=100, seed=0)
+    callback = RepresentationCallback(representation, RepresentationSchedule(every=100), n_shift_states=200)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        model.learn(600, callback=callback)
+    radius = [w for w in caught if issubclass(w.category, SuccessRadiusWarning)]
+    assert len(radius) == 1 and representation.n_phases >= 4 and "\n" not in str(radius[0].message)
+    stats = callback.last_stats  # the last phase's scale, computed again here from its acting latents
+    states = np.asarray(venv.env_method("sample_valid_states", 200, 0, indices=[0])[0])
+    frames = venv.env_method("render_states", states, indices=[0])[0]
+    assert stats["latent_scale"] == pytest.approx(latent_scale(representation.encode(frames), states))
+    delta = venv.get_attr("success_threshold", indices=[0])[0]
+    assert stats["delta_in_latent_units"] == pytest.approx(delta * stats["latent_scale"])
+    assert "latent_reward.distance_threshold 1000 is" in str(radius[0].message)
+
+
+def test_the_radius_warning_waits_for_three_phases_off_and_comes_once() -> None:
+    callback = RepresentationCallback(Representation(method="rig", seed=0, **TINY_YML_REPRESENTATION))
+    callback.latent_env = type("Wrapper", (), {"distance_threshold": 0.45})()  # type: ignore[assignment]
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        for matched in (1.6, 1.6, 0.5, 1.6, 1.6):  # within 2x at the third phase: three off in a row only at the fifth
+            callback._warn_if_radius_off(4.0, matched)
+        assert caught == []
+        for matched in (1.6, 0.2, 0.2, 0.2):  # the sixth phase: three off; then it never repeats
+            callback._warn_if_radius_off(4.0, matched)
+    assert len(caught) == 1 and "try -params latent_reward.distance_threshold:1.6" in str(caught[0].message)
+    restored = RepresentationCallback(Representation(method="rig", seed=0, **TINY_YML_REPRESENTATION))
+    restored.load_state_dict(callback.state_dict())
+    assert restored.warned_radius and restored.recent_matched_radii == [0.2, 0.2, 0.2]
 
 
 def test_blind_warning_state_survives_a_checkpoint() -> None:

@@ -30,7 +30,15 @@ from sb3_drag.zoo.cli.assembly import env_parameters
 from sb3_drag.zoo.cli.main import import_gym_packages
 from sb3_drag.zoo.config import ExperimentConfig, default_conf_file, load_experiment_config
 from sb3_drag.envs.base import PixelEnv
-from sb3_drag.readout import PhaseReadout, likelihood_gain, local_latent_scales, read_phases, reward_agreement, verdict
+from sb3_drag.readout import (
+    PhaseReadout,
+    likelihood_gain,
+    local_latent_scales,
+    radius_is_off,
+    read_phases,
+    reward_agreement,
+    verdict,
+)
 from sb3_drag.representation import Representation, methods
 from sb3_drag.zoo.yml import parse_key_values
 
@@ -148,10 +156,6 @@ def write_frames_png(representation: Representation, frames: np.ndarray, path: s
     plt.imsave(path, np.concatenate([np.concatenate(list(row), axis=1) for row in rows], axis=0))
 
 
-#: a latent reward radius more than this factor off the env's δ in latent units gets a hint
-RADIUS_FACTOR = 2.0
-
-
 def success_radius_line(scales: np.ndarray, env_delta: float | None, threshold: float) -> str:
     """The latent reward's radius against the env's success radius δ, both in latent units, in one line.
 
@@ -170,7 +174,7 @@ def success_radius_line(scales: np.ndarray, env_delta: float | None, threshold: 
         return line
     matched = env_delta * scale
     line += f", the env's success radius δ = {env_delta:g} is {matched:.2f} latent units"
-    if not 1 / RADIUS_FACTOR <= threshold / matched <= RADIUS_FACTOR:
+    if radius_is_off(threshold, matched):
         line += f": to reward what the coverage counts, set -params latent_reward.distance_threshold:{matched:.2f}"
     return line
 
