@@ -130,7 +130,8 @@ def test_the_cpu_evaluations_of_the_mujoco_envs_are_sized_to_their_renderers(alg
             ball = {"ball_scale": 2.0, "ball_rgba": [1.0, 1.0, 1.0, 1.0]} if "UMaze" in env_id else {}
             assert config.pixel_env_kwargs == {"image_size": 48, **ball}
     arm = load_experiment_config(REPO / "zoo_configs" / f"{algo}.yml", "sb3_drag/PixelReachHardWalls-v0", algo, "drag")
-    assert arm.pixel_env_kwargs == {"fast_rendering": True, "image_size": 64} and arm.n_timesteps == 50_000
+    assert arm.pixel_env_kwargs == {"fast_rendering": True, "image_size": 64}
+    assert arm.n_timesteps == (100_000 if algo == "td3" else 50_000)  # the td3 runs of benchmarks/results/arm-rl
 
 
 @pytest.mark.parametrize("algo", ["td3", "sac", "tqc"])
@@ -142,7 +143,8 @@ def test_shipped_configs_load_for_every_method(algo: str, method: str) -> None:
         assert rep.method == method and rep.latent_dim == latent_dim
         assert "image_size" not in config.env_kwargs and config.pixel_env_kwargs["image_size"] == rep.image_size
         assert config.replay_buffer_class == "sb3_drag.DRAGBuffer"
-        assert config.latent_reward["distance_threshold"] == 0.15 and config.goal_strategy == "prior"
+        radius = 0.45 if (algo, env_id) == ("td3", "sb3_drag/PixelReachHardWalls-v0") else 0.15  # δ in latent units
+        assert config.latent_reward["distance_threshold"] == radius and config.goal_strategy == "prior"
         assert config.latent_reward["new_goal_on_success"] == (algo == "td3")  # the cpu default's fix of the plateau
         first = 5000 if algo == "tqc" else None  # the paper's first phase; the cpu scale's comes at learning_starts
         assert config.representation_schedule == RepresentationSchedule(

@@ -47,9 +47,15 @@ sb3_drag/PixelReachHardWalls-v0:
   # with a learned-σ Gaussian at 64 px the check sees the hand: held-out R² 0.73 / 0.92 (benchmarks/results/representation-screen)
   # At this likelihood lam and alpha in nats made DRAG's and Skew-Fit's weights nearly one-hot (ESS 13 and 6 of 100):
   # in units of the per-sample spread they stay in the mazes' range (representation-screen/spread-units)
-  n_timesteps: 50000           # the state oracle's plateau: 42 % at 50k, 44 % at 200k (benchmarks/results/arm-oracle)
+  n_timesteps: 100000          # the state oracle plateaus by 50k; DRAG from pixels still rises from 50k to 100k (benchmarks/results/arm-rl)
   env_kwargs:
     fast_rendering: true       # no shadows, reflection or anti-aliasing: ~58 instead of ~8 frames/s at 48 px (tqc.yml keeps them)
+  latent_reward:
+    new_goal_on_success: true
+    # the env's δ = 0.1 m in the check's latent units (4.47 per m); 0.15 (0.03 m) halved the state oracle (arm-rl/oracle-variants).
+    # DRAG from pixels: 20.3 % of 48 goals, 0.51x the oracle. The runs' own latent scale was 14-19, and a radius of 1.6
+    # gave 27.1 % (0.68x), +6.8 points: short of the pre-registered +7, so not adopted (benchmarks/results/arm-rl)
+    distance_threshold: 0.45
   representation:
     latent_dim: 3                # paper Table 1: 3 for the arm
     likelihood: gaussian_learned # one pixel σ learned with the VAE (the σ-VAE): R² 0.80 against 0.65 with the Bernoulli
@@ -57,9 +63,9 @@ sb3_drag/PixelReachHardWalls-v0:
     weight_scale: spread         # lam and alpha in units of the minibatch's spread of log p(x) (RepresentationConfig)
     lam: 2.5                     # ESS/n = exp(-1/lam^2) = 0.85 for Gaussian losses: the mazes' RL range, ESS 70-93
     alpha: -0.5                  # exp(-alpha^2) = 0.78: Skew-Fit's RL range on the mazes, ESS 59-88
-  evaluation:                    # sized to software rendering (benchmarks/results/arm-oracle/README.md):
-    n_goals: 16                  # 2 evaluations x 16 goals x <= 300 steps: 7-9 % of a 50k TD3 run (benchmarks/results/arm-pixels)
-    eval_freq: 25000
+  evaluation:                    # sized to software rendering: 48 goals spread over the reachable space (issue 45)
+    n_goals: 48                  # an evaluation 82-91 s, 6-8 % of a 100k run for two (benchmarks/results/arm-rl); first_eval adds one
+    eval_freq: 50000
     n_eval_envs: 1               # each goal's episode ends at its first success; one env builds in ~5 s
 
 # Gymnasium-Robotics PointMazes from pixels: the evaluation sized to MuJoCo software rendering
