@@ -12,7 +12,7 @@ to score it, both drawn from ``--seed``):
 The check (``python -m sb3_drag.check``) reads a representation trained on uniform valid states before any RL;
 this reads the one the agent trained with, on its own visited frames::
 
-    python benchmarks/run_readout.py benchmarks/results/arm-rl/pixels/runs --out benchmarks/results/arm-rl/run_readout.json
+    python benchmarks/run_readout.py benchmarks/results/arm-rl/pixels/runs --out benchmarks/results/arm-rl/pixels/run_readout.json
 """
 
 from __future__ import annotations
