@@ -53,9 +53,13 @@ def run_readout(run: results.Run, n_fit: int, n_held_out: int, seed: int) -> dic
         "latent_scale_10_90": [float(low), float(high)],
         "distance_threshold": radius,
         "delta_in_latent_units": float(env.success_threshold * scale),
-        "reward_precision": precision,
-        "reward_recall": recall,
+        "reward_precision": None if np.isnan(precision) else precision,  # null: no pair rewarded
+        "reward_recall": None if np.isnan(recall) else recall,  # null: no pair within δ
     }
+
+
+def _share(value: float | None) -> str:
+    return "n/a" if value is None else f"{value:.2f}"
 
 
 def main(argv: Sequence[str] | None = None) -> None:
@@ -74,7 +78,7 @@ def main(argv: Sequence[str] | None = None) -> None:
             f"{r['method']} seed {r['seed']}: R² {r['r2_knn']:.2f} 10-NN / {r['r2_linear']:.2f} linear; latent scale "
             f"{r['latent_scale']:.2f} ({r['latent_scale_10_90'][0]:.2f}-{r['latent_scale_10_90'][1]:.2f}), δ is "
             f"{r['delta_in_latent_units']:.2f} latent units; at distance_threshold {r['distance_threshold']:g}: "
-            f"precision {r['reward_precision']:.2f}, recall {r['reward_recall']:.2f}"
+            f"precision {_share(r['reward_precision'])}, recall {_share(r['reward_recall'])}"
         )
 
 

@@ -492,6 +492,7 @@ def test_run_readout_reads_the_runs_radius_and_scores_an_exact_map_as_exact(tmp_
     conf = tmp_path / "tiny.yml"
     conf.write_text(yaml.safe_dump(TINY_CONFIG))
     argv = ["--algo", "td3", "--method", "drag", "--env", ENV_ID, "-f", str(tmp_path / "logs"), "-conf", str(conf)]
+    argv += ["--seed", "0"]  # a fixed seed: the readout below is of one known run
     assert (
         train_main([*argv, "-params", f"latent_reward.distance_threshold:{delta}", "--device", "cpu", "--verbose", "0"]) == 0
     )
@@ -514,7 +515,9 @@ def test_run_readout_reads_the_runs_radius_and_scores_an_exact_map_as_exact(tmp_
     out = tmp_path / "readout.json"
     readout.main([str(tmp_path / "logs"), "--fit", "60", "--held-out", "40", "--out", str(out)])
     (real,) = json.loads(out.read_text())
-    assert real["distance_threshold"] == delta and 0.0 <= real["reward_precision"] <= 1.0 and real["r2_linear"] <= 1.0
+    assert real["distance_threshold"] == delta and real["r2_linear"] <= 1.0
+    # a tiny run's latents may reward no pair at all: its precision is then undefined, written as null
+    assert real["reward_precision"] is None or 0.0 <= real["reward_precision"] <= 1.0
 
 
 def test_arms_report_gives_each_arm_and_its_paired_difference_from_the_first(tmp_path) -> None:
