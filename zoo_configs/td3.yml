@@ -65,7 +65,7 @@ sb3_drag/PixelReachHardWalls-v0:
     alpha: -0.5                  # exp(-alpha^2) = 0.78: Skew-Fit's RL range on the mazes, ESS 59-88
   evaluation:                    # sized to software rendering: 48 goals spread over the reachable space (issue 45)
     n_goals: 48                  # an evaluation 82-91 s, 6-8 % of a 100k run for two (benchmarks/results/arm-rl); no first_eval:
-                               # this section replaces the default's whole
+                                 # this section replaces the default's whole
     eval_freq: 50000
     n_eval_envs: 1               # each goal's episode ends at its first success; one env builds in ~5 s
 
