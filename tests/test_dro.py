@@ -17,6 +17,7 @@ EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "dro_regression.py"
 
 def test_weights_converge_to_the_closed_form_when_the_network_tells_every_sample_apart() -> None:
     """f_ψ linear on one-hot inputs is a free logit per sample: J_ψ's minimiser is n·softmax(ℓ/λ)."""
+    torch.manual_seed(0)  # the initial logits: about 1 in 500 draws is not yet within the tolerance after 1500 steps
     n, lam = 12, 0.5
     losses = torch.linspace(0, 2, n)  # closed-form weights from 0.07 to 3.7
     inputs = torch.eye(n)
