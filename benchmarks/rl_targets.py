@@ -13,7 +13,8 @@ For each pixel run (a ``compare.py`` folder or any rl-zoo log folder) and each o
 3. far goals: coverage of the goals farther than 2δ from the start (the mean of ``--starts`` reset
    states), against the same run's first evaluation (the untrained agent's) on those goals, or, for runs
    whose first evaluation came late, the first evaluation of the ``--untrained`` run of the same method
-   and seed (a short run of the same settings).
+   and seed (a short run of the same settings). Given ``--untrained``, a run with no such run has no
+   untrained number (``null``, "n/a"): its own first evaluation came late too.
 
 Also: the binomial standard error of one evaluation's coverage, sqrt(p(1-p)/K), and the share of
 each run's wall time its evaluations took. Writes ``OUT/targets.md`` and ``OUT/targets.json``::
@@ -64,10 +65,11 @@ def at_steps(timesteps: np.ndarray, successes: np.ndarray, steps: Sequence[int],
 
 
 def run_row(
-    run: results.Run, steps: Sequence[int], far: np.ndarray, latent_after: int, untrained: results.Run | None = None
+    run: results.Run, steps: Sequence[int], far: np.ndarray, latent_after: int, untrained: results.Run | None
 ) -> dict[str, Any]:
-    """The targets' numbers of one pixel run; the untrained agent's from ``untrained``'s first evaluation if given."""
-    first = untrained if untrained is not None else run
+    """The targets' numbers of one pixel run; the untrained agent's from ``untrained``'s first evaluation
+    (``None``: no untrained agent, the untrained fields are ``None``)."""
+    first = untrained.successes[0] if untrained is not None else None
     chosen = at_steps(run.timesteps, run.successes, steps, str(run.path))
     latent_steps, latent = run.logged("diagnostics/latent_success")
     late = latent[latent_steps > latent_after]
@@ -78,11 +80,11 @@ def run_row(
         "seed": run.seed,
         "coverage": float(chosen.mean()),
         "coverage_by_step": [float(c) for c in chosen.mean(axis=1)],
-        "untrained": float(first.successes[0].mean()),
-        "untrained_step": int(first.timesteps[0]),
-        "untrained_run": str(first.path),
+        "untrained": None if first is None else float(first.mean()),
+        "untrained_step": None if untrained is None else int(untrained.timesteps[0]),
+        "untrained_run": None if untrained is None else str(untrained.path),
         "far_coverage": float(chosen[:, far].mean()),
-        "far_untrained": float(first.successes[0, far].mean()),
+        "far_untrained": None if first is None else float(first[far].mean()),
         "latent_success_max": float(late.max()) if len(late) else float("nan"),
         "latent_success_mean": float(late.mean()) if len(late) else float("nan"),
         "rewards_per_episode": float(late_rewards.mean()) if len(late_rewards) else float("nan"),
@@ -101,6 +103,10 @@ def oracle_row(folder: Path, steps: Sequence[int], far: np.ndarray, goals: np.nd
     summary = json.loads((folder / "results.json").read_text())
     chosen = at_steps(timesteps, successes, steps, str(folder))
     return {"seed": summary["seed"], "coverage": float(chosen.mean()), "far_coverage": float(chosen[:, far].mean())}
+
+
+def _percent(share: float | None) -> str:
+    return "n/a" if share is None else f"{100 * share:.1f}"
 
 
 def report(rows: list[dict[str, Any]], oracle: list[dict[str, Any]], meta: dict[str, Any]) -> str:
@@ -125,7 +131,7 @@ def report(rows: list[dict[str, Any]], oracle: list[dict[str, Any]], meta: dict[
     for r in sorted(rows, key=lambda r: (r["method"], r["seed"])):
         lines.append(
             f"| {r['method']} | {r['seed']} | {100 * r['coverage']:.1f} ({', '.join(f'{100 * c:.1f}' for c in r['coverage_by_step'])}) "
-            f"| {100 * r['untrained']:.1f} | {100 * r['far_coverage']:.1f} | {100 * r['far_untrained']:.1f} "
+            f"| {_percent(r['untrained'])} | {100 * r['far_coverage']:.1f} | {_percent(r['far_untrained'])} "
             f"| {r['rewards_per_episode']:.2f} | {r['latent_success_max']:.3f}, {r['latent_success_mean']:.3f} "
             f"| {100 * r['eval_share']:.0f} % |"
         )
@@ -140,10 +146,15 @@ def report(rows: list[dict[str, Any]], oracle: list[dict[str, Any]], meta: dict[
             f"{cov / oracle_cov:.2f}x (target >= {ORACLE_FRACTION}x): **{'met' if cov >= ORACLE_FRACTION * oracle_cov else 'missed'}**"
         )
     for r in sorted(drag, key=lambda r: r["seed"]):
+        far_verdict = (
+            "no untrained agent: not judged"
+            if r["far_untrained"] is None
+            else f"against {100 * r['far_untrained']:.1f} % untrained (**{'met' if r['far_coverage'] > r['far_untrained'] else 'missed'}**)"
+        )
         lines.append(
             f"- seed {r['seed']}: {r['rewards_per_episode']:.2f} latent rewards per episode after {meta['latent_after']:,} steps "
-            f"(latent success, target > 0: **{'met' if r['rewards_per_episode'] > 0 else 'missed'}**); far goals {100 * r['far_coverage']:.1f} % "
-            f"against {100 * r['far_untrained']:.1f} % untrained (**{'met' if r['far_coverage'] > r['far_untrained'] else 'missed'}**)"
+            f"(latent success, target > 0: **{'met' if r['rewards_per_episode'] > 0 else 'missed'}**); far goals "
+            f"{100 * r['far_coverage']:.1f} % {far_verdict}"
         )
     return "\n".join(lines) + "\n"
 
@@ -179,7 +190,9 @@ def main(argv: Sequence[str] | None = None) -> None:
             parser.error(f"{run.path} is not on the runs' env and goals: give --untrained runs of the same settings")
     start, threshold = start_and_threshold(env_id, args.starts)
     far = np.linalg.norm(goals - start, axis=1) > 2 * threshold
-    rows = [run_row(run, args.steps, far, args.latent_after, untrained.get((run.method, run.seed))) for run in runs]
+    # the untrained agent: the --untrained run of the same method and seed, or, with none given, the run itself
+    first_of = untrained or {(run.method, run.seed): run for run in runs}
+    rows = [run_row(run, args.steps, far, args.latent_after, first_of.get((run.method, run.seed))) for run in runs]
     oracle = [oracle_row(folder, args.steps, far, goals) for folder in args.oracle]
     meta = {
         "env": env_id,
@@ -189,7 +202,7 @@ def main(argv: Sequence[str] | None = None) -> None:
         "start": [float(v) for v in start],
         "threshold": threshold,
         "latent_after": args.latent_after,
-        "untrained_note": " (the `--untrained` run of the same method and seed where given)" if untrained else "",
+        "untrained_note": " (here the `--untrained` run of the same method and seed; n/a: none given)" if untrained else "",
         "argv": " ".join(str(a) for a in (argv if argv is not None else sys.argv[1:])),
     }
     args.out.mkdir(parents=True, exist_ok=True)

@@ -700,6 +700,17 @@ def test_rl_targets_reads_coverage_far_goals_latent_success_and_the_oracle(tmp_p
     (row,) = json.loads((with_short / "targets.json").read_text())["runs"]
     assert (row["untrained"], row["untrained_step"], row["far_untrained"]) == (0.5, 5, 0.5)
     assert "far goals 75.0 % against 50.0 % untrained (**met**)" in (with_short / "targets.md").read_text()
+    # given --untrained, a run without one of its method and seed has no untrained number: its first evaluation came late
+    rig = fake_run_folder(tmp_path / "rig", compare.Task("rig", env_id, 0), 1, 200)
+    for name in ("evaluations.npz", "progress.csv"):
+        (rig / name).write_bytes((folder / name).read_bytes())
+    targets.main(
+        ["--runs", str(tmp_path / "runs"), str(tmp_path / "rig"), "--untrained", str(tmp_path / "short")]
+        + ["--steps", "100", "200", "--starts", "4", "--out", str(with_short)]
+    )
+    rows = {r["method"]: r for r in json.loads((with_short / "targets.json").read_text())["runs"]}
+    assert rows["drag"]["untrained"] == 0.5 and (rows["rig"]["untrained"], rows["rig"]["far_untrained"]) == (None, None)
+    assert "| rig | 0 | 75.0 (50.0, 100.0) | n/a | 75.0 | n/a |" in (with_short / "targets.md").read_text()
     np.savez(short / "evaluations.npz", timesteps=np.array([5]), successes=np.ones((1, 2)), goal_states=goals[:2])
     with pytest.raises(SystemExit):
         targets.main(["--runs", str(tmp_path / "runs"), "--untrained", str(tmp_path / "short"), "--steps", "100"]
