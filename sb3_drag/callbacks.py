@@ -59,7 +59,9 @@ class RepresentationCallback(BaseCallback):
     states) and the env's δ in those units (``representation/delta_in_latent_units``), and warns once when
     the latent reward's ``distance_threshold`` stays more than :data:`~sb3_drag.readout.RADIUS_FACTOR` off
     it for :data:`~sb3_drag.readout.BLIND_PHASES` phases that were not blind (:class:`SuccessRadiusWarning`):
-    the agent is then rewarded for another success than the one the coverage counts.
+    the agent is then rewarded for another success than the one the coverage counts. With the wrapper's
+    ``match_success_radius`` it sets the radius to δ in latent units instead, after each phase that was
+    not blind; ``representation/distance_threshold`` logs the radius in use.
 
     :param representation: the representation shared with the LatentGoalWrapper
     :param schedule: phase schedule (default: the paper's)
@@ -130,6 +132,11 @@ class RepresentationCallback(BaseCallback):
         self.latent_env.goal_strategy.attach_latent_sampler(buffer.sample_latents)
         if not self._restored:  # self.num_timesteps is only set after _init_callback
             self.next_phase = self.schedule.next_after(self.model.num_timesteps)
+        if self.latent_env.match_success_radius and self.n_shift_states == 0:
+            raise ValueError(
+                "latent_reward.match_success_radius needs the latent scale on valid states: give the RepresentationCallback "
+                "n_shift_states > 0"
+            )
         if self.n_shift_states > 0:
             states = self.latent_env.venv.env_method("sample_valid_states", self.n_shift_states, 0, indices=[0])[0]
             self._shift_frames = self.latent_env.venv.env_method("render_states", states, indices=[0])[0]
@@ -190,6 +197,11 @@ class RepresentationCallback(BaseCallback):
             stats["embedding_shift"] = metrics.embedding_shift(before, after)
             stats["embedding_shift_relative"] = metrics.relative_embedding_shift(before, after)
             stats.update(self._latent_scale_stats(shift_frames))
+        matched = stats.get("delta_in_latent_units")
+        seeing = stats["kl"] >= BLIND_KL  # a blind phase's scale means nothing
+        if matched is not None and seeing and self.latent_env.match_success_radius:
+            self.latent_env.distance_threshold = matched
+        stats["distance_threshold"] = self.latent_env.distance_threshold
         for key, value in stats.items():
             self.logger.record(f"representation/{key}", value)
         if self.save_path is not None:
@@ -204,8 +216,8 @@ class RepresentationCallback(BaseCallback):
             print(self._phase_line(stats, time.perf_counter() - start), flush=True)
         self.last_stats = stats
         self._warn_if_blind(stats["kl"])
-        if "delta_in_latent_units" in stats and stats["kl"] >= BLIND_KL:  # a blind phase's scale means nothing
-            self._warn_if_radius_off(stats["latent_scale"], stats["delta_in_latent_units"])
+        if matched is not None and seeing:
+            self._warn_if_radius_off(stats["latent_scale"], matched)
         return stats
 
     def _latent_scale_stats(self, shift_frames: np.ndarray) -> dict[str, float]:

@@ -67,6 +67,11 @@ class LatentGoalWrapper(VecEnvWrapper):
     :param new_goal_on_success: draw a new goal from the goal strategy, from the state where the
         agent is, whenever it reaches its goal, so that it goes on exploring instead of holding
         still for the rest of the episode (not in the paper; excludes ``terminate_on_success``)
+    :param match_success_radius: after each representation phase that is not blind, the
+        :class:`~sb3_drag.RepresentationCallback` sets ``distance_threshold`` to the env's success
+        radius in latent units, δ × the acting latents' scale on fixed valid states
+        (``representation/delta_in_latent_units``); ``distance_threshold`` is the radius until then
+        (not in the paper: the paper's latents are not refit to the visited frames' scale)
     :param seed: seed of the goal-sampling random generator
     """
 
@@ -79,6 +84,7 @@ class LatentGoalWrapper(VecEnvWrapper):
         reward_type: str = "sparse",
         terminate_on_success: bool = False,
         new_goal_on_success: bool = False,
+        match_success_radius: bool = False,
         seed: int | None = None,
     ) -> None:
         if not isinstance(venv, VecEnv):
@@ -118,6 +124,7 @@ class LatentGoalWrapper(VecEnvWrapper):
         self.reward_type = reward_type
         self.terminate_on_success = terminate_on_success
         self.new_goal_on_success = new_goal_on_success
+        self.match_success_radius = match_success_radius
         self.rng = np.random.default_rng(seed)
         self.goal_strategy = goal_strategy if goal_strategy is not None else PriorGoalStrategy()
         self.goal_strategy.setup(d, self.rng)
@@ -337,6 +344,7 @@ class LatentGoalWrapper(VecEnvWrapper):
             "start_latents": self._start_latents.copy(),
             "start_frames": self._start_frames.copy(),
             "reached": self._reached.copy(),
+            "distance_threshold": self.distance_threshold,  # moved by match_success_radius
             "num_steps": self.num_steps,
             "rng": self.rng.bit_generator.state,
             "goal_strategy": self.goal_strategy.state_dict(),
@@ -362,6 +370,7 @@ class LatentGoalWrapper(VecEnvWrapper):
         self._start_latents = state["start_latents"].copy()
         self._start_frames = state["start_frames"].copy()
         self._reached = state["reached"].copy()
+        self.distance_threshold = float(state.get("distance_threshold", self.distance_threshold))  # older: the config's
         self.num_steps = int(state["num_steps"])
         self.rng.bit_generator.state = state["rng"]
         self.goal_strategy.load_state_dict(state["goal_strategy"])

@@ -272,6 +272,29 @@ def test_training_logs_the_latent_scale_and_warns_once_when_the_radius_is_far_fr
     assert "latent_reward.distance_threshold 1000 is" in str(radius[0].message)
 
 
+def test_match_success_radius_sets_the_radius_to_delta_in_latent_units_and_a_checkpoint_keeps_it() -> None:
+    """With ``match_success_radius`` the radius follows δ in the last seeing phase's latent units, and is not warned about."""
+    seeing = {**TINY_YML_REPRESENTATION, "n_epochs": 2, "beta": 0.01, "vae_lr": 3e-3}  # over 1 nat from phase 2
+    representation = Representation(method="rig", seed=0, **seeing)
+    venv = make_vec_env("sb3_drag/PixelMaze1-v0", n_envs=1, seed=0, env_kwargs={"image_size": 32})
+    env = LatentGoalWrapper(venv, representation, seed=0, distance_threshold=1000.0, match_success_radius=True)
+    model = TD3("MultiInputPolicy", env, replay_buffer_class=DRAGBuffer, buffer_size=2000, learning_starts=100, seed=0)
+    callback = RepresentationCallback(representation, RepresentationSchedule(every=100), n_shift_states=200)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        model.learn(600, callback=callback)
+    stats = callback.last_stats
+    assert stats["kl"] >= 1.0 and representation.n_phases >= 4
+    assert env.distance_threshold == stats["delta_in_latent_units"] == stats["distance_threshold"] < 1000.0
+    assert not any(issubclass(w.category, SuccessRadiusWarning) for w in caught)
+    rebuilt = LatentGoalWrapper(venv, representation, seed=0, distance_threshold=1000.0, match_success_radius=True)
+    rebuilt.load_state_dict(env.state_dict())
+    assert rebuilt.distance_threshold == env.distance_threshold  # a resumed run rewards at the matched radius
+    unmatched = RepresentationCallback(representation, n_shift_states=0)
+    with pytest.raises(ValueError, match="match_success_radius needs the latent scale"):
+        TD3("MultiInputPolicy", rebuilt, replay_buffer_class=DRAGBuffer, buffer_size=2000, seed=0).learn(1, callback=unmatched)
+
+
 def test_the_radius_warning_waits_for_three_phases_off_and_comes_once() -> None:
     callback = RepresentationCallback(Representation(method="rig", seed=0, **TINY_YML_REPRESENTATION))
     callback.latent_env = type("Wrapper", (), {"distance_threshold": 0.45})()  # type: ignore[assignment]
