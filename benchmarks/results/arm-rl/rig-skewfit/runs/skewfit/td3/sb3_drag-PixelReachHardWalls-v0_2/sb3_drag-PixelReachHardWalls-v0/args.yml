@@ -1,0 +1,27 @@
+algo: td3
+conf_file: /work/wt-rs/zoo_configs/td3.yml
+device: auto
+env: sb3_drag/PixelReachHardWalls-v0
+env_kwargs:
+  fast_rendering: true
+  image_size: 64
+eval_episodes: 48
+eval_freq: 50000
+gym_packages: []
+hyperparams: {}
+log_folder: benchmarks/results/arm-rl/rig-skewfit/runs/skewfit
+log_interval: -1
+method: skewfit
+n_envs: 1
+n_eval_envs: 1
+n_timesteps: 100000
+num_threads: 1
+phase_threads: -1
+progress: false
+resume: null
+save_freq: -1
+save_replay_buffer: false
+seed: 1
+tensorboard_log: ''
+trained_agent: null
+verbose: 1
