@@ -191,6 +191,7 @@ def test_latent_reward_and_evaluation_take_the_defaults_of_the_classes_they_conf
         "reward_type": "sparse",
         "terminate_on_success": False,
         "new_goal_on_success": False,
+        "match_success_radius": False,
     }
     assert (config.evaluation["n_goals"], config.evaluation["goal_seed"], config.evaluation["first_eval"]) == (1000, 0, None)
     assert config.evaluation["n_eval_envs"] == N_EVAL_ENVS and "image_size" not in config.env_kwargs
