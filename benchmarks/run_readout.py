@@ -7,7 +7,8 @@ to score it, both drawn from ``--seed``):
 - the held-out R² of the true state from the run's acting latents (:func:`sb3_drag.readout.state_r2`);
 - the latent scale, latent units per state unit between nearby states (median, 10-90 %);
 - the latent reward's precision and recall against the env's success over pairs of held-out states, at the
-  run's ``latent_reward.distance_threshold`` (:func:`sb3_drag.readout.reward_agreement`).
+  run's ``latent_reward.distance_threshold`` (with ``match_success_radius``: the last logged
+  ``representation/distance_threshold``) (:func:`sb3_drag.readout.reward_agreement`).
 
 The check (``python -m sb3_drag.check``) reads a representation trained on uniform valid states before any RL;
 this reads the one the agent trained with, on its own visited frames::
@@ -36,6 +37,9 @@ def run_readout(run: results.Run, n_fit: int, n_held_out: int, seed: int) -> dic
     env = run.pixel_env
     config = yaml.safe_load(results.RunPaths.of_existing(run.path).config_file.read_text())
     radius = float(config["latent_reward"]["distance_threshold"])
+    _, radii = run.logged("representation/distance_threshold")
+    if config["latent_reward"].get("match_success_radius") and len(radii):
+        radius = float(radii[-1])  # the radius the run rewarded at after its last phase
     fit_states, states = env.sample_valid_states(n_fit, seed), env.sample_valid_states(n_held_out, seed + 1)
     representation = run.representation
     fit_latents = representation.encode(env.render_states(fit_states))

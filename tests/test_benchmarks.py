@@ -511,6 +511,17 @@ def test_run_readout_reads_the_runs_radius_and_scores_an_exact_map_as_exact(tmp_
     assert row["r2_linear"] == pytest.approx(1.0) and row["r2_knn"] > 0.95
     assert row["latent_scale"] == pytest.approx(1.0) and row["delta_in_latent_units"] == pytest.approx(delta)
     assert (row["reward_precision"], row["reward_recall"]) == (1.0, 1.0)
+    run._cache["representation"] = type("FarApart", (), {"encode": staticmethod(lambda f: 1e6 * StateAsLatent.encode(f))})()
+    apart = readout.run_readout(run, n_fit=400, n_held_out=200, seed=3)  # no pair within the radius: nothing rewarded
+    assert (apart["reward_precision"], apart["reward_recall"]) == (None, 0.0)
+    config_file = results.RunPaths.of_existing(run.path).config_file
+    original = config_file.read_text()
+    written = yaml.safe_load(original)
+    written["latent_reward"].update(distance_threshold=99.0, match_success_radius=True)  # a radius that moved
+    config_file.write_text(yaml.safe_dump(written))
+    logged = run.logged("representation/distance_threshold")[1][-1]
+    assert readout.run_readout(run, n_fit=400, n_held_out=200, seed=3)["distance_threshold"] == logged != 99.0
+    config_file.write_text(original)
     monkeypatch.undo()  # the real representation, through the command line
     out = tmp_path / "readout.json"
     readout.main([str(tmp_path / "logs"), "--fit", "60", "--held-out", "40", "--out", str(out)])
